@@ -1,0 +1,27 @@
+//! The `telerun` subcommands, one file each.
+
+mod map;
+
+use clap::{Parser, Subcommand};
+
+/// telerun: teleoperation and haptics for elastic legged robots.
+#[derive(Debug, Parser)]
+#[command(name = "telerun", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Map device positions through the whole chain (K_S, x_0, SAT, SOLVE, overdrive) and print
+    /// every stage as JSON.
+    Map(map::Args),
+}
+
+/// Parses the command line and runs the chosen subcommand.
+pub fn run() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Map(args) => map::run(&args),
+    }
+}

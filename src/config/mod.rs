@@ -1,0 +1,205 @@
+//! Robot and device description files (TOML): serde types, lookup and validation.
+//!
+//! A description is found by name or by path ([`locate`]): a path to an existing file is
+//! read as is; a bare name `NAME` is looked up as `robots/NAME.toml` (or `devices/…`) in the
+//! current directory, and then among the files built into the binary from this repository's
+//! `robots/` and `devices/` folders, so an installed `telerun` works anywhere.
+//!
+//! Every file rejects unknown keys and out-of-range values; a bad file fails with the file,
+//! the key and the reason ([`LoadError`]). Values the thesis does not give are listed in the
+//! file's `assumed` array (checked to name real keys) and marked `ASSUMED` in its comments.
+
+pub mod device;
+pub mod robot;
+
+use std::path::{Path, PathBuf};
+
+pub use device::DeviceDescription;
+pub use robot::RobotDescription;
+
+/// Why a description file could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// No file by that path or name, and no built-in description of that name.
+    #[error("no {kind} description `{name}`: not a file, not in {folder}/, and not built in (built-in: {builtin})")]
+    NotFound {
+        /// `robot` or `device`.
+        kind: &'static str,
+        /// The name or path asked for.
+        name: String,
+        /// The folder searched.
+        folder: &'static str,
+        /// The built-in names.
+        builtin: String,
+    },
+    /// The file exists but could not be read.
+    #[error("{source_name}: cannot read: {error}")]
+    Read {
+        /// The file.
+        source_name: String,
+        /// The I/O error.
+        error: std::io::Error,
+    },
+    /// The file is not TOML, or does not match the schema (unknown key, missing key, wrong
+    /// type); the message names the line, the key and the reason.
+    #[error("{source_name}: {message}")]
+    Parse {
+        /// The file.
+        source_name: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value is out of range or inconsistent with another.
+    #[error("{source_name}: key `{key}`: {reason}")]
+    Invalid {
+        /// The file.
+        source_name: String,
+        /// The offending key, dotted (`workspace.r_max_m`).
+        key: String,
+        /// What is wrong, with the value.
+        reason: String,
+    },
+}
+
+/// A description file's text and where it came from.
+#[derive(Debug, Clone)]
+pub struct Source {
+    /// A path, or `built-in robots/NAME.toml`.
+    pub name: String,
+    /// The file's contents.
+    pub text: String,
+}
+
+/// Finds a description by path or by name (see the module docs).
+pub fn locate(
+    kind: &'static str,
+    folder: &'static str,
+    builtin: &[(&'static str, &'static str)],
+    name_or_path: &str,
+) -> Result<Source, LoadError> {
+    let as_path = Path::new(name_or_path);
+    let in_folder: PathBuf = Path::new(folder).join(format!("{name_or_path}.toml"));
+    for candidate in [as_path, in_folder.as_path()] {
+        if candidate.is_file() {
+            let name = candidate.display().to_string();
+            return match std::fs::read_to_string(candidate) {
+                Ok(text) => Ok(Source { name, text }),
+                Err(error) => Err(LoadError::Read {
+                    source_name: name,
+                    error,
+                }),
+            };
+        }
+    }
+    match builtin.iter().find(|(n, _)| *n == name_or_path) {
+        Some((n, text)) => Ok(Source {
+            name: format!("built-in {folder}/{n}.toml"),
+            text: (*text).to_string(),
+        }),
+        None => Err(LoadError::NotFound {
+            kind,
+            name: name_or_path.to_string(),
+            folder,
+            builtin: builtin
+                .iter()
+                .map(|(n, _)| *n)
+                .collect::<Vec<_>>()
+                .join(", "),
+        }),
+    }
+}
+
+/// Parses a source into `T`, turning toml's message (line, key, reason) into a [`LoadError`].
+pub(crate) fn parse<T: serde::de::DeserializeOwned>(source: &Source) -> Result<T, LoadError> {
+    toml::from_str(&source.text).map_err(|e| LoadError::Parse {
+        source_name: source.name.clone(),
+        message: e.to_string().trim_end().to_string(),
+    })
+}
+
+/// Collects range checks for one file; the first failure becomes a [`LoadError::Invalid`].
+pub(crate) struct Checker<'a> {
+    source: &'a Source,
+}
+
+impl<'a> Checker<'a> {
+    pub(crate) fn new(source: &'a Source) -> Self {
+        Self { source }
+    }
+
+    /// Fails with `reason` for `key` unless `ok`.
+    pub(crate) fn require(
+        &self,
+        ok: bool,
+        key: &str,
+        reason: impl FnOnce() -> String,
+    ) -> Result<(), LoadError> {
+        if ok {
+            Ok(())
+        } else {
+            Err(LoadError::Invalid {
+                source_name: self.source.name.clone(),
+                key: key.to_string(),
+                reason: reason(),
+            })
+        }
+    }
+
+    /// `value` must be finite and > 0.
+    pub(crate) fn positive(&self, key: &str, value: f64) -> Result<(), LoadError> {
+        self.require(value.is_finite() && value > 0.0, key, || {
+            format!("{value} must be a finite number > 0")
+        })
+    }
+
+    /// `value` must be finite and ≥ 0.
+    pub(crate) fn non_negative(&self, key: &str, value: f64) -> Result<(), LoadError> {
+        self.require(value.is_finite() && value >= 0.0, key, || {
+            format!("{value} must be a finite number >= 0")
+        })
+    }
+
+    /// `value` must be finite.
+    pub(crate) fn finite(&self, key: &str, value: f64) -> Result<(), LoadError> {
+        self.require(value.is_finite(), key, || format!("{value} must be finite"))
+    }
+
+    /// Every element of `values` must be finite and > 0; the key names the element.
+    pub(crate) fn all_positive(&self, key: &str, values: &[f64]) -> Result<(), LoadError> {
+        values
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, v)| self.positive(&format!("{key}[{i}]"), *v))
+    }
+
+    /// Every element of `values` must be finite and ≥ 0; the key names the element.
+    pub(crate) fn all_non_negative(&self, key: &str, values: &[f64]) -> Result<(), LoadError> {
+        values
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, v)| self.non_negative(&format!("{key}[{i}]"), *v))
+    }
+
+    /// Every entry of the file's `assumed` list must name a key that exists in the file.
+    pub(crate) fn assumed_keys_exist(&self, assumed: &[String]) -> Result<(), LoadError> {
+        let table: toml::Table = parse(self.source)?;
+        for (i, key) in assumed.iter().enumerate() {
+            self.require(
+                lookup(&table, key).is_some(),
+                &format!("assumed[{i}]"),
+                || format!("`{key}` is not a key of this file"),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The value at a dotted key (`leg.thigh_length_m`) of a TOML table.
+fn lookup<'t>(table: &'t toml::Table, key: &str) -> Option<&'t toml::Value> {
+    let mut parts = key.split('.');
+    let mut value = table.get(parts.next()?)?;
+    for part in parts {
+        value = value.as_table()?.get(part)?;
+    }
+    Some(value)
+}

@@ -1,0 +1,27 @@
+//! telerun: teleoperation and haptics for elastic legged robots.
+//!
+//! An operator moves a haptic device; telerun maps its position to the robot's foot, drives the
+//! robot and sends the forces on the foot back to the device (the method of the "Tele Running"
+//! thesis, chapters 3 and 4; `DESIGN.md` in the shared folder has the whole picture).
+//!
+//! One control tick, as pure functions of their inputs:
+//!
+//! ```text
+//! device pose x_do ─► mapping (K_S, x_0, SAT, SOLVE, overdrive) ─► q_da ─► robot
+//! device force f_Ω ◄─ feedback (spring torques | CoM–support distance) ◄─ robot state
+//! ```
+//!
+//! - [`kinematics`]: two-link FK and IK, the foot Jacobian, coupled ↔ serial (eq. 3.1).
+//! - [`mapping`]: device position to joint targets (eq. 3.2–3.4, 4.1/4.2).
+//! - [`feedback`]: robot state to device force (eq. 3.5/3.6, 4.7–4.9) and the force clamp.
+//! - [`config`]: robot and device description files.
+//! - [`robot`]: names shared by the robots' legs.
+//!
+//! The `telerun` command itself (`src/main.rs`, `src/cli/`) is a thin binary over this
+//! library; it alone uses `anyhow`, the library's errors are `thiserror` enums.
+
+pub mod config;
+pub mod feedback;
+pub mod kinematics;
+pub mod mapping;
+pub mod robot;

@@ -1,0 +1,219 @@
+//! Two-link kinematics: FK ∘ IK, the knee branch, the reach errors, the appendix A frame,
+//! eq. 3.1 and the virtual-work identity of J_F.
+
+use std::f64::consts::PI;
+
+use telerun::config::RobotDescription;
+use telerun::kinematics::{
+    appendix, coupled_to_serial, coupled_to_serial_matrix, coupled_torque_to_serial,
+    serial_to_coupled, serial_torque_to_coupled, wrap_angle, Knee, SolveError, TwoLink, Vec2,
+};
+
+fn robots() -> Vec<RobotDescription> {
+    ["hopper", "biped"]
+        .iter()
+        .map(|n| RobotDescription::load(n).expect("built-in robot loads"))
+        .collect()
+}
+
+/// A dense polar grid over the robot's workspace, boundary included: 200 radii × 720 angles.
+fn workspace_grid(r_min: f64, r_max: f64) -> impl Iterator<Item = Vec2> {
+    (0..=199).flat_map(move |i| {
+        let r = r_min + (r_max - r_min) * f64::from(i) / 199.0;
+        (0..720).map(move |k| {
+            let a = -PI + 2.0 * PI * f64::from(k) / 720.0;
+            Vec2::new(r * a.sin(), -r * a.cos())
+        })
+    })
+}
+
+/// The knee lies on the chosen side of the hip–foot line: the cross product foot × knee is
+/// positive for a knee ahead of the line (leg pointing down, knee at +x) and negative behind.
+fn knee_side(leg: &TwoLink, q: Vec2) -> f64 {
+    let (f, k) = (leg.foot(q), leg.knee(q));
+    f[0] * k[1] - f[1] * k[0]
+}
+
+#[test]
+fn fk_of_ik_returns_the_target_within_1e_9_over_the_workspace() {
+    for robot in robots() {
+        let m = robot.leg_mapping();
+        for knee in [Knee::Front, Knee::Back] {
+            let mut worst: f64 = 0.0;
+            for x in workspace_grid(m.workspace.r_min, m.workspace.r_max) {
+                let q = m.leg.solve(x, knee).expect("inside the workspace");
+                worst = worst.max((m.leg.foot(q) - x).norm());
+                let side = knee_side(&m.leg, q);
+                match knee {
+                    Knee::Front => {
+                        assert!(side > 0.0, "{}: knee not in front at {x:?}", robot.name())
+                    }
+                    Knee::Back => assert!(side < 0.0, "{}: knee not behind at {x:?}", robot.name()),
+                }
+            }
+            assert!(
+                worst < 1e-9,
+                "{} {knee:?}: worst FK(IK(x)) error {worst} m",
+                robot.name()
+            );
+        }
+    }
+}
+
+#[test]
+fn ik_reaches_just_below_the_stretched_leg() {
+    let leg = TwoLink { l1: 0.12, l2: 0.12 };
+    let x = Vec2::new(0.0, -(0.24 - 1e-12));
+    let q = leg.solve(x, Knee::Back).expect("just inside the reach");
+    assert!((leg.foot(q) - x).norm() < 1e-12);
+}
+
+#[test]
+fn nominal_hopper_pose_matches_the_hand_computed_link_angle() {
+    // Foot 0.22 m straight below the hip with two 0.12 m links: each link makes the angle
+    // acos(0.11 / 0.12) = 0.41113786… rad with the leg axis (DESIGN §5: "0.412").
+    let leg = TwoLink { l1: 0.12, l2: 0.12 };
+    let q = leg.solve(Vec2::new(0.0, -0.22), Knee::Back).unwrap();
+    let expected = (0.11_f64 / 0.12).acos();
+    assert!((q[0] + expected).abs() < 1e-12, "q1 = {}", q[0]);
+    assert!((q[1] - expected).abs() < 1e-12, "q2 = {}", q[1]);
+}
+
+#[test]
+fn targets_out_of_reach_and_the_singular_points_are_errors() {
+    let leg = TwoLink { l1: 0.12, l2: 0.12 };
+    for x in [
+        Vec2::new(0.0, -0.24),
+        Vec2::new(0.3, 0.0),
+        Vec2::new(0.0, -1e6),
+    ] {
+        assert!(
+            matches!(leg.solve(x, Knee::Back), Err(SolveError::OutOfReach { .. })),
+            "{x:?}"
+        );
+    }
+    assert!(matches!(
+        leg.solve(Vec2::zeros(), Knee::Front),
+        Err(SolveError::Folded { .. })
+    ));
+    // Binary-exact lengths, so that the folded radius |l1 − l2| = 0.125 m is exact too.
+    let uneven = TwoLink {
+        l1: 0.25,
+        l2: 0.125,
+    };
+    assert!(matches!(
+        uneven.solve(Vec2::new(0.0, -0.125), Knee::Front),
+        Err(SolveError::Folded { .. })
+    ));
+    assert!(matches!(
+        uneven.solve(Vec2::new(0.0, -0.1), Knee::Front),
+        Err(SolveError::Folded { .. })
+    ));
+    for x in [
+        Vec2::new(f64::NAN, -0.2),
+        Vec2::new(0.0, f64::INFINITY),
+        Vec2::new(f64::NEG_INFINITY, 0.0),
+    ] {
+        assert!(matches!(
+            leg.solve(x, Knee::Back),
+            Err(SolveError::NonFinite { .. })
+        ));
+    }
+}
+
+/// Appendix A's `x2joint`, transcribed from the thesis as an independent reference: angles in
+/// the appendix frame, configuration 1 or 2.
+fn x2joint(x_a: Vec2, l1: f64, l2: f64, configuration: u8) -> Vec2 {
+    let (x, z) = (x_a[0], x_a[1]);
+    let temp_1 = (-l1 * l1 + 2.0 * l1 * l2 - l2 * l2 + x * x + z * z)
+        * (l1 * l1 + 2.0 * l1 * l2 + l2 * l2 - x * x - z * z);
+    let temp_2 = l1 * l1 + 2.0 * l1 * x - l2 * l2 + x * x + z * z;
+    let temp_3 = -l1 * l1 + l2 * l2 + 2.0 * l2 * x + x * x + z * z;
+    let (q1, q2) = if configuration == 1 {
+        (
+            2.0 * (2.0 * l1 * z + temp_1.sqrt()).atan2(temp_2),
+            2.0 * (2.0 * l2 * z - temp_1.sqrt()).atan2(temp_3),
+        )
+    } else {
+        (
+            2.0 * (2.0 * l1 * z - temp_1.sqrt()).atan2(temp_2),
+            2.0 * (2.0 * l2 * z + temp_1.sqrt()).atan2(temp_3),
+        )
+    };
+    Vec2::new(q1 + PI / 2.0, q2 + PI / 2.0)
+}
+
+#[test]
+fn solve_agrees_with_the_appendix_x2joint_after_the_frame_change() {
+    let (l1, l2) = (0.12, 0.12);
+    let leg = TwoLink { l1, l2 };
+    for (configuration, knee) in [(1, Knee::Front), (2, Knee::Back)] {
+        // The appendix solves for feet below the hip (its x > 0).
+        for x in workspace_grid(0.10, 0.235).filter(|x| x[1] < -1e-3) {
+            let ours = leg.solve(x, knee).unwrap();
+            let theirs = appendix::angles_to_base(x2joint(
+                appendix::position_from_base(x),
+                l1,
+                l2,
+                configuration,
+            ));
+            for i in 0..2 {
+                let diff = wrap_angle(ours[i] - theirs[i]).abs();
+                assert!(
+                    diff < 1e-9,
+                    "config {configuration} at {x:?}: q{} differs by {diff}",
+                    i + 1
+                );
+            }
+            // And back: our angles in the appendix frame reproduce its own FK there.
+            let q_a = appendix::angles_from_base(ours).map(|a| a - PI / 2.0);
+            let fk_a = Vec2::new(
+                l1 * q_a[0].cos() + l2 * q_a[1].cos(),
+                l1 * q_a[0].sin() + l2 * q_a[1].sin(),
+            );
+            assert!((appendix::position_to_base(fk_a) - x).norm() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn eq_3_1_coupled_and_serial_coordinates_convert_both_ways() {
+    let q = Vec2::new(-0.41, 0.37);
+    let serial = coupled_to_serial(q);
+    // By hand: q̆ = (q_1, q_2 − q_1) = (−0.41, 0.78).
+    assert!((serial - Vec2::new(-0.41, 0.78)).norm() < 1e-15);
+    assert!((coupled_to_serial_matrix() * q - serial).norm() < 1e-15);
+    assert!((serial_to_coupled(serial) - q).norm() < 1e-15);
+    // The hip feels τ_1 + τ_2, the knee τ_2.
+    let tau = Vec2::new(0.3, -0.5);
+    assert!((coupled_torque_to_serial(tau) - Vec2::new(-0.2, -0.5)).norm() < 1e-15);
+    assert!((serial_torque_to_coupled(coupled_torque_to_serial(tau)) - tau).norm() < 1e-15);
+    // Power is the same in both coordinates: τ̆ · q̆̇ = τ · q̇.
+    let qd = Vec2::new(1.7, -2.3);
+    let p_serial = coupled_torque_to_serial(tau).dot(&coupled_to_serial(qd));
+    assert!((p_serial - tau.dot(&qd)).abs() < 1e-14);
+}
+
+#[test]
+fn jacobian_transpose_does_the_virtual_work_of_a_foot_force() {
+    let leg = TwoLink { l1: 0.12, l2: 0.12 };
+    let f = Vec2::new(1.3, 9.7);
+    for (q1, q2) in [(-0.41, 0.41), (0.2, 0.9), (-1.0, -0.3), (0.05, 0.06)] {
+        let q = Vec2::new(q1, q2);
+        let tau = leg.jacobian(q).transpose() * f;
+        for dq in [
+            Vec2::new(1e-6, 0.0),
+            Vec2::new(0.0, 1e-6),
+            Vec2::new(-7e-7, 4e-7),
+        ] {
+            let dx = leg.foot(q + dq) - leg.foot(q);
+            let work_foot = f.dot(&dx);
+            let work_joints = tau.dot(&dq);
+            // Second-order remainder: |f| · (l1 + l2) · |δq|² ≈ 1e-11.
+            assert!(
+                (work_foot - work_joints).abs() < 1e-11,
+                "q = {q:?}, δq = {dq:?}: {work_foot} vs {work_joints}"
+            );
+        }
+    }
+}
