@@ -1,5 +1,6 @@
 //! The `telerun` subcommands, one file each.
 
+mod bench;
 mod map;
 
 use clap::{Parser, Subcommand};
@@ -17,11 +18,14 @@ enum Command {
     /// Map device positions through the whole chain (K_S, x_0, SAT, SOLVE, overdrive) and print
     /// every stage as JSON.
     Map(map::Args),
+    /// Print speed figures as JSON: the simulated robots' real-time factors.
+    Bench(bench::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
 pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Map(args) => map::run(&args),
+        Command::Bench(args) => bench::run(&args),
     }
 }

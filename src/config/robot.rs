@@ -88,6 +88,14 @@ pub struct OverdriveSection {
     pub limit_rad: f64,
 }
 
+/// `[simulation]`: how the simulated robot is integrated (not a property of the robot).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSection {
+    /// rapier2d's step rate, Hz: a whole multiple of the control rate.
+    pub physics_rate_hz: f64,
+}
+
 /// `[lateral_lock]`: the stiff spring on Ω_y.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -118,6 +126,8 @@ pub struct HopperBody {
     pub thigh_mass_kg: f64,
     /// Link 2 with the foot, kg.
     pub shank_mass_kg: f64,
+    /// Base inertia about the hip (matters only with γ free), kg m².
+    pub base_inertia_kg_m2: f64,
     /// Radius of the round foot, m.
     pub foot_radius_m: f64,
     /// Whether the base pitch γ is locked (thesis 3.3: locked for teleoperation).
@@ -150,6 +160,8 @@ pub struct HopperActuators {
     pub motor_inertia_kg_m2: [f64; 2],
     /// K, spring stiffness per joint (coupled coordinates), N m/rad.
     pub spring_stiffness_nm_per_rad: [f64; 2],
+    /// D, the springs' structural damping per joint, N m s/rad.
+    pub spring_damping_nm_s_per_rad: [f64; 2],
     /// Rate of the motors' internal position controller, Hz (a multiple of the control rate).
     pub motor_controller_rate_hz: f64,
     /// Proportional gain of that controller, N m/rad.
@@ -208,6 +220,8 @@ pub struct HopperDescription {
     pub actuators: HopperActuators,
     /// Foot–ground contact.
     pub contact: ContactSection,
+    /// Integration in simulation.
+    pub simulation: SimulationSection,
     /// SAT's limits.
     pub workspace: WorkspaceSection,
     /// Eq. 3.2's gain and offset.
@@ -230,6 +244,8 @@ pub struct BipedBody {
     pub torso_mass_kg: f64,
     /// Height of the torso's CoM above the hip joint, m.
     pub torso_com_height_m: f64,
+    /// Torso inertia about its CoM, kg m².
+    pub torso_inertia_kg_m2: f64,
     /// Each thigh, kg.
     pub thigh_mass_kg: f64,
     /// Each shank, kg.
@@ -307,6 +323,8 @@ pub struct BipedDescription {
     pub esp: EspSection,
     /// Foot–ground contact.
     pub contact: ContactSection,
+    /// Integration in simulation.
+    pub simulation: SimulationSection,
     /// SAT's limits.
     pub workspace: WorkspaceSection,
     /// Eq. 3.2's gain and offset.
@@ -461,6 +479,7 @@ impl HopperDescription {
             mapping: &self.mapping,
             lateral_lock: &self.lateral_lock,
             contact: &self.contact,
+            simulation: &self.simulation,
         }
         .validate(c)?;
         let b = &self.body;
@@ -468,6 +487,7 @@ impl HopperDescription {
         c.positive("body.base_mass_kg", b.base_mass_kg)?;
         c.positive("body.thigh_mass_kg", b.thigh_mass_kg)?;
         c.positive("body.shank_mass_kg", b.shank_mass_kg)?;
+        c.positive("body.base_inertia_kg_m2", b.base_inertia_kg_m2)?;
         c.positive("body.foot_radius_m", b.foot_radius_m)?;
         parts_add_up(
             c,
@@ -482,11 +502,15 @@ impl HopperDescription {
             "actuators.spring_stiffness_nm_per_rad",
             &a.spring_stiffness_nm_per_rad,
         )?;
+        c.all_non_negative(
+            "actuators.spring_damping_nm_s_per_rad",
+            &a.spring_damping_nm_s_per_rad,
+        )?;
         substep_rate(
             c,
             "actuators.motor_controller_rate_hz",
             a.motor_controller_rate_hz,
-            self.control_rate_hz,
+            self.simulation.physics_rate_hz,
         )?;
         c.positive("actuators.motor_kp_nm_per_rad", a.motor_kp_nm_per_rad)?;
         c.non_negative("actuators.motor_kd_nm_s_per_rad", a.motor_kd_nm_s_per_rad)?;
@@ -541,12 +565,14 @@ impl BipedDescription {
             mapping: &self.mapping,
             lateral_lock: &self.lateral_lock,
             contact: &self.contact,
+            simulation: &self.simulation,
         }
         .validate(c)?;
         let b = &self.body;
         c.positive("body.mass_kg", b.mass_kg)?;
         c.positive("body.torso_mass_kg", b.torso_mass_kg)?;
         c.finite("body.torso_com_height_m", b.torso_com_height_m)?;
+        c.positive("body.torso_inertia_kg_m2", b.torso_inertia_kg_m2)?;
         c.positive("body.thigh_mass_kg", b.thigh_mass_kg)?;
         c.positive("body.shank_mass_kg", b.shank_mass_kg)?;
         c.positive("body.foot_mass_kg", b.foot_mass_kg)?;
@@ -584,6 +610,7 @@ struct Common<'a> {
     mapping: &'a MappingSection,
     lateral_lock: &'a LateralLockSection,
     contact: &'a ContactSection,
+    simulation: &'a SimulationSection,
 }
 
 impl Common<'_> {
@@ -596,6 +623,7 @@ impl Common<'_> {
             mapping,
             lateral_lock: lock,
             contact,
+            simulation,
         } = *self;
         c.require(format == FORMAT, "format", || {
             format!("`{format}` is not `{FORMAT}`")
@@ -668,7 +696,13 @@ impl Common<'_> {
     })?;
         c.non_negative("lateral_lock.stiffness_n_per_m", lock.stiffness_n_per_m)?;
         c.non_negative("lateral_lock.damping_n_s_per_m", lock.damping_n_s_per_m)?;
-        c.non_negative("contact.friction", contact.friction)
+        c.non_negative("contact.friction", contact.friction)?;
+        substep_rate(
+            c,
+            "simulation.physics_rate_hz",
+            simulation.physics_rate_hz,
+            control_rate_hz,
+        )
     }
 }
 
@@ -680,11 +714,12 @@ fn parts_add_up(c: &Checker, total: f64, parts: f64) -> Result<(), LoadError> {
     )
 }
 
+/// `rate` must be a whole multiple of `control` (the rate it substeps).
 fn substep_rate(c: &Checker, key: &str, rate: f64, control: f64) -> Result<(), LoadError> {
     let ratio = rate / control;
     c.require(
         rate.is_finite() && ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-9,
         key,
-        || format!("{rate} Hz must be a whole multiple of control_rate_hz = {control} Hz"),
+        || format!("{rate} Hz must be a whole multiple of {control} Hz"),
     )
 }

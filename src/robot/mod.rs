@@ -1,7 +1,20 @@
-//! Robots: what the control loop drives. The simulated robots and the robot interface grow
-//! here; for now this holds the names shared by every multi-legged part of telerun.
+//! Robots: what the control loop drives, behind one interface ([`Robot`]).
+//!
+//! A robot takes a [`RobotCommand`] (motor-position targets q_da for the hopper, link-side
+//! targets for the biped), advances one control period per [`Robot::step`] and reports a
+//! [`RobotState`]: every signal the mapping and feedback code and the recorder read. The
+//! simulated robots live in [`sim`]; an external robot over shared memory implements the same
+//! trait. Everything here is fixed-size and `Copy`: a step allocates nothing.
+
+pub mod sim;
 
 use serde::{Deserialize, Serialize};
+
+use crate::feedback::{BipedSignals, HopperSignals};
+use crate::kinematics::Vec2;
+
+/// The most joints any robot has (the biped's six).
+pub const MAX_JOINTS: usize = 6;
 
 /// A leg of the biped, and the haptic device that drives it (thesis 4.1: joints 1–3 are the
 /// left leg, 4–6 the right).
@@ -25,4 +38,131 @@ impl Side {
             Side::Right => 1,
         }
     }
+}
+
+/// Targets for the robot's joints, in its joint coordinates (rad): the hopper's two coupled
+/// motor positions q_da, or the biped's six serial link-side positions q_d,u (hip, knee, ankle
+/// left, then right). Entries past the robot's joint count are ignored.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotCommand {
+    /// The targets, rad.
+    pub q_d: [f64; MAX_JOINTS],
+    /// With `false` the motors are unpowered (zero motor torque): the robot goes limp.
+    pub enabled: bool,
+}
+
+impl RobotCommand {
+    /// Powered targets for the first `q.len()` joints.
+    pub fn targets(q: &[f64]) -> Self {
+        let mut q_d = [0.0; MAX_JOINTS];
+        q_d[..q.len()].copy_from_slice(q);
+        Self { q_d, enabled: true }
+    }
+}
+
+/// The base's pose and velocity in the world frame W (x forward, z up).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BaseState {
+    /// x_b: the base frame's origin (the hip), m.
+    pub position: Vec2,
+    /// ẋ_b, m/s.
+    pub velocity: Vec2,
+    /// γ: the base's pitch, rad, positive from −z towards +x (like the joint angles).
+    pub gamma: f64,
+    /// γ̇, rad/s.
+    pub gamma_rate: f64,
+}
+
+/// One foot's contact and position.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FootState {
+    /// Whether the foot touches the ground.
+    pub contact: bool,
+    /// The ground's force on the foot in W (x, z), N.
+    pub force: Vec2,
+    /// x_f: the foot point (hopper: foot tip; biped: ankle joint) in the base frame B, m.
+    pub in_base: Vec2,
+    /// The same point in W, m.
+    pub in_world: Vec2,
+    /// Height of the foot's lowest point above the ground, m (0 in contact).
+    pub clearance: f64,
+}
+
+/// Everything a robot reports after a step. Joint arrays hold `joints` valid entries.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobotState {
+    /// Time since the robot started, s.
+    pub t: f64,
+    /// Number of valid joint entries (2 or 6).
+    pub joints: usize,
+    /// q_a, motor positions, rad.
+    pub q_a: [f64; MAX_JOINTS],
+    /// q̇_a, motor velocities, rad/s.
+    pub qd_a: [f64; MAX_JOINTS],
+    /// q_u, link positions, rad (hopper: coupled; biped: serial).
+    pub q_u: [f64; MAX_JOINTS],
+    /// q̇_u, link velocities, rad/s.
+    pub qd_u: [f64; MAX_JOINTS],
+    /// τ_j = K (q_a − q_u), spring torques, N m.
+    pub tau_j: [f64; MAX_JOINTS],
+    /// The base.
+    pub base: BaseState,
+    /// Number of valid feet (1 or 2).
+    pub feet: usize,
+    /// Per foot, indexed like [`Side`] (the hopper's one foot is index 0).
+    pub foot: [FootState; 2],
+    /// The robot's centre of mass in W, m.
+    pub com: Vec2,
+    /// The centre of mass in B, m.
+    pub com_in_base: Vec2,
+}
+
+impl RobotState {
+    /// What the hopper's feedback law (eq. 3.5/3.6) reads.
+    pub fn hopper_signals(&self) -> HopperSignals {
+        HopperSignals {
+            q_u: Vec2::new(self.q_u[0], self.q_u[1]),
+            tau_j: Vec2::new(self.tau_j[0], self.tau_j[1]),
+        }
+    }
+
+    /// What the biped's feedback law (eq. 4.7–4.9) reads.
+    pub fn biped_signals(&self) -> BipedSignals {
+        BipedSignals {
+            com_x: self.com_in_base[0],
+            foot_x: [self.foot[0].in_base[0], self.foot[1].in_base[0]],
+            f_z: [self.foot[0].force[1], self.foot[1].force[1]],
+        }
+    }
+}
+
+/// Why a robot could not step.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum RobotError {
+    /// The simulation diverged: a quantity became non-finite or left its plausible range.
+    #[error("simulation diverged at tick {tick} (t = {t} s): {quantity} = {value}")]
+    Diverged {
+        /// The control tick at which it was seen.
+        tick: u64,
+        /// Sim time, s.
+        t: f64,
+        /// The quantity's name (`q_u_2`, `base_vz`, …).
+        quantity: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+/// A robot the control loop can drive: simulated or external, the loop cannot tell.
+pub trait Robot {
+    /// Number of joints (2 for the hopper, 6 for the biped).
+    fn joints(&self) -> usize;
+    /// The control period, s: one [`Robot::step`] advances this much.
+    fn period(&self) -> f64;
+    /// Sets the targets the next steps track.
+    fn command(&mut self, command: &RobotCommand);
+    /// Advances one control period; on divergence the state is left as it was before.
+    fn step(&mut self) -> Result<&RobotState, RobotError>;
+    /// The state after the latest step.
+    fn state(&self) -> &RobotState;
 }

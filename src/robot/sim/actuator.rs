@@ -1,0 +1,76 @@
+//! The motor side of a series elastic actuator, integrated by telerun (rapier only sees the
+//! spring torque acting on the links).
+//!
+//! Eq. 2.3/2.4 per joint: b q̈_a + τ_j = u + Q_a, τ_j = K (q_a − q_u) + D (q̇_a − q̇_u), with
+//! Q_a the motor friction (smoothed Coulomb plus viscous), u the motor torque, limited to
+//! ±u_max, and D the spring's own (structural) damping, which the thesis's eq. 2.4 leaves out
+//! and real carbon or steel springs have.
+
+/// The state of one motor: position q_a (rad) and velocity q̇_a (rad/s).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Motor {
+    /// q_a, rad.
+    pub q: f64,
+    /// q̇_a, rad/s.
+    pub qd: f64,
+}
+
+/// The parameters of one motor and its spring.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorParams {
+    /// b (or B_ii), motor inertia, kg m².
+    pub inertia: f64,
+    /// K_ii, spring stiffness, N m/rad.
+    pub stiffness: f64,
+    /// D_ii, the spring's structural damping, N m s/rad.
+    pub damping: f64,
+    /// Coulomb friction, N m.
+    pub coulomb: f64,
+    /// Speed over which the Coulomb term is smoothed (tanh), rad/s.
+    pub smoothing: f64,
+    /// Viscous friction, N m s/rad.
+    pub viscous: f64,
+    /// u_max, the torque limit, N m.
+    pub torque_limit: f64,
+}
+
+impl MotorParams {
+    /// τ_j = K (q_a − q_u) + D (q̇_a − q̇_u): eq. 2.4 with the spring's damping.
+    pub fn spring_torque(&self, motor: &Motor, q_u: f64, qd_u: f64) -> f64 {
+        self.stiffness * (motor.q - q_u) + self.damping * (motor.qd - qd_u)
+    }
+
+    /// Q_a: the friction torque on the motor, opposing its motion, N m.
+    pub fn friction(&self, qd: f64) -> f64 {
+        -(self.coulomb * (qd / self.smoothing).tanh() + self.viscous * qd)
+    }
+
+    /// Eq. 2.3 over `h` seconds by semi-implicit Euler, with the motor torque `u` (clamped to
+    /// the torque limit) and the link at `q_u` moving at `qd_u`. Returns the spring torque at
+    /// the start of the step, the one the links feel over it.
+    pub fn advance(&self, motor: &mut Motor, u: f64, q_u: f64, qd_u: f64, h: f64) -> f64 {
+        let tau_j = self.spring_torque(motor, q_u, qd_u);
+        let u = u.clamp(-self.torque_limit, self.torque_limit);
+        let qdd = (u - tau_j + self.friction(motor.qd)) / self.inertia;
+        motor.qd += h * qdd;
+        motor.q += h * motor.qd;
+        tau_j
+    }
+}
+
+/// The motors' internal position controller (the hopper's, thesis 3.3.1): a PD law run at
+/// the motor controller's rate, u = k_p (q_d − q_a) − k_d q̇_a.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionServo {
+    /// k_p, N m/rad.
+    pub kp: f64,
+    /// k_d, N m s/rad.
+    pub kd: f64,
+}
+
+impl PositionServo {
+    /// The commanded motor torque for target `q_d`.
+    pub fn torque(&self, motor: &Motor, q_d: f64) -> f64 {
+        self.kp * (q_d - motor.q) - self.kd * motor.qd
+    }
+}

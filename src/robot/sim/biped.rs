@@ -1,0 +1,357 @@
+//! The simulated biped C-Runner (thesis 4.1, 4.2; tables 4.1, 4.2; DESIGN §5).
+//!
+//! rapier2d carries a torso free in x and z (pitch γ locked by default) and two legs of thigh,
+//! shank and foot, hinged in series at hip, knee and ankle; both hips sit at the base frame's
+//! origin, the feet are boxes with ground friction. Six series elastic actuators act on the
+//! serial joints (+τ_j on the child link, −τ_j on its parent), their motors integrated by
+//! telerun at the physics rate.
+//!
+//! The link-side targets are realised by the ESπ controller (eq. 4.3–4.6), evaluated once per
+//! control tick:
+//! - u_u = −K_p,u (q_u − q_d,u) − K_d,u q̇_u (eq. 4.4), with K_d,u diagonal:
+//!   K_d,u,i = 2 ζ_i √(K_p,u,i I_i), where ζ_i are table 4.2's damping ratios and I_i the
+//!   inertia of everything distal to joint i about that joint at the start pose (a diagonal,
+//!   constant stand-in for the thesis's configuration-dependent K_d,u(q_u)).
+//! - q̄_a = q_a − K⁻¹ u_u (eq. 4.3); u_a = −K_d,a q̄̇_a with K_d,a = c √(B K) (eq. 4.5).
+//! - u = u_a + u_u + B K⁻¹ ü_u (eq. 4.6). u̇_u and ü_u come from a critically damped
+//!   second-order state-variable filter on u_u (20 Hz): ẍ_f = ω² (u_u − x_f) − 2 ω ẋ_f, so
+//!   ü_u ≈ ẍ_f and u̇_u ≈ ẋ_f — a differentiator that stays bounded on contact noise.
+
+use std::f64::consts::PI;
+
+use rapier2d_f64::prelude::{ColliderBuilder, ColliderHandle, Pose, RigidBodyHandle, Vector};
+
+use super::actuator::{Motor, MotorParams};
+use super::world::{to_glam, Inertia, PlanarWorld};
+use super::{rotate, Diverge};
+use crate::config::robot::BipedDescription;
+use crate::kinematics::{coupled_to_serial, wrap_angle, Vec2};
+use crate::mapping::ankle_parallel;
+use crate::robot::{Robot, RobotCommand, RobotError, RobotState, Side, MAX_JOINTS};
+
+/// Corner frequency of the filter that differentiates u_u, Hz.
+const DIFFERENTIATOR_HZ: f64 = 20.0;
+
+/// One leg's bodies and foot collider.
+#[derive(Debug, Clone, Copy)]
+struct Leg {
+    thigh: RigidBodyHandle,
+    shank: RigidBodyHandle,
+    foot: RigidBodyHandle,
+    sole: ColliderHandle,
+}
+
+impl Leg {
+    /// The serial chain from the torso to the foot.
+    fn chain(&self, torso: RigidBodyHandle) -> [RigidBodyHandle; 4] {
+        [torso, self.thigh, self.shank, self.foot]
+    }
+}
+
+/// The ESπ controller's gains and its differentiator state, per joint.
+#[derive(Debug, Clone, Copy)]
+struct Esp {
+    k_pu: [f64; MAX_JOINTS],
+    k_du: [f64; MAX_JOINTS],
+    k_da: [f64; MAX_JOINTS],
+    /// x_f and ẋ_f of the state-variable filter on u_u.
+    filtered: [f64; MAX_JOINTS],
+    filtered_rate: [f64; MAX_JOINTS],
+    omega: f64,
+}
+
+/// The biped in simulation.
+pub struct BipedSim {
+    world: PlanarWorld,
+    torso: RigidBodyHandle,
+    legs: [Leg; 2],
+    /// Torso, then per leg thigh, shank, foot.
+    inertia: [Inertia; 4],
+    motors: [Motor; MAX_JOINTS],
+    params: [MotorParams; MAX_JOINTS],
+    esp: Esp,
+    /// Motor torques u for the current tick.
+    u: [f64; MAX_JOINTS],
+    command: RobotCommand,
+    physics_steps: usize,
+    period: f64,
+    tick: u64,
+    state: RobotState,
+}
+
+impl BipedSim {
+    /// The biped standing with both ankles at the mapping's x_0, feet flat, γ = 0.
+    pub fn new(d: &BipedDescription) -> Self {
+        let leg = d.leg.two_link();
+        let b = &d.body;
+        let q_abs = leg
+            .solve(Vec2::from(d.mapping.x0_m), d.leg.knee)
+            .expect("a validated description's x_0 lies in the workspace");
+        let q_serial = coupled_to_serial(q_abs);
+        let ankle = ankle_parallel(q_serial, 0.0);
+        let q_leg = [q_serial[0], q_serial[1], ankle];
+        let torso_inertia = Inertia {
+            mass: b.torso_mass_kg,
+            inertia: b.torso_inertia_kg_m2,
+            com: Vec2::new(0.0, b.torso_com_height_m),
+            weight_fraction: 1.0,
+        };
+        let thigh_inertia = Inertia::rod(b.thigh_mass_kg, leg.l1);
+        let shank_inertia = Inertia::rod(b.shank_mass_kg, leg.l2);
+        // The foot: a box under the ankle reaching further forward than back.
+        let (half_length, half_height) = (b.foot_length_m / 2.0, b.ankle_height_m / 2.0);
+        let foot_center = Vec2::new(half_length - 0.3 * b.foot_length_m, -half_height);
+        let foot_inertia = Inertia {
+            mass: b.foot_mass_kg,
+            inertia: b.foot_mass_kg * (b.foot_length_m.powi(2) + b.ankle_height_m.powi(2)) / 12.0,
+            com: foot_center,
+            weight_fraction: 1.0,
+        };
+        let dt = 1.0 / d.simulation.physics_rate_hz;
+        let mut world = PlanarWorld::new(dt, d.contact.friction);
+        let hip = Vec2::new(0.0, -leg.foot(q_abs)[1] + b.ankle_height_m);
+        let torso = world.add_base(&torso_inertia, hip, b.gamma_locked);
+        let torso_pose = Pose::new(to_glam(hip), 0.0);
+        let legs = Side::BOTH.map(|_| {
+            let thigh =
+                world.add_hinged(torso, torso_pose, Vec2::zeros(), &thigh_inertia, q_abs[0]);
+            let thigh_pose = Pose::new(to_glam(hip), q_abs[0]);
+            let shank = world.add_hinged(
+                thigh,
+                thigh_pose,
+                Vec2::new(0.0, -leg.l1),
+                &shank_inertia,
+                q_abs[1],
+            );
+            let shank_pose = Pose::new(
+                thigh_pose.transform_point(Vector::new(0.0, -leg.l1)),
+                q_abs[1],
+            );
+            let foot = world.add_hinged(
+                shank,
+                shank_pose,
+                Vec2::new(0.0, -leg.l2),
+                &foot_inertia,
+                0.0,
+            );
+            let sole = world.add_collider(
+                foot,
+                ColliderBuilder::cuboid(half_length, half_height)
+                    .translation(to_glam(foot_center))
+                    .friction(d.contact.friction)
+                    .restitution(0.0),
+            );
+            Leg {
+                thigh,
+                shank,
+                foot,
+                sole,
+            }
+        });
+        let a = &d.actuators;
+        let params = std::array::from_fn(|j| MotorParams {
+            inertia: a.motor_inertia_kg_m2[j],
+            stiffness: a.spring_stiffness_nm_per_rad[j],
+            damping: 0.0,
+            coulomb: 0.0,
+            smoothing: 1.0,
+            viscous: 0.0,
+            torque_limit: a.torque_limit_nm[j],
+        });
+        // Inertia distal to hip, knee and ankle about each joint at the start pose.
+        let knee_point = leg.knee(q_abs);
+        let ankle_point = leg.foot(q_abs);
+        let about =
+            |i: &Inertia, com: Vec2, joint: Vec2| i.inertia + i.mass * (com - joint).norm_squared();
+        let thigh_com = knee_point / 2.0;
+        let shank_com = (knee_point + ankle_point) / 2.0;
+        let foot_com = ankle_point + foot_center;
+        let distal = [
+            about(&thigh_inertia, thigh_com, Vec2::zeros())
+                + about(&shank_inertia, shank_com, Vec2::zeros())
+                + about(&foot_inertia, foot_com, Vec2::zeros()),
+            about(&shank_inertia, shank_com, knee_point)
+                + about(&foot_inertia, foot_com, knee_point),
+            about(&foot_inertia, foot_com, ankle_point),
+        ];
+        let e = &d.esp;
+        let esp = Esp {
+            k_pu: e.link_stiffness_nm_per_rad,
+            k_du: std::array::from_fn(|j| {
+                2.0 * e.link_damping_ratio[j]
+                    * (e.link_stiffness_nm_per_rad[j] * distal[j % 3]).sqrt()
+            }),
+            k_da: std::array::from_fn(|j| {
+                e.motor_damping_factor
+                    * (a.motor_inertia_kg_m2[j] * a.spring_stiffness_nm_per_rad[j]).sqrt()
+            }),
+            filtered: [0.0; MAX_JOINTS],
+            filtered_rate: [0.0; MAX_JOINTS],
+            omega: 2.0 * PI * DIFFERENTIATOR_HZ,
+        };
+        let start: [f64; MAX_JOINTS] = std::array::from_fn(|j| q_leg[j % 3]);
+        let mut sim = Self {
+            world,
+            torso,
+            legs,
+            inertia: [torso_inertia, thigh_inertia, shank_inertia, foot_inertia],
+            motors: start.map(|q| Motor { q, qd: 0.0 }),
+            params,
+            esp,
+            u: [0.0; MAX_JOINTS],
+            command: RobotCommand::targets(&start),
+            physics_steps: (d.simulation.physics_rate_hz / d.control_rate_hz).round() as usize,
+            period: 1.0 / d.control_rate_hz,
+            tick: 0,
+            state: RobotState::default(),
+        };
+        sim.state = sim.observe([None, None]);
+        sim
+    }
+
+    /// Serial link angles and rates, hip, knee, ankle left then right.
+    fn links(&self) -> ([f64; MAX_JOINTS], [f64; MAX_JOINTS]) {
+        let mut q = [0.0; MAX_JOINTS];
+        let mut qd = [0.0; MAX_JOINTS];
+        for (side, leg) in self.legs.iter().enumerate() {
+            let chain = leg.chain(self.torso);
+            for i in 0..3 {
+                let (parent, child) = (chain[i], chain[i + 1]);
+                q[3 * side + i] = wrap_angle(self.world.pose(child).1 - self.world.pose(parent).1);
+                qd[3 * side + i] = self.world.velocity(child).1 - self.world.velocity(parent).1;
+            }
+        }
+        (q, qd)
+    }
+
+    /// Eq. 4.3–4.6: the motor torques for this tick from the link state and the targets.
+    fn esp_torques(&mut self, q_u: &[f64; MAX_JOINTS], qd_u: &[f64; MAX_JOINTS]) {
+        let dt = self.period;
+        let e = &mut self.esp;
+        for j in 0..MAX_JOINTS {
+            let u_u = -e.k_pu[j] * (q_u[j] - self.command.q_d[j]) - e.k_du[j] * qd_u[j];
+            let u_u_ddot =
+                e.omega * e.omega * (u_u - e.filtered[j]) - 2.0 * e.omega * e.filtered_rate[j];
+            e.filtered_rate[j] += dt * u_u_ddot;
+            e.filtered[j] += dt * e.filtered_rate[j];
+            let p = &self.params[j];
+            let qbar_rate = self.motors[j].qd - e.filtered_rate[j] / p.stiffness;
+            let u_a = -e.k_da[j] * qbar_rate;
+            self.u[j] = if self.command.enabled {
+                u_a + u_u + p.inertia / p.stiffness * u_u_ddot
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// Every body: torso, then thigh, shank and foot of each leg.
+    fn bodies(&self) -> [RigidBodyHandle; 7] {
+        let [l, r] = self.legs;
+        [
+            self.torso, l.thigh, l.shank, l.foot, r.thigh, r.shank, r.foot,
+        ]
+    }
+
+    fn observe(&self, forces: [Option<Vec2>; 2]) -> RobotState {
+        let (q_u, qd_u) = self.links();
+        let (hip, gamma) = self.world.pose(self.torso);
+        let (hip_velocity, gamma_rate) = self.world.velocity(self.torso);
+        let mut state = RobotState {
+            t: self.tick as f64 * self.period,
+            joints: MAX_JOINTS,
+            feet: 2,
+            ..RobotState::default()
+        };
+        for j in 0..MAX_JOINTS {
+            state.q_a[j] = self.motors[j].q;
+            state.qd_a[j] = self.motors[j].qd;
+            state.q_u[j] = q_u[j];
+            state.qd_u[j] = qd_u[j];
+            state.tau_j[j] = self.params[j].spring_torque(&self.motors[j], q_u[j], qd_u[j]);
+        }
+        state.base.position = hip;
+        state.base.velocity = hip_velocity;
+        state.base.gamma = gamma;
+        state.base.gamma_rate = gamma_rate;
+        let mut weighted =
+            self.world.center_of_mass(self.torso, &self.inertia[0]) * self.inertia[0].mass;
+        let mut total = self.inertia[0].mass;
+        for (side, leg) in self.legs.iter().enumerate() {
+            let (ankle, _) = self.world.pose(leg.foot);
+            let foot = &mut state.foot[side];
+            foot.contact = forces[side].is_some();
+            foot.force = forces[side].unwrap_or_else(Vec2::zeros);
+            foot.in_world = ankle;
+            foot.in_base = rotate(ankle - hip, -gamma);
+            // Lowest corner of the sole box above the ground.
+            let sole = self.world.physics.colliders[leg.sole].compute_aabb();
+            foot.clearance = sole.mins.y.max(0.0);
+            for (body, inertia) in [leg.thigh, leg.shank, leg.foot]
+                .iter()
+                .zip(&self.inertia[1..])
+            {
+                weighted += self.world.center_of_mass(*body, inertia) * inertia.mass;
+                total += inertia.mass;
+            }
+        }
+        state.com = weighted / total;
+        state.com_in_base = rotate(state.com - hip, -gamma);
+        state
+    }
+}
+
+impl Robot for BipedSim {
+    fn joints(&self) -> usize {
+        MAX_JOINTS
+    }
+
+    fn period(&self) -> f64 {
+        self.period
+    }
+
+    fn command(&mut self, command: &RobotCommand) {
+        self.command = *command;
+    }
+
+    fn step(&mut self) -> Result<&RobotState, RobotError> {
+        let (q_u, qd_u) = self.links();
+        self.esp_torques(&q_u, &qd_u);
+        let h = self.world.physics.integration_parameters.dt;
+        let mut impulse = [Vec2::zeros(); 2];
+        let mut touched = [false; 2];
+        for _ in 0..self.physics_steps {
+            let (q_u, qd_u) = self.links();
+            let mut tau = [0.0; MAX_JOINTS];
+            for j in 0..MAX_JOINTS {
+                tau[j] = self.params[j].advance(&mut self.motors[j], self.u[j], q_u[j], qd_u[j], h);
+            }
+            self.world.reset_torques(&self.bodies());
+            for (side, leg) in self.legs.iter().enumerate() {
+                let chain = leg.chain(self.torso);
+                for i in 0..3 {
+                    self.world
+                        .add_internal_torque(chain[i + 1], chain[i], tau[3 * side + i]);
+                }
+            }
+            self.world.step();
+            for (side, leg) in self.legs.iter().enumerate() {
+                if let Some(f) = self.world.ground_force(leg.sole) {
+                    impulse[side] += f;
+                    touched[side] = true;
+                }
+            }
+        }
+        self.tick += 1;
+        let n = self.physics_steps as f64;
+        let forces = [0, 1].map(|s| touched[s].then(|| impulse[s] / n));
+        let state = self.observe(forces);
+        Diverge::check(&state, self.tick)?;
+        self.state = state;
+        Ok(&self.state)
+    }
+
+    fn state(&self) -> &RobotState {
+        &self.state
+    }
+}

@@ -1,0 +1,295 @@
+//! The simulated elastic one-leg hopper (thesis 3.1, 3.2; table 3.1; DESIGN §5).
+//!
+//! rapier2d carries the rigid part: a base free in x and z (pitch γ locked or free) with the
+//! boom's effective mass as inertia but not weight, a thigh and a shank hinged at hip and knee,
+//! and a round foot with ground friction. telerun adds the two series elastic actuators in
+//! coupled coordinates (eq. 3.1): motor 1 drives link 1's angle against the base, motor 2
+//! drives link 2's *absolute* angle against the base through a belt, so spring j's torque acts
+//! between link j and the base — in serial terms the hip feels τ_1 + τ_2 and the knee τ_2.
+//! Each motor runs its internal position controller and its own dynamics at the motor
+//! controller's rate (8 kHz); rapier steps at the physics rate with the springs' mean torque
+//! over its step.
+
+use rapier2d_f64::prelude::{ColliderBuilder, ColliderHandle, Pose, RigidBodyHandle};
+
+use super::actuator::{Motor, MotorParams, PositionServo};
+use super::world::{to_glam, Inertia, PlanarWorld};
+use super::{rotate, Diverge, Energy};
+use crate::config::robot::HopperDescription;
+use crate::kinematics::{wrap_angle, SolveError, TwoLink, Vec2};
+use crate::robot::{Robot, RobotCommand, RobotError, RobotState};
+
+/// Where the hopper starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HopperStart {
+    /// Foot position in B the motors and links start at (and are commanded to), m.
+    pub foot: Vec2,
+    /// Height of the foot's lowest point above the ground, m (0: standing on it).
+    pub height: f64,
+    /// Base x in the world, m.
+    pub x: f64,
+}
+
+/// The hopper in simulation.
+pub struct HopperSim {
+    world: PlanarWorld,
+    base: RigidBodyHandle,
+    thigh: RigidBodyHandle,
+    shank: RigidBodyHandle,
+    foot: ColliderHandle,
+    /// Base, thigh, shank.
+    inertia: [Inertia; 3],
+    leg: TwoLink,
+    foot_radius: f64,
+    motors: [Motor; 2],
+    params: [MotorParams; 2],
+    servo: PositionServo,
+    command: RobotCommand,
+    physics_steps: usize,
+    motor_steps: usize,
+    period: f64,
+    tick: u64,
+    state: RobotState,
+}
+
+impl HopperSim {
+    /// The hopper standing on its nominal pose (the mapping's x_0), motors commanded there.
+    pub fn new(d: &HopperDescription) -> Self {
+        let start = HopperStart {
+            foot: Vec2::from(d.mapping.x0_m),
+            height: 0.0,
+            x: 0.0,
+        };
+        Self::with_start(d, start).expect("a validated description's x_0 lies in the workspace")
+    }
+
+    /// The hopper at a chosen start, springs unloaded, motors commanded to hold that pose.
+    pub fn with_start(d: &HopperDescription, start: HopperStart) -> Result<Self, SolveError> {
+        let leg = d.leg.two_link();
+        let q = leg.solve(start.foot, d.leg.knee)?;
+        let b = &d.body;
+        let boom = d.boom.effective_mass_kg();
+        let base_inertia = Inertia {
+            mass: b.base_mass_kg + boom,
+            inertia: b.base_inertia_kg_m2,
+            com: Vec2::zeros(),
+            weight_fraction: b.base_mass_kg / (b.base_mass_kg + boom),
+        };
+        let thigh_inertia = Inertia::rod(b.thigh_mass_kg, leg.l1);
+        let shank_inertia = Inertia::rod(b.shank_mass_kg, leg.l2);
+        let dt = 1.0 / d.simulation.physics_rate_hz;
+        let mut world = PlanarWorld::new(dt, d.contact.friction);
+        let hip = Vec2::new(start.x, -leg.foot(q)[1] + b.foot_radius_m + start.height);
+        let base = world.add_base(&base_inertia, hip, b.gamma_locked);
+        let base_pose = Pose::new(to_glam(hip), 0.0);
+        let thigh = world.add_hinged(base, base_pose, Vec2::zeros(), &thigh_inertia, q[0]);
+        let thigh_pose = Pose::new(to_glam(hip), q[0]);
+        let shank = world.add_hinged(
+            thigh,
+            thigh_pose,
+            Vec2::new(0.0, -leg.l1),
+            &shank_inertia,
+            q[1],
+        );
+        let foot = world.add_collider(
+            shank,
+            ColliderBuilder::ball(b.foot_radius_m)
+                .translation(rapier2d_f64::prelude::Vector::new(0.0, -leg.l2))
+                .friction(d.contact.friction)
+                .restitution(0.0),
+        );
+        let a = &d.actuators;
+        let params = [0, 1].map(|j| MotorParams {
+            inertia: a.motor_inertia_kg_m2[j],
+            stiffness: a.spring_stiffness_nm_per_rad[j],
+            damping: a.spring_damping_nm_s_per_rad[j],
+            coulomb: a.static_friction_nm,
+            smoothing: a.friction_smoothing_rad_per_s,
+            viscous: a.viscous_friction_nm_s_per_rad,
+            torque_limit: a.torque_limit_nm,
+        });
+        let physics_steps = (d.simulation.physics_rate_hz / d.control_rate_hz).round() as usize;
+        let motor_steps =
+            (a.motor_controller_rate_hz / d.simulation.physics_rate_hz).round() as usize;
+        let mut sim = Self {
+            world,
+            base,
+            thigh,
+            shank,
+            foot,
+            inertia: [base_inertia, thigh_inertia, shank_inertia],
+            leg,
+            foot_radius: b.foot_radius_m,
+            motors: [0, 1].map(|j| Motor { q: q[j], qd: 0.0 }),
+            params,
+            servo: PositionServo {
+                kp: a.motor_kp_nm_per_rad,
+                kd: a.motor_kd_nm_s_per_rad,
+            },
+            command: RobotCommand::targets(&[q[0], q[1]]),
+            physics_steps,
+            motor_steps,
+            period: 1.0 / d.control_rate_hz,
+            tick: 0,
+            state: RobotState::default(),
+        };
+        sim.state = sim.observe(None);
+        Ok(sim)
+    }
+
+    /// Link angles and rates in coupled coordinates (each link against the base).
+    fn links(&self) -> ([f64; 2], [f64; 2], f64, f64) {
+        let (_, gamma) = self.world.pose(self.base);
+        let (_, gamma_rate) = self.world.velocity(self.base);
+        let angle = |b| wrap_angle(self.world.pose(b).1 - gamma);
+        let rate = |b| self.world.velocity(b).1 - gamma_rate;
+        (
+            [angle(self.thigh), angle(self.shank)],
+            [rate(self.thigh), rate(self.shank)],
+            gamma,
+            gamma_rate,
+        )
+    }
+
+    /// The robot state from the world and the motors; `force` is the mean ground force over
+    /// the last tick, if the foot touched the ground.
+    fn observe(&self, force: Option<Vec2>) -> RobotState {
+        let (q_u, qd_u, gamma, gamma_rate) = self.links();
+        let (hip, _) = self.world.pose(self.base);
+        let (hip_velocity, _) = self.world.velocity(self.base);
+        let (knee, shank_angle) = self.world.pose(self.shank);
+        let foot_world = knee + Vec2::new(shank_angle.sin(), -shank_angle.cos()) * self.leg.l2;
+        let mut state = RobotState {
+            t: self.tick as f64 * self.period,
+            joints: 2,
+            feet: 1,
+            ..RobotState::default()
+        };
+        for j in 0..2 {
+            state.q_a[j] = self.motors[j].q;
+            state.qd_a[j] = self.motors[j].qd;
+            state.q_u[j] = q_u[j];
+            state.qd_u[j] = qd_u[j];
+            state.tau_j[j] = self.params[j].spring_torque(&self.motors[j], q_u[j], qd_u[j]);
+        }
+        state.base.position = hip;
+        state.base.velocity = hip_velocity;
+        state.base.gamma = gamma;
+        state.base.gamma_rate = gamma_rate;
+        let foot = &mut state.foot[0];
+        foot.contact = force.is_some();
+        foot.force = force.unwrap_or_else(Vec2::zeros);
+        foot.in_world = foot_world;
+        foot.in_base = rotate(foot_world - hip, -gamma);
+        foot.clearance = (foot_world[1] - self.foot_radius).max(0.0);
+        // The robot's own CoM: the boom's share of the base is not part of the robot.
+        let bodies = [self.base, self.thigh, self.shank];
+        state.com = bodies
+            .iter()
+            .zip(&self.inertia)
+            .map(|(&b, i)| self.world.center_of_mass(b, i) * i.mass * i.weight_fraction)
+            .sum::<Vec2>()
+            / self.mass();
+        state.com_in_base = rotate(state.com - hip, -gamma);
+        state
+    }
+
+    /// The mechanical energy now: bodies, gravity, springs, motors.
+    pub fn energy(&self) -> Energy {
+        let bodies = [self.base, self.thigh, self.shank];
+        let (q_u, _, _, _) = self.links();
+        // Only the elastic part of τ_j stores energy.
+        let deflection = |j: usize| self.motors[j].q - q_u[j];
+        Energy {
+            kinetic: bodies
+                .iter()
+                .zip(&self.inertia)
+                .map(|(&b, i)| self.world.kinetic_energy(b, i))
+                .sum(),
+            potential: bodies
+                .iter()
+                .zip(&self.inertia)
+                .map(|(&b, i)| self.world.potential_energy(b, i))
+                .sum(),
+            spring: (0..2)
+                .map(|j| 0.5 * self.params[j].stiffness * deflection(j).powi(2))
+                .sum(),
+            motor: (0..2)
+                .map(|j| 0.5 * self.params[j].inertia * self.motors[j].qd.powi(2))
+                .sum(),
+        }
+    }
+
+    /// Linear momentum of all bodies (the boom's effective mass included), kg m/s.
+    pub fn momentum(&self) -> Vec2 {
+        [self.base, self.thigh, self.shank]
+            .iter()
+            .zip(&self.inertia)
+            .map(|(&b, i)| self.world.linear_velocity(b) * i.mass)
+            .sum()
+    }
+
+    /// The robot's mass (the boom's effective mass excluded), kg.
+    pub fn mass(&self) -> f64 {
+        self.inertia
+            .iter()
+            .map(|i| i.mass * i.weight_fraction)
+            .sum()
+    }
+}
+
+impl Robot for HopperSim {
+    fn joints(&self) -> usize {
+        2
+    }
+
+    fn period(&self) -> f64 {
+        self.period
+    }
+
+    fn command(&mut self, command: &RobotCommand) {
+        self.command = *command;
+    }
+
+    fn step(&mut self) -> Result<&RobotState, RobotError> {
+        let h = self.world.physics.integration_parameters.dt / self.motor_steps as f64;
+        let mut impulse = Vec2::zeros();
+        let mut touched = false;
+        for _ in 0..self.physics_steps {
+            let (q_u, qd_u, _, _) = self.links();
+            let mut tau = [0.0; 2];
+            for _ in 0..self.motor_steps {
+                for j in 0..2 {
+                    let u = if self.command.enabled {
+                        self.servo.torque(&self.motors[j], self.command.q_d[j])
+                    } else {
+                        0.0
+                    };
+                    tau[j] += self.params[j].advance(&mut self.motors[j], u, q_u[j], qd_u[j], h);
+                }
+            }
+            let tau = tau.map(|t| t / self.motor_steps as f64);
+            self.world
+                .reset_torques(&[self.base, self.thigh, self.shank]);
+            self.world
+                .add_internal_torque(self.thigh, self.base, tau[0]);
+            self.world
+                .add_internal_torque(self.shank, self.base, tau[1]);
+            self.world.step();
+            if let Some(f) = self.world.ground_force(self.foot) {
+                impulse += f;
+                touched = true;
+            }
+        }
+        self.tick += 1;
+        let force = touched.then(|| impulse / self.physics_steps as f64);
+        let state = self.observe(force);
+        Diverge::check(&state, self.tick)?;
+        self.state = state;
+        Ok(&self.state)
+    }
+
+    fn state(&self) -> &RobotState {
+        &self.state
+    }
+}

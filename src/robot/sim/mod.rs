@@ -1,0 +1,117 @@
+//! Simulated robots on rapier2d: the elastic hopper ([`HopperSim`]) and the biped C-Runner
+//! ([`BipedSim`]). rapier2d integrates the rigid links and the ground contact; the motor side
+//! and the springs of the series elastic actuators are telerun's own code ([`actuator`]).
+//!
+//! Both are deterministic: the same description and commands give bit-identical states
+//! (single-threaded rapier, no clocks, no randomness).
+
+pub mod actuator;
+pub mod biped;
+pub mod exercise;
+pub mod hopper;
+pub mod world;
+
+pub use biped::BipedSim;
+pub use hopper::{HopperSim, HopperStart};
+
+use crate::config::RobotDescription;
+use crate::kinematics::Vec2;
+use crate::robot::{Robot, RobotError, RobotState};
+
+/// The simulated robot a description stands for.
+pub fn simulate(description: &RobotDescription) -> Box<dyn Robot + Send> {
+    match description {
+        RobotDescription::Hopper(d) => Box::new(HopperSim::new(d)),
+        RobotDescription::Biped(d) => Box::new(BipedSim::new(d)),
+    }
+}
+
+/// Mechanical energy of a simulated robot, J.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Energy {
+    /// Kinetic energy of the links and base (the boom's effective mass included).
+    pub kinetic: f64,
+    /// Potential energy of the robot's weight.
+    pub potential: f64,
+    /// Energy stored in the springs, Σ ½ K (q_a − q_u)².
+    pub spring: f64,
+    /// Kinetic energy of the motors, Σ ½ b q̇_a².
+    pub motor: f64,
+}
+
+impl Energy {
+    /// The sum of all parts, J.
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.potential + self.spring + self.motor
+    }
+}
+
+/// Rotates a vector by `angle` (rad, counter-clockwise in the x–z plane).
+pub(crate) fn rotate(v: Vec2, angle: f64) -> Vec2 {
+    let (s, c) = angle.sin_cos();
+    Vec2::new(c * v[0] - s * v[1], s * v[0] + c * v[1])
+}
+
+/// Divergence detection: every state value finite and within a range no sane robot leaves.
+pub(crate) struct Diverge;
+
+impl Diverge {
+    /// Largest plausible |velocity| of the base, m/s.
+    const SPEED: f64 = 50.0;
+    /// Largest plausible |angular rate| of a motor or link, rad/s.
+    const RATE: f64 = 1e3;
+    /// Largest plausible |spring torque|, N m.
+    const TORQUE: f64 = 1e5;
+    /// Largest plausible |position|, m or rad.
+    const POSITION: f64 = 1e4;
+
+    /// The first quantity of `state` that is non-finite or out of range, as an error.
+    pub(crate) fn check(state: &RobotState, tick: u64) -> Result<(), RobotError> {
+        const NAMES: [[&str; 6]; 5] = [
+            ["q_a_1", "q_a_2", "q_a_3", "q_a_4", "q_a_5", "q_a_6"],
+            ["qd_a_1", "qd_a_2", "qd_a_3", "qd_a_4", "qd_a_5", "qd_a_6"],
+            ["q_u_1", "q_u_2", "q_u_3", "q_u_4", "q_u_5", "q_u_6"],
+            ["qd_u_1", "qd_u_2", "qd_u_3", "qd_u_4", "qd_u_5", "qd_u_6"],
+            [
+                "tau_j_1", "tau_j_2", "tau_j_3", "tau_j_4", "tau_j_5", "tau_j_6",
+            ],
+        ];
+        let n = state.joints;
+        let joint_groups = [
+            (&state.q_a, Self::POSITION),
+            (&state.qd_a, Self::RATE),
+            (&state.q_u, Self::POSITION),
+            (&state.qd_u, Self::RATE),
+            (&state.tau_j, Self::TORQUE),
+        ];
+        let joints = joint_groups
+            .iter()
+            .zip(NAMES)
+            .flat_map(|((values, bound), names)| {
+                values[..n]
+                    .iter()
+                    .zip(names)
+                    .map(move |(v, name)| (name, *v, *bound))
+            });
+        let b = &state.base;
+        let base = [
+            ("base_x", b.position[0], Self::POSITION),
+            ("base_z", b.position[1], Self::POSITION),
+            ("base_vx", b.velocity[0], Self::SPEED),
+            ("base_vz", b.velocity[1], Self::SPEED),
+            ("gamma", b.gamma, Self::POSITION),
+            ("gamma_rate", b.gamma_rate, Self::RATE),
+        ];
+        for (quantity, value, bound) in joints.chain(base) {
+            if !(value.is_finite() && value.abs() <= bound) {
+                return Err(RobotError::Diverged {
+                    tick,
+                    t: state.t,
+                    quantity,
+                    value,
+                });
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,349 @@
+//! Physics of the simulated robots, each against a number derived by hand in its doc comment.
+
+use std::f64::consts::PI;
+
+use rapier2d_f64::prelude::{Pose, RigidBodyBuilder, Vector};
+use telerun::config::robot::{BipedDescription, HopperDescription};
+use telerun::config::RobotDescription;
+use telerun::kinematics::{Knee, TwoLink, Vec2};
+use telerun::robot::sim::actuator::{Motor, MotorParams};
+use telerun::robot::sim::world::{Inertia, PlanarWorld, GRAVITY};
+use telerun::robot::sim::{exercise, BipedSim, HopperSim, HopperStart};
+use telerun::robot::{Robot, RobotCommand, RobotError, RobotState};
+
+fn hopper() -> HopperDescription {
+    match RobotDescription::load("hopper").unwrap() {
+        RobotDescription::Hopper(d) => d,
+        RobotDescription::Biped(_) => unreachable!("hopper.toml is a hopper"),
+    }
+}
+
+fn biped() -> BipedDescription {
+    match RobotDescription::load("biped").unwrap() {
+        RobotDescription::Biped(d) => d,
+        RobotDescription::Hopper(_) => unreachable!("biped.toml is a biped"),
+    }
+}
+
+/// Runs `robot` for `seconds`, commanding `command(t)` before each step, and returns every state.
+fn run(
+    robot: &mut dyn Robot,
+    seconds: f64,
+    mut command: impl FnMut(f64) -> Option<RobotCommand>,
+) -> Vec<RobotState> {
+    let ticks = (seconds / robot.period()).round() as usize;
+    (0..ticks)
+        .map(|i| {
+            if let Some(c) = command(i as f64 * robot.period()) {
+                robot.command(&c);
+            }
+            *robot.step().expect("the simulation stays finite")
+        })
+        .collect()
+}
+
+fn hop(q0: [f64; 2], swing: f64) -> impl FnMut(f64) -> Option<RobotCommand> {
+    let mut command = exercise::hop(q0, Knee::Back, swing);
+    move |t| Some(command(t))
+}
+
+/// A single elastic joint on a fixed base: the hopper's thigh (0.09 kg, 0.12 m rod) on its
+/// spring K = 2.95 N m/rad against a motor held still, no gravity. About the hinge
+/// I = m l² / 3 = 0.09 × 0.0144 / 3 = 4.32e-4 kg m², so ω = √(K / I) = 82.64 rad/s and the
+/// period is 2π / ω = 76.03 ms. Nothing dissipates: after 10 s (130 periods) the amplitude is
+/// still the initial 0.1 rad (regression: rapier's multibody damping and solver substeps once
+/// drained or pumped it).
+#[test]
+fn single_elastic_joint_oscillates_at_sqrt_k_over_i() {
+    let dt = 1.0 / 2000.0;
+    let mut world = PlanarWorld::new(dt, 0.8);
+    world.physics.gravity = Vector::ZERO;
+    let top = Vector::new(0.0, 1.0);
+    let fixed = world
+        .physics
+        .insert_body(RigidBodyBuilder::fixed().translation(top));
+    let link = world.add_hinged(
+        fixed,
+        Pose::new(top, 0.0),
+        Vec2::zeros(),
+        &Inertia::rod(0.09, 0.12),
+        0.1,
+    );
+    let spring = MotorParams {
+        inertia: 0.02,
+        stiffness: 2.95,
+        damping: 0.0,
+        coulomb: 0.0,
+        smoothing: 1.0,
+        viscous: 0.0,
+        torque_limit: 10.0,
+    };
+    let held = Motor { q: 0.0, qd: 0.0 };
+    let (mut last, mut crossings, mut late_peak) = (0.1, Vec::new(), 0.0_f64);
+    for i in 0..20_000 {
+        let ((_, q_u), (_, qd_u)) = (world.pose(link), world.velocity(link));
+        world.reset_torques(&[link]);
+        world.physics.bodies[link].add_torque(spring.spring_torque(&held, q_u, qd_u), false);
+        world.step();
+        let (_, q) = world.pose(link);
+        if last < 0.0 && q >= 0.0 {
+            crossings.push(f64::from(i) * dt);
+        }
+        if i >= 18_000 {
+            late_peak = late_peak.max(q.abs());
+        }
+        last = q;
+    }
+    let period = (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
+    let expected = 2.0 * PI / (2.95_f64 / 4.32e-4).sqrt();
+    assert!((expected - 0.076_03).abs() < 1e-5, "hand value {expected}");
+    assert!(
+        (period / expected - 1.0).abs() < 0.02,
+        "period {period} s, expected {expected} s"
+    );
+    assert!(
+        (late_peak - 0.1).abs() < 0.01,
+        "amplitude after 10 s: {late_peak} rad"
+    );
+}
+
+/// Standing on the nominal pose (foot 0.22 m below the hip, motors held there), the hopper
+/// sinks onto its springs and settles. Its weight is m g = 0.987 kg × 9.81 m/s² = 9.682 N (the
+/// boom adds inertia, not weight), and in equilibrium the ground carries exactly that.
+/// By hand (DESIGN §5, massless links, motors at their targets): the link angle θ solves
+/// K (θ − 0.411) = l m g sin θ, i.e. θ ≈ 0.649 rad for K = 2.95 and 0.632 rad for K = 3.1.
+#[test]
+fn standing_hopper_settles_and_carries_its_weight() {
+    let d = hopper();
+    let mut sim = HopperSim::new(&d);
+    let states = run(&mut sim, 15.0, |_| None);
+    let last_second = &states[states.len() - 1000..];
+    let weight = 0.987 * GRAVITY;
+    assert!((weight - 9.682).abs() < 1e-3);
+    let grf = last_second.iter().map(|s| s.foot[0].force[1]).sum::<f64>() / 1000.0;
+    assert!(
+        (grf / weight - 1.0).abs() < 0.02,
+        "ground force {grf} N vs weight {weight} N"
+    );
+    assert!(last_second.iter().all(|s| s.foot[0].contact));
+    let z: Vec<f64> = last_second.iter().map(|s| s.base.position[1]).collect();
+    let range =
+        z.iter().cloned().fold(f64::MIN, f64::max) - z.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(range < 2e-3, "still bouncing by {range} m after 14 s");
+    let s = states.last().unwrap();
+    for (j, theta) in [(0, 0.649), (1, 0.632)] {
+        let q = s.q_u[j].abs();
+        assert!(
+            (q / theta - 1.0).abs() < 0.05,
+            "link {}: {q} rad vs {theta} rad by hand",
+            j + 1
+        );
+    }
+}
+
+/// With the motors unpowered and locked (inertia 1e9 kg m², so the springs see fixed motor
+/// positions), every friction off and the hopper dropped from 5 cm, the system of bodies,
+/// gravity and springs is conservative up to the inelastic foot impact: its energy may only
+/// fall. Initially it is all potential: the hip at z = 0.22 + 0.01 (foot radius) + 0.05 m,
+/// the thigh's midpoint 0.06 cos 0.411 = 0.055 m below it, the shank's 0.165 m, so
+/// Σ m_i g z_i = 9.81 × (0.85 × 0.28 + 0.09 × 0.225 + 0.047 × 0.115) = 2.587 J.
+#[test]
+fn dropped_hopper_never_gains_energy() {
+    let mut d = hopper();
+    d.actuators.static_friction_nm = 0.0;
+    d.actuators.viscous_friction_nm_s_per_rad = 0.0;
+    d.actuators.spring_damping_nm_s_per_rad = [0.0, 0.0];
+    d.actuators.motor_inertia_kg_m2 = [1e9, 1e9];
+    d.contact.friction = 0.0;
+    let start = HopperStart {
+        foot: Vec2::new(0.0, -0.22),
+        height: 0.05,
+        x: 0.0,
+    };
+    let mut sim = HopperSim::with_start(&d, start).unwrap();
+    sim.command(&RobotCommand {
+        q_d: [0.0; 6],
+        enabled: false,
+    });
+    let e0 = sim.energy().total();
+    assert!((e0 - 2.587).abs() < 1e-3, "initial energy {e0} J");
+    let mut worst = f64::MIN;
+    for _ in 0..5000 {
+        sim.step().unwrap();
+        worst = worst.max(sim.energy().total());
+    }
+    assert!(worst <= 1.01 * e0, "energy rose to {worst} J from {e0} J");
+}
+
+/// A 2 Hz leg-length oscillation of 0.15 rad in motor space, near the bounce frequency of
+/// ≈ 2 Hz (DESIGN §5: 200 N/m, 1.29 kg → 12.4 rad/s), makes the hopper leave the ground with
+/// at least 1 cm of foot clearance. Throughout, the rapier joints hold: the foot found from the
+/// link angles by FK sits where the shank's body puts it (within 1 mm).
+#[test]
+fn two_hertz_leg_oscillation_lifts_the_foot() {
+    let d = hopper();
+    let mut sim = HopperSim::new(&d);
+    let q0 = [sim.state().q_a[0], sim.state().q_a[1]];
+    let leg: TwoLink = d.leg.two_link();
+    let states = run(&mut sim, 10.0, hop(q0, 0.0));
+    let clearance = states
+        .iter()
+        .map(|s| s.foot[0].clearance)
+        .fold(0.0, f64::max);
+    assert!(clearance >= 0.01, "foot clearance only {clearance} m");
+    for s in &states {
+        let fk = leg.foot(Vec2::new(s.q_u[0], s.q_u[1]));
+        assert!(
+            (fk - s.foot[0].in_base).norm() < 1e-3,
+            "joint drift at t = {}",
+            s.t
+        );
+    }
+}
+
+/// During stance the foot's contact point does not slide more than 5 mm at μ = 0.8, hopping
+/// forwards with the leg swinging back as it lands (leg angle 0.1 rad half a period behind the
+/// leg length). The foot is a ball of radius r on the shank, so the contact point moves by
+/// Δx_centre + r Δθ_shank (a rolling ball's centre moves by −r Δθ with no slip).
+#[test]
+fn foot_does_not_slip_in_stance() {
+    let d = hopper();
+    assert_eq!(d.contact.friction, 0.8);
+    let r = d.body.foot_radius_m;
+    let mut sim = HopperSim::new(&d);
+    let q0 = [sim.state().q_a[0], sim.state().q_a[1]];
+    let states = run(&mut sim, 10.0, hop(q0, 0.1));
+    assert!(
+        states.last().unwrap().base.position[0] > 0.5,
+        "did not hop forwards"
+    );
+    let mut stances = 0;
+    let mut worst: f64 = 0.0;
+    let mut start: Option<&RobotState> = None;
+    for s in &states {
+        match (s.foot[0].contact, start) {
+            (true, None) => start = Some(s),
+            (true, Some(s0)) => {
+                let slip = (s.foot[0].in_world[0] - s0.foot[0].in_world[0])
+                    + r * (s.base.gamma + s.q_u[1] - s0.base.gamma - s0.q_u[1]);
+                worst = worst.max(slip.abs());
+            }
+            (false, Some(_)) => {
+                stances += 1;
+                start = None;
+            }
+            (false, None) => {}
+        }
+    }
+    assert!(stances >= 5, "only {stances} stance phases");
+    assert!(worst < 5e-3, "the foot slipped {worst} m in stance");
+}
+
+/// The biped under ESπ (table 4.2 gains) with its targets at the standing pose: it sinks onto
+/// its springs within the first half second, then stands for 10 s with its base height within
+/// 2 cm of where it settled, both feet down carrying its weight, 69 kg × 9.81 m/s² = 676.9 N.
+#[test]
+fn biped_stands_under_esp() {
+    let d = biped();
+    let mut sim = BipedSim::new(&d);
+    let start_height = sim.state().base.position[1];
+    let states = run(&mut sim, 10.5, |_| None);
+    let settled = states[499].base.position[1];
+    for s in &states[500..] {
+        let dz = s.base.position[1] - settled;
+        assert!(dz.abs() < 0.02, "base moved {dz} m at t = {}", s.t);
+        assert!(
+            s.foot[0].contact && s.foot[1].contact,
+            "a foot lifted at t = {}",
+            s.t
+        );
+    }
+    assert!(
+        start_height - settled < 0.05,
+        "sank {} m",
+        start_height - settled
+    );
+    let last = &states[states.len() - 1000..];
+    let load = last
+        .iter()
+        .map(|s| s.foot[0].force[1] + s.foot[1].force[1])
+        .sum::<f64>()
+        / 1000.0;
+    let weight = 69.0 * GRAVITY;
+    assert!((weight - 676.9).abs() < 0.1);
+    assert!(
+        (load / weight - 1.0).abs() < 0.02,
+        "feet carry {load} N of {weight} N"
+    );
+}
+
+/// The reported ground force is the one rapier applied: over any half second of hopping, the
+/// change of the bodies' momentum equals the impulse of the ground force less the weight,
+/// Δp = ∫ (f_ground − m g ẑ) dt, in both x (friction) and z (normal force).
+#[test]
+fn ground_force_accounts_for_the_momentum() {
+    let d = hopper();
+    let mut sim = HopperSim::new(&d);
+    let q0 = [sim.state().q_a[0], sim.state().q_a[1]];
+    let mut command = hop(q0, 0.1);
+    let weight = Vec2::new(0.0, sim.mass() * GRAVITY);
+    for _ in 0..12 {
+        let p0 = sim.momentum();
+        let mut impulse = Vec2::zeros();
+        for _ in 0..500 {
+            sim.command(&command(sim.state().t).unwrap());
+            let s = sim.step().unwrap();
+            impulse += (s.foot[0].force - weight) * 0.001;
+        }
+        let dp = sim.momentum() - p0;
+        assert!(
+            (dp - impulse).norm() < 1e-6,
+            "Δp {dp:?} vs impulse {impulse:?}"
+        );
+    }
+}
+
+/// The same commands give bit-identical states after 10 s.
+#[test]
+fn simulation_is_deterministic() {
+    let d = hopper();
+    let mut a = HopperSim::new(&d);
+    let mut b = HopperSim::new(&d);
+    let q0 = [a.state().q_a[0], a.state().q_a[1]];
+    let sa = run(&mut a, 10.0, hop(q0, 0.15));
+    let sb = run(&mut b, 10.0, hop(q0, 0.15));
+    assert_eq!(sa.last(), sb.last());
+    let bd = biped();
+    let mut a = BipedSim::new(&bd);
+    let mut b = BipedSim::new(&bd);
+    let q0 = a.state().q_u;
+    let mut sway_a = exercise::sway(q0, 0.1);
+    let mut sway_b = exercise::sway(q0, 0.1);
+    let sa = run(&mut a, 10.0, |t| Some(sway_a(t)));
+    let sb = run(&mut b, 10.0, |t| Some(sway_b(t)));
+    assert_eq!(sa.last(), sb.last());
+}
+
+/// A diverging simulation (here: a NaN target reaching the motor controller) is an error that
+/// names the tick and the quantity, never a panic or NaN handed on.
+#[test]
+fn divergence_is_an_error_not_a_panic() {
+    let mut sim = HopperSim::new(&hopper());
+    sim.step().unwrap();
+    let before = *sim.state();
+    sim.command(&RobotCommand::targets(&[f64::NAN, 0.0]));
+    match sim.step() {
+        Err(RobotError::Diverged {
+            tick,
+            quantity,
+            value,
+            ..
+        }) => {
+            assert_eq!(tick, 2);
+            assert_eq!(quantity, "q_a_1");
+            assert!(value.is_nan());
+        }
+        other => panic!("expected divergence, got {other:?}"),
+    }
+    assert_eq!(*sim.state(), before, "the last good state stays");
+}
