@@ -347,3 +347,24 @@ fn divergence_is_an_error_not_a_panic() {
     }
     assert_eq!(*sim.state(), before, "the last good state stays");
 }
+
+/// With the pitch γ unlocked the hopper is an inverted pendulum on its foot (the base's CoM
+/// sits above the hip, the knee behind): standing still, it tips over. It falls, it is not
+/// kicked: with a pendulum length of ≈ 0.2 m the time constant is √(0.2 / 9.81) = 0.14 s, and
+/// growing from an offset of ~1 cm to 0.3 rad takes ≈ 0.14 s × ln(30) ≈ 0.5 s.
+#[test]
+fn hopper_with_free_pitch_tips_over() {
+    let mut d = hopper();
+    d.body.gamma_locked = false;
+    let mut sim = HopperSim::new(&d);
+    let mut tipped_at = None;
+    for _ in 0..5000 {
+        let s = sim.step().expect("falls without diverging");
+        if s.base.gamma.abs() > 0.3 {
+            tipped_at = Some(s.t);
+            break;
+        }
+    }
+    let t = tipped_at.unwrap_or_else(|| panic!("γ stayed at {} rad", sim.state().base.gamma));
+    assert!(t > 0.2, "tipped within {t} s: a kick, not a fall");
+}
