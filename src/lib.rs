@@ -15,13 +15,19 @@
 //! - [`mapping`]: device position to joint targets (eq. 3.2–3.4, 4.1/4.2).
 //! - [`feedback`]: robot state to device force (eq. 3.5/3.6, 4.7–4.9) and the force clamp.
 //! - [`config`]: robot and device description files.
-//! - [`robot`]: names shared by the robots' legs.
+//! - [`robot`]: the robot interface and the simulated robots.
+//! - [`device`]: the device interface, its safety guard, virtual and shared-memory devices.
+//! - [`teleop`]: the control loop: clocks, the tick, statistics.
+//! - [`record`]: reading recordings.
 //!
 //! The `telerun` command itself (`src/main.rs`, `src/cli/`) is a thin binary over this
 //! library; it alone uses `anyhow`, the library's errors are `thiserror` enums.
 
 pub mod config;
+pub mod device;
 pub mod feedback;
 pub mod kinematics;
 pub mod mapping;
+pub mod record;
 pub mod robot;
+pub mod teleop;

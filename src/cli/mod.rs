@@ -2,6 +2,8 @@
 
 mod bench;
 mod map;
+mod robot_sim;
+mod run;
 
 use clap::{Parser, Subcommand};
 
@@ -20,6 +22,10 @@ enum Command {
     Map(map::Args),
     /// Print speed figures as JSON: the simulated robots' real-time factors.
     Bench(bench::Args),
+    /// Teleoperate without the web page: devices, loop and robot, statistics at the end.
+    Run(run::Args),
+    /// Run a simulated robot as a separate process, served over shared memory.
+    RobotSim(robot_sim::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -27,5 +33,7 @@ pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Map(args) => map::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Run(args) => run::run(args),
+        Command::RobotSim(args) => robot_sim::run(&args),
     }
 }

@@ -41,6 +41,10 @@ pub struct DeviceDescription {
     /// Age of the newest sample beyond which the device counts as lost (force to zero, robot
     /// holds its target), s.
     pub stale_timeout_s: f64,
+    /// The handle's effective moving mass, kg (the virtual device simulates it).
+    pub handle_mass_kg: f64,
+    /// The handle's own damping, N s/m.
+    pub handle_damping_n_s_per_m: f64,
 }
 
 impl DeviceDescription {
@@ -72,6 +76,8 @@ impl DeviceDescription {
         c.positive("rated_force_n", d.rated_force_n)?;
         c.positive("nominal_rate_hz", d.nominal_rate_hz)?;
         c.positive("stale_timeout_s", d.stale_timeout_s)?;
+        c.positive("handle_mass_kg", d.handle_mass_kg)?;
+        c.non_negative("handle_damping_n_s_per_m", d.handle_damping_n_s_per_m)?;
         c.require(
             d.stale_timeout_s * d.nominal_rate_hz >= 1.0,
             "stale_timeout_s",

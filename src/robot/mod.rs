@@ -6,6 +6,7 @@
 //! simulated robots live in [`sim`]; an external robot over shared memory implements the same
 //! trait. Everything here is fixed-size and `Copy`: a step allocates nothing.
 
+pub mod shm;
 pub mod sim;
 
 use serde::{Deserialize, Serialize};
@@ -150,6 +151,15 @@ pub enum RobotError {
         quantity: &'static str,
         /// Its value.
         value: f64,
+    },
+    /// An external robot did not answer a command in time (it may be restarting: the loop
+    /// holds, sends no force and tries again next tick).
+    #[error("the external robot did not answer command {seq} within {waited:?}")]
+    Unresponsive {
+        /// The command's seq.
+        seq: u64,
+        /// How long the loop waited.
+        waited: std::time::Duration,
     },
 }
 

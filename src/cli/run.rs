@@ -1,0 +1,353 @@
+//! `telerun run`: teleoperation without the web page.
+//!
+//! The loop runs on its own OS thread (real-time scheduling when the system grants it, on the
+//! wall clock); this thread drains the sample queue, waits for the end (`--seconds`, SIGINT or
+//! SIGTERM) and prints the statistics — with `--json`, one JSON object on stdout instead:
+//! `{"robot", "clock", "stats": {…}, "distance_m", "mean_velocity_last_half_m_s", "stale_samples",
+//! "rejected_samples", "error"}`.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{bail, Context};
+use iceoryx2::prelude::{ipc, Node};
+use serde::Serialize;
+use telerun::config::robot::RobotKind;
+use telerun::config::{DeviceDescription, RobotDescription};
+use telerun::device::operator::{Operator, Replay, Script};
+use telerun::device::shm::{self, PoseEvent, ShmDevice};
+use telerun::device::virtual_device::{Hand, VirtualDevice};
+use telerun::device::Device;
+use telerun::robot::shm::ShmRobot;
+use telerun::robot::sim::simulate;
+use telerun::robot::{Robot, RobotCommand, Side};
+use telerun::teleop::clock::{prepare_realtime_thread, Clock, DeviceClock, SimClock, WallClock};
+use telerun::teleop::runner::{Loop, RunOutcome};
+use telerun::teleop::sample::SampleQueue;
+use telerun::teleop::stats::{LiveStats, LoopReport};
+use telerun::teleop::tick::Teleop;
+
+/// Arguments of `telerun run`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Args {
+    /// Robot description: a name in robots/ (hopper, biped) or a path.
+    #[arg(long, default_value = "hopper")]
+    robot: String,
+    /// A device: `virtual` or `shm:NAME` (services telerun/device/NAME/…). Repeat it for the
+    /// biped, left foot first; one `virtual` per leg when not given.
+    #[arg(long = "device")]
+    devices: Vec<String>,
+    /// The device model (workspace, rated force, timeout): omega3, falcon, virtual or a path;
+    /// the robot's default device when not given.
+    #[arg(long)]
+    device_model: Option<String>,
+    /// What moves a virtual device: `script` (the robot's periodic preset) or `file:PATH`
+    /// (the device track of a recording).
+    #[arg(long, default_value = "script")]
+    operator: String,
+    /// Run for this long (loop time), s; without it the wall and device clocks run until
+    /// SIGINT.
+    #[arg(long)]
+    seconds: Option<f64>,
+    /// Loop rate, Hz (the robot's control rate when not given).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// What drives the ticks: `wall` (real time), `sim` (as fast as it computes) or `device`
+    /// (one tick per pose of the first shm device).
+    #[arg(long, default_value = "wall", value_parser = ["wall", "sim", "device"])]
+    clock: String,
+    /// The robot: `sim` (in this process) or `shm:NAME` (served by `telerun robot-sim --name NAME`).
+    #[arg(long, default_value = "sim")]
+    robot_backend: String,
+    /// Print one JSON object at the end instead of the text statistics.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct Summary {
+    robot: String,
+    clock: String,
+    stats: LoopReport,
+    distance_m: f64,
+    mean_velocity_last_half_m_s: f64,
+    stale_samples: u64,
+    rejected_samples: u64,
+    error: Option<String>,
+}
+
+enum DeviceSpec {
+    Virtual,
+    Shm(String),
+}
+
+fn parse_device(text: &str) -> anyhow::Result<DeviceSpec> {
+    match text.split_once(':') {
+        None if text == "virtual" => Ok(DeviceSpec::Virtual),
+        Some(("shm", name)) if !name.is_empty() => Ok(DeviceSpec::Shm(name.to_string())),
+        _ => bail!("--device `{text}`: expected `virtual` or `shm:NAME`"),
+    }
+}
+
+fn operator(
+    spec: &str,
+    kind: RobotKind,
+    side: Side,
+    index: usize,
+) -> anyhow::Result<Box<dyn Operator>> {
+    match spec.split_once(':') {
+        None if spec == "script" => Ok(Box::new(Script::preset(kind, side))),
+        Some(("file", path)) => Ok(Box::new(
+            Replay::from_recording(&PathBuf::from(path), index)
+                .with_context(|| format!("--operator {spec}"))?,
+        )),
+        _ => bail!("--operator `{spec}`: expected `script` or `file:PATH`"),
+    }
+}
+
+fn kind(robot: &RobotDescription) -> RobotKind {
+    match robot {
+        RobotDescription::Hopper(_) => RobotKind::Hopper,
+        RobotDescription::Biped(_) => RobotKind::Biped,
+    }
+}
+
+/// What the loop thread needs to build the loop.
+struct Plan {
+    args: Args,
+    robot: RobotDescription,
+    model: DeviceDescription,
+    specs: Vec<DeviceSpec>,
+    rate: f64,
+    queue: Arc<SampleQueue>,
+    stop: Arc<AtomicBool>,
+    live: Arc<LiveStats>,
+}
+
+impl Plan {
+    fn needs_shm(&self) -> bool {
+        self.specs.iter().any(|s| matches!(s, DeviceSpec::Shm(_)))
+            || self.args.robot_backend.starts_with("shm:")
+    }
+}
+
+/// Builds the loop on the loop thread (iceoryx2 ports stay on the thread that made them).
+fn build(plan: Plan, node: Option<&Node<ipc::Service>>) -> anyhow::Result<Loop> {
+    let Plan {
+        args,
+        robot,
+        model,
+        specs,
+        rate,
+        queue,
+        stop,
+        live,
+    } = plan;
+    let node = || node.context("no iceoryx2 node");
+    let (args, robot, model) = (&args, &robot, &model);
+    let mut devices: Vec<Box<dyn Device>> = Vec::new();
+    for (i, spec) in specs.iter().enumerate() {
+        let side = if i == 0 { Side::Left } else { Side::Right };
+        devices.push(match spec {
+            DeviceSpec::Virtual => Box::new(VirtualDevice::new(
+                model,
+                operator(&args.operator, kind(robot), side, i)?,
+                Hand::default(),
+                1.0 / rate,
+            )),
+            DeviceSpec::Shm(name) => Box::new(ShmDevice::open(node()?, name)?),
+        });
+    }
+    let robot_box: Box<dyn Robot> = match args.robot_backend.split_once(':') {
+        None if args.robot_backend == "sim" => simulate(robot),
+        Some(("shm", name)) if !name.is_empty() => {
+            // Lockstep on the sim clock may wait long; in real time a tick waits one period.
+            let step_timeout = if args.clock == "sim" {
+                Duration::from_secs(1)
+            } else {
+                Duration::from_secs_f64(1.0 / rate)
+            };
+            let first = Duration::from_secs(5);
+            Box::new(ShmRobot::connect(
+                node()?,
+                name,
+                1.0 / rate,
+                first,
+                step_timeout,
+            )?)
+        }
+        _ => bail!(
+            "--robot-backend `{}`: expected `sim` or `shm:NAME`",
+            args.robot_backend
+        ),
+    };
+    let clock: Box<dyn Clock> = match args.clock.as_str() {
+        "sim" => Box::new(SimClock::new(rate)),
+        "device" => {
+            let Some(DeviceSpec::Shm(name)) = specs.first() else {
+                bail!("--clock device needs a first device `shm:NAME`");
+            };
+            let timeout = Duration::from_secs_f64(model.stale_timeout_s);
+            Box::new(DeviceClock::new(
+                PoseEvent::open(node()?, name)?,
+                rate,
+                timeout,
+            ))
+        }
+        _ => Box::new(WallClock::new(rate)),
+    };
+    let models = vec![model.clone(); specs.len()];
+    let start = RobotCommand {
+        q_d: robot_box.state().q_a,
+        enabled: true,
+    };
+    let start = match robot {
+        RobotDescription::Hopper(_) => start,
+        RobotDescription::Biped(_) => RobotCommand::targets(&robot_box.state().q_u),
+    };
+    let teleop = Teleop::new(robot, &models, start)?;
+    let max_ticks = args.seconds.map(|s| (s * rate).round() as u64);
+    Ok(Loop {
+        teleop,
+        devices,
+        robot: robot_box,
+        clock,
+        queue: Some(queue),
+        stop,
+        live,
+        max_ticks,
+    })
+}
+
+/// Runs `telerun run`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let robot = RobotDescription::load(&args.robot)?;
+    let model = DeviceDescription::load(
+        args.device_model
+            .as_deref()
+            .unwrap_or(robot.default_device()),
+    )?;
+    let legs = match robot {
+        RobotDescription::Hopper(_) => 1,
+        RobotDescription::Biped(_) => 2,
+    };
+    let specs = if args.devices.is_empty() {
+        (0..legs).map(|_| DeviceSpec::Virtual).collect()
+    } else {
+        args.devices
+            .iter()
+            .map(|d| parse_device(d))
+            .collect::<anyhow::Result<Vec<_>>>()?
+    };
+    if specs.len() != legs {
+        bail!(
+            "the {} needs {legs} --device (one per leg), {} given",
+            robot.name(),
+            specs.len()
+        );
+    }
+    let rate = args.rate.unwrap_or(match &robot {
+        RobotDescription::Hopper(d) => d.control_rate_hz,
+        RobotDescription::Biped(d) => d.control_rate_hz,
+    });
+    if !(rate.is_finite() && rate > 0.0 && rate <= 10_000.0) {
+        bail!("--rate {rate}: must lie in (0, 10000] Hz");
+    }
+    if args.clock == "sim" && args.seconds.is_none() {
+        bail!("--clock sim needs --seconds (it runs as fast as it computes)");
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&stop))
+            .context("installing signal handlers")?;
+    }
+    let queue = Arc::new(SampleQueue::new(4096));
+    let wall = args.clock == "wall";
+    let plan = Plan {
+        args: args.clone(),
+        robot: robot.clone(),
+        model,
+        specs,
+        rate,
+        queue: Arc::clone(&queue),
+        stop,
+        live: Arc::new(LiveStats::default()),
+    };
+    let loop_thread = std::thread::Builder::new()
+        .name("telerun-loop".into())
+        .spawn(move || -> anyhow::Result<RunOutcome> {
+            let node = if plan.needs_shm() || plan.args.clock == "device" {
+                Some(shm::node()?)
+            } else {
+                None
+            };
+            let l = build(plan, node.as_ref())?;
+            if wall {
+                prepare_realtime_thread();
+            }
+            Ok(l.run())
+        })
+        .context("starting the loop thread")?;
+    let mut track: Vec<(f64, f64)> = Vec::new();
+    while !loop_thread.is_finished() {
+        while let Some(sample) = queue.pop() {
+            track.push((sample.t, sample.robot.base.position[0]));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    while let Some(sample) = queue.pop() {
+        track.push((sample.t, sample.robot.base.position[0]));
+    }
+    let outcome = loop_thread
+        .join()
+        .map_err(|_| anyhow::anyhow!("the loop thread panicked"))??;
+    let summary = summarise(&args, &robot, outcome, &track);
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        println!("{}", summary.stats);
+        println!(
+            "distance {:.3} m, mean velocity over the last half {:.3} m/s",
+            summary.distance_m, summary.mean_velocity_last_half_m_s
+        );
+    }
+    match summary.error {
+        Some(e) => bail!("the loop stopped: {e}"),
+        None => Ok(()),
+    }
+}
+
+fn summarise(
+    args: &Args,
+    robot: &RobotDescription,
+    outcome: RunOutcome,
+    track: &[(f64, f64)],
+) -> Summary {
+    let (first, last) = (track.first().copied(), track.last().copied());
+    let distance = match (first, last) {
+        (Some(a), Some(b)) => b.1 - a.1,
+        _ => 0.0,
+    };
+    let velocity = last
+        .and_then(|(t_end, x_end)| {
+            let half = t_end / 2.0;
+            track
+                .iter()
+                .find(|(t, _)| *t >= half)
+                .filter(|(t, _)| t_end > *t)
+                .map(|(t, x)| (x_end - x) / (t_end - t))
+        })
+        .unwrap_or(0.0);
+    Summary {
+        robot: robot.name().to_string(),
+        clock: args.clock.clone(),
+        stale_samples: outcome.report.stale_samples,
+        rejected_samples: outcome.report.rejected_samples,
+        stats: outcome.report,
+        distance_m: distance,
+        mean_velocity_last_half_m_s: velocity,
+        error: outcome.error.map(|e| e.to_string()),
+    }
+}

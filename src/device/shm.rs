@@ -1,0 +1,238 @@
+//! Shared-memory endpoints over iceoryx2: the device a bridge process serves
+//! ([`ShmDevice`]), and the iceoryx2 node and error type the external robot shares.
+//! The wire format is in [`super::wire`].
+
+use std::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{
+    ipc, set_log_level, LogLevel, Node, NodeBuilder, ServiceName, SignalHandlingMode, ZeroCopySend,
+};
+
+use super::wire::{device_force_service, device_pose_service, DeviceForce, DevicePose};
+use super::{Device, DeviceSample, ForceCommand};
+use crate::teleop::clock::monotonic_ns;
+
+/// Why a shared-memory endpoint could not be set up.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ShmError {
+    /// The iceoryx2 node could not be created.
+    #[error("iceoryx2 node: {0}")]
+    Node(String),
+    /// A service could not be opened or created (a peer with incompatible settings or
+    /// payload type, or a bad name).
+    #[error("service `{service}`: {message}")]
+    Service {
+        /// The service name.
+        service: String,
+        /// iceoryx2's reason.
+        message: String,
+    },
+    /// A publisher, subscriber, notifier or listener could not be created.
+    #[error("service `{service}`: cannot create its {port}: {message}")]
+    Port {
+        /// The service name.
+        service: String,
+        /// Which port.
+        port: &'static str,
+        /// iceoryx2's reason.
+        message: String,
+    },
+}
+
+/// The iceoryx2 node of this process. Signal handling is left to telerun (SIGINT stops the
+/// loop cleanly), and iceoryx2's "no config file" notice is silenced.
+pub fn node() -> Result<Node<ipc::Service>, ShmError> {
+    set_log_level(LogLevel::Error);
+    NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| ShmError::Node(format!("{e:?}")))
+}
+
+fn service_name(service: &str) -> Result<ServiceName, ShmError> {
+    ServiceName::new(service).map_err(|e| ShmError::Service {
+        service: service.to_string(),
+        message: format!("{e:?}"),
+    })
+}
+
+/// A subscriber on `service`, with iceoryx2's default settings.
+pub fn subscriber<T: ZeroCopySend + std::fmt::Debug + 'static>(
+    node: &Node<ipc::Service>,
+    service: &str,
+) -> Result<Subscriber<ipc::Service, T, ()>, ShmError> {
+    let factory = node
+        .service_builder(&service_name(service)?)
+        .publish_subscribe::<T>()
+        .open_or_create()
+        .map_err(|e| ShmError::Service {
+            service: service.to_string(),
+            message: format!("{e:?}"),
+        })?;
+    factory
+        .subscriber_builder()
+        .create()
+        .map_err(|e| ShmError::Port {
+            service: service.to_string(),
+            port: "subscriber",
+            message: format!("{e:?}"),
+        })
+}
+
+/// A publisher on `service`, with iceoryx2's default settings.
+pub fn publisher<T: ZeroCopySend + std::fmt::Debug + 'static>(
+    node: &Node<ipc::Service>,
+    service: &str,
+) -> Result<Publisher<ipc::Service, T, ()>, ShmError> {
+    let factory = node
+        .service_builder(&service_name(service)?)
+        .publish_subscribe::<T>()
+        .open_or_create()
+        .map_err(|e| ShmError::Service {
+            service: service.to_string(),
+            message: format!("{e:?}"),
+        })?;
+    factory
+        .publisher_builder()
+        .create()
+        .map_err(|e| ShmError::Port {
+            service: service.to_string(),
+            port: "publisher",
+            message: format!("{e:?}"),
+        })
+}
+
+/// A listener on the event service `service`.
+pub fn listener(
+    node: &Node<ipc::Service>,
+    service: &str,
+) -> Result<Listener<ipc::Service>, ShmError> {
+    let factory = node
+        .service_builder(&service_name(service)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| ShmError::Service {
+            service: service.to_string(),
+            message: format!("{e:?}"),
+        })?;
+    factory
+        .listener_builder()
+        .create()
+        .map_err(|e| ShmError::Port {
+            service: service.to_string(),
+            port: "listener",
+            message: format!("{e:?}"),
+        })
+}
+
+/// A notifier on the event service `service`.
+pub fn notifier(
+    node: &Node<ipc::Service>,
+    service: &str,
+) -> Result<Notifier<ipc::Service>, ShmError> {
+    let factory = node
+        .service_builder(&service_name(service)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| ShmError::Service {
+            service: service.to_string(),
+            message: format!("{e:?}"),
+        })?;
+    factory
+        .notifier_builder()
+        .create()
+        .map_err(|e| ShmError::Port {
+            service: service.to_string(),
+            port: "notifier",
+            message: format!("{e:?}"),
+        })
+}
+
+/// A device served by a bridge process: poses in, forces out.
+pub struct ShmDevice {
+    poses: Subscriber<ipc::Service, DevicePose, ()>,
+    forces: Publisher<ipc::Service, DeviceForce, ()>,
+    seq: u64,
+    /// Transport errors on receive or send (counted, never fatal: the guard sees staleness).
+    pub errors: u64,
+}
+
+impl ShmDevice {
+    /// Opens (or creates) device `name`'s services.
+    pub fn open(node: &Node<ipc::Service>, name: &str) -> Result<Self, ShmError> {
+        Ok(Self {
+            poses: subscriber(node, &device_pose_service(name))?,
+            forces: publisher(node, &device_force_service(name))?,
+            seq: 0,
+            errors: 0,
+        })
+    }
+}
+
+impl Device for ShmDevice {
+    fn poll(&mut self) -> Option<DeviceSample> {
+        let mut newest = None;
+        loop {
+            match self.poses.receive() {
+                Ok(Some(sample)) => {
+                    let p: &DevicePose = &sample;
+                    newest = Some(DeviceSample {
+                        seq: p.seq,
+                        stamp_ns: p.stamp_ns,
+                        position: p.position.into(),
+                        velocity: p.velocity.into(),
+                        buttons: p.buttons,
+                    });
+                }
+                Ok(None) => return newest,
+                Err(_) => {
+                    self.errors += 1;
+                    return newest;
+                }
+            }
+        }
+    }
+
+    fn send(&mut self, command: &ForceCommand) {
+        self.seq += 1;
+        let force = if command.enable {
+            command.force.into()
+        } else {
+            [0.0; 3]
+        };
+        let payload = DeviceForce {
+            seq: self.seq,
+            pose_seq: command.pose_seq,
+            stamp_ns: monotonic_ns(),
+            force,
+            enable: u32::from(command.enable),
+            reserved: 0,
+        };
+        if self.forces.send_copy(payload).is_err() {
+            self.errors += 1;
+        }
+    }
+}
+
+/// Waits on a device's pose event: the device clock's wake-up.
+pub struct PoseEvent {
+    listener: Listener<ipc::Service>,
+}
+
+impl PoseEvent {
+    /// Listens to device `name`'s pose event.
+    pub fn open(node: &Node<ipc::Service>, name: &str) -> Result<Self, ShmError> {
+        Ok(Self {
+            listener: listener(node, &device_pose_service(name))?,
+        })
+    }
+
+    /// Blocks until the bridge announces a pose or `timeout` passes; true if it did.
+    pub fn wait(&self, timeout: Duration) -> bool {
+        matches!(self.listener.timed_wait(|_| {}, timeout), Ok(n) if n > 0)
+    }
+}

@@ -1,0 +1,242 @@
+//! The shared-memory protocol (iceoryx2 publish-subscribe and events) between telerun and the
+//! processes beside it: device bridges and external robots. Version 1.
+//!
+//! Every payload is `#[repr(C)]`, native endianness, no padding holes, with an iceoryx2 type
+//! name so that a C or Python peer can match it (`devices/README.md` has the C header and a
+//! Python bridge). Times are `CLOCK_MONOTONIC` nanoseconds, positions m, forces N, angles rad.
+//!
+//! Devices (`NAME` as in `--device shm:NAME`):
+//!
+//! | service                       | pattern        | payload       | direction         |
+//! |-------------------------------|----------------|---------------|-------------------|
+//! | `telerun/device/NAME/pose`    | publish-subscribe | [`DevicePose`] | bridge → telerun |
+//! | `telerun/device/NAME/pose`    | event          | —             | bridge → telerun: "a pose was published" (drives `--clock device`) |
+//! | `telerun/device/NAME/force`   | publish-subscribe | [`DeviceForce`] | telerun → bridge |
+//!
+//! ```text
+//! DevicePose  (72 bytes)  u64 seq | u64 stamp_ns | f64 position[3] | f64 velocity[3] | u32 buttons | u32 flags
+//! DeviceForce (56 bytes)  u64 seq | u64 pose_seq | u64 stamp_ns | f64 force[3] | u32 enable | u32 reserved
+//! ```
+//!
+//! `pose_seq` is the `seq` of the newest pose the force answers (round-trip measurement);
+//! `enable` = 0 means "no force": the bridge must command zero. The device services keep
+//! iceoryx2's default settings, so a bridge that opens them with defaults connects.
+//!
+//! External robots (`NAME` as in `--robot-backend shm:NAME`, served by `telerun robot-sim`):
+//!
+//! | service                       | pattern        | payload          | direction        |
+//! |-------------------------------|----------------|------------------|------------------|
+//! | `telerun/robot/NAME/command`  | publish-subscribe + event | [`RobotCommandMsg`] | telerun → robot |
+//! | `telerun/robot/NAME/state`    | publish-subscribe + event | [`RobotStateMsg`]   | robot → telerun |
+//!
+//! ```text
+//! RobotCommandMsg (64 bytes)  u64 seq | f64 q_d[6] | u32 enabled | u32 joints
+//! RobotStateMsg  (480 bytes)  u64 seq (the command it answers) | f64 t | u32 joints | u32 feet |
+//!                             f64 q_a[6] | qd_a[6] | q_u[6] | qd_u[6] | tau_j[6] |
+//!                             f64 base[6] (x, z, vx, vz, gamma, gamma_rate) |
+//!                             f64 foot[2][8] (contact, fx, fz, x_B, z_B, x_W, z_W, clearance) |
+//!                             f64 com[4] (x_W, z_W, x_B, z_B) | u64 status (0 ok, 1 diverged)
+//! ```
+//!
+//! The robot steps once per command and answers with the state after the step.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::kinematics::Vec2;
+use crate::robot::{BaseState, FootState, RobotCommand, RobotState, MAX_JOINTS};
+
+/// A device pose, bridge → telerun.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("DevicePose")]
+#[repr(C)]
+pub struct DevicePose {
+    /// Increments by one per pose.
+    pub seq: u64,
+    /// When the pose was read, CLOCK_MONOTONIC ns.
+    pub stamp_ns: u64,
+    /// x_do in Ω, m.
+    pub position: [f64; 3],
+    /// ẋ_do in Ω, m/s.
+    pub velocity: [f64; 3],
+    /// Button bits (device specific).
+    pub buttons: u32,
+    /// Reserved flags, 0.
+    pub flags: u32,
+}
+
+/// A force command, telerun → bridge.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("DeviceForce")]
+#[repr(C)]
+pub struct DeviceForce {
+    /// Increments by one per force.
+    pub seq: u64,
+    /// The seq of the newest pose this force answers.
+    pub pose_seq: u64,
+    /// When the force was computed, CLOCK_MONOTONIC ns.
+    pub stamp_ns: u64,
+    /// f_Ω, N: finite and within the device's rated force.
+    pub force: [f64; 3],
+    /// 1: apply `force`; 0: command zero force.
+    pub enable: u32,
+    /// 0.
+    pub reserved: u32,
+}
+
+/// A robot command, telerun → robot.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("RobotCommand")]
+#[repr(C)]
+pub struct RobotCommandMsg {
+    /// Increments by one per command; the state answering it carries the same seq.
+    pub seq: u64,
+    /// Targets, rad (see [`RobotCommand`]).
+    pub q_d: [f64; MAX_JOINTS],
+    /// 1: motors powered.
+    pub enabled: u32,
+    /// Number of valid targets.
+    pub joints: u32,
+}
+
+/// A robot state, robot → telerun.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("RobotState")]
+#[repr(C)]
+pub struct RobotStateMsg {
+    /// The seq of the command this state answers.
+    pub seq: u64,
+    /// Robot time, s.
+    pub t: f64,
+    /// Valid joints.
+    pub joints: u32,
+    /// Valid feet.
+    pub feet: u32,
+    /// q_a, rad.
+    pub q_a: [f64; MAX_JOINTS],
+    /// q̇_a, rad/s.
+    pub qd_a: [f64; MAX_JOINTS],
+    /// q_u, rad.
+    pub q_u: [f64; MAX_JOINTS],
+    /// q̇_u, rad/s.
+    pub qd_u: [f64; MAX_JOINTS],
+    /// τ_j, N m.
+    pub tau_j: [f64; MAX_JOINTS],
+    /// x, z, vx, vz, γ, γ̇ of the base in W.
+    pub base: [f64; 6],
+    /// Per foot: contact (0/1), f_x, f_z, x and z in B, x and z in W, clearance.
+    pub foot: [[f64; 8]; 2],
+    /// CoM x, z in W, then in B.
+    pub com: [f64; 4],
+    /// 0: ok; 1: the robot diverged or faulted.
+    pub status: u64,
+}
+
+impl RobotCommandMsg {
+    /// The message for `command`.
+    pub fn new(seq: u64, command: &RobotCommand, joints: usize) -> Self {
+        Self {
+            seq,
+            q_d: command.q_d,
+            enabled: u32::from(command.enabled),
+            joints: joints as u32,
+        }
+    }
+
+    /// The command it carries.
+    pub fn command(&self) -> RobotCommand {
+        RobotCommand {
+            q_d: self.q_d,
+            enabled: self.enabled != 0,
+        }
+    }
+}
+
+impl RobotStateMsg {
+    /// The message for `state`, answering command `seq`.
+    pub fn new(seq: u64, s: &RobotState, status: u64) -> Self {
+        let b = &s.base;
+        Self {
+            seq,
+            t: s.t,
+            joints: s.joints as u32,
+            feet: s.feet as u32,
+            q_a: s.q_a,
+            qd_a: s.qd_a,
+            q_u: s.q_u,
+            qd_u: s.qd_u,
+            tau_j: s.tau_j,
+            base: [
+                b.position[0],
+                b.position[1],
+                b.velocity[0],
+                b.velocity[1],
+                b.gamma,
+                b.gamma_rate,
+            ],
+            foot: s.foot.map(|f| {
+                [
+                    f64::from(u8::from(f.contact)),
+                    f.force[0],
+                    f.force[1],
+                    f.in_base[0],
+                    f.in_base[1],
+                    f.in_world[0],
+                    f.in_world[1],
+                    f.clearance,
+                ]
+            }),
+            com: [s.com[0], s.com[1], s.com_in_base[0], s.com_in_base[1]],
+            status,
+        }
+    }
+
+    /// The state it carries.
+    pub fn state(&self) -> RobotState {
+        let b = &self.base;
+        RobotState {
+            t: self.t,
+            joints: (self.joints as usize).min(MAX_JOINTS),
+            q_a: self.q_a,
+            qd_a: self.qd_a,
+            q_u: self.q_u,
+            qd_u: self.qd_u,
+            tau_j: self.tau_j,
+            base: BaseState {
+                position: Vec2::new(b[0], b[1]),
+                velocity: Vec2::new(b[2], b[3]),
+                gamma: b[4],
+                gamma_rate: b[5],
+            },
+            feet: (self.feet as usize).min(2),
+            foot: self.foot.map(|f| FootState {
+                contact: f[0] != 0.0,
+                force: Vec2::new(f[1], f[2]),
+                in_base: Vec2::new(f[3], f[4]),
+                in_world: Vec2::new(f[5], f[6]),
+                clearance: f[7],
+            }),
+            com: Vec2::new(self.com[0], self.com[1]),
+            com_in_base: Vec2::new(self.com[2], self.com[3]),
+        }
+    }
+}
+
+/// The service names of device `name`.
+pub fn device_pose_service(name: &str) -> String {
+    format!("telerun/device/{name}/pose")
+}
+
+/// The force service of device `name`.
+pub fn device_force_service(name: &str) -> String {
+    format!("telerun/device/{name}/force")
+}
+
+/// The command service of external robot `name`.
+pub fn robot_command_service(name: &str) -> String {
+    format!("telerun/robot/{name}/command")
+}
+
+/// The state service of external robot `name`.
+pub fn robot_state_service(name: &str) -> String {
+    format!("telerun/robot/{name}/state")
+}

@@ -1,0 +1,116 @@
+//! A tolerant reader of recording CSV files: a header row of column names, then rows of
+//! numbers. A last row without its newline (a recorder killed mid-write) is dropped and
+//! reported in [`Columns::truncated`]; any other bad value is an error naming the line and
+//! column. Files
+//! from other tools read the same way: only the wanted columns must exist.
+
+use std::path::Path;
+
+/// Why a recording could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// The file could not be read.
+    #[error("{path}: cannot read: {error}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        error: std::io::Error,
+    },
+    /// A wanted column is not in the header.
+    #[error("{path}: no column `{column}` in the header")]
+    MissingColumn {
+        /// The file.
+        path: String,
+        /// The column.
+        column: String,
+    },
+    /// A value is not a number.
+    #[error("{path}: line {line}, column `{column}`: `{text}` is not a number")]
+    BadValue {
+        /// The file.
+        path: String,
+        /// 1-based line number.
+        line: usize,
+        /// The column.
+        column: String,
+        /// What stood there.
+        text: String,
+    },
+    /// The file has a header but no whole row.
+    #[error("{path}: no data rows")]
+    Empty {
+        /// The file.
+        path: String,
+    },
+}
+
+/// The wanted columns of a recording, in the order asked for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Columns {
+    /// One vector per wanted column, all of the same length.
+    pub columns: Vec<Vec<f64>>,
+    /// Whether a cut last row was dropped.
+    pub truncated: bool,
+}
+
+impl Columns {
+    /// Reads the columns `wanted` of the CSV file at `path`.
+    pub fn read(path: &Path, wanted: &[&str]) -> Result<Self, ReadError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|error| ReadError::Io {
+            path: name.clone(),
+            error,
+        })?;
+        Self::parse(&name, &text, wanted)
+    }
+
+    /// Parses CSV `text` (named `name` in errors).
+    pub fn parse(name: &str, text: &str, wanted: &[&str]) -> Result<Self, ReadError> {
+        let mut lines = text.lines().enumerate();
+        let header: Vec<&str> = lines
+            .next()
+            .map(|(_, h)| h.split(',').map(str::trim).collect())
+            .unwrap_or_default();
+        let index = wanted
+            .iter()
+            .map(|w| {
+                header
+                    .iter()
+                    .position(|h| h == w)
+                    .ok_or_else(|| ReadError::MissingColumn {
+                        path: name.to_string(),
+                        column: (*w).to_string(),
+                    })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let ends_cleanly = text.ends_with('\n');
+        let rows: Vec<(usize, &str)> = lines.filter(|(_, l)| !l.trim().is_empty()).collect();
+        let mut columns = vec![Vec::with_capacity(rows.len()); wanted.len()];
+        let mut truncated = false;
+        for (k, (line, row)) in rows.iter().enumerate() {
+            // The recorder ends every row with a newline: a last row without one was cut.
+            if k + 1 == rows.len() && !ends_cleanly {
+                truncated = true;
+                continue;
+            }
+            let fields: Vec<&str> = row.split(',').map(str::trim).collect();
+            for (column, &i) in columns.iter_mut().zip(&index) {
+                let text = fields.get(i).copied().unwrap_or("");
+                let value = text.parse::<f64>().map_err(|_| ReadError::BadValue {
+                    path: name.to_string(),
+                    line: line + 1,
+                    column: header[i].to_string(),
+                    text: text.to_string(),
+                })?;
+                column.push(value);
+            }
+        }
+        if columns.first().is_none_or(Vec::is_empty) {
+            return Err(ReadError::Empty {
+                path: name.to_string(),
+            });
+        }
+        Ok(Self { columns, truncated })
+    }
+}

@@ -1,0 +1,4 @@
+//! Recordings: reading them back (the recorder and the rerun logger join this module with the
+//! demonstrations issue).
+
+pub mod csv;

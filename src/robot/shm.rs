@@ -1,0 +1,175 @@
+//! External robots over iceoryx2 (wire format in [`crate::device::wire`]): [`ShmRobot`] is the
+//! loop's side, behind the same [`Robot`] trait as the simulators; [`serve`] is the robot's
+//! side, which `telerun robot-sim` runs around a simulator (a real robot's bridge would do the
+//! same around its hardware).
+//!
+//! Lockstep: the robot steps once per command and answers with the state after the step,
+//! carrying the command's seq. A command with `joints = 0` is a query: the robot answers with
+//! its state without stepping (the loop reads the start pose this way).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{ipc, Node};
+
+use super::{Robot, RobotCommand, RobotError, RobotState};
+use crate::device::shm::{listener, notifier, publisher, subscriber, ShmError};
+use crate::device::wire::{
+    robot_command_service, robot_state_service, RobotCommandMsg, RobotStateMsg,
+};
+
+/// The loop's handle on an external robot.
+pub struct ShmRobot {
+    commands: Publisher<ipc::Service, RobotCommandMsg, ()>,
+    command_event: Notifier<ipc::Service>,
+    states: Subscriber<ipc::Service, RobotStateMsg, ()>,
+    state_event: Listener<ipc::Service>,
+    seq: u64,
+    command: RobotCommand,
+    state: RobotState,
+    period: f64,
+    step_timeout: Duration,
+}
+
+impl ShmRobot {
+    /// Connects to robot `name`, waiting up to `first` for it to answer a query; each later
+    /// step waits up to `step_timeout` for the answer.
+    pub fn connect(
+        node: &Node<ipc::Service>,
+        name: &str,
+        period: f64,
+        first: Duration,
+        step_timeout: Duration,
+    ) -> Result<Self, ShmError> {
+        let command_service = robot_command_service(name);
+        let state_service = robot_state_service(name);
+        let mut robot = Self {
+            commands: publisher(node, &command_service)?,
+            command_event: notifier(node, &command_service)?,
+            states: subscriber(node, &state_service)?,
+            state_event: listener(node, &state_service)?,
+            seq: 0,
+            command: RobotCommand::targets(&[]),
+            state: RobotState::default(),
+            period,
+            step_timeout: first,
+        };
+        let answer = robot.exchange(0);
+        robot.step_timeout = step_timeout;
+        match answer {
+            Some(state) => {
+                robot.state = state.state();
+                robot.command = RobotCommand::targets(&robot.state.q_a[..robot.state.joints]);
+                Ok(robot)
+            }
+            None => Err(ShmError::Service {
+                service: state_service,
+                message: format!("robot `{name}` did not answer within {first:?}"),
+            }),
+        }
+    }
+
+    /// Sends the current command (or a query, `joints` = 0) and waits for its answer.
+    fn exchange(&mut self, joints: u32) -> Option<RobotStateMsg> {
+        self.seq += 1;
+        let mut message = RobotCommandMsg::new(self.seq, &self.command, joints as usize);
+        message.joints = joints;
+        if self.commands.send_copy(message).is_err() || self.command_event.notify().is_err() {
+            return None;
+        }
+        let deadline = Instant::now() + self.step_timeout;
+        loop {
+            while let Ok(Some(sample)) = self.states.receive() {
+                if sample.seq == self.seq {
+                    return Some(*sample);
+                }
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return None;
+            }
+            let _ = self.state_event.timed_wait(|_| {}, left);
+        }
+    }
+}
+
+impl Robot for ShmRobot {
+    fn joints(&self) -> usize {
+        self.state.joints
+    }
+
+    fn period(&self) -> f64 {
+        self.period
+    }
+
+    fn command(&mut self, command: &RobotCommand) {
+        self.command = *command;
+    }
+
+    fn step(&mut self) -> Result<&RobotState, RobotError> {
+        let joints = self.state.joints as u32;
+        match self.exchange(joints) {
+            Some(answer) if answer.status == 0 => {
+                self.state = answer.state();
+                Ok(&self.state)
+            }
+            Some(answer) => Err(RobotError::Diverged {
+                tick: self.seq,
+                t: answer.t,
+                quantity: "external robot",
+                value: f64::NAN,
+            }),
+            None => Err(RobotError::Unresponsive {
+                seq: self.seq,
+                waited: self.step_timeout,
+            }),
+        }
+    }
+
+    fn state(&self) -> &RobotState {
+        &self.state
+    }
+}
+
+/// Serves `robot` as external robot `name` until `stop` is set: one step per command, the
+/// state back after each. `ready` is called once the services exist.
+pub fn serve(
+    node: &Node<ipc::Service>,
+    name: &str,
+    robot: &mut dyn Robot,
+    stop: &AtomicBool,
+    ready: impl FnOnce(),
+) -> Result<u64, ShmError> {
+    let command_service = robot_command_service(name);
+    let state_service = robot_state_service(name);
+    let commands: Subscriber<ipc::Service, RobotCommandMsg, ()> =
+        subscriber(node, &command_service)?;
+    let command_event = listener(node, &command_service)?;
+    let states: Publisher<ipc::Service, RobotStateMsg, ()> = publisher(node, &state_service)?;
+    let state_event = notifier(node, &state_service)?;
+    ready();
+    let mut steps = 0;
+    let mut status = 0;
+    while !stop.load(Ordering::Relaxed) {
+        let _ = command_event.timed_wait(|_| {}, Duration::from_millis(50));
+        while let Ok(Some(sample)) = commands.receive() {
+            let message = *sample;
+            if message.joints > 0 && status == 0 {
+                robot.command(&message.command());
+                if robot.step().is_err() {
+                    status = 1;
+                }
+                steps += 1;
+            }
+            let answer = RobotStateMsg::new(message.seq, robot.state(), status);
+            // A peer gone between its command and our answer is not our failure.
+            let _ = states.send_copy(answer);
+            let _ = state_event.notify();
+        }
+    }
+    Ok(steps)
+}

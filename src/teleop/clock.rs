@@ -1,0 +1,199 @@
+//! Clocks that drive the control loop. The same loop code runs on each:
+//!
+//! - [`WallClock`]: real time, sleeping to absolute deadlines (so the rate does not drift);
+//!   a tick that comes too late is not made up for: the missed deadlines are skipped and
+//!   counted as overruns.
+//! - [`SimClock`]: simulated time that advances instantly, for headless runs, replay, tests
+//!   and optimisation.
+//! - [`DeviceClock`]: one tick per pose a shared-memory device announces, as haptic SDKs drive
+//!   their servo loop; if none comes within the device's timeout the loop ticks anyway (and
+//!   the device's guard reports it stale).
+
+use std::time::Duration;
+
+use crate::device::shm::PoseEvent;
+
+/// CLOCK_MONOTONIC now, ns: the time base of the wire protocol's stamps.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists
+    // on Linux, so it cannot fail.
+    unsafe {
+        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
+    }
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// One tick as a clock hands it out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tick {
+    /// 0, 1, 2, … (skipped deadlines do not get an index).
+    pub index: u64,
+    /// Loop time, s: the nominal time of this tick since the start.
+    pub t: f64,
+    /// When the loop woke for this tick, CLOCK_MONOTONIC ns.
+    pub woke_ns: u64,
+    /// Deadlines missed since the previous tick (wall clock), or waits that timed out
+    /// (device clock).
+    pub missed: u64,
+}
+
+/// A source of ticks.
+pub trait Clock {
+    /// The nominal tick period, s.
+    fn period(&self) -> f64;
+    /// Waits for the next tick.
+    fn next(&mut self) -> Tick;
+}
+
+/// Real time at a fixed rate.
+#[derive(Debug)]
+pub struct WallClock {
+    period_ns: u64,
+    start_ns: u64,
+    /// Deadline index of the next tick.
+    slot: u64,
+    index: u64,
+}
+
+/// How long before a deadline the wall clock stops sleeping and spins: the margin that
+/// absorbs the kernel's wake-up latency (with the timer slack at 1 ns, typically tens of µs).
+const SPIN_NS: u64 = 80_000;
+
+impl WallClock {
+    /// A clock at `rate_hz`, its first tick one period from now.
+    pub fn new(rate_hz: f64) -> Self {
+        Self {
+            period_ns: (1e9 / rate_hz).round() as u64,
+            start_ns: monotonic_ns(),
+            slot: 0,
+            index: 0,
+        }
+    }
+}
+
+impl Clock for WallClock {
+    fn period(&self) -> f64 {
+        self.period_ns as f64 * 1e-9
+    }
+
+    fn next(&mut self) -> Tick {
+        self.slot += 1;
+        let mut deadline = self.start_ns + self.slot * self.period_ns;
+        let mut now = monotonic_ns();
+        let mut missed = 0;
+        // Late by a whole period or more: skip those deadlines rather than burst through them.
+        while now > deadline + self.period_ns {
+            self.slot += 1;
+            missed += 1;
+            deadline += self.period_ns;
+        }
+        if deadline > now + SPIN_NS {
+            std::thread::sleep(Duration::from_nanos(deadline - now - SPIN_NS));
+        }
+        while {
+            now = monotonic_ns();
+            now < deadline
+        } {
+            std::hint::spin_loop();
+        }
+        let tick = Tick {
+            index: self.index,
+            t: (self.slot * self.period_ns) as f64 * 1e-9,
+            woke_ns: now,
+            missed,
+        };
+        self.index += 1;
+        tick
+    }
+}
+
+/// Simulated time: every tick is due at once.
+#[derive(Debug)]
+pub struct SimClock {
+    period: f64,
+    index: u64,
+}
+
+impl SimClock {
+    /// A clock at `rate_hz`.
+    pub fn new(rate_hz: f64) -> Self {
+        Self {
+            period: 1.0 / rate_hz,
+            index: 0,
+        }
+    }
+}
+
+impl Clock for SimClock {
+    fn period(&self) -> f64 {
+        self.period
+    }
+
+    fn next(&mut self) -> Tick {
+        self.index += 1;
+        Tick {
+            index: self.index - 1,
+            t: self.index as f64 * self.period,
+            woke_ns: monotonic_ns(),
+            missed: 0,
+        }
+    }
+}
+
+/// A tick per announced device pose.
+pub struct DeviceClock {
+    event: PoseEvent,
+    timeout: Duration,
+    period: f64,
+    start_ns: u64,
+    index: u64,
+}
+
+impl DeviceClock {
+    /// Ticks on `event`; `rate_hz` is the device's nominal rate, `timeout` how long to wait for
+    /// a pose before ticking anyway.
+    pub fn new(event: PoseEvent, rate_hz: f64, timeout: Duration) -> Self {
+        Self {
+            event,
+            timeout,
+            period: 1.0 / rate_hz,
+            start_ns: monotonic_ns(),
+            index: 0,
+        }
+    }
+}
+
+impl Clock for DeviceClock {
+    fn period(&self) -> f64 {
+        self.period
+    }
+
+    fn next(&mut self) -> Tick {
+        let arrived = self.event.wait(self.timeout);
+        let now = monotonic_ns();
+        self.index += 1;
+        Tick {
+            index: self.index - 1,
+            t: (now - self.start_ns) as f64 * 1e-9,
+            woke_ns: now,
+            missed: u64::from(!arrived),
+        }
+    }
+}
+
+/// Makes the calling thread fit for a real-time loop, as far as the system allows: a 1 ns timer
+/// slack (default 50 µs) so that sleeps end on time, and SCHED_FIFO when permitted. Returns
+/// whether the real-time scheduler was granted.
+pub fn prepare_realtime_thread() -> bool {
+    // SAFETY: prctl(PR_SET_TIMERSLACK) and sched_setscheduler on the calling thread take plain
+    // integers and a pointer to a sched_param we own; failure is reported, not undefined.
+    unsafe {
+        libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong);
+        let param = libc::sched_param { sched_priority: 80 };
+        libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0
+    }
+}

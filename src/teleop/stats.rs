@@ -1,0 +1,176 @@
+//! Loop statistics: counters kept live in atomics (readable from any thread while the loop
+//! runs) and histograms of the tick period and compute time, owned by the loop thread.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use serde::Serialize;
+
+/// A histogram of durations with 1 µs buckets up to a limit and exact maximum; allocated once,
+/// recording allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Histogram {
+    buckets: Box<[u64]>,
+    overflow: u64,
+    count: u64,
+    max_ns: u64,
+}
+
+impl Histogram {
+    /// 1 µs buckets up to `limit_us`; longer durations are counted above it.
+    pub fn new(limit_us: usize) -> Self {
+        Self {
+            buckets: vec![0; limit_us].into_boxed_slice(),
+            overflow: 0,
+            count: 0,
+            max_ns: 0,
+        }
+    }
+
+    /// Records one duration, ns.
+    pub fn record(&mut self, ns: u64) {
+        let us = (ns / 1000) as usize;
+        match self.buckets.get_mut(us) {
+            Some(b) => *b += 1,
+            None => self.overflow += 1,
+        }
+        self.count += 1;
+        self.max_ns = self.max_ns.max(ns);
+    }
+
+    /// Number of durations recorded.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// The `p`-quantile (0…1), µs: the upper edge of its bucket; the maximum if it lies above
+    /// the buckets.
+    pub fn quantile_us(&self, p: f64) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let rank = ((p * self.count as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (us, n) in self.buckets.iter().enumerate() {
+            seen += n;
+            if seen >= rank {
+                return (us + 1) as f64;
+            }
+        }
+        self.max_ns as f64 / 1000.0
+    }
+
+    /// The longest duration recorded, µs.
+    pub fn max_us(&self) -> f64 {
+        self.max_ns as f64 / 1000.0
+    }
+}
+
+/// Counters the loop updates every tick and any thread may read.
+#[derive(Debug, Default)]
+pub struct LiveStats {
+    /// Ticks run.
+    pub ticks: AtomicU64,
+    /// Deadlines missed (wall clock) or device waits that timed out (device clock).
+    pub overruns: AtomicU64,
+    /// Device-ticks spent without a fresh sample.
+    pub stale: AtomicU64,
+    /// Device poses rejected (non-finite, outside the workspace, unmappable).
+    pub rejected: AtomicU64,
+    /// Samples dropped because the sample queue was full.
+    pub dropped: AtomicU64,
+    /// The latest tick period, ns.
+    pub last_period_ns: AtomicU64,
+    /// The latest tick's compute time, ns.
+    pub last_compute_ns: AtomicU64,
+}
+
+impl LiveStats {
+    pub(crate) fn add(counter: &AtomicU64, n: u64) {
+        if n > 0 {
+            counter.fetch_add(n, Ordering::Relaxed);
+        }
+    }
+}
+
+/// Quantiles of one histogram, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Quantiles {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+impl From<&Histogram> for Quantiles {
+    fn from(h: &Histogram) -> Self {
+        Self {
+            p50: h.quantile_us(0.5),
+            p99: h.quantile_us(0.99),
+            max: h.max_us(),
+        }
+    }
+}
+
+/// The statistics of a finished run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LoopReport {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Wall time of the run, s.
+    pub wall_seconds: f64,
+    /// Loop time at the end, s.
+    pub loop_seconds: f64,
+    /// ticks / wall time, Hz.
+    pub achieved_rate_hz: f64,
+    /// The nominal rate, Hz.
+    pub nominal_rate_hz: f64,
+    /// Time between consecutive ticks' wake-ups, µs.
+    pub period_us: Quantiles,
+    /// Time from wake-up to the end of the tick's work, µs.
+    pub compute_us: Quantiles,
+    /// Missed deadlines (wall) or timed-out device waits (device clock).
+    pub overruns: u64,
+    /// Device-ticks without a fresh sample.
+    pub stale_samples: u64,
+    /// Poses rejected.
+    pub rejected_samples: u64,
+    /// Samples dropped at the full sample queue.
+    pub dropped_samples: u64,
+    /// Ticks an external robot did not answer in time.
+    pub robot_timeouts: u64,
+}
+
+impl std::fmt::Display for LoopReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "loop: {} ticks in {:.3} s wall ({:.3} s loop time), {:.1} Hz achieved of {:.1} Hz",
+            self.ticks,
+            self.wall_seconds,
+            self.loop_seconds,
+            self.achieved_rate_hz,
+            self.nominal_rate_hz
+        )?;
+        writeln!(
+            f,
+            "  period  µs: p50 {:.0}  p99 {:.0}  max {:.0}",
+            self.period_us.p50, self.period_us.p99, self.period_us.max
+        )?;
+        writeln!(
+            f,
+            "  compute µs: p50 {:.0}  p99 {:.0}  max {:.0}",
+            self.compute_us.p50, self.compute_us.p99, self.compute_us.max
+        )?;
+        write!(
+            f,
+            "  overruns {}  stale samples {}  rejected samples {}  dropped samples {}  robot timeouts {}",
+            self.overruns,
+            self.stale_samples,
+            self.rejected_samples,
+            self.dropped_samples,
+            self.robot_timeouts
+        )
+    }
+}
