@@ -1,6 +1,7 @@
 //! The `telerun` subcommands, one file each.
 
 mod bench;
+mod device_sim;
 mod map;
 mod robot_sim;
 mod run;
@@ -26,6 +27,8 @@ enum Command {
     Run(run::Args),
     /// Run a simulated robot as a separate process, served over shared memory.
     RobotSim(robot_sim::Args),
+    /// Emulate a shm device's bridge as a separate process (tests, round-trip figures).
+    DeviceSim(device_sim::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -35,5 +38,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Bench(args) => bench::run(&args),
         Command::Run(args) => run::run(args),
         Command::RobotSim(args) => robot_sim::run(&args),
+        Command::DeviceSim(args) => device_sim::run(&args),
     }
 }

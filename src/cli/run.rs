@@ -265,6 +265,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let queue = Arc::new(SampleQueue::new(4096));
     let wall = args.clock == "wall";
+    let clock = args.clock.clone();
     let plan = Plan {
         args: args.clone(),
         robot: robot.clone(),
@@ -284,9 +285,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 None
             };
             let l = build(plan, node.as_ref())?;
-            if wall {
-                prepare_realtime_thread();
-            }
+            let realtime = wall && prepare_realtime_thread();
+            eprintln!(
+                "telerun: loop running at {rate} Hz on the {clock} clock{}",
+                if realtime { " (SCHED_FIFO)" } else { "" }
+            );
             Ok(l.run())
         })
         .context("starting the loop thread")?;

@@ -3,6 +3,7 @@
 //! [`virtual_device`] (a simulated handle pulled by an [`operator`]) and [`shm`] (a real
 //! device's bridge in another process, over the protocol of [`wire`]).
 
+pub mod emulator;
 pub mod operator;
 pub mod shm;
 pub mod virtual_device;
@@ -51,8 +52,10 @@ pub trait Device {
 pub enum Guarded {
     /// A valid, fresh pose: map `position` (ramped after a gap) and render the force.
     Live {
-        /// The position to map, m.
+        /// The position to map, m (the device's, blended in after a gap).
         position: Vector3<f64>,
+        /// The newest valid position as measured, m: what the feedback law reads.
+        measured: Vector3<f64>,
         /// ẋ_do, m/s.
         velocity: Vector3<f64>,
         /// The seq the force answers.
@@ -109,6 +112,12 @@ impl Guard {
         }
     }
 
+    /// Whether a sample seen at `seen` is too old at `t` (one exactly a timeout old is not: the
+    /// nanosecond of slack keeps tick arithmetic in floating point from deciding).
+    fn expired(&self, seen: f64, t: f64) -> bool {
+        t - seen > self.timeout + 1e-9
+    }
+
     fn valid(&self, s: &DeviceSample) -> bool {
         let finite = s
             .position
@@ -124,7 +133,7 @@ impl Guard {
             if self.valid(&sample) {
                 let was_stale = match self.last {
                     None => true,
-                    Some((_, seen)) => t - seen > self.timeout,
+                    Some((_, seen)) => self.expired(seen, t),
                 };
                 if was_stale {
                     self.ramp = 0.0;
@@ -136,12 +145,13 @@ impl Guard {
             }
         }
         match self.last {
-            Some((sample, seen)) if t - seen <= self.timeout => {
+            Some((sample, seen)) if !self.expired(seen, t) => {
                 self.ramp = (self.ramp + dt / self.resume_s).min(1.0);
                 let position = self.ramp_from + (sample.position - self.ramp_from) * self.ramp;
                 self.held = position;
                 Guarded::Live {
                     position,
+                    measured: sample.position,
                     velocity: sample.velocity,
                     pose_seq: sample.seq,
                 }

@@ -56,9 +56,17 @@ impl ShmRobot {
             command: RobotCommand::targets(&[]),
             state: RobotState::default(),
             period,
-            step_timeout: first,
+            // Queries are repeated: one sent before the robot subscribed is lost.
+            step_timeout: Duration::from_millis(50),
         };
-        let answer = robot.exchange(0);
+        let started = Instant::now();
+        let answer = loop {
+            match robot.exchange(0) {
+                Some(answer) => break Some(answer),
+                None if started.elapsed() >= first => break None,
+                None => {}
+            }
+        };
         robot.step_timeout = step_timeout;
         match answer {
             Some(state) => {

@@ -115,21 +115,18 @@ impl Teleop {
         let gamma = robot.state().base.gamma;
         let mut live = [None; 2];
         for (i, device) in devices.iter_mut().enumerate().take(self.legs) {
-            let polled = device.poll();
-            let measured = polled.map(|s| (s.position, s.velocity));
-            let guarded = self.guards[i].update(polled, t, dt);
+            let guarded = self.guards[i].update(device.poll(), t, dt);
             let trace = &mut self.sample.device[i];
             trace.live = false;
             if let Guarded::Live {
                 position,
+                measured,
                 velocity,
                 pose_seq,
             } = guarded
             {
-                if let Some((p, v)) = measured {
-                    trace.position = p;
-                    trace.velocity = v;
-                }
+                trace.position = measured;
+                trace.velocity = velocity;
                 match self.mapping.map(position, gamma) {
                     Ok(targets) => {
                         trace.live = true;

@@ -1,0 +1,130 @@
+//! A device bridge emulator: the other end of a shm device, as a real device's bridge would be,
+//! for tests and benchmarks (`telerun device-sim`). It publishes a pose at a fixed rate (with an
+//! announcing event), then busy-polls for the force answering it and records the round trip
+//! pose → force from `pose_seq`.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use iceoryx2::prelude::{ipc, Node};
+use serde::Serialize;
+
+use super::shm::{notifier, publisher, subscriber, ShmError};
+use super::wire::{device_force_service, device_pose_service, DeviceForce, DevicePose};
+use crate::teleop::clock::monotonic_ns;
+use crate::teleop::stats::{Histogram, Quantiles};
+
+/// What the emulated hand does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Pattern {
+    /// Holds the device at its zero.
+    Still,
+    /// Moves on a 1 Hz circle of 1 cm in the x–z plane.
+    Circle,
+}
+
+/// The emulator's account of a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EmulatorReport {
+    /// Poses published.
+    pub poses: u64,
+    /// Forces received.
+    pub forces: u64,
+    /// Forces that answered a pose within one period.
+    pub answered: u64,
+    /// Forces with `enable` = 0.
+    pub disabled: u64,
+    /// The largest force magnitude received, N.
+    pub max_force_n: f64,
+    /// Whether every force received was finite.
+    pub all_finite: bool,
+    /// Whether the last force received had `enable` set (a loop that stopped cleanly leaves
+    /// it off).
+    pub last_force_enabled: bool,
+    /// Round trip pose → the force answering it, µs.
+    pub round_trip_us: Quantiles,
+}
+
+/// Serves device `name` at `rate_hz` until `stop` is set or `seconds` pass.
+pub fn run(
+    node: &Node<ipc::Service>,
+    name: &str,
+    rate_hz: f64,
+    seconds: Option<f64>,
+    pattern: Pattern,
+    stop: &AtomicBool,
+    ready: impl FnOnce(),
+) -> Result<EmulatorReport, ShmError> {
+    let poses = publisher::<DevicePose>(node, &device_pose_service(name))?;
+    let announce = notifier(node, &device_pose_service(name))?;
+    let forces = subscriber::<DeviceForce>(node, &device_force_service(name))?;
+    ready();
+    let period_ns = (1e9 / rate_hz) as u64;
+    let start = monotonic_ns();
+    let end = seconds.map(|s| start + (s * 1e9) as u64);
+    let mut rtt = Histogram::new(20_000);
+    let mut report = EmulatorReport {
+        poses: 0,
+        forces: 0,
+        answered: 0,
+        disabled: 0,
+        max_force_n: 0.0,
+        all_finite: true,
+        last_force_enabled: false,
+        round_trip_us: (&rtt).into(),
+    };
+    let mut seq = 0;
+    while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| monotonic_ns() < e) {
+        seq += 1;
+        let due = start + seq * period_ns;
+        let t = (due - start) as f64 * 1e-9;
+        let position = match pattern {
+            Pattern::Still => [0.0; 3],
+            Pattern::Circle => {
+                let w = 2.0 * std::f64::consts::PI * t;
+                [0.01 * w.cos() - 0.01, 0.0, 0.01 * w.sin()]
+            }
+        };
+        let sent = monotonic_ns();
+        let pose = DevicePose {
+            seq,
+            stamp_ns: sent,
+            position,
+            ..DevicePose::default()
+        };
+        if poses.send_copy(pose).is_ok() {
+            report.poses += 1;
+        }
+        let _ = announce.notify();
+        // Busy-poll for the answer until the next pose is due.
+        loop {
+            while let Ok(Some(sample)) = forces.receive() {
+                let received = monotonic_ns();
+                let f: &DeviceForce = &sample;
+                report.forces += 1;
+                report.all_finite &= f.force.iter().all(|v| v.is_finite());
+                let magnitude = f.force.iter().map(|v| v * v).sum::<f64>().sqrt();
+                report.max_force_n = report.max_force_n.max(magnitude);
+                if f.enable == 0 {
+                    report.disabled += 1;
+                }
+                report.last_force_enabled = f.enable != 0;
+                if f.pose_seq == seq {
+                    report.answered += 1;
+                    rtt.record(received.saturating_sub(sent));
+                }
+            }
+            let now = monotonic_ns();
+            if now >= due + period_ns {
+                break;
+            }
+            if now + 50_000 < due + period_ns && report.answered >= seq {
+                std::thread::sleep(Duration::from_nanos(due + period_ns - now - 50_000));
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+    }
+    report.round_trip_us = (&rtt).into();
+    Ok(report)
+}
