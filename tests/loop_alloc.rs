@@ -102,7 +102,7 @@ fn the_tick_allocates_nothing_with_a_virtual_device() {
     let model = DeviceDescription::load("omega3").unwrap();
     let mut sim = Uncounted(HopperSim::new(d));
     let start = RobotCommand::targets(&sim.state().q_a[..2]);
-    let mut teleop = Teleop::new(&robot, &[model.clone()], start).unwrap();
+    let mut teleop = Teleop::new(&robot, std::slice::from_ref(&model), start).unwrap();
     let script = Script::preset(telerun::config::robot::RobotKind::Hopper, Side::Left);
     let mut devices: Vec<Box<dyn Device>> = vec![Box::new(VirtualDevice::new(
         &model,
