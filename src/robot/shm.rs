@@ -22,6 +22,9 @@ use crate::device::wire::{
     robot_command_service, robot_state_service, RobotCommandMsg, RobotStateMsg,
 };
 
+/// Waits shorter than this poll for the answer rather than block on the event.
+const SPIN_BELOW: Duration = Duration::from_millis(5);
+
 /// The loop's handle on an external robot.
 pub struct ShmRobot {
     commands: Publisher<ipc::Service, RobotCommandMsg, ()>,
@@ -100,7 +103,13 @@ impl ShmRobot {
             if left.is_zero() {
                 return None;
             }
-            let _ = self.state_event.timed_wait(|_| {}, left);
+            // The event's timed wait has the kernel's timer granularity (a 1 ms timeout can
+            // take several): within a tick's budget, poll instead.
+            if left < SPIN_BELOW {
+                std::hint::spin_loop();
+            } else {
+                let _ = self.state_event.timed_wait(|_| {}, left);
+            }
         }
     }
 }

@@ -1,0 +1,257 @@
+//! telerun against other processes over iceoryx2: an external simulated robot, a device
+//! bridge that dies and comes back, a robot that dies and comes back, and a clean stop on
+//! SIGINT. Each test starts its peers itself, waits for their readiness lines (never a bare
+//! sleep for readiness), and stops them; service names carry the test's process id.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{channel, Receiver};
+use std::time::Duration;
+
+use serde_json::Value;
+
+/// A telerun child process whose stdout and stderr lines arrive on channels.
+struct Peer {
+    child: Child,
+    stdout: Receiver<String>,
+    stderr: Receiver<String>,
+}
+
+fn spawn(args: &[&str]) -> Peer {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_telerun"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("telerun starts");
+    let forward = |stream: Box<dyn std::io::Read + Send>| {
+        let (tx, rx) = channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        rx
+    };
+    let stdout = forward(Box::new(child.stdout.take().unwrap()));
+    let stderr = forward(Box::new(child.stderr.take().unwrap()));
+    Peer {
+        child,
+        stdout,
+        stderr,
+    }
+}
+
+impl Peer {
+    /// Waits (bounded) for a line on `stream` that starts with `prefix`.
+    fn wait_for(&self, on_stderr: bool, prefix: &str) -> String {
+        let rx = if on_stderr {
+            &self.stderr
+        } else {
+            &self.stdout
+        };
+        loop {
+            match rx.recv_timeout(Duration::from_secs(20)) {
+                Ok(line) if line.starts_with(prefix) => return line,
+                Ok(_) => {}
+                Err(e) => panic!("no line starting with `{prefix}`: {e}"),
+            }
+        }
+    }
+
+    /// Waits for the process to exit (bounded) and returns its last stdout line as JSON.
+    fn finish(mut self) -> (bool, Value) {
+        let mut waited = 0;
+        let status = loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                break status;
+            }
+            assert!(waited < 400, "the process did not exit");
+            std::thread::sleep(Duration::from_millis(50));
+            waited += 1;
+        };
+        let last = self.stdout.iter().last().unwrap_or_default();
+        let json = serde_json::from_str(&last).unwrap_or(Value::Null);
+        (status.success(), json)
+    }
+
+    fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+
+    fn interrupt(&self) {
+        // SAFETY: kill(2) with a pid we spawned and SIGINT.
+        unsafe {
+            libc::kill(self.child.id() as libc::pid_t, libc::SIGINT);
+        }
+    }
+}
+
+/// The tests measure timing on a shared 2-core machine: one at a time.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn name(what: &str) -> String {
+    format!("{what}-{}", std::process::id())
+}
+
+/// The simulator as a separate process drives the same gait as in process: the wire carries
+/// every f64 exactly and the simulation is deterministic, so the distances are identical.
+#[test]
+fn an_external_robot_process_gives_the_in_process_result() {
+    let _one_at_a_time = serial();
+    let robot = name("robot");
+    let server = spawn(&["robot-sim", "--robot", "hopper", "--name", &robot]);
+    server.wait_for(false, "ready");
+    let backend = format!("shm:{robot}");
+    let run = |backend: &str| {
+        let peer = spawn(&[
+            "run",
+            "--robot",
+            "hopper",
+            "--clock",
+            "sim",
+            "--seconds",
+            "3",
+            "--json",
+            "--robot-backend",
+            backend,
+        ]);
+        let (ok, json) = peer.finish();
+        assert!(ok, "telerun run --robot-backend {backend} failed");
+        json
+    };
+    let external = run(&backend);
+    let internal = run("sim");
+    let mut server = server;
+    server.kill();
+    assert!(internal["distance_m"].as_f64().unwrap() > 0.5, "{internal}");
+    assert_eq!(external["distance_m"], internal["distance_m"]);
+    assert_eq!(external["stats"]["robot_timeouts"], 0);
+}
+
+/// A device bridge killed mid-run: the loop counts stale samples (and sends no force) while it
+/// is gone, and picks the restarted bridge up again.
+#[test]
+fn a_restarted_device_bridge_is_picked_up_again() {
+    let _one_at_a_time = serial();
+    let device = name("device");
+    let mut first = spawn(&["device-sim", "--name", &device]);
+    first.wait_for(false, "ready");
+    let run = spawn(&[
+        "run",
+        "--robot",
+        "hopper",
+        "--device",
+        &format!("shm:{device}"),
+        "--clock",
+        "wall",
+        "--seconds",
+        "4",
+        "--json",
+    ]);
+    run.wait_for(true, "telerun: loop running");
+    std::thread::sleep(Duration::from_millis(800));
+    first.kill();
+    std::thread::sleep(Duration::from_millis(800));
+    let second = spawn(&["device-sim", "--name", &device, "--seconds", "1.5"]);
+    second.wait_for(false, "ready");
+    let (ok, bridge) = second.finish();
+    assert!(ok);
+    let (ok, summary) = run.finish();
+    assert!(ok, "{summary}");
+    let stale = summary["stale_samples"].as_u64().unwrap();
+    assert!(stale > 500, "only {stale} stale ticks over a gap of ~0.8 s");
+    let answered = bridge["answered"].as_u64().unwrap();
+    assert!(
+        answered > 1000,
+        "the restarted bridge got {answered} answers: {bridge}"
+    );
+    assert!(bridge["all_finite"].as_bool().unwrap());
+}
+
+/// A robot process killed mid-run: the loop reports timeouts but keeps running, and drives the
+/// restarted robot.
+#[test]
+fn a_restarted_robot_process_is_picked_up_again() {
+    let _one_at_a_time = serial();
+    let robot = name("rerobot");
+    let mut first = spawn(&["robot-sim", "--robot", "hopper", "--name", &robot]);
+    first.wait_for(false, "ready");
+    let run = spawn(&[
+        "run",
+        "--robot",
+        "hopper",
+        "--robot-backend",
+        &format!("shm:{robot}"),
+        "--clock",
+        "wall",
+        "--seconds",
+        "4",
+        "--json",
+    ]);
+    run.wait_for(true, "telerun: loop running");
+    std::thread::sleep(Duration::from_millis(800));
+    first.kill();
+    std::thread::sleep(Duration::from_millis(500));
+    let second = spawn(&["robot-sim", "--robot", "hopper", "--name", &robot]);
+    second.wait_for(false, "ready");
+    let (ok, summary) = run.finish();
+    second.interrupt();
+    let served = second.wait_for(true, "robot-sim");
+    assert!(ok, "{summary}");
+    assert!(summary["error"].is_null(), "{summary}");
+    assert!(
+        summary["stats"]["robot_timeouts"].as_u64().unwrap() > 100,
+        "{summary}"
+    );
+    let steps: u64 = served
+        .split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap_or(0);
+    assert!(
+        steps > 500,
+        "the restarted robot served {steps} steps: {served}"
+    );
+}
+
+/// SIGINT stops the loop cleanly: it exits successfully, prints its statistics, and its last
+/// force to the device has `enable` off.
+#[test]
+fn sigint_stops_the_loop_and_releases_the_device() {
+    let _one_at_a_time = serial();
+    let device = name("sigint");
+    let bridge = spawn(&["device-sim", "--name", &device, "--seconds", "3"]);
+    bridge.wait_for(false, "ready");
+    let run = spawn(&[
+        "run",
+        "--robot",
+        "hopper",
+        "--device",
+        &format!("shm:{device}"),
+        "--json",
+    ]);
+    run.wait_for(true, "telerun: loop running");
+    std::thread::sleep(Duration::from_millis(500));
+    run.interrupt();
+    let (ok, summary) = run.finish();
+    assert!(ok, "telerun run did not exit cleanly on SIGINT");
+    assert!(
+        summary["stats"]["ticks"].as_u64().unwrap() > 300,
+        "{summary}"
+    );
+    let (ok, report) = bridge.finish();
+    assert!(ok);
+    assert!(report["forces"].as_u64().unwrap() > 300, "{report}");
+    assert_eq!(report["last_force_enabled"], false, "{report}");
+}
