@@ -1,17 +1,28 @@
 //! `telerun bench`: speed figures as JSON on stdout.
 //!
-//! `sim`: the real-time factor of each simulated robot at its control rate with all its
-//! substeps (rapier steps, motor controller), over `--seconds` of sim time (20 by default),
-//! repeated `--repeats` times; the median is the figure to quote. The hopper hops
-//! (`exercise::hop`), the biped sways (`exercise::sway`), so contacts open and close as in use.
+//! - `sim`: the real-time factor of each simulated robot at its control rate with all its
+//!   substeps (rapier steps, motor controller), over `--seconds` of sim time (20 by default),
+//!   repeated `--repeats` times; the median is the figure to quote. The hopper hops
+//!   (`exercise::hop`), the biped sways (`exercise::sway`), so contacts open and close as in use.
+//! - `loop`: the wall-clock loop with the simulated hopper and the scripted virtual device at
+//!   1 kHz and 4 kHz for `--loop-seconds` (60 by default): tick period p50/p99/max, overruns.
+//! - `round-trip`: device pose → force from a separate process over iceoryx2: `telerun
+//!   device-sim` publishes poses at 1 kHz and busy-polls for the force answering each (by
+//!   `pose_seq`), against the loop on the device clock and on the 1 kHz wall clock, each for
+//!   `--round-trip-seconds` (20 by default).
 
-use std::time::Instant;
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use serde::Serialize;
 use telerun::config::RobotDescription;
 use telerun::robot::sim::{exercise, BipedSim, HopperSim};
 use telerun::robot::{Robot, RobotCommand};
+use telerun::teleop::stats::{LoopReport, Quantiles};
+
+use super::run::{Args as RunArgs, Plan, Running};
 
 /// Arguments of `telerun bench`.
 #[derive(Debug, clap::Args)]
@@ -22,6 +33,50 @@ pub struct Args {
     /// Runs per robot; the median is reported.
     #[arg(long, default_value_t = 3)]
     repeats: usize,
+    /// Wall time of each loop-jitter run, s.
+    #[arg(long, default_value_t = 60.0)]
+    loop_seconds: f64,
+    /// Wall time of each round-trip run, s.
+    #[arg(long, default_value_t = 20.0)]
+    round_trip_seconds: f64,
+    /// Which sections to run.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "sim,loop,round-trip"
+    )]
+    sections: Vec<Section>,
+}
+
+/// A part of the benchmark.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Section {
+    Sim,
+    Loop,
+    RoundTrip,
+}
+
+#[derive(Debug, Serialize)]
+struct LoopFigure {
+    rate_hz: f64,
+    seconds: f64,
+    period_us: Quantiles,
+    /// p99 of the period minus the nominal period, µs (target: ≤ 100).
+    p99_minus_period_us: f64,
+    overruns: u64,
+    achieved_rate_hz: f64,
+    compute_us: Quantiles,
+}
+
+#[derive(Debug, Serialize)]
+struct RoundTripFigure {
+    clock: &'static str,
+    rate_hz: f64,
+    seconds: f64,
+    poses: u64,
+    answered: u64,
+    round_trip_us: serde_json::Value,
 }
 
 #[derive(Debug, Serialize)]
@@ -36,9 +91,107 @@ struct SimFigure {
     real_time_factor_median: f64,
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Serialize, Default)]
 struct Report {
+    #[serde(skip_serializing_if = "Vec::is_empty")]
     sim: Vec<SimFigure>,
+    #[serde(skip_serializing_if = "Vec::is_empty", rename = "loop")]
+    loop_: Vec<LoopFigure>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    round_trip: Vec<RoundTripFigure>,
+}
+
+/// `telerun run` arguments for the hopper.
+fn run_args(clock: &str, rate: f64, seconds: f64, device: Option<String>) -> RunArgs {
+    RunArgs {
+        robot: "hopper".into(),
+        devices: device.into_iter().collect(),
+        device_model: None,
+        operator: "script".into(),
+        seconds: Some(seconds),
+        rate: Some(rate),
+        clock: clock.into(),
+        robot_backend: "sim".into(),
+        json: true,
+    }
+}
+
+/// Runs a loop to its end, discarding the samples, and returns its statistics.
+fn run_loop(args: &RunArgs) -> anyhow::Result<LoopReport> {
+    let Running { thread, queue } = Plan::new(args)?.start()?;
+    while !thread.is_finished() {
+        while queue.pop().is_some() {}
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let outcome = thread
+        .join()
+        .map_err(|_| anyhow::anyhow!("the loop thread panicked"))??;
+    if let Some(e) = outcome.error {
+        anyhow::bail!("the loop stopped: {e}");
+    }
+    Ok(outcome.report)
+}
+
+fn loop_figures(seconds: f64) -> anyhow::Result<Vec<LoopFigure>> {
+    [1000.0, 4000.0]
+        .into_iter()
+        .map(|rate| {
+            let report = run_loop(&run_args("wall", rate, seconds, None))?;
+            Ok(LoopFigure {
+                rate_hz: rate,
+                seconds,
+                p99_minus_period_us: report.period_us.p99 - 1e6 / rate,
+                period_us: report.period_us,
+                overruns: report.overruns,
+                achieved_rate_hz: report.achieved_rate_hz,
+                compute_us: report.compute_us,
+            })
+        })
+        .collect()
+}
+
+fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
+    let exe = std::env::current_exe().context("locating telerun")?;
+    let mut figures = Vec::new();
+    for clock in ["device", "wall"] {
+        let name = format!("bench-{}-{clock}", std::process::id());
+        let mut emulator = Command::new(&exe)
+            .args(["device-sim", "--name", &name, "--rate", "1000"])
+            .stdout(Stdio::piped())
+            .spawn()
+            .context("starting telerun device-sim")?;
+        let mut lines =
+            BufReader::new(emulator.stdout.take().context("device-sim stdout")?).lines();
+        match lines.next() {
+            Some(Ok(line)) if line.starts_with("ready") => {}
+            other => anyhow::bail!("device-sim did not start: {other:?}"),
+        }
+        let report = run_loop(&run_args(
+            clock,
+            1000.0,
+            seconds,
+            Some(format!("shm:{name}")),
+        ));
+        // SAFETY: kill(2) on the child we spawned, with SIGINT: it prints its report and exits.
+        unsafe {
+            libc::kill(emulator.id() as libc::pid_t, libc::SIGINT);
+        }
+        let answer: serde_json::Value = match lines.next() {
+            Some(Ok(line)) => serde_json::from_str(&line).context("device-sim's report")?,
+            other => anyhow::bail!("device-sim gave no report: {other:?}"),
+        };
+        emulator.wait().context("waiting for device-sim")?;
+        report?;
+        figures.push(RoundTripFigure {
+            clock,
+            rate_hz: 1000.0,
+            seconds,
+            poses: answer["poses"].as_u64().unwrap_or(0),
+            answered: answer["answered"].as_u64().unwrap_or(0),
+            round_trip_us: answer["round_trip_us"].clone(),
+        });
+    }
+    Ok(figures)
 }
 
 /// Wall time of `seconds` of sim time, s.
@@ -72,9 +225,27 @@ fn median(values: &[f64]) -> f64 {
 /// Runs `telerun bench`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     anyhow::ensure!(
-        args.seconds > 0.0 && args.repeats > 0,
-        "--seconds and --repeats must be positive"
+        args.seconds > 0.0
+            && args.repeats > 0
+            && args.loop_seconds > 0.0
+            && args.round_trip_seconds > 0.0,
+        "--seconds, --repeats, --loop-seconds and --round-trip-seconds must be positive"
     );
+    let mut report = Report::default();
+    if args.sections.contains(&Section::Sim) {
+        report.sim = sim_figures(args)?;
+    }
+    if args.sections.contains(&Section::Loop) {
+        report.loop_ = loop_figures(args.loop_seconds)?;
+    }
+    if args.sections.contains(&Section::RoundTrip) {
+        report.round_trip = round_trip_figures(args.round_trip_seconds)?;
+    }
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
+}
+
+fn sim_figures(args: &Args) -> anyhow::Result<Vec<SimFigure>> {
     let mut sim = Vec::new();
     for name in ["hopper", "biped"] {
         let robot = RobotDescription::load(name)?;
@@ -122,6 +293,5 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             wall_seconds: wall,
         });
     }
-    println!("{}", serde_json::to_string_pretty(&Report { sim })?);
-    Ok(())
+    Ok(sim)
 }

@@ -34,36 +34,36 @@ use telerun::teleop::tick::Teleop;
 pub struct Args {
     /// Robot description: a name in robots/ (hopper, biped) or a path.
     #[arg(long, default_value = "hopper")]
-    robot: String,
+    pub(crate) robot: String,
     /// A device: `virtual` or `shm:NAME` (services telerun/device/NAME/…). Repeat it for the
     /// biped, left foot first; one `virtual` per leg when not given.
     #[arg(long = "device")]
-    devices: Vec<String>,
+    pub(crate) devices: Vec<String>,
     /// The device model (workspace, rated force, timeout): omega3, falcon, virtual or a path;
     /// the robot's default device when not given.
     #[arg(long)]
-    device_model: Option<String>,
+    pub(crate) device_model: Option<String>,
     /// What moves a virtual device: `script` (the robot's periodic preset) or `file:PATH`
     /// (the device track of a recording).
     #[arg(long, default_value = "script")]
-    operator: String,
+    pub(crate) operator: String,
     /// Run for this long (loop time), s; without it the wall and device clocks run until
     /// SIGINT.
     #[arg(long)]
-    seconds: Option<f64>,
+    pub(crate) seconds: Option<f64>,
     /// Loop rate, Hz (the robot's control rate when not given).
     #[arg(long)]
-    rate: Option<f64>,
+    pub(crate) rate: Option<f64>,
     /// What drives the ticks: `wall` (real time), `sim` (as fast as it computes) or `device`
     /// (one tick per pose of the first shm device).
     #[arg(long, default_value = "wall", value_parser = ["wall", "sim", "device"])]
-    clock: String,
+    pub(crate) clock: String,
     /// The robot: `sim` (in this process) or `shm:NAME` (served by `telerun robot-sim --name NAME`).
     #[arg(long, default_value = "sim")]
-    robot_backend: String,
+    pub(crate) robot_backend: String,
     /// Print one JSON object at the end instead of the text statistics.
     #[arg(long)]
-    json: bool,
+    pub(crate) json: bool,
 }
 
 #[derive(Debug, Serialize)]
@@ -114,22 +114,120 @@ fn kind(robot: &RobotDescription) -> RobotKind {
     }
 }
 
-/// What the loop thread needs to build the loop.
-struct Plan {
+/// A checked set of `telerun run` arguments: what the loop thread needs to build the loop.
+pub(crate) struct Plan {
     args: Args,
-    robot: RobotDescription,
+    pub(crate) robot: RobotDescription,
     model: DeviceDescription,
     specs: Vec<DeviceSpec>,
-    rate: f64,
+    pub(crate) rate: f64,
     queue: Arc<SampleQueue>,
-    stop: Arc<AtomicBool>,
+    pub(crate) stop: Arc<AtomicBool>,
     live: Arc<LiveStats>,
 }
 
+/// A loop running on its own thread.
+pub(crate) struct Running {
+    /// The loop thread; it ends with the run's outcome.
+    pub(crate) thread: std::thread::JoinHandle<anyhow::Result<RunOutcome>>,
+    /// The samples it hands out.
+    pub(crate) queue: Arc<SampleQueue>,
+}
+
 impl Plan {
+    /// Loads the descriptions and checks the arguments.
+    pub(crate) fn new(args: &Args) -> anyhow::Result<Self> {
+        let robot = RobotDescription::load(&args.robot)?;
+        let model = DeviceDescription::load(
+            args.device_model
+                .as_deref()
+                .unwrap_or(robot.default_device()),
+        )?;
+        let legs = match robot {
+            RobotDescription::Hopper(_) => 1,
+            RobotDescription::Biped(_) => 2,
+        };
+        let specs = if args.devices.is_empty() {
+            (0..legs).map(|_| DeviceSpec::Virtual).collect()
+        } else {
+            args.devices
+                .iter()
+                .map(|d| parse_device(d))
+                .collect::<anyhow::Result<Vec<_>>>()?
+        };
+        if specs.len() != legs {
+            bail!(
+                "the {} needs {legs} --device (one per leg), {} given",
+                robot.name(),
+                specs.len()
+            );
+        }
+        let rate = args.rate.unwrap_or(match &robot {
+            RobotDescription::Hopper(d) => d.control_rate_hz,
+            RobotDescription::Biped(d) => d.control_rate_hz,
+        });
+        if !(rate.is_finite() && rate > 0.0 && rate <= 10_000.0) {
+            bail!("--rate {rate}: must lie in (0, 10000] Hz");
+        }
+        if args.clock == "sim" && args.seconds.is_none() {
+            bail!("--clock sim needs --seconds (it runs as fast as it computes)");
+        }
+        Ok(Self {
+            args: args.clone(),
+            robot,
+            model,
+            specs,
+            rate,
+            queue: Arc::new(SampleQueue::new(4096)),
+            stop: Arc::new(AtomicBool::new(false)),
+            live: Arc::new(LiveStats::default()),
+        })
+    }
+
     fn needs_shm(&self) -> bool {
         self.specs.iter().any(|s| matches!(s, DeviceSpec::Shm(_)))
             || self.args.robot_backend.starts_with("shm:")
+            || self.args.clock == "device"
+    }
+
+    /// Starts the loop on its own thread (real-time scheduling on the wall clock when the
+    /// system grants it) and returns once it runs, or with the reason it could not start.
+    pub(crate) fn start(self) -> anyhow::Result<Running> {
+        let queue = Arc::clone(&self.queue);
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), String>>();
+        let thread = std::thread::Builder::new()
+            .name("telerun-loop".into())
+            .spawn(move || -> anyhow::Result<RunOutcome> {
+                let wall = self.args.clock == "wall";
+                let (rate, clock) = (self.rate, self.args.clock.clone());
+                let node = match self.needs_shm().then(shm::node).transpose() {
+                    Ok(node) => node,
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e.to_string()));
+                        return Err(e.into());
+                    }
+                };
+                let l = match build(self, node.as_ref()) {
+                    Ok(l) => l,
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(format!("{e:#}")));
+                        return Err(e);
+                    }
+                };
+                let realtime = wall && prepare_realtime_thread();
+                eprintln!(
+                    "telerun: loop running at {rate} Hz on the {clock} clock{}",
+                    if realtime { " (SCHED_FIFO)" } else { "" }
+                );
+                let _ = ready_tx.send(Ok(()));
+                Ok(l.run())
+            })
+            .context("starting the loop thread")?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => Ok(Running { thread, queue }),
+            Ok(Err(message)) => bail!("{message}"),
+            Err(_) => bail!("the loop thread ended before it started"),
+        }
     }
 }
 
@@ -223,76 +321,16 @@ fn build(plan: Plan, node: Option<&Node<ipc::Service>>) -> anyhow::Result<Loop> 
 
 /// Runs `telerun run`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let robot = RobotDescription::load(&args.robot)?;
-    let model = DeviceDescription::load(
-        args.device_model
-            .as_deref()
-            .unwrap_or(robot.default_device()),
-    )?;
-    let legs = match robot {
-        RobotDescription::Hopper(_) => 1,
-        RobotDescription::Biped(_) => 2,
-    };
-    let specs = if args.devices.is_empty() {
-        (0..legs).map(|_| DeviceSpec::Virtual).collect()
-    } else {
-        args.devices
-            .iter()
-            .map(|d| parse_device(d))
-            .collect::<anyhow::Result<Vec<_>>>()?
-    };
-    if specs.len() != legs {
-        bail!(
-            "the {} needs {legs} --device (one per leg), {} given",
-            robot.name(),
-            specs.len()
-        );
-    }
-    let rate = args.rate.unwrap_or(match &robot {
-        RobotDescription::Hopper(d) => d.control_rate_hz,
-        RobotDescription::Biped(d) => d.control_rate_hz,
-    });
-    if !(rate.is_finite() && rate > 0.0 && rate <= 10_000.0) {
-        bail!("--rate {rate}: must lie in (0, 10000] Hz");
-    }
-    if args.clock == "sim" && args.seconds.is_none() {
-        bail!("--clock sim needs --seconds (it runs as fast as it computes)");
-    }
-    let stop = Arc::new(AtomicBool::new(false));
+    let plan = Plan::new(&args)?;
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&stop))
+        signal_hook::flag::register(signal, Arc::clone(&plan.stop))
             .context("installing signal handlers")?;
     }
-    let queue = Arc::new(SampleQueue::new(4096));
-    let wall = args.clock == "wall";
-    let clock = args.clock.clone();
-    let plan = Plan {
-        args: args.clone(),
-        robot: robot.clone(),
-        model,
-        specs,
-        rate,
-        queue: Arc::clone(&queue),
-        stop,
-        live: Arc::new(LiveStats::default()),
-    };
-    let loop_thread = std::thread::Builder::new()
-        .name("telerun-loop".into())
-        .spawn(move || -> anyhow::Result<RunOutcome> {
-            let node = if plan.needs_shm() || plan.args.clock == "device" {
-                Some(shm::node()?)
-            } else {
-                None
-            };
-            let l = build(plan, node.as_ref())?;
-            let realtime = wall && prepare_realtime_thread();
-            eprintln!(
-                "telerun: loop running at {rate} Hz on the {clock} clock{}",
-                if realtime { " (SCHED_FIFO)" } else { "" }
-            );
-            Ok(l.run())
-        })
-        .context("starting the loop thread")?;
+    let robot = plan.robot.clone();
+    let Running {
+        thread: loop_thread,
+        queue,
+    } = plan.start()?;
     let mut track: Vec<(f64, f64)> = Vec::new();
     while !loop_thread.is_finished() {
         while let Some(sample) = queue.pop() {
