@@ -198,7 +198,8 @@ impl Plan {
         let thread = std::thread::Builder::new()
             .name("telerun-loop".into())
             .spawn(move || -> anyhow::Result<RunOutcome> {
-                let wall = self.args.clock == "wall";
+                // The clocks that spin get the real-time scheduler; the sim clock never waits.
+                let wall = self.args.clock != "sim";
                 let (rate, clock) = (self.rate, self.args.clock.clone());
                 let node = match self.needs_shm().then(shm::node).transpose() {
                     Ok(node) => node,

@@ -2,8 +2,6 @@
 //! ([`ShmDevice`]), and the iceoryx2 node and error type the external robot shares.
 //! The wire format is in [`super::wire`].
 
-use std::time::Duration;
-
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -231,8 +229,8 @@ impl PoseEvent {
         })
     }
 
-    /// Blocks until the bridge announces a pose or `timeout` passes; true if it did.
-    pub fn wait(&self, timeout: Duration) -> bool {
-        matches!(self.listener.timed_wait(|_| {}, timeout), Ok(n) if n > 0)
+    /// Whether the bridge announced a pose since the last call; never blocks.
+    pub fn try_wait(&self) -> bool {
+        matches!(self.listener.try_wait(|_| {}), Ok(n) if n > 0)
     }
 }

@@ -8,6 +8,9 @@
 //! - [`DeviceClock`]: one tick per pose a shared-memory device announces, as haptic SDKs drive
 //!   their servo loop; if none comes within the device's timeout the loop ticks anyway (and
 //!   the device's guard reports it stale).
+//!
+//! The wall and device clocks spin for the last [`SPIN_NS`] before a tick is due instead of
+//! relying on the kernel to wake them on time.
 
 use std::time::Duration;
 
@@ -59,9 +62,11 @@ pub struct WallClock {
     index: u64,
 }
 
-/// How long before a deadline the wall clock stops sleeping and spins: the margin that
-/// absorbs the kernel's wake-up latency (with the timer slack at 1 ns, typically tens of µs).
-const SPIN_NS: u64 = 80_000;
+/// How long before a deadline (or an expected device pose) the clocks stop sleeping and spin:
+/// the margin that absorbs the kernel's wake-up latency. Measured on the 2-core VM with the
+/// timer slack at 1 ns, at 1 kHz: 80 µs gave a period p99 of 1067 µs, 200 µs 1023 µs, 400 µs
+/// 1005 µs but starved the rest at 4 kHz. The cost: a core spins for 20 % of each ms at 1 kHz.
+pub const SPIN_NS: u64 = 200_000;
 
 impl WallClock {
     /// A clock at `rate_hz`, its first tick one period from now.
@@ -145,11 +150,17 @@ impl Clock for SimClock {
 }
 
 /// A tick per announced device pose.
+///
+/// Blocking on the event costs the kernel's wake-up latency on every pose (tens of µs), so the
+/// clock sleeps only until shortly before the next pose is due (one nominal period after the
+/// last) and then polls the event: the pose is seen within a microsecond of its announcement.
+/// If none comes within the timeout, it ticks anyway.
 pub struct DeviceClock {
     event: PoseEvent,
-    timeout: Duration,
-    period: f64,
+    timeout_ns: u64,
+    period_ns: u64,
     start_ns: u64,
+    last_ns: u64,
     index: u64,
 }
 
@@ -157,11 +168,13 @@ impl DeviceClock {
     /// Ticks on `event`; `rate_hz` is the device's nominal rate, `timeout` how long to wait for
     /// a pose before ticking anyway.
     pub fn new(event: PoseEvent, rate_hz: f64, timeout: Duration) -> Self {
+        let now = monotonic_ns();
         Self {
             event,
-            timeout,
-            period: 1.0 / rate_hz,
-            start_ns: monotonic_ns(),
+            timeout_ns: timeout.as_nanos() as u64,
+            period_ns: (1e9 / rate_hz) as u64,
+            start_ns: now,
+            last_ns: now,
             index: 0,
         }
     }
@@ -169,12 +182,25 @@ impl DeviceClock {
 
 impl Clock for DeviceClock {
     fn period(&self) -> f64 {
-        self.period
+        self.period_ns as f64 * 1e-9
     }
 
     fn next(&mut self) -> Tick {
-        let arrived = self.event.wait(self.timeout);
+        let expected = self.last_ns + self.period_ns;
         let now = monotonic_ns();
+        if expected > now + SPIN_NS {
+            std::thread::sleep(Duration::from_nanos(expected - now - SPIN_NS));
+        }
+        let give_up = expected.max(now) + self.timeout_ns;
+        let (arrived, now) = loop {
+            let arrived = self.event.try_wait();
+            let now = monotonic_ns();
+            if arrived || now >= give_up {
+                break (arrived, now);
+            }
+            std::hint::spin_loop();
+        };
+        self.last_ns = now;
         self.index += 1;
         Tick {
             index: self.index - 1,

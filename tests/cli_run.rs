@@ -1,0 +1,122 @@
+//! `telerun run` as a user runs it, on the simulated clock.
+
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn telerun(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_telerun"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("telerun starts")
+}
+
+/// The figure: the scripted operator on the virtual device makes the simulated hopper
+/// travel forwards at ≥ 0.2 m/s over the last 10 s of a 20 s run (DESIGN §5 expects
+/// 0.25–0.3 m/s open loop from a leg-length plus leg-angle oscillation).
+#[test]
+fn the_scripted_operator_makes_the_hopper_hop_forwards() {
+    let out = telerun(&[
+        "run",
+        "--robot",
+        "hopper",
+        "--device",
+        "virtual",
+        "--operator",
+        "script",
+        "--clock",
+        "sim",
+        "--seconds",
+        "20",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = summary["mean_velocity_last_half_m_s"].as_f64().unwrap();
+    assert!(v >= 0.2, "{v} m/s: {summary}");
+    assert_eq!(summary["stats"]["ticks"], 20_000);
+    assert_eq!(summary["stale_samples"], 0);
+    assert_eq!(summary["rejected_samples"], 0);
+    assert_eq!(summary["stats"]["dropped_samples"], 0);
+}
+
+#[test]
+fn the_biped_runs_with_two_stepping_devices() {
+    let out = telerun(&[
+        "run",
+        "--robot",
+        "biped",
+        "--clock",
+        "sim",
+        "--seconds",
+        "5",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(summary["error"].is_null(), "{summary}");
+    assert_eq!(summary["stats"]["ticks"], 5000);
+}
+
+#[test]
+fn inconsistent_arguments_are_refused_with_a_reason() {
+    for (args, reason) in [
+        (vec!["run", "--clock", "sim"], "needs --seconds"),
+        (
+            vec![
+                "run",
+                "--robot",
+                "biped",
+                "--device",
+                "virtual",
+                "--clock",
+                "sim",
+                "--seconds",
+                "1",
+            ],
+            "needs 2 --device",
+        ),
+        (
+            vec![
+                "run",
+                "--device",
+                "usb:3",
+                "--clock",
+                "sim",
+                "--seconds",
+                "1",
+            ],
+            "expected `virtual` or `shm:NAME`",
+        ),
+        (
+            vec![
+                "run",
+                "--operator",
+                "joystick",
+                "--clock",
+                "sim",
+                "--seconds",
+                "1",
+            ],
+            "expected `script` or `file:PATH`",
+        ),
+        (
+            vec!["run", "--rate", "0", "--clock", "sim", "--seconds", "1"],
+            "--rate 0",
+        ),
+    ] {
+        let out = telerun(&args);
+        assert!(!out.status.success(), "{args:?} was accepted");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(reason), "{args:?}: {stderr}");
+    }
+}
