@@ -9,6 +9,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{
     ipc, set_log_level, LogLevel, Node, NodeBuilder, ServiceName, SignalHandlingMode, ZeroCopySend,
 };
+use iceoryx2::service::port_factory::event::PortFactory as Event;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PublishSubscribe;
 
 use super::wire::{device_force_service, device_pose_service, DeviceForce, DevicePose};
 use super::{Device, DeviceSample, ForceCommand};
@@ -51,57 +53,64 @@ pub fn node() -> Result<Node<ipc::Service>, ShmError> {
         .map_err(|e| ShmError::Node(format!("{e:?}")))
 }
 
-fn service_name(service: &str) -> Result<ServiceName, ShmError> {
-    ServiceName::new(service).map_err(|e| ShmError::Service {
+fn service_error(service: &str, error: impl std::fmt::Debug) -> ShmError {
+    ShmError::Service {
         service: service.to_string(),
-        message: format!("{e:?}"),
-    })
+        message: format!("{error:?}"),
+    }
 }
 
-/// A subscriber on `service`, with iceoryx2's default settings.
+fn port_error(service: &str, port: &'static str, error: impl std::fmt::Debug) -> ShmError {
+    ShmError::Port {
+        service: service.to_string(),
+        port,
+        message: format!("{error:?}"),
+    }
+}
+
+fn service_name(service: &str) -> Result<ServiceName, ShmError> {
+    ServiceName::new(service).map_err(|e| service_error(service, e))
+}
+
+/// The publish-subscribe service `service` for payload `T`, with iceoryx2's default settings.
+fn publish_subscribe<T: ZeroCopySend + std::fmt::Debug + 'static>(
+    node: &Node<ipc::Service>,
+    service: &str,
+) -> Result<PublishSubscribe<ipc::Service, T, ()>, ShmError> {
+    node.service_builder(&service_name(service)?)
+        .publish_subscribe::<T>()
+        .open_or_create()
+        .map_err(|e| service_error(service, e))
+}
+
+/// The event service `service`, with iceoryx2's default settings.
+fn event(node: &Node<ipc::Service>, service: &str) -> Result<Event<ipc::Service>, ShmError> {
+    node.service_builder(&service_name(service)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| service_error(service, e))
+}
+
+/// A subscriber on `service`.
 pub fn subscriber<T: ZeroCopySend + std::fmt::Debug + 'static>(
     node: &Node<ipc::Service>,
     service: &str,
 ) -> Result<Subscriber<ipc::Service, T, ()>, ShmError> {
-    let factory = node
-        .service_builder(&service_name(service)?)
-        .publish_subscribe::<T>()
-        .open_or_create()
-        .map_err(|e| ShmError::Service {
-            service: service.to_string(),
-            message: format!("{e:?}"),
-        })?;
-    factory
+    publish_subscribe::<T>(node, service)?
         .subscriber_builder()
         .create()
-        .map_err(|e| ShmError::Port {
-            service: service.to_string(),
-            port: "subscriber",
-            message: format!("{e:?}"),
-        })
+        .map_err(|e| port_error(service, "subscriber", e))
 }
 
-/// A publisher on `service`, with iceoryx2's default settings.
+/// A publisher on `service`.
 pub fn publisher<T: ZeroCopySend + std::fmt::Debug + 'static>(
     node: &Node<ipc::Service>,
     service: &str,
 ) -> Result<Publisher<ipc::Service, T, ()>, ShmError> {
-    let factory = node
-        .service_builder(&service_name(service)?)
-        .publish_subscribe::<T>()
-        .open_or_create()
-        .map_err(|e| ShmError::Service {
-            service: service.to_string(),
-            message: format!("{e:?}"),
-        })?;
-    factory
+    publish_subscribe::<T>(node, service)?
         .publisher_builder()
         .create()
-        .map_err(|e| ShmError::Port {
-            service: service.to_string(),
-            port: "publisher",
-            message: format!("{e:?}"),
-        })
+        .map_err(|e| port_error(service, "publisher", e))
 }
 
 /// A listener on the event service `service`.
@@ -109,22 +118,10 @@ pub fn listener(
     node: &Node<ipc::Service>,
     service: &str,
 ) -> Result<Listener<ipc::Service>, ShmError> {
-    let factory = node
-        .service_builder(&service_name(service)?)
-        .event()
-        .open_or_create()
-        .map_err(|e| ShmError::Service {
-            service: service.to_string(),
-            message: format!("{e:?}"),
-        })?;
-    factory
+    event(node, service)?
         .listener_builder()
         .create()
-        .map_err(|e| ShmError::Port {
-            service: service.to_string(),
-            port: "listener",
-            message: format!("{e:?}"),
-        })
+        .map_err(|e| port_error(service, "listener", e))
 }
 
 /// A notifier on the event service `service`.
@@ -132,22 +129,10 @@ pub fn notifier(
     node: &Node<ipc::Service>,
     service: &str,
 ) -> Result<Notifier<ipc::Service>, ShmError> {
-    let factory = node
-        .service_builder(&service_name(service)?)
-        .event()
-        .open_or_create()
-        .map_err(|e| ShmError::Service {
-            service: service.to_string(),
-            message: format!("{e:?}"),
-        })?;
-    factory
+    event(node, service)?
         .notifier_builder()
         .create()
-        .map_err(|e| ShmError::Port {
-            service: service.to_string(),
-            port: "notifier",
-            message: format!("{e:?}"),
-        })
+        .map_err(|e| port_error(service, "notifier", e))
 }
 
 /// A device served by a bridge process: poses in, forces out.

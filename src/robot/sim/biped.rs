@@ -23,7 +23,7 @@ use rapier2d_f64::prelude::{ColliderBuilder, ColliderHandle, Pose, RigidBodyHand
 
 use super::actuator::{Motor, MotorParams};
 use super::world::{to_glam, Inertia, PlanarWorld};
-use super::{rotate, Diverge};
+use super::{fill_joints, rotate, Diverge};
 use crate::config::robot::BipedDescription;
 use crate::kinematics::{coupled_to_serial, wrap_angle, Vec2};
 use crate::mapping::ankle_parallel;
@@ -256,24 +256,14 @@ impl BipedSim {
     fn observe(&self, forces: [Option<Vec2>; 2]) -> RobotState {
         let (q_u, qd_u) = self.links();
         let (hip, gamma) = self.world.pose(self.torso);
-        let (hip_velocity, gamma_rate) = self.world.velocity(self.torso);
         let mut state = RobotState {
             t: self.tick as f64 * self.period,
             joints: MAX_JOINTS,
             feet: 2,
             ..RobotState::default()
         };
-        for j in 0..MAX_JOINTS {
-            state.q_a[j] = self.motors[j].q;
-            state.qd_a[j] = self.motors[j].qd;
-            state.q_u[j] = q_u[j];
-            state.qd_u[j] = qd_u[j];
-            state.tau_j[j] = self.params[j].spring_torque(&self.motors[j], q_u[j], qd_u[j]);
-        }
-        state.base.position = hip;
-        state.base.velocity = hip_velocity;
-        state.base.gamma = gamma;
-        state.base.gamma_rate = gamma_rate;
+        fill_joints(&mut state, &self.motors, &self.params, &q_u, &qd_u);
+        state.base = self.world.base_state(self.torso);
         let mut weighted =
             self.world.center_of_mass(self.torso, &self.inertia[0]) * self.inertia[0].mass;
         let mut total = self.inertia[0].mass;

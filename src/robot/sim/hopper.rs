@@ -14,7 +14,7 @@ use rapier2d_f64::prelude::{ColliderBuilder, ColliderHandle, Pose, RigidBodyHand
 
 use super::actuator::{Motor, MotorParams, PositionServo};
 use super::world::{to_glam, Inertia, PlanarWorld};
-use super::{rotate, Diverge, Energy};
+use super::{fill_joints, rotate, Diverge, Energy};
 use crate::config::robot::HopperDescription;
 use crate::kinematics::{wrap_angle, SolveError, TwoLink, Vec2};
 use crate::robot::{Robot, RobotCommand, RobotError, RobotState};
@@ -138,7 +138,7 @@ impl HopperSim {
     }
 
     /// Link angles and rates in coupled coordinates (each link against the base).
-    fn links(&self) -> ([f64; 2], [f64; 2], f64, f64) {
+    fn links(&self) -> ([f64; 2], [f64; 2]) {
         let (_, gamma) = self.world.pose(self.base);
         let (_, gamma_rate) = self.world.velocity(self.base);
         let angle = |b| wrap_angle(self.world.pose(b).1 - gamma);
@@ -146,17 +146,14 @@ impl HopperSim {
         (
             [angle(self.thigh), angle(self.shank)],
             [rate(self.thigh), rate(self.shank)],
-            gamma,
-            gamma_rate,
         )
     }
 
     /// The robot state from the world and the motors; `force` is the mean ground force over
     /// the last tick, if the foot touched the ground.
     fn observe(&self, force: Option<Vec2>) -> RobotState {
-        let (q_u, qd_u, gamma, gamma_rate) = self.links();
-        let (hip, _) = self.world.pose(self.base);
-        let (hip_velocity, _) = self.world.velocity(self.base);
+        let (q_u, qd_u) = self.links();
+        let (hip, gamma) = self.world.pose(self.base);
         let (knee, shank_angle) = self.world.pose(self.shank);
         let foot_world = knee + Vec2::new(shank_angle.sin(), -shank_angle.cos()) * self.leg.l2;
         let mut state = RobotState {
@@ -165,17 +162,8 @@ impl HopperSim {
             feet: 1,
             ..RobotState::default()
         };
-        for j in 0..2 {
-            state.q_a[j] = self.motors[j].q;
-            state.qd_a[j] = self.motors[j].qd;
-            state.q_u[j] = q_u[j];
-            state.qd_u[j] = qd_u[j];
-            state.tau_j[j] = self.params[j].spring_torque(&self.motors[j], q_u[j], qd_u[j]);
-        }
-        state.base.position = hip;
-        state.base.velocity = hip_velocity;
-        state.base.gamma = gamma;
-        state.base.gamma_rate = gamma_rate;
+        fill_joints(&mut state, &self.motors, &self.params, &q_u, &qd_u);
+        state.base = self.world.base_state(self.base);
         let foot = &mut state.foot[0];
         foot.contact = force.is_some();
         foot.force = force.unwrap_or_else(Vec2::zeros);
@@ -197,7 +185,7 @@ impl HopperSim {
     /// The mechanical energy now: bodies, gravity, springs, motors.
     pub fn energy(&self) -> Energy {
         let bodies = [self.base, self.thigh, self.shank];
-        let (q_u, _, _, _) = self.links();
+        let (q_u, _) = self.links();
         // Only the elastic part of τ_j stores energy.
         let deflection = |j: usize| self.motors[j].q - q_u[j];
         Energy {
@@ -256,7 +244,7 @@ impl Robot for HopperSim {
         let mut impulse = Vec2::zeros();
         let mut touched = false;
         for _ in 0..self.physics_steps {
-            let (q_u, qd_u, _, _) = self.links();
+            let (q_u, qd_u) = self.links();
             let mut tau = [0.0; 2];
             for _ in 0..self.motor_steps {
                 for j in 0..2 {

@@ -46,6 +46,23 @@ impl Energy {
     }
 }
 
+/// Fills the joint arrays of `state` from the motors and the links.
+pub(crate) fn fill_joints(
+    state: &mut RobotState,
+    motors: &[actuator::Motor],
+    params: &[actuator::MotorParams],
+    q_u: &[f64],
+    qd_u: &[f64],
+) {
+    for (j, (motor, p)) in motors.iter().zip(params).enumerate() {
+        state.q_a[j] = motor.q;
+        state.qd_a[j] = motor.qd;
+        state.q_u[j] = q_u[j];
+        state.qd_u[j] = qd_u[j];
+        state.tau_j[j] = p.spring_torque(motor, q_u[j], qd_u[j]);
+    }
+}
+
 /// Rotates a vector by `angle` (rad, counter-clockwise in the x–z plane).
 pub(crate) fn rotate(v: Vec2, angle: f64) -> Vec2 {
     let (s, c) = angle.sin_cos();

@@ -23,6 +23,7 @@ use rapier2d_f64::prelude::{
 };
 
 use crate::kinematics::Vec2;
+use crate::robot::BaseState;
 
 /// Collision group of the ground; robot parts are in another and collide only with it.
 const GROUND: Group = Group::GROUP_1;
@@ -187,6 +188,18 @@ impl PlanarWorld {
     /// The velocity of a body's centre of mass, m/s.
     pub fn linear_velocity(&self, body: RigidBodyHandle) -> Vec2 {
         from_glam(self.physics.bodies[body].linvel())
+    }
+
+    /// A base body's pose and velocity at its frame origin, as the robot state reports them.
+    pub fn base_state(&self, body: RigidBodyHandle) -> BaseState {
+        let (position, gamma) = self.pose(body);
+        let (velocity, gamma_rate) = self.velocity(body);
+        BaseState {
+            position,
+            velocity,
+            gamma,
+            gamma_rate,
+        }
     }
 
     /// A body's centre of mass in the world, m (from its pose, so it holds before the first
