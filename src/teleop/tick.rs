@@ -89,11 +89,6 @@ impl Teleop {
         })
     }
 
-    /// The sample of the latest tick.
-    pub fn sample(&self) -> &Sample {
-        &self.sample
-    }
-
     /// The guards' and the mapping's counts since the start: (stale device-ticks, rejected).
     pub fn totals(&self) -> (u64, u64) {
         let guards = &self.guards[..self.legs];
