@@ -3,6 +3,7 @@
 mod bench;
 mod device_sim;
 mod map;
+mod record;
 mod robot_sim;
 mod run;
 
@@ -25,6 +26,8 @@ enum Command {
     Bench(bench::Args),
     /// Teleoperate without the web page: devices, loop and robot, statistics at the end.
     Run(run::Args),
+    /// Record a demonstration: the operator on the virtual device, every sample to CSV + JSON.
+    Record(record::Args),
     /// Run a simulated robot as a separate process, served over shared memory.
     RobotSim(robot_sim::Args),
     /// Emulate a shm device's bridge as a separate process (tests, round-trip figures).
@@ -37,6 +40,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Map(args) => map::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Run(args) => run::run(args),
+        Command::Record(args) => record::run(&args),
         Command::RobotSim(args) => robot_sim::run(&args),
         Command::DeviceSim(args) => device_sim::run(&args),
     }

@@ -190,6 +190,13 @@ impl Plan {
             || self.args.clock == "device"
     }
 
+    /// Makes the sample queue hold `capacity` samples (a recording on the sim clock must not
+    /// drop any: it sizes the queue for the whole run).
+    pub(crate) fn with_queue_capacity(mut self, capacity: usize) -> Self {
+        self.queue = Arc::new(SampleQueue::new(capacity));
+        self
+    }
+
     /// Starts the loop on its own thread (real-time scheduling on the wall clock when the
     /// system grants it) and returns once it runs, or with the reason it could not start.
     pub(crate) fn start(self) -> anyhow::Result<Running> {

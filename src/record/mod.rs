@@ -1,4 +1,5 @@
-//! Recordings: reading them back (the recorder and the rerun logger join this module with the
-//! demonstrations issue).
+//! Recordings: the recorder that writes the loop's samples (CSV + JSON sidecar) and the
+//! tolerant reader of such files.
 
 pub mod csv;
+pub mod recorder;

@@ -35,7 +35,8 @@ pub fn monotonic_ns() -> u64 {
 pub struct Tick {
     /// 0, 1, 2, … (skipped deadlines do not get an index).
     pub index: u64,
-    /// Loop time, s: the nominal time of this tick since the start.
+    /// Loop time, s: the nominal time of this tick since the first (which is at 0 on the wall
+    /// and sim clocks).
     pub t: f64,
     /// When the loop woke for this tick, CLOCK_MONOTONIC ns.
     pub woke_ns: u64,
@@ -107,7 +108,7 @@ impl Clock for WallClock {
         }
         let tick = Tick {
             index: self.index,
-            t: (self.slot * self.period_ns) as f64 * 1e-9,
+            t: ((self.slot - 1) * self.period_ns) as f64 * 1e-9,
             woke_ns: now,
             missed,
         };
@@ -142,7 +143,7 @@ impl Clock for SimClock {
         self.index += 1;
         Tick {
             index: self.index - 1,
-            t: self.index as f64 * self.period,
+            t: (self.index - 1) as f64 * self.period,
             woke_ns: monotonic_ns(),
             missed: 0,
         }

@@ -1,0 +1,315 @@
+//! The recorder: every sample of the loop into a CSV file with a JSON sidecar (DESIGN §6).
+//!
+//! Files: `<dir>/<UTC time>-<robot>.csv` (a header row of column names, `t` first, then one row
+//! per tick) and `<dir>/<UTC time>-<robot>.json` (format `telerun.recording/1`: robot and
+//! device files used with their full text, so the gains travel with the data; rate; start time;
+//! telerun version; git revision when known; the columns). Values are written with Rust's
+//! shortest round-trip formatting, so reading a file back gives every value bit for bit.
+//!
+//! Column names are signal names with a joint or axis suffix: joints numbered from 1 across
+//! the robot (`q_da_1`, `tau_j_4`), devices and legs by index from 0 (`dev0_x`, `x_in0_z`,
+//! `foot1_fz`). The recorder flushes at least every [`FLUSH`]: a process killed with SIGKILL
+//! loses at most the last 100 ms, and the reader drops a last row cut mid-write.
+
+use std::fmt::Write as _;
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use serde::Serialize;
+
+use crate::teleop::sample::Sample;
+
+/// The longest time a written row may wait in the buffer.
+pub const FLUSH: Duration = Duration::from_millis(100);
+
+/// Why a recording could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The file exists and overwriting was not asked for.
+    #[error("{0}: exists (use --force to overwrite)")]
+    Exists(String),
+    /// The file could not be created or written.
+    #[error("{path}: {error}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        error: std::io::Error,
+    },
+}
+
+/// What the sidecar says about the recording.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metadata {
+    /// `telerun.recording/1`.
+    pub format: &'static str,
+    /// The robot's name.
+    pub robot: String,
+    /// Where the robot description came from, and its text.
+    pub robot_file: (String, String),
+    /// Where each device description came from, and its text.
+    pub device_files: Vec<(String, String)>,
+    /// The loop rate, Hz.
+    pub rate_hz: f64,
+    /// Start of the recording, UTC, ISO 8601.
+    pub start_utc: String,
+    /// The telerun version that wrote it.
+    pub telerun_version: &'static str,
+    /// The git revision of the working directory, if it is a checkout.
+    pub git_revision: Option<String>,
+    /// The CSV's columns, in order.
+    pub columns: Vec<String>,
+}
+
+/// A CSV recording being written.
+pub struct Recorder {
+    path: PathBuf,
+    out: BufWriter<File>,
+    joints: usize,
+    devices: usize,
+    line: String,
+    last_flush: Instant,
+    /// Rows written.
+    pub rows: u64,
+}
+
+/// The columns for a robot with `joints` joints and `devices` devices (legs).
+pub fn columns(joints: usize, devices: usize) -> Vec<String> {
+    let mut c = vec!["t".to_string()];
+    for d in 0..devices {
+        for s in ["x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz", "live"] {
+            c.push(format!("dev{d}_{s}"));
+        }
+    }
+    for d in 0..devices {
+        for s in [
+            "x_in{d}_x",
+            "x_in{d}_z",
+            "x_sat{d}_x",
+            "x_sat{d}_z",
+            "delta{d}",
+            "f_ext{d}_x",
+            "f_ext{d}_z",
+        ] {
+            c.push(s.replace("{d}", &d.to_string()));
+        }
+        for j in 1..=2 {
+            c.push(format!("q_sat_{}", 3 * d + j));
+        }
+    }
+    for signal in ["q_da", "q_a", "qd_a", "q_u", "qd_u", "tau_j"] {
+        for j in 1..=joints {
+            c.push(format!("{signal}_{j}"));
+        }
+    }
+    for s in [
+        "base_x",
+        "base_z",
+        "base_vx",
+        "base_vz",
+        "gamma",
+        "gamma_rate",
+        "com_x",
+        "com_z",
+    ] {
+        c.push(s.to_string());
+    }
+    for d in 0..devices {
+        for s in ["contact", "fx", "fz", "x", "z", "wx", "wz", "clearance"] {
+            c.push(format!("foot{d}_{s}"));
+        }
+    }
+    c
+}
+
+impl Recorder {
+    /// Creates `path` (and its sidecar beside it, `.json`), refusing to overwrite either
+    /// unless `force`.
+    pub fn create(path: &Path, metadata: &Metadata, force: bool) -> Result<Self, RecordError> {
+        let sidecar = path.with_extension("json");
+        let io = |p: &Path| {
+            let name = p.display().to_string();
+            move |error| RecordError::Io { path: name, error }
+        };
+        for p in [path, sidecar.as_path()] {
+            if p.exists() && !force {
+                return Err(RecordError::Exists(p.display().to_string()));
+            }
+        }
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(io(dir))?;
+        }
+        let json = serde_json::to_string_pretty(metadata).map_err(|e| RecordError::Io {
+            path: sidecar.display().to_string(),
+            error: std::io::Error::other(e),
+        })?;
+        std::fs::write(&sidecar, json + "\n").map_err(io(&sidecar))?;
+        let file = OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(path)
+            .map_err(io(path))?;
+        let mut out = BufWriter::new(file);
+        writeln!(out, "{}", metadata.columns.join(",")).map_err(io(path))?;
+        let joints = metadata
+            .columns
+            .iter()
+            .filter(|c| c.starts_with("q_da_"))
+            .count();
+        let devices = metadata
+            .columns
+            .iter()
+            .filter(|c| c.ends_with("_live"))
+            .count();
+        Ok(Self {
+            path: path.to_path_buf(),
+            out,
+            joints,
+            devices,
+            line: String::with_capacity(4096),
+            last_flush: Instant::now(),
+            rows: 0,
+        })
+    }
+
+    /// The CSV file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Appends one sample as a row; flushes when the last flush is [`FLUSH`] old.
+    pub fn write(&mut self, s: &Sample) -> Result<(), RecordError> {
+        let line = &mut self.line;
+        line.clear();
+        let mut put = |v: f64| {
+            let _ = write!(line, "{v},");
+        };
+        put(s.t);
+        for d in &s.device[..self.devices] {
+            d.position
+                .iter()
+                .chain(d.velocity.iter())
+                .chain(d.force.iter())
+                .for_each(|v| put(*v));
+            put(f64::from(u8::from(d.live)));
+        }
+        for leg in &s.leg[..self.devices] {
+            for v in [
+                leg.x_in[0],
+                leg.x_in[1],
+                leg.x_sat[0],
+                leg.x_sat[1],
+                leg.delta,
+                leg.f_ext[0],
+                leg.f_ext[1],
+            ] {
+                put(v);
+            }
+            put(leg.q_sat[0]);
+            put(leg.q_sat[1]);
+        }
+        let r = &s.robot;
+        for values in [&s.q_da, &r.q_a, &r.qd_a, &r.q_u, &r.qd_u, &r.tau_j] {
+            values[..self.joints].iter().for_each(|v| put(*v));
+        }
+        let b = &r.base;
+        for v in [
+            b.position[0],
+            b.position[1],
+            b.velocity[0],
+            b.velocity[1],
+            b.gamma,
+            b.gamma_rate,
+            r.com[0],
+            r.com[1],
+        ] {
+            put(v);
+        }
+        for f in &r.foot[..self.devices] {
+            for v in [
+                f64::from(u8::from(f.contact)),
+                f.force[0],
+                f.force[1],
+                f.in_base[0],
+                f.in_base[1],
+                f.in_world[0],
+                f.in_world[1],
+                f.clearance,
+            ] {
+                put(v);
+            }
+        }
+        line.pop();
+        line.push('\n');
+        let path = &self.path;
+        self.out
+            .write_all(line.as_bytes())
+            .map_err(|error| RecordError::Io {
+                path: path.display().to_string(),
+                error,
+            })?;
+        self.rows += 1;
+        self.flush_when_due()
+    }
+
+    /// Flushes if the last flush is [`FLUSH`] old; call it also while no samples come, so that
+    /// nothing written waits longer.
+    pub fn flush_when_due(&mut self) -> Result<(), RecordError> {
+        if self.last_flush.elapsed() >= FLUSH {
+            self.out.flush().map_err(|error| RecordError::Io {
+                path: self.path.display().to_string(),
+                error,
+            })?;
+            self.last_flush = Instant::now();
+        }
+        Ok(())
+    }
+
+    /// Flushes everything written.
+    pub fn finish(mut self) -> Result<PathBuf, RecordError> {
+        let path = self.path.clone();
+        self.out.flush().map_err(|error| RecordError::Io {
+            path: path.display().to_string(),
+            error,
+        })?;
+        Ok(path)
+    }
+}
+
+/// Now as an ISO 8601 UTC time, and as a file-name stamp (`20261214T054112Z`).
+pub fn utc_now() -> (String, String) {
+    let secs = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    let (h, m, s) = (rem / 3600, rem % 3600 / 60, rem % 60);
+    (
+        format!("{year:04}-{month:02}-{day:02}T{h:02}:{m:02}:{s:02}Z"),
+        format!("{year:04}{month:02}{day:02}T{h:02}{m:02}{s:02}Z"),
+    )
+}
+
+/// The git revision of the current directory's checkout, if any.
+pub fn git_revision() -> Option<String> {
+    let out = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .stderr(std::process::Stdio::null())
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
