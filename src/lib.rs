@@ -18,7 +18,8 @@
 //! - [`robot`]: the robot interface and the simulated robots.
 //! - [`device`]: the device interface, its safety guard, virtual and shared-memory devices.
 //! - [`teleop`]: the control loop: clocks, the tick, statistics.
-//! - [`record`]: reading recordings.
+//! - [`record`]: the recorder and the reader of recordings.
+//! - [`fit`]: a periodic gait fitted to a demonstration (PSD, sine, mean period, Fourier).
 //!
 //! The `telerun` command itself (`src/main.rs`, `src/cli/`) is a thin binary over this
 //! library; it alone uses `anyhow`, the library's errors are `thiserror` enums.
@@ -26,6 +27,7 @@
 pub mod config;
 pub mod device;
 pub mod feedback;
+pub mod fit;
 pub mod kinematics;
 pub mod mapping;
 pub mod record;

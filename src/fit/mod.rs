@@ -1,0 +1,215 @@
+//! Fitting a periodic gait to a demonstration (DESIGN §6, thesis 3.3.3, eq. 3.7):
+//!
+//! 1. the power spectral density of each channel ([`psd`]); its peak seeds
+//! 2. a least-squares sine fit per channel ([`sine`]): ω0 is the mean of the two fitted
+//!    frequencies, φ0 the time offset of channel 2 against channel 1;
+//! 3. the steady window (the start-up skipped) and the mean signal over its whole periods
+//!    with its spread ([`periods`]);
+//! 4. a Fourier series of order n per channel, fitted by least squares at ω0 to the mean
+//!    signal ([`fourier`]), on the recording's own time axis, channel 2 in t + φ0.
+//!
+//! The result ([`Fit`]) evaluated at ω0 and φ0 reproduces the recording.
+
+pub mod fourier;
+pub mod periods;
+pub mod psd;
+pub mod sine;
+
+use fourier::Series;
+
+/// Why a recording could not be fitted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FitError {
+    /// Fewer samples than a fit needs.
+    #[error("only {0} samples: a fit needs at least 64")]
+    TooShort(usize),
+    /// Time does not increase strictly.
+    #[error("time does not increase at row {row}: t = {t} after {previous}")]
+    NotIncreasing {
+        /// 0-based data row.
+        row: usize,
+        /// The time there, s.
+        t: f64,
+        /// The time before it, s.
+        previous: f64,
+    },
+    /// A value is NaN or infinite.
+    #[error("channel `{channel}` is not finite at row {row}")]
+    NonFinite {
+        /// The channel.
+        channel: String,
+        /// 0-based data row.
+        row: usize,
+    },
+    /// The signal has no periodic component in the searched band.
+    #[error("no periodic component between {low_hz} and {high_hz} Hz in `{channel}`")]
+    NoPeak {
+        /// The channel.
+        channel: String,
+        /// Band start, Hz.
+        low_hz: f64,
+        /// Band end, Hz.
+        high_hz: f64,
+    },
+    /// The window holds too few whole periods to average.
+    #[error("the window holds {found} whole periods of {period_s:.3} s; at least 3 are needed")]
+    TooFewPeriods {
+        /// Whole periods found.
+        found: usize,
+        /// The period, s.
+        period_s: f64,
+    },
+    /// The window asked for lies outside the recording or is empty.
+    #[error("window [{from}, {to}] s is empty or outside the recording [{start}, {end}] s")]
+    BadWindow {
+        /// Asked start, s.
+        from: f64,
+        /// Asked end, s.
+        to: f64,
+        /// Recording start, s.
+        start: f64,
+        /// Recording end, s.
+        end: f64,
+    },
+}
+
+/// One channel's part of a fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelFit {
+    /// The channel's name.
+    pub name: String,
+    /// Step 2: the channel's own sine fit.
+    pub sine: sine::Sine,
+    /// Step 3: the mean over the window's whole periods (on `periods::PHASES` points per
+    /// period) and its standard deviation.
+    pub mean: Vec<f64>,
+    /// The spread of `mean`.
+    pub spread: Vec<f64>,
+    /// Step 4: the Fourier series, in t for channel 1 and t + φ0 for channel 2.
+    pub series: Series,
+    /// RMS of series − mean signal.
+    pub rmse_mean: f64,
+    /// RMS of series − recording over the window.
+    pub rmse_raw: f64,
+}
+
+/// The fitted gait.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fit {
+    /// ω0, rad/s.
+    pub omega0: f64,
+    /// φ0, s: channel 2's time offset against channel 1.
+    pub phi0: f64,
+    /// The window the fit used, s.
+    pub window: (f64, f64),
+    /// Whole periods in it.
+    pub periods: usize,
+    /// Per channel.
+    pub channels: Vec<ChannelFit>,
+    /// The PSD of channel 1 (frequency Hz, power) for plots.
+    pub psd: Vec<(f64, f64)>,
+}
+
+/// Checks that `t` increases strictly and every value is finite.
+pub fn validate(t: &[f64], channels: &[(&str, &[f64])]) -> Result<(), FitError> {
+    if t.len() < 64 {
+        return Err(FitError::TooShort(t.len()));
+    }
+    for (name, y) in std::iter::once(("t", t)).chain(channels.iter().copied()) {
+        if let Some(row) = y.iter().position(|v| !v.is_finite()) {
+            return Err(FitError::NonFinite {
+                channel: name.to_string(),
+                row,
+            });
+        }
+    }
+    for (row, pair) in t.windows(2).enumerate() {
+        if pair[1] <= pair[0] {
+            return Err(FitError::NotIncreasing {
+                row: row + 1,
+                t: pair[1],
+                previous: pair[0],
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The four steps on two channels; `window` as given, or found automatically; `order` of
+/// the Fourier series.
+pub fn fit(
+    t: &[f64],
+    channels: [(&str, &[f64]); 2],
+    window: Option<(f64, f64)>,
+    order: usize,
+) -> Result<Fit, FitError> {
+    validate(t, &channels)?;
+    let (start, end) = (t[0], t[t.len() - 1]);
+    // The spectrum's peak over everything gives the period the window search needs.
+    let rough = sine::dominant_frequency(t, channels[0].1, channels[0].0)?;
+    let (from, to) = match window {
+        Some((from, to)) => {
+            if !(from < to && from >= start && to <= end) {
+                return Err(FitError::BadWindow {
+                    from,
+                    to,
+                    start,
+                    end,
+                });
+            }
+            (from, to)
+        }
+        None => periods::steady_window(t, channels[0].1, 1.0 / rough),
+    };
+    let range = periods::index_range(t, from, to);
+    let tw = &t[range.clone()];
+    let (first_sine, psd) = sine::fit_channel(tw, &channels[0].1[range.clone()], channels[0].0)?;
+    let (second_sine, _) = sine::fit_channel(tw, &channels[1].1[range.clone()], channels[1].0)?;
+    let sines = [first_sine, second_sine];
+    let omega0 = (sines[0].omega + sines[1].omega) / 2.0;
+    let phi0 = sine::time_offset(&sines[0], &sines[1], omega0);
+    let period = 2.0 * std::f64::consts::PI / omega0;
+    let whole = ((to - from) / period + 1e-9).floor() as usize;
+    if whole < 3 {
+        return Err(FitError::TooFewPeriods {
+            found: whole,
+            period_s: period,
+        });
+    }
+    // Whole periods ending at the window's end.
+    let first = to - whole as f64 * period;
+    let mut fitted = Vec::new();
+    for (k, ((name, y), sine)) in channels.iter().zip(sines).enumerate() {
+        let (mean, spread) = periods::mean_over_periods(t, y, first, period, whole);
+        let shift = if k == 0 { 0.0 } else { phi0 };
+        let series = fourier::fit_mean(&mean, first, period, shift, order);
+        let rmse_mean = periods::rms(mean.iter().enumerate().map(|(i, m)| {
+            let tau = first + period * i as f64 / mean.len() as f64;
+            series.eval(tau, omega0, shift) - m
+        }));
+        let rmse_raw = periods::rms(
+            t[range.clone()]
+                .iter()
+                .zip(&y[range.clone()])
+                .filter(|(ti, _)| **ti >= first)
+                .map(|(ti, yi)| series.eval(*ti, omega0, shift) - yi),
+        );
+        fitted.push(ChannelFit {
+            name: (*name).to_string(),
+            sine,
+            mean,
+            spread,
+            series,
+            rmse_mean,
+            rmse_raw,
+        });
+    }
+    Ok(Fit {
+        omega0,
+        phi0,
+        window: (first, to),
+        periods: whole,
+        channels: fitted,
+        psd,
+    })
+}

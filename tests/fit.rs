@@ -1,0 +1,230 @@
+//! The fitter on synthetic recordings made here from known coefficients (noise, amplitude
+//! jitter, a start-up transient), on a simulated demonstration it has never seen, and on bad
+//! input.
+
+use std::f64::consts::PI;
+
+use telerun::fit::fourier::Series;
+use telerun::fit::{fit, FitError};
+
+/// Known gait: appendix B's joint-1 magnitudes, a made-up joint 2, ω = 2π · 2.04 Hz, φ = 0.06 s.
+fn truth() -> (Series, Series, f64, f64) {
+    let joint1 = Series {
+        a0: 0.3905,
+        a: vec![-0.1963, 0.0707, -0.0210, 0.0080],
+        b: vec![0.0370, -0.0250, 0.0120, -0.0040],
+    };
+    let joint2 = Series {
+        a0: 0.52,
+        a: vec![0.1500, -0.0300, 0.0150, 0.0050],
+        b: vec![-0.0800, 0.0400, -0.0100, 0.0030],
+    };
+    (joint1, joint2, 2.0 * PI * 2.04, 0.06)
+}
+
+/// A deterministic xorshift64* stream of uniform numbers in [0, 1).
+struct Uniform(u64);
+
+impl Uniform {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// A standard normal sample (Box–Muller).
+    fn normal(&mut self) -> f64 {
+        let (u1, u2) = (self.next().max(1e-300), self.next());
+        (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+    }
+}
+
+/// 30 s at 1 kHz: 3 s standing at a0, 2 s ramping in, then the gait with ±5 % amplitude jitter
+/// per period and σ = 0.01 rad noise.
+fn synthetic() -> (Vec<f64>, [Vec<f64>; 2], [Vec<f64>; 2]) {
+    let (j1, j2, omega, phi) = truth();
+    let period = 2.0 * PI / omega;
+    let mut rng = Uniform(0x9e37_79b9_7f4a_7c15);
+    let jitter: Vec<f64> = (0..100).map(|_| 1.0 + 0.1 * (rng.next() - 0.5)).collect();
+    let t: Vec<f64> = (0..30_000).map(|i| i as f64 * 1e-3).collect();
+    let mut clean = [Vec::new(), Vec::new()];
+    let mut noisy = [Vec::new(), Vec::new()];
+    for &ti in &t {
+        let envelope = ((ti - 3.0) / 2.0).clamp(0.0, 1.0);
+        let k = (ti / period) as usize;
+        for (j, (series, shift)) in [(&j1, 0.0), (&j2, phi)].into_iter().enumerate() {
+            let exact = series.eval(ti, omega, shift);
+            clean[j].push(exact);
+            let wobble = (exact - series.a0) * envelope * jitter[k];
+            noisy[j].push(series.a0 + wobble + 0.01 * rng.normal());
+        }
+    }
+    (t, clean, noisy)
+}
+
+#[test]
+fn fitting_a_synthetic_demonstration_recovers_the_gait() {
+    let (t, clean, noisy) = synthetic();
+    let (j1, j2, omega, phi) = truth();
+    let f = fit(&t, [("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
+    assert!(
+        (f.omega0 / omega - 1.0).abs() < 0.002,
+        "ω0 {} vs {omega}",
+        f.omega0
+    );
+    // φ0 is the offset between the channels' fundamentals: a1 cos u + b1 sin u has the phase
+    // atan2(a1, b1), and joint 2's runs φ ahead of its own coefficients' phase.
+    let phase = |s: &Series| s.a[0].atan2(s.b[0]);
+    let expected = telerun::kinematics::wrap_angle(phase(&j2) + omega * phi - phase(&j1)) / omega;
+    assert!(
+        (f.phi0 - expected).abs() < 0.002,
+        "φ0 {} vs {expected}",
+        f.phi0
+    );
+    assert!(
+        f.window.0 >= 4.0,
+        "the window {:?} kept the start-up",
+        f.window
+    );
+    assert!(f.periods >= 40, "{} periods", f.periods);
+    // At θ0 the model reproduces the noise-free signal.
+    for (k, shift) in [(0, 0.0), (1, f.phi0)] {
+        let series = &f.channels[k].series;
+        let (sum, n) = t
+            .iter()
+            .zip(&clean[k])
+            .filter(|(ti, _)| **ti >= f.window.0)
+            .fold((0.0, 0), |(s, n), (ti, y)| {
+                (s + (series.eval(*ti, f.omega0, shift) - y).powi(2), n + 1)
+            });
+        let rmse = (sum / n as f64).sqrt();
+        assert!(rmse <= 0.005, "channel {}: RMSE {rmse} rad", k + 1);
+    }
+    // Joint 1's coefficients (its time axis is the recording's own).
+    let got = &f.channels[0].series;
+    assert!((got.a0 - j1.a0).abs() < 0.005, "a0 {} vs {}", got.a0, j1.a0);
+    for i in 0..4 {
+        assert!(
+            (got.a[i] - j1.a[i]).abs() < 0.005,
+            "a{} {} vs {}",
+            i + 1,
+            got.a[i],
+            j1.a[i]
+        );
+        assert!(
+            (got.b[i] - j1.b[i]).abs() < 0.005,
+            "b{} {} vs {}",
+            i + 1,
+            got.b[i],
+            j1.b[i]
+        );
+    }
+}
+
+/// Changing φ shifts joint 2 in time by exactly the change, and leaves joint 1 alone.
+#[test]
+fn phi_shifts_joint_2_by_exactly_its_change() {
+    let (t, _, noisy) = synthetic();
+    let f = fit(&t, [("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
+    let joint2 = &f.channels[1].series;
+    for dphi in [0.013, -0.05, 0.1] {
+        for ti in [4.0, 7.3, 12.25] {
+            let shifted = joint2.eval(ti, f.omega0, f.phi0 + dphi);
+            let moved = joint2.eval(ti + dphi, f.omega0, f.phi0);
+            assert!((shifted - moved).abs() < 1e-12);
+        }
+    }
+}
+
+/// A demonstration from the simulator, which the fitter was not written against: the scripted
+/// operator's 2 Hz comes back as ω0 = 4π rad/s, and the series follows the mean period closely.
+#[test]
+fn fitting_a_simulated_demonstration() {
+    let path = std::env::temp_dir().join(format!("telerun-fit-{}.csv", std::process::id()));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_telerun"))
+        .args([
+            "record",
+            "--seconds",
+            "20",
+            "--force",
+            "--out",
+            path.to_str().unwrap(),
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let read = telerun::record::csv::Columns::read(&path, &["t", "q_da_1", "q_da_2"]).unwrap();
+    let [t, q1, q2] = [&read.columns[0], &read.columns[1], &read.columns[2]];
+    let f = fit(t, [("q_da_1", q1), ("q_da_2", q2)], None, 4).unwrap();
+    assert!(
+        (f.omega0 / (4.0 * PI) - 1.0).abs() < 0.005,
+        "ω0 = {}",
+        f.omega0
+    );
+    for c in &f.channels {
+        let range = c.mean.iter().copied().fold(f64::MIN, f64::max)
+            - c.mean.iter().copied().fold(f64::MAX, f64::min);
+        assert!(
+            c.rmse_mean < 0.1 * range,
+            "{}: RMSE {} of a {range} rad swing",
+            c.name,
+            c.rmse_mean
+        );
+    }
+    std::fs::remove_file(&path).ok();
+    std::fs::remove_file(path.with_extension("json")).ok();
+}
+
+#[test]
+fn bad_input_is_refused_with_the_reason() {
+    let t: Vec<f64> = (0..5000).map(|i| i as f64 * 1e-3).collect();
+    let wave: Vec<f64> = t.iter().map(|x| (2.0 * PI * 2.0 * x).sin()).collect();
+    let mut repeated = t.clone();
+    repeated[100] = repeated[99];
+    assert!(matches!(
+        fit(&repeated, [("a", &wave), ("b", &wave)], None, 4),
+        Err(FitError::NotIncreasing { row: 100, .. })
+    ));
+    let mut backwards = t.clone();
+    backwards[200] = 0.1;
+    assert!(matches!(
+        fit(&backwards, [("a", &wave), ("b", &wave)], None, 4),
+        Err(FitError::NotIncreasing { row: 200, .. })
+    ));
+    let mut nan = wave.clone();
+    nan[7] = f64::NAN;
+    let err = fit(&t, [("a", &wave), ("b", &nan)], None, 4).unwrap_err();
+    assert_eq!(
+        err,
+        FitError::NonFinite {
+            channel: "b".into(),
+            row: 7
+        }
+    );
+    let flat = vec![0.3; t.len()];
+    assert!(matches!(
+        fit(&t, [("flat", &flat), ("b", &wave)], None, 4),
+        Err(FitError::NoPeak { .. })
+    ));
+    // 1.2 s of a 2 Hz wave: two whole periods.
+    let short_t = &t[..1200];
+    let short = &wave[..1200];
+    assert!(matches!(
+        fit(short_t, [("a", short), ("b", short)], None, 4),
+        Err(FitError::TooFewPeriods { found: 2, .. })
+    ));
+    assert!(matches!(
+        fit(&t[..10], [("a", &wave[..10]), ("b", &wave[..10])], None, 4),
+        Err(FitError::TooShort(10))
+    ));
+    assert!(matches!(
+        fit(&t, [("a", &wave), ("b", &wave)], Some((3.0, 9.0)), 4),
+        Err(FitError::BadWindow { .. })
+    ));
+}
