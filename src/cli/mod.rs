@@ -2,6 +2,7 @@
 
 mod bench;
 mod device_sim;
+mod fit;
 mod map;
 mod record;
 mod robot_sim;
@@ -26,6 +27,8 @@ enum Command {
     Bench(bench::Args),
     /// Teleoperate without the web page: devices, loop and robot, statistics at the end.
     Run(run::Args),
+    /// Fit a periodic gait to a recording and write it as a trajectory.
+    Fit(fit::Args),
     /// Record a demonstration: the operator on the virtual device, every sample to CSV + JSON.
     Record(record::Args),
     /// Run a simulated robot as a separate process, served over shared memory.
@@ -40,6 +43,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Map(args) => map::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Run(args) => run::run(args),
+        Command::Fit(args) => fit::run(&args),
         Command::Record(args) => record::run(&args),
         Command::RobotSim(args) => robot_sim::run(&args),
         Command::DeviceSim(args) => device_sim::run(&args),

@@ -18,16 +18,17 @@ pub struct Series {
 impl Series {
     /// Eq. 3.7: the series at time `t` for base frequency `omega` (rad/s) and shift `s` (s).
     pub fn eval(&self, t: f64, omega: f64, s: f64) -> f64 {
-        let u = omega * (t + s);
-        self.a
-            .iter()
-            .zip(&self.b)
-            .enumerate()
-            .fold(self.a0, |acc, (i, (a, b))| {
-                let (sin, cos) = ((i + 1) as f64 * u).sin_cos();
-                acc + a * cos + b * sin
-            })
+        value(self.a0, &self.a, &self.b, t, omega, s)
     }
+}
+
+/// Eq. 3.7 from its coefficients: a0 + Σ a_i cos(i ω (t + s)) + b_i sin(i ω (t + s)).
+pub fn value(a0: f64, a: &[f64], b: &[f64], t: f64, omega: f64, s: f64) -> f64 {
+    let u = omega * (t + s);
+    a.iter().zip(b).enumerate().fold(a0, |acc, (i, (ai, bi))| {
+        let (sin, cos) = ((i + 1) as f64 * u).sin_cos();
+        acc + ai * cos + bi * sin
+    })
 }
 
 /// Least squares of a series of `order` to a mean signal: `mean[m]` is the value at

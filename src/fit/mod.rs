@@ -14,6 +14,7 @@ pub mod fourier;
 pub mod periods;
 pub mod psd;
 pub mod sine;
+pub mod trajectory;
 
 use fourier::Series;
 

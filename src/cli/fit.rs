@@ -1,0 +1,87 @@
+//! `telerun fit`: a recording → a trajectory (the four steps of `telerun::fit`). Prints a
+//! summary and writes the trajectory JSON (`telerun.trajectory/1`).
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use telerun::fit::{fit, trajectory::Trajectory};
+use telerun::record::csv::Columns;
+
+/// Arguments of `telerun fit`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The recording (CSV with a `t` column; from telerun or any other tool).
+    recording: PathBuf,
+    /// The two channels to fit, joint 1 then joint 2.
+    #[arg(long, value_delimiter = ',', default_value = "q_da_1,q_da_2")]
+    channels: Vec<String>,
+    /// Start of the window, s (found automatically when neither --from nor --to is given).
+    #[arg(long, requires = "to")]
+    from: Option<f64>,
+    /// End of the window, s.
+    #[arg(long, requires = "from")]
+    to: Option<f64>,
+    /// Order of the Fourier series.
+    #[arg(long, default_value_t = 4)]
+    order: usize,
+    /// Where to write the trajectory (default: beside the recording, `NAME-traj.json`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Overwrite an existing trajectory file.
+    #[arg(long)]
+    force: bool,
+}
+
+/// Runs `telerun fit`.
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let [first, second] = args.channels.as_slice() else {
+        bail!(
+            "--channels: give two channels, joint 1 then joint 2 (got {:?})",
+            args.channels
+        );
+    };
+    if !(1..=12).contains(&args.order) {
+        bail!("--order {}: must lie in 1..=12", args.order);
+    }
+    let read = Columns::read(&args.recording, &["t", first, second])?;
+    if read.truncated {
+        eprintln!(
+            "{}: the last row was cut short and is left out",
+            args.recording.display()
+        );
+    }
+    let [t, q1, q2] = [&read.columns[0], &read.columns[1], &read.columns[2]];
+    let window = args.from.zip(args.to);
+    let f = fit(t, [(first, q1), (second, q2)], window, args.order)
+        .with_context(|| format!("fitting {}", args.recording.display()))?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        let stem = args
+            .recording
+            .file_stem()
+            .map_or("recording".into(), |s| s.to_string_lossy());
+        args.recording.with_file_name(format!("{stem}-traj.json"))
+    });
+    if out.exists() && !args.force {
+        bail!("{}: exists (use --force to overwrite)", out.display());
+    }
+    let trajectory = Trajectory::from_fit(&f, &args.recording.display().to_string());
+    std::fs::write(&out, serde_json::to_string_pretty(&trajectory)? + "\n")
+        .with_context(|| format!("writing {}", out.display()))?;
+    let hz = f.omega0 / (2.0 * std::f64::consts::PI);
+    println!(
+        "omega0 {:.4} rad/s ({hz:.4} Hz), phi0 {:.4} s",
+        f.omega0, f.phi0
+    );
+    println!(
+        "window {:.3}..{:.3} s, {} whole periods",
+        f.window.0, f.window.1, f.periods
+    );
+    for c in &f.channels {
+        println!(
+            "{}: RMSE {:.4} rad against the mean period, {:.4} rad against the recording",
+            c.name, c.rmse_mean, c.rmse_raw
+        );
+    }
+    println!("wrote {}", out.display());
+    Ok(())
+}
