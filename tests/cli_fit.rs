@@ -73,8 +73,8 @@ fn a_fitted_trajectory_reproduces_its_recording() {
         }
         n += 1;
     }
-    for j in 0..2 {
-        let rmse = (sum[j] / n as f64).sqrt();
+    for (j, sum) in sum.iter().enumerate() {
+        let rmse = (sum / n as f64).sqrt();
         assert!(
             (rmse - t.fit.rmse_raw[j]).abs() < 1e-9,
             "joint {}: {rmse} vs {}",
