@@ -19,6 +19,7 @@
 //! - [`device`]: the device interface, its safety guard, virtual and shared-memory devices.
 //! - [`teleop`]: the control loop: clocks, the tick, statistics.
 //! - [`record`]: the recorder and the reader of recordings.
+//! - [`replay`]: a trajectory played on a robot, measured (v, E, CoT, CoT_v0, clearance).
 //! - [`fit`]: a periodic gait fitted to a demonstration (PSD, sine, mean period, Fourier).
 //!
 //! The `telerun` command itself (`src/main.rs`, `src/cli/`) is a thin binary over this
@@ -31,5 +32,6 @@ pub mod fit;
 pub mod kinematics;
 pub mod mapping;
 pub mod record;
+pub mod replay;
 pub mod robot;
 pub mod teleop;

@@ -64,7 +64,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if out.exists() && !args.force {
         bail!("{}: exists (use --force to overwrite)", out.display());
     }
-    let trajectory = Trajectory::from_fit(&f, &args.recording.display().to_string());
+    // v0: the demonstration's speed over the fit window, if the recording has the base.
+    let v0 = Columns::read(&args.recording, &["t", "base_x"])
+        .ok()
+        .and_then(|c| {
+            let (t, x) = (&c.columns[0], &c.columns[1]);
+            let from = t.partition_point(|ti| *ti < f.window.0).min(t.len() - 1);
+            let to = t.len() - 1;
+            (t[to] > t[from]).then(|| (x[to] - x[from]) / (t[to] - t[from]))
+        });
+    let trajectory = Trajectory::from_fit(&f, &args.recording.display().to_string(), v0);
     std::fs::write(&out, serde_json::to_string_pretty(&trajectory)? + "\n")
         .with_context(|| format!("writing {}", out.display()))?;
     let hz = f.omega0 / (2.0 * std::f64::consts::PI);

@@ -5,6 +5,7 @@ mod device_sim;
 mod fit;
 mod map;
 mod record;
+mod replay;
 mod robot_sim;
 mod run;
 
@@ -31,6 +32,8 @@ enum Command {
     Fit(fit::Args),
     /// Record a demonstration: the operator on the virtual device, every sample to CSV + JSON.
     Record(record::Args),
+    /// Play a trajectory on the hopper and measure it (v, energy, CoT, CoT_v0, clearance).
+    Replay(replay::Args),
     /// Run a simulated robot as a separate process, served over shared memory.
     RobotSim(robot_sim::Args),
     /// Emulate a shm device's bridge as a separate process (tests, round-trip figures).
@@ -45,6 +48,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Run(args) => run::run(args),
         Command::Fit(args) => fit::run(&args),
         Command::Record(args) => record::run(&args),
+        Command::Replay(args) => replay::run(&args),
         Command::RobotSim(args) => robot_sim::run(&args),
         Command::DeviceSim(args) => device_sim::run(&args),
     }

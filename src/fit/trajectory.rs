@@ -10,7 +10,7 @@
 //!  "theta": {"A1": 1, "A2": 1, "d1": 0, "d2": 0, "omega": 12.8, "phi": 0.06},
 //!  "bounds": {"A1": [0.8, 1.2], …, "omega": [10.47, 15.71], "phi": [0, 0.24]},
 //!  "fit": {"periods": 52, "window": [4.5, 30.0], "rmse_mean": [..], "rmse_raw": [..]},
-//!  "source": {"recording": "…csv", "channels": ["q_da_1", "q_da_2"]}}
+//!  "source": {"recording": "…csv", "channels": ["q_da_1", "q_da_2"], "v0_m_s": 0.35}}
 //! ```
 
 use std::f64::consts::PI;
@@ -112,6 +112,9 @@ pub struct Source {
     pub recording: String,
     /// The channels fitted.
     pub channels: Vec<String>,
+    /// The demonstration's mean forward velocity over the fit window, m/s (v0 of eq. 3.10),
+    /// when the recording has `base_x`.
+    pub v0_m_s: Option<f64>,
 }
 
 /// A trajectory file.
@@ -168,8 +171,8 @@ pub enum TrajectoryError {
 }
 
 impl Trajectory {
-    /// The trajectory of a fit, Θ at Θ0.
-    pub fn from_fit(fit: &Fit, recording: &str) -> Self {
+    /// The trajectory of a fit, Θ at Θ0; `v0` the demonstration's velocity, if known.
+    pub fn from_fit(fit: &Fit, recording: &str, v0: Option<f64>) -> Self {
         let joints = fit
             .channels
             .iter()
@@ -204,6 +207,7 @@ impl Trajectory {
             source: Source {
                 recording: recording.into(),
                 channels: fit.channels.iter().map(|c| c.name.clone()).collect(),
+                v0_m_s: v0,
             },
         }
     }

@@ -1,0 +1,130 @@
+//! `telerun replay`: a trajectory played on the hopper as motor targets, measured like the
+//! thesis (see `telerun::replay`); prints one JSON object: distance_m, time_s, v_m_s,
+//! energy_j, cot, cot_v0, v0_m_s, clearance_m, hops, and the theta used.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{bail, Context};
+use serde::Serialize;
+use telerun::config::RobotDescription;
+use telerun::device::shm;
+use telerun::fit::trajectory::{Theta, Trajectory};
+use telerun::replay::{episode, Metrics};
+use telerun::robot::shm::ShmRobot;
+use telerun::robot::sim::HopperSim;
+use telerun::robot::Robot;
+
+/// Arguments of `telerun replay`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The trajectory file (telerun.trajectory/1).
+    trajectory: PathBuf,
+    /// Θ to play instead of the file's, as NAME=VALUE pairs: A1, A2, d1, d2, omega, phi.
+    #[arg(long, value_delimiter = ',')]
+    theta: Vec<String>,
+    /// Transient periods before measuring.
+    #[arg(long, default_value_t = 5)]
+    transient: u32,
+    /// Periods measured.
+    #[arg(long, default_value_t = 20)]
+    periods: u32,
+    /// The robot (a hopper description).
+    #[arg(long, default_value = "hopper")]
+    robot: String,
+    /// `sim`, or `shm:NAME` for a robot served by `telerun robot-sim --name NAME`.
+    #[arg(long, default_value = "sim")]
+    robot_backend: String,
+    /// v0 of eq. 3.10, m/s (the trajectory's source velocity when not given).
+    #[arg(long)]
+    v0: Option<f64>,
+}
+
+#[derive(Debug, Serialize)]
+struct Report {
+    #[serde(flatten)]
+    metrics: Metrics,
+    theta: Theta,
+}
+
+fn parse_theta(base: Theta, pairs: &[String]) -> anyhow::Result<Theta> {
+    let mut theta = base;
+    for pair in pairs {
+        let Some((name, value)) = pair.split_once('=') else {
+            bail!("--theta `{pair}`: expected NAME=VALUE");
+        };
+        let v: f64 = value
+            .trim()
+            .parse()
+            .with_context(|| format!("--theta `{pair}`: `{value}` is not a number"))?;
+        if !v.is_finite() {
+            bail!("--theta `{pair}`: not finite");
+        }
+        let slot = match name.trim() {
+            "A1" => &mut theta.A1,
+            "A2" => &mut theta.A2,
+            "d1" => &mut theta.d1,
+            "d2" => &mut theta.d2,
+            "omega" => &mut theta.omega,
+            "phi" => &mut theta.phi,
+            other => bail!("--theta: unknown parameter `{other}` (A1, A2, d1, d2, omega, phi)"),
+        };
+        *slot = v;
+    }
+    if theta.omega <= 0.0 {
+        bail!("--theta: omega must be positive");
+    }
+    Ok(theta)
+}
+
+/// Runs `telerun replay`.
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let trajectory = Trajectory::load(&args.trajectory)?;
+    let theta = parse_theta(trajectory.theta, &args.theta)?;
+    let RobotDescription::Hopper(hopper) = RobotDescription::load(&args.robot)? else {
+        bail!(
+            "--robot `{}`: replay plays two-joint trajectories on a hopper",
+            args.robot
+        );
+    };
+    let v0 = args
+        .v0
+        .or(trajectory.source.v0_m_s)
+        .context("no v0: the trajectory's recording had no base_x; give --v0")?;
+    if !(v0.is_finite() && v0 != 0.0) {
+        bail!("v0 = {v0}: must be finite and non-zero");
+    }
+    if args.periods == 0 {
+        bail!("--periods must be at least 1");
+    }
+    let node;
+    let mut robot: Box<dyn Robot> = match args.robot_backend.split_once(':') {
+        None if args.robot_backend == "sim" => Box::new(HopperSim::new(&hopper)),
+        Some(("shm", name)) if !name.is_empty() => {
+            node = shm::node()?;
+            let period = 1.0 / hopper.control_rate_hz;
+            Box::new(ShmRobot::connect(
+                &node,
+                name,
+                period,
+                Duration::from_secs(5),
+                Duration::from_secs(1),
+            )?)
+        }
+        _ => bail!(
+            "--robot-backend `{}`: expected `sim` or `shm:NAME`",
+            args.robot_backend
+        ),
+    };
+    let metrics = episode(
+        robot.as_mut(),
+        &trajectory,
+        &theta,
+        args.transient,
+        args.periods,
+        hopper.body.mass_kg,
+        v0,
+    )?;
+    println!("{}", serde_json::to_string(&Report { metrics, theta })?);
+    Ok(())
+}

@@ -1,0 +1,124 @@
+//! Replaying a trajectory on a robot and measuring the gait like the thesis (3.4.2, DESIGN §6):
+//! n0 periods of transient, then n periods measured.
+//!
+//! - distance d and time → mean velocity v;
+//! - mechanical motor energy, eq. 3.11: E = ∫ Σ_j τ_j q̇_a,j dt (signed: energy the springs
+//!   return counts against the energy put in);
+//! - cost of transport, eq. 2.1: CoT = E / (m g d), m the robot's mass;
+//! - eq. 3.10: CoT_v0 = CoT · k⁻¹ · max(k, ((v − v0) / (2 v0))²), k = 0.01, where a negative
+//!   CoT (hopping backwards, harmful to the springs) is first punished by the factor −10;
+//! - mean foot clearance: the highest foot clearance of each flight phase, averaged; hops: the
+//!   flight phases counted, those of at least [`MIN_FLIGHT_S`] (shorter ones are the foot
+//!   chattering on touchdown, not hops).
+
+use serde::Serialize;
+
+use crate::fit::trajectory::{Theta, Trajectory};
+use crate::robot::sim::world::GRAVITY;
+use crate::robot::{Robot, RobotCommand, RobotError};
+
+/// The saturation k of eq. 3.10.
+pub const K: f64 = 0.01;
+
+/// The shortest flight phase counted as a hop, s.
+pub const MIN_FLIGHT_S: f64 = 0.02;
+
+/// What an episode measured.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Distance travelled in the measured periods, m.
+    pub distance_m: f64,
+    /// Their duration, s.
+    pub time_s: f64,
+    /// Mean forward velocity, m/s.
+    pub v_m_s: f64,
+    /// Mechanical motor energy, J (eq. 3.11).
+    pub energy_j: f64,
+    /// Cost of transport (eq. 2.1).
+    pub cot: f64,
+    /// Eq. 3.10 with the v0 given.
+    pub cot_v0: f64,
+    /// v0, m/s.
+    pub v0_m_s: f64,
+    /// Mean of each flight phase's highest foot clearance, m.
+    pub clearance_m: f64,
+    /// Flight phases.
+    pub hops: u32,
+}
+
+/// Eq. 3.10 (with the −10 rule for negative CoT).
+pub fn cot_v0(cot: f64, v: f64, v0: f64) -> f64 {
+    let cot = if cot < 0.0 { -10.0 * cot } else { cot };
+    let deviation = ((v - v0) / (2.0 * v0)).powi(2);
+    cot / K * deviation.max(K)
+}
+
+/// Plays `trajectory` at `theta` on `robot` as motor targets (both joints) for `transient`
+/// periods, then measures `periods` more.
+pub fn episode(
+    robot: &mut dyn Robot,
+    trajectory: &Trajectory,
+    theta: &Theta,
+    transient: u32,
+    periods: u32,
+    mass_kg: f64,
+    v0: f64,
+) -> Result<Metrics, RobotError> {
+    let period = 2.0 * std::f64::consts::PI / theta.omega;
+    let dt = robot.period();
+    let start = transient as f64 * period;
+    let end = (transient + periods) as f64 * period;
+    let ticks = (end / dt).ceil() as u64;
+    let (mut x0, mut energy, mut t_start) = (None, 0.0, 0.0);
+    let (mut hops, mut flight_peak, mut clearance_sum) = (0u32, 0.0_f64, 0.0);
+    let mut flight_since: Option<f64> = None;
+    let mut last = *robot.state();
+    for i in 0..ticks {
+        let t = i as f64 * dt;
+        let q = trajectory.eval(t, theta);
+        robot.command(&RobotCommand::targets(&q));
+        let s = *robot.step()?;
+        if t >= start {
+            if x0.is_none() {
+                x0 = Some(s.base.position[0]);
+                t_start = t;
+            }
+            energy += (0..2).map(|j| s.tau_j[j] * s.qd_a[j]).sum::<f64>() * dt;
+            match (s.foot[0].contact, flight_since) {
+                (false, None) => {
+                    flight_since = Some(t);
+                    flight_peak = s.foot[0].clearance;
+                }
+                (false, Some(_)) => flight_peak = flight_peak.max(s.foot[0].clearance),
+                (true, Some(took_off)) => {
+                    if t - took_off >= MIN_FLIGHT_S {
+                        hops += 1;
+                        clearance_sum += flight_peak;
+                    }
+                    flight_since = None;
+                }
+                (true, None) => {}
+            }
+        }
+        last = s;
+    }
+    let distance = last.base.position[0] - x0.unwrap_or(last.base.position[0]);
+    let time = last.t - t_start;
+    let v = if time > 0.0 { distance / time } else { 0.0 };
+    let cot = energy / (mass_kg * GRAVITY * distance);
+    Ok(Metrics {
+        distance_m: distance,
+        time_s: time,
+        v_m_s: v,
+        energy_j: energy,
+        cot,
+        cot_v0: cot_v0(cot, v, v0),
+        v0_m_s: v0,
+        clearance_m: if hops > 0 {
+            clearance_sum / hops as f64
+        } else {
+            0.0
+        },
+        hops,
+    })
+}
