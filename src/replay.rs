@@ -46,6 +46,18 @@ pub struct Metrics {
     pub hops: u32,
 }
 
+/// Eq. 2.1: CoT = E / (m g d).
+pub fn cost_of_transport(energy_j: f64, mass_kg: f64, distance_m: f64) -> f64 {
+    energy_j / (mass_kg * GRAVITY * distance_m)
+}
+
+/// Eq. 3.11 over sampled signals: E = Σ_k Σ_j τ_j q̇_a,j Δt, with Δt the sample spacing.
+pub fn motor_energy(t: &[f64], tau: [&[f64]; 2], qd_a: [&[f64]; 2]) -> f64 {
+    (1..t.len())
+        .map(|k| (0..2).map(|j| tau[j][k] * qd_a[j][k]).sum::<f64>() * (t[k] - t[k - 1]))
+        .sum()
+}
+
 /// Eq. 3.10 (with the −10 rule for negative CoT).
 pub fn cot_v0(cot: f64, v: f64, v0: f64) -> f64 {
     let cot = if cot < 0.0 { -10.0 * cot } else { cot };
@@ -105,7 +117,7 @@ pub fn episode(
     let distance = last.base.position[0] - x0.unwrap_or(last.base.position[0]);
     let time = last.t - t_start;
     let v = if time > 0.0 { distance / time } else { 0.0 };
-    let cot = energy / (mass_kg * GRAVITY * distance);
+    let cot = cost_of_transport(energy, mass_kg, distance);
     Ok(Metrics {
         distance_m: distance,
         time_s: time,

@@ -4,36 +4,66 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context};
-use telerun::fit::{fit, trajectory::Trajectory};
+use telerun::fit::{fit, trajectory::Trajectory, Fit};
 use telerun::record::csv::Columns;
 
 /// Arguments of `telerun fit`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The recording (CSV with a `t` column; from telerun or any other tool).
-    recording: PathBuf,
+    pub(crate) recording: PathBuf,
     /// The two channels to fit, joint 1 then joint 2.
     #[arg(long, value_delimiter = ',', default_value = "q_da_1,q_da_2")]
-    channels: Vec<String>,
+    pub(crate) channels: Vec<String>,
     /// Start of the window, s (found automatically when neither --from nor --to is given).
     #[arg(long, requires = "to")]
-    from: Option<f64>,
+    pub(crate) from: Option<f64>,
     /// End of the window, s.
     #[arg(long, requires = "from")]
-    to: Option<f64>,
+    pub(crate) to: Option<f64>,
     /// Order of the Fourier series.
     #[arg(long, default_value_t = 4)]
-    order: usize,
+    pub(crate) order: usize,
     /// Where to write the trajectory (default: beside the recording, `NAME-traj.json`).
     #[arg(long)]
-    out: Option<PathBuf>,
+    pub(crate) out: Option<PathBuf>,
     /// Overwrite an existing trajectory file.
     #[arg(long)]
-    force: bool,
+    pub(crate) force: bool,
+}
+
+/// What a fit produced.
+pub(crate) struct Fitted {
+    /// The fit.
+    pub(crate) fit: Fit,
+    /// Where the trajectory was written.
+    pub(crate) out: PathBuf,
 }
 
 /// Runs `telerun fit`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    let Fitted { fit: f, out, .. } = execute(args)?;
+    let hz = f.omega0 / (2.0 * std::f64::consts::PI);
+    println!(
+        "omega0 {:.4} rad/s ({hz:.4} Hz), phi0 {:.4} s",
+        f.omega0, f.phi0
+    );
+    println!(
+        "window {:.3}..{:.3} s, {} whole periods",
+        f.window.0, f.window.1, f.periods
+    );
+    for c in &f.channels {
+        println!(
+            "{}: RMSE {:.4} rad against the mean period, {:.4} rad against the recording",
+            c.name, c.rmse_mean, c.rmse_raw
+        );
+    }
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+/// Fits the recording `args` name and writes the trajectory.
+pub(crate) fn execute(args: &Args) -> anyhow::Result<Fitted> {
     let [first, second] = args.channels.as_slice() else {
         bail!(
             "--channels: give two channels, joint 1 then joint 2 (got {:?})",
@@ -76,21 +106,5 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let trajectory = Trajectory::from_fit(&f, &args.recording.display().to_string(), v0);
     std::fs::write(&out, serde_json::to_string_pretty(&trajectory)? + "\n")
         .with_context(|| format!("writing {}", out.display()))?;
-    let hz = f.omega0 / (2.0 * std::f64::consts::PI);
-    println!(
-        "omega0 {:.4} rad/s ({hz:.4} Hz), phi0 {:.4} s",
-        f.omega0, f.phi0
-    );
-    println!(
-        "window {:.3}..{:.3} s, {} whole periods",
-        f.window.0, f.window.1, f.periods
-    );
-    for c in &f.channels {
-        println!(
-            "{}: RMSE {:.4} rad against the mean period, {:.4} rad against the recording",
-            c.name, c.rmse_mean, c.rmse_raw
-        );
-    }
-    println!("wrote {}", out.display());
-    Ok(())
+    Ok(Fitted { fit: f, out })
 }

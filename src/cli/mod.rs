@@ -1,6 +1,7 @@
 //! The `telerun` subcommands, one file each.
 
 mod bench;
+mod demo;
 mod device_sim;
 mod fit;
 mod map;
@@ -26,6 +27,8 @@ enum Command {
     Map(map::Args),
     /// Print speed figures as JSON: the simulated robots' real-time factors.
     Bench(bench::Args),
+    /// The whole pipeline headless: record a scripted demonstration, fit it, replay it, report.
+    Demo(demo::Args),
     /// Teleoperate without the web page: devices, loop and robot, statistics at the end.
     Run(run::Args),
     /// Fit a periodic gait to a recording and write it as a trajectory.
@@ -46,6 +49,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Map(args) => map::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Run(args) => run::run(args),
+        Command::Demo(args) => demo::run(&args),
         Command::Fit(args) => fit::run(&args),
         Command::Record(args) => record::run(&args),
         Command::Replay(args) => replay::run(&args),

@@ -17,29 +17,53 @@ use super::run::{Args as RunArgs, Plan, Running};
 pub struct Args {
     /// Robot description: a name in robots/ (hopper, biped) or a path.
     #[arg(long, default_value = "hopper")]
-    robot: String,
+    pub(crate) robot: String,
     /// What moves the virtual device(s): `script` or `file:PATH` (see `telerun run`).
     #[arg(long, default_value = "script")]
-    operator: String,
+    pub(crate) operator: String,
     /// Length of the demonstration (loop time), s.
     #[arg(long)]
-    seconds: f64,
+    pub(crate) seconds: f64,
     /// `sim`: as fast as it computes; `wall`: in real time.
     #[arg(long, default_value = "sim", value_parser = ["sim", "wall"])]
-    clock: String,
+    pub(crate) clock: String,
     /// The device model (omega3, falcon, virtual or a path); the robot's default when not given.
     #[arg(long)]
-    device_model: Option<String>,
+    pub(crate) device_model: Option<String>,
     /// The CSV file to write (the sidecar goes beside it as .json).
     #[arg(long)]
-    out: Option<PathBuf>,
+    pub(crate) out: Option<PathBuf>,
     /// Overwrite existing files.
     #[arg(long)]
-    force: bool,
+    pub(crate) force: bool,
+}
+
+/// What a recording run wrote.
+pub(crate) struct Recorded {
+    /// The CSV file.
+    pub(crate) path: PathBuf,
+    /// Rows written.
+    pub(crate) rows: u64,
+    /// The loop's statistics.
+    pub(crate) report: telerun::teleop::stats::LoopReport,
 }
 
 /// Runs `telerun record`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    let r = execute(args)?;
+    eprintln!("{}", r.report);
+    println!(
+        "{} ({} rows, {} dropped) and {}",
+        r.path.display(),
+        r.rows,
+        r.report.dropped_samples,
+        r.path.with_extension("json").display()
+    );
+    Ok(())
+}
+
+/// Records a demonstration as `args` say.
+pub(crate) fn execute(args: &Args) -> anyhow::Result<Recorded> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         bail!("--seconds {}: must be positive", args.seconds);
     }
@@ -108,15 +132,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .map_err(|_| anyhow::anyhow!("the loop thread panicked"))??;
     let rows = recorder.rows;
     let path = recorder.finish()?;
-    eprintln!("{}", outcome.report);
-    println!(
-        "{} ({rows} rows, {} dropped) and {}",
-        path.display(),
-        outcome.report.dropped_samples,
-        path.with_extension("json").display()
-    );
     if let Some(e) = outcome.error {
         bail!("the loop stopped: {e}");
     }
-    Ok(())
+    Ok(Recorded {
+        path,
+        rows,
+        report: outcome.report,
+    })
 }

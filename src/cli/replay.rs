@@ -19,32 +19,33 @@ use telerun::robot::Robot;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The trajectory file (telerun.trajectory/1).
-    trajectory: PathBuf,
+    pub(crate) trajectory: PathBuf,
     /// Θ to play instead of the file's, as NAME=VALUE pairs: A1, A2, d1, d2, omega, phi.
     #[arg(long, value_delimiter = ',')]
-    theta: Vec<String>,
+    pub(crate) theta: Vec<String>,
     /// Transient periods before measuring.
     #[arg(long, default_value_t = 5)]
-    transient: u32,
+    pub(crate) transient: u32,
     /// Periods measured.
     #[arg(long, default_value_t = 20)]
-    periods: u32,
+    pub(crate) periods: u32,
     /// The robot (a hopper description).
     #[arg(long, default_value = "hopper")]
-    robot: String,
+    pub(crate) robot: String,
     /// `sim`, or `shm:NAME` for a robot served by `telerun robot-sim --name NAME`.
     #[arg(long, default_value = "sim")]
-    robot_backend: String,
+    pub(crate) robot_backend: String,
     /// v0 of eq. 3.10, m/s (the trajectory's source velocity when not given).
     #[arg(long)]
-    v0: Option<f64>,
+    pub(crate) v0: Option<f64>,
 }
 
+/// What a replay measured, and with which Θ.
 #[derive(Debug, Serialize)]
-struct Report {
+pub(crate) struct Report {
     #[serde(flatten)]
-    metrics: Metrics,
-    theta: Theta,
+    pub(crate) metrics: Metrics,
+    pub(crate) theta: Theta,
 }
 
 fn parse_theta(base: Theta, pairs: &[String]) -> anyhow::Result<Theta> {
@@ -79,6 +80,12 @@ fn parse_theta(base: Theta, pairs: &[String]) -> anyhow::Result<Theta> {
 
 /// Runs `telerun replay`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string(&execute(args)?)?);
+    Ok(())
+}
+
+/// Plays and measures the trajectory `args` name.
+pub(crate) fn execute(args: &Args) -> anyhow::Result<Report> {
     let trajectory = Trajectory::load(&args.trajectory)?;
     let theta = parse_theta(trajectory.theta, &args.theta)?;
     let RobotDescription::Hopper(hopper) = RobotDescription::load(&args.robot)? else {
@@ -125,6 +132,5 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         hopper.body.mass_kg,
         v0,
     )?;
-    println!("{}", serde_json::to_string(&Report { metrics, theta })?);
-    Ok(())
+    Ok(Report { metrics, theta })
 }

@@ -1,0 +1,110 @@
+//! `telerun demo`: the whole pipeline without a browser — the scripted operator drives the
+//! simulated hopper (sim clock) → recording → fit → replay of the fitted gait → a short report
+//! beside the thesis's table 3.5 row for Θ0, and the files written.
+
+use std::path::PathBuf;
+
+use telerun::config::RobotDescription;
+use telerun::record::csv::Columns;
+use telerun::replay::{cost_of_transport, motor_energy};
+
+use super::{fit, record, replay};
+
+/// Arguments of `telerun demo`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Length of the demonstration, s.
+    #[arg(long, default_value_t = 30.0)]
+    seconds: f64,
+    /// The recording to write (default: recordings/<UTC time>-hopper.csv).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Overwrite existing files.
+    #[arg(long)]
+    force: bool,
+}
+
+/// Table 3.5, Θ0 on the hardware: CoT, its uncertainty, v (m/s), foot clearance (m).
+const THESIS: (f64, f64, f64, f64) = (0.2467, 0.0214, 0.6268, 0.048);
+
+/// Runs `telerun demo`.
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let recorded = record::execute(&record::Args {
+        robot: "hopper".into(),
+        operator: "script".into(),
+        seconds: args.seconds,
+        clock: "sim".into(),
+        device_model: None,
+        out: args.out.clone(),
+        force: args.force,
+    })?;
+    let fitted = fit::execute(&fit::Args {
+        recording: recorded.path.clone(),
+        channels: vec!["q_da_1".into(), "q_da_2".into()],
+        from: None,
+        to: None,
+        order: 4,
+        out: None,
+        force: args.force,
+    })?;
+    let replayed = replay::execute(&replay::Args {
+        trajectory: fitted.out.clone(),
+        theta: Vec::new(),
+        transient: 5,
+        periods: 20,
+        robot: "hopper".into(),
+        robot_backend: "sim".into(),
+        v0: None,
+    })?;
+    // The demonstration's own v and CoT over the fit window, from the recording.
+    let names = ["t", "base_x", "tau_j_1", "tau_j_2", "qd_a_1", "qd_a_2"];
+    let c = Columns::read(&recorded.path, &names)?.columns;
+    let from = c[0].partition_point(|t| *t < fitted.fit.window.0);
+    let w = |i: usize| &c[i][from..];
+    let (t, x) = (w(0), w(1));
+    let distance = x[x.len() - 1] - x[0];
+    let v_demo = distance / (t[t.len() - 1] - t[0]);
+    let mass = match RobotDescription::load("hopper")? {
+        RobotDescription::Hopper(d) => d.body.mass_kg,
+        RobotDescription::Biped(_) => unreachable!("hopper.toml is a hopper"),
+    };
+    let cot_demo = cost_of_transport(motor_energy(t, [w(2), w(3)], [w(4), w(5)]), mass, distance);
+    let f = &fitted.fit;
+    let m = &replayed.metrics;
+    println!(
+        "fit: omega0 {:.4} rad/s ({:.4} Hz), phi0 {:.4} s, {} periods, RMSE {:.4} / {:.4} rad (joint 1 / 2, against the mean period)",
+        f.omega0,
+        f.omega0 / (2.0 * std::f64::consts::PI),
+        f.phi0,
+        f.periods,
+        f.channels[0].rmse_mean,
+        f.channels[1].rmse_mean
+    );
+    println!(
+        "{:<16}{:>15}{:>15}{:>26}",
+        "", "demonstration", "replay (Θ0)", "thesis 3.5 (Θ0, hardware)"
+    );
+    println!(
+        "{:<16}{:>15.3}{:>15.3}{:>26.4}",
+        "v [m/s]", v_demo, m.v_m_s, THESIS.2
+    );
+    println!(
+        "{:<16}{:>15.3}{:>15.3}{:>26}",
+        "CoT",
+        cot_demo,
+        m.cot,
+        format!("{:.4} ± {:.4}", THESIS.0, THESIS.1)
+    );
+    println!(
+        "{:<16}{:>15}{:>15.3}{:>26.3}",
+        "clearance [m]", "", m.clearance_m, THESIS.3
+    );
+    println!("{:<16}{:>15}{:>15.3}", "CoT_v0", "", m.cot_v0);
+    println!(
+        "files: {}, {}, {}",
+        recorded.path.display(),
+        recorded.path.with_extension("json").display(),
+        fitted.out.display()
+    );
+    Ok(())
+}
