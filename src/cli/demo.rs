@@ -46,6 +46,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         order: 4,
         out: None,
         force: args.force,
+        plots: None,
     })?;
     let replayed = replay::execute(&replay::Args {
         trajectory: fitted.out.clone(),

@@ -1,10 +1,13 @@
 //! `telerun fit`: a recording → a trajectory (the four steps of `telerun::fit`). Prints a
 //! summary and writes the trajectory JSON (`telerun.trajectory/1`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
+use telerun::config::RobotDescription;
+use telerun::fit::plot::{chart, Band, Line};
 use telerun::fit::{fit, trajectory::Trajectory, Fit};
+use telerun::kinematics::Vec2;
 use telerun::record::csv::Columns;
 
 /// Arguments of `telerun fit`.
@@ -30,6 +33,10 @@ pub struct Args {
     /// Overwrite an existing trajectory file.
     #[arg(long)]
     pub(crate) force: bool,
+    /// Write the figures (SVG) into this folder: psd, mean, fit_vs_mean, fit_vs_recording,
+    /// foot_path (thesis figures 3.8–3.12).
+    #[arg(long)]
+    pub(crate) plots: Option<PathBuf>,
 }
 
 /// What a fit produced.
@@ -106,5 +113,225 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Fitted> {
     let trajectory = Trajectory::from_fit(&f, &args.recording.display().to_string(), v0);
     std::fs::write(&out, serde_json::to_string_pretty(&trajectory)? + "\n")
         .with_context(|| format!("writing {}", out.display()))?;
+    if let Some(dir) = &args.plots {
+        write_plots(dir, &f, t, [q1, q2], args.force)?;
+    }
     Ok(Fitted { fit: f, out })
+}
+
+/// Thesis figures 3.8–3.12 as SVG files in `dir`.
+fn write_plots(
+    dir: &Path,
+    f: &Fit,
+    t: &[f64],
+    q: [&Vec<f64>; 2],
+    force: bool,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let period = 2.0 * std::f64::consts::PI / f.omega0;
+    let phases = f.channels[0].mean.len();
+    let tau = |m: usize| period * m as f64 / phases as f64;
+    let shift = |k: usize| if k == 0 { 0.0 } else { f.phi0 };
+    let colours = ["#1f77b4", "#d62728"];
+    let mut figures: Vec<(&str, String)> = Vec::new();
+    let psd: Vec<(f64, f64)> = f
+        .psd
+        .iter()
+        .copied()
+        .filter(|(hz, _)| *hz <= 10.0)
+        .collect();
+    figures.push((
+        "psd",
+        chart(
+            &format!(
+                "PSD of {} (peak {:.3} Hz)",
+                f.channels[0].name,
+                f.omega0 / (2.0 * std::f64::consts::PI)
+            ),
+            "frequency [Hz]",
+            "power [rad²/Hz]",
+            &[Line {
+                name: &f.channels[0].name,
+                points: &psd,
+                colour: colours[0],
+                dashed: false,
+            }],
+            None,
+            false,
+        ),
+    ));
+    let means: Vec<Vec<(f64, f64)>> = f
+        .channels
+        .iter()
+        .map(|c| {
+            c.mean
+                .iter()
+                .enumerate()
+                .map(|(m, v)| (tau(m), *v))
+                .collect()
+        })
+        .collect();
+    let series: Vec<Vec<(f64, f64)>> = f
+        .channels
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            (0..phases)
+                .map(|m| {
+                    (
+                        tau(m),
+                        c.series.eval(f.window.0 + tau(m), f.omega0, shift(k)),
+                    )
+                })
+                .collect()
+        })
+        .collect();
+    for (k, c) in f.channels.iter().enumerate() {
+        let band: Vec<(f64, f64, f64)> = c
+            .mean
+            .iter()
+            .zip(&c.spread)
+            .enumerate()
+            .map(|(m, (v, s))| (tau(m), v - s, v + s))
+            .collect();
+        let name = if k == 0 { "mean_1" } else { "mean_2" };
+        figures.push((
+            name,
+            chart(
+                &format!(
+                    "{}: mean of {} periods ± one standard deviation",
+                    c.name, f.periods
+                ),
+                "time in period [s]",
+                "rad",
+                &[Line {
+                    name: "mean",
+                    points: &means[k],
+                    colour: colours[k],
+                    dashed: false,
+                }],
+                Some(&Band {
+                    points: &band,
+                    colour: colours[k],
+                }),
+                false,
+            ),
+        ));
+    }
+    let lines: Vec<Line> = (0..2)
+        .flat_map(|k| {
+            [
+                Line {
+                    name: &f.channels[k].name,
+                    points: &means[k],
+                    colour: colours[k],
+                    dashed: false,
+                },
+                Line {
+                    name: "Fourier series",
+                    points: &series[k],
+                    colour: colours[k],
+                    dashed: true,
+                },
+            ]
+        })
+        .collect();
+    figures.push((
+        "fit_vs_mean",
+        chart(
+            "Fourier series against the mean period",
+            "time in period [s]",
+            "rad",
+            &lines,
+            None,
+            false,
+        ),
+    ));
+    let from = t.partition_point(|ti| *ti < f.window.1 - 3.0 * period);
+    let recorded: Vec<Vec<(f64, f64)>> = (0..2)
+        .map(|k| {
+            t[from..]
+                .iter()
+                .zip(&q[k][from..])
+                .map(|(a, b)| (*a, *b))
+                .collect()
+        })
+        .collect();
+    let modelled: Vec<Vec<(f64, f64)>> = (0..2)
+        .map(|k| {
+            t[from..]
+                .iter()
+                .map(|ti| (*ti, f.channels[k].series.eval(*ti, f.omega0, shift(k))))
+                .collect()
+        })
+        .collect();
+    let lines: Vec<Line> = (0..2)
+        .flat_map(|k| {
+            [
+                Line {
+                    name: &f.channels[k].name,
+                    points: &recorded[k],
+                    colour: colours[k],
+                    dashed: false,
+                },
+                Line {
+                    name: "Fourier series at θ0",
+                    points: &modelled[k],
+                    colour: colours[k],
+                    dashed: true,
+                },
+            ]
+        })
+        .collect();
+    figures.push((
+        "fit_vs_recording",
+        chart(
+            "Fourier series against the recording (last 3 periods)",
+            "t [s]",
+            "rad",
+            &lines,
+            None,
+            false,
+        ),
+    ));
+    // The foot path the series commands: forward kinematics of the two angles as absolute link
+    // angles of the built-in hopper's leg (motor targets equal link angles for unloaded springs).
+    if let RobotDescription::Hopper(hopper) = RobotDescription::load("hopper")? {
+        let leg = hopper.leg.two_link();
+        let path: Vec<(f64, f64)> = (0..=phases)
+            .map(|m| {
+                let tm = f.window.0 + tau(m);
+                let q = Vec2::new(
+                    f.channels[0].series.eval(tm, f.omega0, 0.0),
+                    f.channels[1].series.eval(tm, f.omega0, f.phi0),
+                );
+                let x = leg.foot(q);
+                (x[0], x[1])
+            })
+            .collect();
+        figures.push((
+            "foot_path",
+            chart(
+                "Foot path commanded over one period, base frame",
+                "x_B [m]",
+                "z_B [m]",
+                &[Line {
+                    name: "foot",
+                    points: &path,
+                    colour: colours[0],
+                    dashed: false,
+                }],
+                None,
+                true,
+            ),
+        ));
+    }
+    for (name, svg) in figures {
+        let file = dir.join(format!("{name}.svg"));
+        if file.exists() && !force {
+            bail!("{}: exists (use --force to overwrite)", file.display());
+        }
+        std::fs::write(&file, svg).with_context(|| format!("writing {}", file.display()))?;
+    }
+    Ok(())
 }

@@ -1,0 +1,172 @@
+//! The fit's figures as SVG, drawn by hand (no plotting dependency), after thesis figures
+//! 3.8 (PSD), 3.9 (mean period with its spread), 3.10 (series against the mean), 3.11 (series
+//! against the recording) and 3.12 (foot path in the base frame).
+
+use std::fmt::Write as _;
+
+/// One line of a chart.
+pub struct Line<'a> {
+    /// Legend text.
+    pub name: &'a str,
+    /// The points (x, y).
+    pub points: &'a [(f64, f64)],
+    /// CSS colour.
+    pub colour: &'a str,
+    /// Dashed stroke.
+    pub dashed: bool,
+}
+
+/// A band (lower and upper edge on the same x) shaded under the lines.
+pub struct Band<'a> {
+    /// (x, low, high).
+    pub points: &'a [(f64, f64, f64)],
+    /// CSS colour.
+    pub colour: &'a str,
+}
+
+const W: f64 = 720.0;
+const H: f64 = 420.0;
+const LEFT: f64 = 70.0;
+const RIGHT: f64 = 20.0;
+const TOP: f64 = 40.0;
+const BOTTOM: f64 = 50.0;
+
+fn bounds(lines: &[Line], band: Option<&Band>) -> (f64, f64, f64, f64) {
+    let mut b = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    let mut take = |x: f64, y: f64| {
+        if x.is_finite() && y.is_finite() {
+            b = (b.0.min(x), b.1.max(x), b.2.min(y), b.3.max(y));
+        }
+    };
+    for l in lines {
+        l.points.iter().for_each(|&(x, y)| take(x, y));
+    }
+    if let Some(band) = band {
+        band.points.iter().for_each(|&(x, lo, hi)| {
+            take(x, lo);
+            take(x, hi);
+        });
+    }
+    if b.0 >= b.1 {
+        b.1 = b.0 + 1.0;
+    }
+    if b.2 >= b.3 {
+        b.3 = b.2 + 1.0;
+    }
+    let pad = 0.05 * (b.3 - b.2);
+    (b.0, b.1, b.2 - pad, b.3 + pad)
+}
+
+/// A line chart with axes, ticks, labels and a legend; `equal` keeps x and y to one scale
+/// (for paths in space).
+pub fn chart(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    lines: &[Line],
+    band: Option<&Band>,
+    equal: bool,
+) -> String {
+    let (mut x0, mut x1, mut y0, mut y1) = bounds(lines, band);
+    let (pw, ph) = (W - LEFT - RIGHT, H - TOP - BOTTOM);
+    if equal {
+        let scale = ((x1 - x0) / pw).max((y1 - y0) / ph);
+        let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+        (x0, x1) = (cx - scale * pw / 2.0, cx + scale * pw / 2.0);
+        (y0, y1) = (cy - scale * ph / 2.0, cy + scale * ph / 2.0);
+    }
+    let sx = |x: f64| LEFT + (x - x0) / (x1 - x0) * pw;
+    let sy = |y: f64| TOP + (1.0 - (y - y0) / (y1 - y0)) * ph;
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12"><rect width="{W}" height="{H}" fill="white"/><text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
+        W / 2.0
+    );
+    if let Some(band) = band {
+        let mut d = String::new();
+        for (i, &(x, _, hi)) in band.points.iter().enumerate() {
+            let _ = write!(
+                d,
+                "{}{:.2},{:.2} ",
+                if i == 0 { "M" } else { "L" },
+                sx(x),
+                sy(hi)
+            );
+        }
+        for &(x, lo, _) in band.points.iter().rev() {
+            let _ = write!(d, "L{:.2},{:.2} ", sx(x), sy(lo));
+        }
+        let _ = write!(
+            s,
+            r#"<path d="{d}Z" fill="{}" opacity="0.3"/>"#,
+            band.colour
+        );
+    }
+    for k in 0..=5 {
+        let (xv, yv) = (
+            x0 + (x1 - x0) * k as f64 / 5.0,
+            y0 + (y1 - y0) * k as f64 / 5.0,
+        );
+        let _ = write!(
+            s,
+            r##"<line x1="{0:.1}" y1="{1}" x2="{0:.1}" y2="{2}" stroke="#ddd"/><text x="{0:.1}" y="{3}" text-anchor="middle">{4:.3}</text><line x1="{5}" y1="{6:.1}" x2="{7}" y2="{6:.1}" stroke="#ddd"/><text x="{8}" y="{9:.1}" text-anchor="end">{10:.3}</text>"##,
+            sx(xv),
+            TOP,
+            TOP + ph,
+            TOP + ph + 16.0,
+            xv,
+            LEFT,
+            sy(yv),
+            LEFT + pw,
+            LEFT - 6.0,
+            sy(yv) + 4.0,
+            yv
+        );
+    }
+    let _ = write!(
+        s,
+        r#"<rect x="{LEFT}" y="{TOP}" width="{pw}" height="{ph}" fill="none" stroke="black"/><text x="{}" y="{}" text-anchor="middle">{x_label}</text><text x="16" y="{}" text-anchor="middle" transform="rotate(-90 16 {})">{y_label}</text>"#,
+        LEFT + pw / 2.0,
+        H - 10.0,
+        TOP + ph / 2.0,
+        TOP + ph / 2.0
+    );
+    for (i, line) in lines.iter().enumerate() {
+        let mut d = String::new();
+        for (k, &(x, y)) in line
+            .points
+            .iter()
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .enumerate()
+        {
+            let _ = write!(
+                d,
+                "{}{:.2},{:.2} ",
+                if k == 0 { "M" } else { "L" },
+                sx(x),
+                sy(y)
+            );
+        }
+        let dash = if line.dashed {
+            r#" stroke-dasharray="6 4""#
+        } else {
+            ""
+        };
+        let _ = write!(
+            s,
+            r#"<path d="{d}" fill="none" stroke="{}" stroke-width="1.5"{dash}/><line x1="{}" y1="{}" x2="{}" y2="{}" stroke="{}" stroke-width="2"{dash}/><text x="{}" y="{}">{}</text>"#,
+            line.colour,
+            LEFT + 10.0,
+            TOP + 14.0 + 16.0 * i as f64,
+            LEFT + 34.0,
+            TOP + 14.0 + 16.0 * i as f64,
+            line.colour,
+            LEFT + 40.0,
+            TOP + 18.0 + 16.0 * i as f64,
+            line.name
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
