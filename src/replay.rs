@@ -15,7 +15,7 @@ use serde::Serialize;
 
 use crate::fit::trajectory::{Theta, Trajectory};
 use crate::robot::sim::world::GRAVITY;
-use crate::robot::{Robot, RobotCommand, RobotError};
+use crate::robot::{Robot, RobotCommand, RobotError, RobotState};
 
 /// The saturation k of eq. 3.10.
 pub const K: f64 = 0.01;
@@ -65,17 +65,42 @@ pub fn cot_v0(cot: f64, v: f64, v0: f64) -> f64 {
     cot / K * deviation.max(K)
 }
 
-/// Plays `trajectory` at `theta` on `robot` as motor targets (both joints) for `transient`
-/// periods, then measures `periods` more.
-pub fn episode(
+/// How an episode is run and scored.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Episode {
+    /// n0: periods of transient, not measured (thesis: 5).
+    pub transient: u32,
+    /// n: periods measured (thesis: 20).
+    pub periods: u32,
+    /// The robot's mass for the CoT, kg.
+    pub mass_kg: f64,
+    /// v0 of eq. 3.10, m/s.
+    pub v0: f64,
+}
+
+impl Episode {
+    /// Plays `trajectory` at `theta` on `robot` as motor targets (both joints) for the
+    /// transient periods, then measures the others; `observe` sees every tick (time, targets,
+    /// state).
+    pub fn run(
+        &self,
+        robot: &mut dyn Robot,
+        trajectory: &Trajectory,
+        theta: &Theta,
+        observe: impl FnMut(f64, &[f64; 2], &RobotState),
+    ) -> Result<Metrics, RobotError> {
+        episode(robot, trajectory, theta, self, observe)
+    }
+}
+
+fn episode(
     robot: &mut dyn Robot,
     trajectory: &Trajectory,
     theta: &Theta,
-    transient: u32,
-    periods: u32,
-    mass_kg: f64,
-    v0: f64,
+    e: &Episode,
+    mut observe: impl FnMut(f64, &[f64; 2], &RobotState),
 ) -> Result<Metrics, RobotError> {
+    let (transient, periods, mass_kg, v0) = (e.transient, e.periods, e.mass_kg, e.v0);
     let period = 2.0 * std::f64::consts::PI / theta.omega;
     let dt = robot.period();
     let start = transient as f64 * period;
@@ -90,6 +115,7 @@ pub fn episode(
         let q = trajectory.eval(t, theta);
         robot.command(&RobotCommand::targets(&q));
         let s = *robot.step()?;
+        observe(t, &q, &s);
         if t >= start {
             if x0.is_none() {
                 x0 = Some(s.base.position[0]);

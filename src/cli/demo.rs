@@ -56,6 +56,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         robot: "hopper".into(),
         robot_backend: "sim".into(),
         v0: None,
+        record: None,
+        force: false,
     })?;
     // The demonstration's own v and CoT over the fit window, from the recording.
     let names = ["t", "base_x", "tau_j_1", "tau_j_2", "qd_a_1", "qd_a_2"];

@@ -8,12 +8,15 @@ use std::time::Duration;
 use anyhow::{bail, Context};
 use serde::Serialize;
 use telerun::config::RobotDescription;
+use telerun::config::{locate, robot};
 use telerun::device::shm;
 use telerun::fit::trajectory::{Theta, Trajectory};
-use telerun::replay::{episode, Metrics};
+use telerun::record::recorder::{columns, git_revision, utc_now, Metadata, Recorder};
+use telerun::replay::{Episode, Metrics};
 use telerun::robot::shm::ShmRobot;
 use telerun::robot::sim::HopperSim;
 use telerun::robot::Robot;
+use telerun::teleop::sample::Sample;
 
 /// Arguments of `telerun replay`.
 #[derive(Debug, clap::Args)]
@@ -38,6 +41,12 @@ pub struct Args {
     /// v0 of eq. 3.10, m/s (the trajectory's source velocity when not given).
     #[arg(long)]
     pub(crate) v0: Option<f64>,
+    /// Record the replay to this CSV (with its .json sidecar), as `telerun record` does.
+    #[arg(long)]
+    pub(crate) record: Option<PathBuf>,
+    /// Overwrite an existing recording.
+    #[arg(long)]
+    pub(crate) force: bool,
 }
 
 /// What a replay measured, and with which Θ.
@@ -123,14 +132,51 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Report> {
             args.robot_backend
         ),
     };
-    let metrics = episode(
-        robot.as_mut(),
-        &trajectory,
-        &theta,
-        args.transient,
-        args.periods,
-        hopper.body.mass_kg,
+    let episode = Episode {
+        transient: args.transient,
+        periods: args.periods,
+        mass_kg: hopper.body.mass_kg,
         v0,
-    )?;
+    };
+    let mut recorder = match &args.record {
+        Some(path) => {
+            let source = locate("robot", "robots", robot::BUILTIN, &args.robot)?;
+            let metadata = Metadata {
+                format: "telerun.recording/1",
+                robot: hopper.name.clone(),
+                robot_file: (source.name, source.text),
+                device_files: Vec::new(),
+                rate_hz: hopper.control_rate_hz,
+                start_utc: utc_now().0,
+                telerun_version: env!("CARGO_PKG_VERSION"),
+                git_revision: git_revision(),
+                columns: columns(2, 1),
+            };
+            Some(Recorder::create(path, &metadata, args.force)?)
+        }
+        None => None,
+    };
+    let mut write_error = None;
+    let metrics = episode.run(robot.as_mut(), &trajectory, &theta, |t, q, state| {
+        if let (Some(r), None) = (recorder.as_mut(), &write_error) {
+            let mut sample = Sample {
+                t,
+                devices: 1,
+                robot: *state,
+                ..Sample::default()
+            };
+            sample.q_da[..2].copy_from_slice(q);
+            if let Err(e) = r.write(&sample) {
+                write_error = Some(e);
+            }
+        }
+    })?;
+    if let Some(e) = write_error {
+        return Err(e.into());
+    }
+    if let Some(r) = recorder {
+        let path = r.finish()?;
+        eprintln!("recorded {}", path.display());
+    }
     Ok(Report { metrics, theta })
 }
