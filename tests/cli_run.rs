@@ -120,3 +120,53 @@ fn inconsistent_arguments_are_refused_with_a_reason() {
         assert!(stderr.contains(reason), "{args:?}: {stderr}");
     }
 }
+
+/// A recording's device track replayed as the operator (`--operator file:PATH`, played back
+/// onto the handle) drives the deterministic simulation exactly as the demonstration did.
+#[test]
+fn a_recorded_device_track_replays_as_the_operator() {
+    let csv = std::env::temp_dir().join(format!("telerun-track-{}.csv", std::process::id()));
+    let recorded = telerun(&[
+        "record",
+        "--seconds",
+        "6",
+        "--force",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        recorded.status.success(),
+        "{}",
+        String::from_utf8_lossy(&recorded.stderr)
+    );
+    let track = telerun::record::csv::Columns::read(&csv, &["base_x"]).unwrap();
+    let demonstrated = track.columns[0].last().unwrap() - track.columns[0][0];
+    let operator = format!("file:{}", csv.display());
+    let out = telerun(&[
+        "run",
+        "--operator",
+        &operator,
+        "--clock",
+        "sim",
+        "--seconds",
+        "6",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let replayed = summary["distance_m"].as_f64().unwrap();
+    assert!(
+        demonstrated > 1.0,
+        "the demonstration went {demonstrated} m"
+    );
+    assert!(
+        (replayed - demonstrated).abs() < 1e-6 * demonstrated,
+        "replayed {replayed} m of {demonstrated} m"
+    );
+    std::fs::remove_file(&csv).ok();
+    std::fs::remove_file(csv.with_extension("json")).ok();
+}

@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 use telerun::config::robot::RobotKind;
 use telerun::config::DeviceDescription;
 use telerun::device::operator::{Operator, Replay, Script, WebTarget};
-use telerun::device::virtual_device::{Hand, VirtualDevice};
+use telerun::device::virtual_device::{Drive, Hand, VirtualDevice};
 use telerun::device::{Device, ForceCommand};
 use telerun::record::csv::{Columns, ReadError};
 use telerun::robot::Side;
@@ -26,7 +26,8 @@ impl Operator for Still {
 #[test]
 fn a_steady_force_displaces_the_handle_by_force_over_hand_stiffness() {
     let omega = DeviceDescription::load("omega3").unwrap();
-    let mut device = VirtualDevice::new(&omega, Box::new(Still), Hand::default(), 0.001);
+    let mut device =
+        VirtualDevice::new(&omega, Box::new(Still), Drive::Hand(Hand::default()), 0.001);
     let push = ForceCommand {
         force: Vector3::new(0.0, 0.0, 4.0),
         pose_seq: 0,
@@ -61,7 +62,8 @@ fn the_workspace_stops_the_handle() {
         }
     }
     let omega = DeviceDescription::load("omega3").unwrap();
-    let mut device = VirtualDevice::new(&omega, Box::new(Down), Hand::default(), 0.001);
+    let mut device =
+        VirtualDevice::new(&omega, Box::new(Down), Drive::Hand(Hand::default()), 0.001);
     for _ in 0..2000 {
         device.poll();
         device.send(&ForceCommand::default());

@@ -16,7 +16,7 @@ use std::time::Duration;
 use telerun::config::{DeviceDescription, RobotDescription};
 use telerun::device::operator::Script;
 use telerun::device::shm::{node, ShmDevice};
-use telerun::device::virtual_device::{Hand, VirtualDevice};
+use telerun::device::virtual_device::{Drive, Hand, VirtualDevice};
 use telerun::device::{emulator, Device};
 use telerun::robot::shm::{serve, ShmRobot};
 use telerun::robot::sim::{simulate, HopperSim};
@@ -107,7 +107,7 @@ fn the_tick_allocates_nothing_with_a_virtual_device() {
     let mut devices: Vec<Box<dyn Device>> = vec![Box::new(VirtualDevice::new(
         &model,
         Box::new(script),
-        Hand::default(),
+        Drive::Hand(Hand::default()),
         0.001,
     ))];
     let mut tick = |i: u64| {

@@ -18,7 +18,7 @@ use telerun::config::robot::RobotKind;
 use telerun::config::{DeviceDescription, RobotDescription};
 use telerun::device::operator::{Operator, Replay, Script};
 use telerun::device::shm::{self, PoseEvent, ShmDevice};
-use telerun::device::virtual_device::{Hand, VirtualDevice};
+use telerun::device::virtual_device::{Drive, Hand, VirtualDevice};
 use telerun::device::Device;
 use telerun::robot::shm::ShmRobot;
 use telerun::robot::sim::simulate;
@@ -91,17 +91,25 @@ fn parse_device(text: &str) -> anyhow::Result<DeviceSpec> {
     }
 }
 
+/// The operator and how it drives the handle: a script through the hand, a recorded device
+/// track played back as it was.
 fn operator(
     spec: &str,
     kind: RobotKind,
     side: Side,
     index: usize,
-) -> anyhow::Result<Box<dyn Operator>> {
+) -> anyhow::Result<(Box<dyn Operator>, Drive)> {
     match spec.split_once(':') {
-        None if spec == "script" => Ok(Box::new(Script::preset(kind, side))),
-        Some(("file", path)) => Ok(Box::new(
-            Replay::from_recording(&PathBuf::from(path), index)
-                .with_context(|| format!("--operator {spec}"))?,
+        None if spec == "script" => Ok((
+            Box::new(Script::preset(kind, side)),
+            Drive::Hand(Hand::default()),
+        )),
+        Some(("file", path)) => Ok((
+            Box::new(
+                Replay::from_recording(&PathBuf::from(path), index)
+                    .with_context(|| format!("--operator {spec}"))?,
+            ),
+            Drive::Playback,
         )),
         _ => bail!("--operator `{spec}`: expected `script` or `file:PATH`"),
     }
@@ -257,12 +265,10 @@ fn build(plan: Plan, node: Option<&Node<ipc::Service>>) -> anyhow::Result<Loop> 
     for (i, spec) in specs.iter().enumerate() {
         let side = if i == 0 { Side::Left } else { Side::Right };
         devices.push(match spec {
-            DeviceSpec::Virtual => Box::new(VirtualDevice::new(
-                model,
-                operator(&args.operator, kind(robot), side, i)?,
-                Hand::default(),
-                1.0 / rate,
-            )),
+            DeviceSpec::Virtual => {
+                let (operator, drive) = operator(&args.operator, kind(robot), side, i)?;
+                Box::new(VirtualDevice::new(model, operator, drive, 1.0 / rate))
+            }
             DeviceSpec::Shm(name) => Box::new(ShmDevice::open(node()?, name)?),
         });
     }

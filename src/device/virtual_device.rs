@@ -6,6 +6,10 @@
 //! D_h the hand's impedance ([`Hand`]) and c the handle's own damping. The workspace box acts
 //! as a hard stop. The force therefore shows as the handle lagging behind the hand, as a real
 //! device pushes back on the operator's hand.
+//!
+//! [`Drive::Playback`] instead puts the handle where the operator says, whatever the force: a
+//! recorded device track then replays exactly (the recording holds the handle, not the hand,
+//! so pulling it through the hand again would lag it twice).
 
 use nalgebra::Vector3;
 
@@ -33,10 +37,19 @@ impl Default for Hand {
     }
 }
 
+/// What moves the handle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Drive {
+    /// An operator's hand through its impedance; the force pushes back.
+    Hand(Hand),
+    /// The operator's target is the handle's position (a recorded track played back).
+    Playback,
+}
+
 /// A simulated handle driven by an operator.
 pub struct VirtualDevice {
     operator: Box<dyn Operator>,
-    hand: Hand,
+    drive: Drive,
     mass: f64,
     damping: f64,
     lo: Vector3<f64>,
@@ -53,12 +66,12 @@ impl VirtualDevice {
     pub fn new(
         description: &DeviceDescription,
         operator: Box<dyn Operator>,
-        hand: Hand,
+        drive: Drive,
         dt: f64,
     ) -> Self {
         Self {
             operator,
-            hand,
+            drive,
             mass: description.handle_mass_kg,
             damping: description.handle_damping_n_s_per_m,
             lo: Vector3::from(description.workspace_min_m),
@@ -90,12 +103,21 @@ impl Device for VirtualDevice {
         } else {
             Vector3::zeros()
         };
-        let target = self.operator.target(self.t);
-        let f_hand =
-            (target - self.position) * self.hand.stiffness - self.velocity * self.hand.damping;
-        let accel = (f_device + f_hand - self.velocity * self.damping) / self.mass;
-        self.velocity += accel * self.dt;
-        self.position += self.velocity * self.dt;
+        match self.drive {
+            Drive::Hand(hand) => {
+                let target = self.operator.target(self.t);
+                let f_hand =
+                    (target - self.position) * hand.stiffness - self.velocity * hand.damping;
+                let accel = (f_device + f_hand - self.velocity * self.damping) / self.mass;
+                self.velocity += accel * self.dt;
+                self.position += self.velocity * self.dt;
+            }
+            Drive::Playback => {
+                let next = self.operator.target(self.t + self.dt);
+                self.velocity = (next - self.position) / self.dt;
+                self.position = next;
+            }
+        }
         for i in 0..3 {
             if self.position[i] < self.lo[i] || self.position[i] > self.hi[i] {
                 self.position[i] = self.position[i].clamp(self.lo[i], self.hi[i]);
