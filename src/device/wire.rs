@@ -154,7 +154,6 @@ impl RobotCommandMsg {
 impl RobotStateMsg {
     /// The message for `state`, answering command `seq`.
     pub fn new(seq: u64, s: &RobotState, status: u64) -> Self {
-        let b = &s.base;
         Self {
             seq,
             t: s.t,
@@ -165,26 +164,8 @@ impl RobotStateMsg {
             q_u: s.q_u,
             qd_u: s.qd_u,
             tau_j: s.tau_j,
-            base: [
-                b.position[0],
-                b.position[1],
-                b.velocity[0],
-                b.velocity[1],
-                b.gamma,
-                b.gamma_rate,
-            ],
-            foot: s.foot.map(|f| {
-                [
-                    f64::from(u8::from(f.contact)),
-                    f.force[0],
-                    f.force[1],
-                    f.in_base[0],
-                    f.in_base[1],
-                    f.in_world[0],
-                    f.in_world[1],
-                    f.clearance,
-                ]
-            }),
+            base: s.base.to_array(),
+            foot: s.foot.map(|f| f.to_array()),
             com: [s.com[0], s.com[1], s.com_in_base[0], s.com_in_base[1]],
             status,
         }
@@ -192,7 +173,6 @@ impl RobotStateMsg {
 
     /// The state it carries.
     pub fn state(&self) -> RobotState {
-        let b = &self.base;
         RobotState {
             t: self.t,
             joints: (self.joints as usize).min(MAX_JOINTS),
@@ -201,20 +181,9 @@ impl RobotStateMsg {
             q_u: self.q_u,
             qd_u: self.qd_u,
             tau_j: self.tau_j,
-            base: BaseState {
-                position: Vec2::new(b[0], b[1]),
-                velocity: Vec2::new(b[2], b[3]),
-                gamma: b[4],
-                gamma_rate: b[5],
-            },
+            base: BaseState::from_array(self.base),
             feet: (self.feet as usize).min(2),
-            foot: self.foot.map(|f| FootState {
-                contact: f[0] != 0.0,
-                force: Vec2::new(f[1], f[2]),
-                in_base: Vec2::new(f[3], f[4]),
-                in_world: Vec2::new(f[5], f[6]),
-                clearance: f[7],
-            }),
+            foot: self.foot.map(FootState::from_array),
             com: Vec2::new(self.com[0], self.com[1]),
             com_in_base: Vec2::new(self.com[2], self.com[3]),
         }

@@ -215,32 +215,11 @@ impl Recorder {
         for values in [&s.q_da, &r.q_a, &r.qd_a, &r.q_u, &r.qd_u, &r.tau_j] {
             values[..self.joints].iter().for_each(|v| put(*v));
         }
-        let b = &r.base;
-        for v in [
-            b.position[0],
-            b.position[1],
-            b.velocity[0],
-            b.velocity[1],
-            b.gamma,
-            b.gamma_rate,
-            r.com[0],
-            r.com[1],
-        ] {
-            put(v);
-        }
+        r.base.to_array().iter().for_each(|v| put(*v));
+        put(r.com[0]);
+        put(r.com[1]);
         for f in &r.foot[..self.devices] {
-            for v in [
-                f64::from(u8::from(f.contact)),
-                f.force[0],
-                f.force[1],
-                f.in_base[0],
-                f.in_base[1],
-                f.in_world[0],
-                f.in_world[1],
-                f.clearance,
-            ] {
-                put(v);
-            }
+            f.to_array().iter().for_each(|v| put(*v));
         }
         line.pop();
         line.push('\n');

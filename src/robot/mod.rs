@@ -89,6 +89,58 @@ pub struct FootState {
     pub clearance: f64,
 }
 
+impl BaseState {
+    /// x, z, ẋ, ż, γ, γ̇: the order the wire format and the recordings use.
+    pub fn to_array(&self) -> [f64; 6] {
+        [
+            self.position[0],
+            self.position[1],
+            self.velocity[0],
+            self.velocity[1],
+            self.gamma,
+            self.gamma_rate,
+        ]
+    }
+
+    /// The inverse of [`BaseState::to_array`].
+    pub fn from_array(b: [f64; 6]) -> Self {
+        Self {
+            position: Vec2::new(b[0], b[1]),
+            velocity: Vec2::new(b[2], b[3]),
+            gamma: b[4],
+            gamma_rate: b[5],
+        }
+    }
+}
+
+impl FootState {
+    /// contact (0/1), f_x, f_z, x_B, z_B, x_W, z_W, clearance: the order the wire format and
+    /// the recordings use.
+    pub fn to_array(&self) -> [f64; 8] {
+        [
+            f64::from(u8::from(self.contact)),
+            self.force[0],
+            self.force[1],
+            self.in_base[0],
+            self.in_base[1],
+            self.in_world[0],
+            self.in_world[1],
+            self.clearance,
+        ]
+    }
+
+    /// The inverse of [`FootState::to_array`].
+    pub fn from_array(f: [f64; 8]) -> Self {
+        Self {
+            contact: f[0] != 0.0,
+            force: Vec2::new(f[1], f[2]),
+            in_base: Vec2::new(f[3], f[4]),
+            in_world: Vec2::new(f[5], f[6]),
+            clearance: f[7],
+        }
+    }
+}
+
 /// Everything a robot reports after a step. Joint arrays hold `joints` valid entries.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RobotState {
