@@ -45,8 +45,9 @@ fn the_scripted_operator_makes_the_hopper_hop_forwards() {
     assert_eq!(summary["stats"]["dropped_samples"], 0);
 }
 
+/// The biped's stepping preset walks it forwards (γ locked).
 #[test]
-fn the_biped_runs_with_two_stepping_devices() {
+fn the_biped_walks_with_two_stepping_devices() {
     let out = telerun(&[
         "run",
         "--robot",
@@ -65,6 +66,8 @@ fn the_biped_runs_with_two_stepping_devices() {
     let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(summary["error"].is_null(), "{summary}");
     assert_eq!(summary["stats"]["ticks"], 5000);
+    let distance = summary["distance_m"].as_f64().unwrap();
+    assert!(distance > 0.5, "the biped went {distance} m in 5 s");
 }
 
 #[test]

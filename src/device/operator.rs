@@ -40,7 +40,9 @@ impl Script {
     /// about 1 cm below the device's zero (past r_max at its lowest, loading the springs by
     /// overdrive) and a ±5 cm fore-aft swing in phase with it (found by a sweep over frequency,
     /// amplitudes and phase: ≈ 0.35 m/s on the simulated hopper; the opposite phase hops
-    /// backwards). The biped's two devices step in antiphase.
+    /// backwards). The biped's two devices step in antiphase at 0.8 Hz: ±4 cm fore-aft with
+    /// the lift (±2 cm, ×5 at the ankle) a quarter period ahead, so each foot rises as it
+    /// swings forwards (≈ 0.39 m/s with γ locked, from a sweep like the hopper's).
     pub fn preset(kind: RobotKind, side: Side) -> Self {
         match kind {
             RobotKind::Hopper => Self {
@@ -55,9 +57,9 @@ impl Script {
                     Side::Right => PI,
                 };
                 Self {
-                    frequency_hz: 0.5,
+                    frequency_hz: 0.8,
                     centre: Vector3::new(0.0, 0.0, 0.0),
-                    amplitude: Vector3::new(0.02, 0.0, 0.01),
+                    amplitude: Vector3::new(0.04, 0.0, 0.02),
                     phase: Vector3::new(shift, 0.0, shift + PI / 2.0),
                 }
             }
