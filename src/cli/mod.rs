@@ -22,21 +22,21 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Map device positions through the whole chain (K_S, x_0, SAT, SOLVE, overdrive) and print
-    /// every stage as JSON.
-    Map(map::Args),
-    /// Print speed figures as JSON: the simulated robots' real-time factors.
-    Bench(bench::Args),
     /// The whole pipeline headless: record a scripted demonstration, fit it, replay it, report.
     Demo(demo::Args),
     /// Teleoperate without the web page: devices, loop and robot, statistics at the end.
     Run(run::Args),
-    /// Fit a periodic gait to a recording and write it as a trajectory.
-    Fit(fit::Args),
     /// Record a demonstration: the operator on the virtual device, every sample to CSV + JSON.
     Record(record::Args),
+    /// Fit a periodic gait to a recording and write it as a trajectory.
+    Fit(fit::Args),
     /// Play a trajectory on the hopper and measure it (v, energy, CoT, CoT_v0, clearance).
     Replay(replay::Args),
+    /// Map device positions through the whole chain (K_S, x_0, SAT, SOLVE, overdrive) and print
+    /// every stage as JSON.
+    Map(map::Args),
+    /// Print speed figures as JSON: simulation real-time factors, loop jitter, round trips.
+    Bench(bench::Args),
     /// Run a simulated robot as a separate process, served over shared memory.
     RobotSim(robot_sim::Args),
     /// Emulate a shm device's bridge as a separate process (tests, round-trip figures).
