@@ -3,8 +3,10 @@
 //! A robot takes a [`RobotCommand`] (motor-position targets q_da for the hopper, link-side
 //! targets for the biped), advances one control period per [`Robot::step`] and reports a
 //! [`RobotState`]: every signal the mapping and feedback code and the recorder read. The
-//! simulated robots live in [`sim`]; an external robot over shared memory implements the same
-//! trait. Everything here is fixed-size and `Copy`: a step allocates nothing.
+//! simulated robots live in [`sim`]; an external robot over shared memory ([`shm`])
+//! implements the same trait. Commands and states are fixed-size and `Copy`, so handing them
+//! over allocates nothing (rapier2d does allocate a few small blocks inside the simulated
+//! robots' step).
 
 pub mod shm;
 pub mod sim;
