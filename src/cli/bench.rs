@@ -104,15 +104,9 @@ struct Report {
 /// `telerun run` arguments for the hopper.
 fn run_args(clock: &str, rate: f64, seconds: f64, device: Option<String>) -> RunArgs {
     RunArgs {
-        robot: "hopper".into(),
         devices: device.into_iter().collect(),
-        device_model: None,
-        operator: "script".into(),
-        seconds: Some(seconds),
         rate: Some(rate),
-        clock: clock.into(),
-        robot_backend: "sim".into(),
-        json: true,
+        ..RunArgs::simulated("hopper", "script", clock, seconds)
     }
 }
 

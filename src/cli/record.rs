@@ -68,15 +68,8 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Recorded> {
         bail!("--seconds {}: must be positive", args.seconds);
     }
     let run_args = RunArgs {
-        robot: args.robot.clone(),
-        devices: Vec::new(),
         device_model: args.device_model.clone(),
-        operator: args.operator.clone(),
-        seconds: Some(args.seconds),
-        rate: None,
-        clock: args.clock.clone(),
-        robot_backend: "sim".into(),
-        json: false,
+        ..RunArgs::simulated(&args.robot, &args.operator, &args.clock, args.seconds)
     };
     let plan = Plan::new(&run_args)?;
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {

@@ -66,6 +66,24 @@ pub struct Args {
     pub(crate) json: bool,
 }
 
+impl Args {
+    /// `run` arguments for the simulated `robot` driven by `operator` on virtual devices, for
+    /// the commands that run the loop themselves (`record`, `bench`).
+    pub(crate) fn simulated(robot: &str, operator: &str, clock: &str, seconds: f64) -> Self {
+        Self {
+            robot: robot.into(),
+            devices: Vec::new(),
+            device_model: None,
+            operator: operator.into(),
+            seconds: Some(seconds),
+            rate: None,
+            clock: clock.into(),
+            robot_backend: "sim".into(),
+            json: false,
+        }
+    }
+}
+
 #[derive(Debug, Serialize)]
 struct Summary {
     robot: String,
