@@ -40,10 +40,16 @@ impl Uniform {
     }
 }
 
+/// 30 s at 1 kHz of [`truth`]'s gait (see [`synthetic_of`]).
+fn synthetic() -> (Vec<f64>, [Vec<f64>; 2], [Vec<f64>; 2]) {
+    synthetic_of(truth())
+}
+
 /// 30 s at 1 kHz: 3 s standing at a0, 2 s ramping in, then the gait with ±5 % amplitude jitter
 /// per period and σ = 0.01 rad noise.
-fn synthetic() -> (Vec<f64>, [Vec<f64>; 2], [Vec<f64>; 2]) {
-    let (j1, j2, omega, phi) = truth();
+fn synthetic_of(
+    (j1, j2, omega, phi): (Series, Series, f64, f64),
+) -> (Vec<f64>, [Vec<f64>; 2], [Vec<f64>; 2]) {
     let period = 2.0 * PI / omega;
     let mut rng = Uniform(0x9e37_79b9_7f4a_7c15);
     let jitter: Vec<f64> = (0..100).map(|_| 1.0 + 0.1 * (rng.next() - 0.5)).collect();
@@ -123,6 +129,42 @@ fn fitting_a_synthetic_demonstration_recovers_the_gait() {
 }
 
 /// Changing φ shifts joint 2 in time by exactly the change, and leaves joint 1 alone.
+/// A joint that moves twice per step: joint 1's second harmonic carries four times the
+/// amplitude of its fundamental, so its PSD peaks at 2ω. The fit still finds the gait's ω
+/// (regression: ω0 was the mean of 2ω and ω, and the fit refused the page's drag recording).
+#[test]
+fn a_channel_peaking_at_a_harmonic_does_not_fool_the_fundamental() {
+    let (_, j2, omega, phi) = truth();
+    let j1 = Series {
+        a0: -0.35,
+        a: vec![0.04, 0.16, 0.01, 0.0],
+        b: vec![0.02, -0.05, 0.0, 0.005],
+    };
+    let (t, clean, noisy) = synthetic_of((j1, j2, omega, phi));
+    let f = fit(&t, [("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
+    assert!(
+        (f.omega0 / omega - 1.0).abs() < 0.002,
+        "ω0 {} vs {omega}",
+        f.omega0
+    );
+    for (k, c) in f.channels.iter().enumerate() {
+        let shift = if k == 0 { 0.0 } else { f.phi0 };
+        let from = t.partition_point(|ti| *ti < 10.0);
+        let rmse = (t[from..]
+            .iter()
+            .zip(&clean[k][from..])
+            .map(|(ti, y)| (c.series.eval(*ti, f.omega0, shift) - y).powi(2))
+            .sum::<f64>()
+            / (t.len() - from) as f64)
+            .sqrt();
+        assert!(
+            rmse <= 0.005,
+            "{}: RMSE {rmse} against the clean signal",
+            c.name
+        );
+    }
+}
+
 #[test]
 fn phi_shifts_joint_2_by_exactly_its_change() {
     let (t, _, noisy) = synthetic();

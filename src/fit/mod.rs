@@ -2,7 +2,10 @@
 //!
 //! 1. the power spectral density of each channel ([`psd`]); its peak seeds
 //! 2. a least-squares sine fit per channel ([`sine`]): ω0 is the mean of the two fitted
-//!    frequencies, φ0 the time offset of channel 2 against channel 1;
+//!    frequencies, φ0 the time offset of channel 2 against channel 1. Both fits start from the
+//!    gait's fundamental ([`sine::fundamental`]): the more prominent of the two peaks, or the
+//!    other when the prominent one is its 2nd–4th harmonic (a joint may barely move with the
+//!    gait, or move twice per step, like the hopper's hip when it hops);
 //! 3. the steady window (the start-up skipped) and the mean signal over its whole periods
 //!    with its spread ([`periods`]);
 //! 4. a Fourier series of order n per channel, fitted by least squares at ω0 to the mean
@@ -147,8 +150,12 @@ pub fn fit(
 ) -> Result<Fit, FitError> {
     validate(t, &channels)?;
     let (start, end) = (t[0], t[t.len() - 1]);
-    // The spectrum's peak over everything gives the period the window search needs.
-    let rough = sine::dominant_frequency(t, channels[0].1, channels[0].0)?;
+    // The spectra's peaks over everything give the period the window search needs, on the
+    // channel that shows the rhythm best.
+    let (rough, lead) = sine::fundamental([
+        sine::dominant(t, channels[0].1, channels[0].0)?.0,
+        sine::dominant(t, channels[1].1, channels[1].0)?.0,
+    ]);
     let (from, to) = match window {
         Some((from, to)) => {
             if !(from < to && from >= start && to <= end) {
@@ -161,12 +168,24 @@ pub fn fit(
             }
             (from, to)
         }
-        None => periods::steady_window(t, channels[0].1, 1.0 / rough),
+        None => periods::steady_window(t, channels[lead].1, 1.0 / rough),
     };
     let range = periods::index_range(t, from, to);
     let tw = &t[range.clone()];
-    let (first_sine, psd) = sine::fit_channel(tw, &channels[0].1[range.clone()], channels[0].0)?;
-    let (second_sine, _) = sine::fit_channel(tw, &channels[1].1[range.clone()], channels[1].0)?;
+    let (first_peak, psd) = sine::dominant(tw, &channels[0].1[range.clone()], channels[0].0)?;
+    let (second_peak, _) = sine::dominant(tw, &channels[1].1[range.clone()], channels[1].0)?;
+    let peaks = [first_peak, second_peak];
+    let (base, _) = sine::fundamental(peaks);
+    // A channel whose own peak is not the fundamental starts from the fundamental.
+    let seed = |k: usize| {
+        if (peaks[k].hz / base - 1.0).abs() <= 0.05 {
+            peaks[k].hz
+        } else {
+            base
+        }
+    };
+    let first_sine = sine::fit_channel(tw, &channels[0].1[range.clone()], seed(0));
+    let second_sine = sine::fit_channel(tw, &channels[1].1[range.clone()], seed(1));
     let sines = [first_sine, second_sine];
     let omega0 = (sines[0].omega + sines[1].omega) / 2.0;
     let phi0 = sine::time_offset(&sines[0], &sines[1], omega0);

@@ -93,9 +93,23 @@ fn at(t: &[f64], y: &[f64], sampling: Sampling, omega: f64) -> (Sine, f64) {
     (sine, rss)
 }
 
-/// Fits one channel: PSD peak, then ω refined within ±1.5 frequency bins of the record (to
-/// 1e-6 relative, far below the 0.2 % the gait needs). Returns the PSD too.
-pub fn fit_channel(t: &[f64], y: &[f64], name: &str) -> Result<(Sine, Vec<(f64, f64)>), FitError> {
+/// Fits one channel's sine: ω refined from `seed_hz` (a PSD peak, see [`dominant`]) within
+/// ±1.5 frequency bins of the record, to 1e-6 relative (far below the 0.2 % the gait needs).
+pub fn fit_channel(t: &[f64], y: &[f64], seed_hz: f64) -> Sine {
+    refine(t, y, seed_hz)
+}
+
+/// A channel's highest PSD peak in [`BAND_HZ`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Peak {
+    /// Its frequency, Hz.
+    pub hz: f64,
+    /// How far it stands out: its power over the mean power in the band.
+    pub prominence: f64,
+}
+
+/// The highest PSD peak of `y` in [`BAND_HZ`], and the PSD.
+pub fn dominant(t: &[f64], y: &[f64], name: &str) -> Result<(Peak, Vec<(f64, f64)>), FitError> {
     let no_peak = || FitError::NoPeak {
         channel: name.to_string(),
         low_hz: BAND_HZ.0,
@@ -108,21 +122,40 @@ pub fn fit_channel(t: &[f64], y: &[f64], name: &str) -> Result<(Sine, Vec<(f64, 
         return Err(no_peak());
     }
     let psd = spectrum(t, y);
-    let f = peak(&psd, BAND_HZ).ok_or_else(no_peak)?;
-    Ok(refine(t, y, f, psd))
+    let hz = peak(&psd, BAND_HZ).ok_or_else(no_peak)?;
+    let band = psd
+        .iter()
+        .filter(|(f, _)| (BAND_HZ.0..=BAND_HZ.1).contains(f));
+    let (count, total, highest) = band.fold((0usize, 0.0, 0.0_f64), |(n, sum, top), (_, p)| {
+        (n + 1, sum + p, top.max(*p))
+    });
+    let mean = total / count.max(1) as f64;
+    let found = Peak {
+        hz,
+        prominence: if mean > 0.0 { highest / mean } else { 0.0 },
+    };
+    Ok((found, psd))
 }
 
-/// The frequency of the highest PSD peak of `y` in [`BAND_HZ`], Hz.
-pub fn dominant_frequency(t: &[f64], y: &[f64], name: &str) -> Result<f64, FitError> {
-    peak(&spectrum(t, y), BAND_HZ).ok_or_else(|| FitError::NoPeak {
-        channel: name.to_string(),
-        low_hz: BAND_HZ.0,
-        high_hz: BAND_HZ.1,
-    })
+/// The gait's fundamental from two channels' peaks, Hz, and the index of the channel that
+/// shows it best. A gait has one rhythm, but one joint may barely move with it (its peak is
+/// drift or noise) and another may move twice per step (the hopper's hip when it hops: its
+/// peak sits on a harmonic). So the more prominent peak leads; when the other peak is lower
+/// and the leading one lies within 5 % of 2, 3 or 4 times it, the lower is the fundamental.
+pub fn fundamental(peaks: [Peak; 2]) -> (f64, usize) {
+    let lead = usize::from(peaks[1].prominence > peaks[0].prominence);
+    let (main, other) = (peaks[lead], peaks[1 - lead]);
+    let harmonic =
+        other.hz < main.hz && (2..=4).any(|n| (main.hz / (n as f64 * other.hz) - 1.0).abs() < 0.05);
+    if harmonic {
+        (other.hz, 1 - lead)
+    } else {
+        (main.hz, lead)
+    }
 }
 
 /// The golden-section search of ω around the peak at `f` Hz.
-fn refine(t: &[f64], y: &[f64], f: f64, psd: Vec<(f64, f64)>) -> (Sine, Vec<(f64, f64)>) {
+fn refine(t: &[f64], y: &[f64], f: f64) -> Sine {
     let span = t[t.len() - 1] - t[0];
     let two_pi = 2.0 * std::f64::consts::PI;
     let (mut lo, mut hi) = (
@@ -146,7 +179,7 @@ fn refine(t: &[f64], y: &[f64], f: f64, psd: Vec<(f64, f64)>) -> (Sine, Vec<(f64
             f2 = at(t, y, sampling, x2).1;
         }
     }
-    (at(t, y, sampling, (lo + hi) / 2.0).0, psd)
+    at(t, y, sampling, (lo + hi) / 2.0).0
 }
 
 /// φ: the time by which channel 2 leads channel 1 at the common ω0, s, in (−T/2, T/2]:
