@@ -18,9 +18,10 @@
 //! - [`robot`]: the robot interface and the simulated robots.
 //! - [`device`]: the device interface, its safety guard, virtual and shared-memory devices.
 //! - [`teleop`]: the control loop: clocks, the tick, statistics.
-//! - [`record`]: the recorder and the reader of recordings.
+//! - [`record`]: the recorder, the rerun stream and the reader of recordings.
 //! - [`replay`]: a trajectory played on a robot, measured (v, E, CoT, CoT_v0, clearance).
 //! - [`fit`]: a periodic gait fitted to a demonstration (PSD, sine, mean period, Fourier).
+//! - [`server`]: HTTP and WebSocket for the web page, and its protocol.
 //!
 //! The `telerun` command itself (`src/main.rs`, `src/cli/`) is a thin binary over this
 //! library; it alone uses `anyhow`, the library's errors are `thiserror` enums.
@@ -34,4 +35,5 @@ pub mod mapping;
 pub mod record;
 pub mod replay;
 pub mod robot;
+pub mod server;
 pub mod teleop;

@@ -172,10 +172,16 @@ fn a_restarted_device_bridge_is_picked_up_again() {
     assert!(ok, "{summary}");
     let stale = summary["stale_samples"].as_u64().unwrap();
     assert!(stale > 500, "only {stale} stale ticks over a gap of ~0.8 s");
-    let answered = bridge["answered"].as_u64().unwrap();
+    // Picked up: the restarted bridge receives (enabled) forces for nearly every pose. Not
+    // `answered` (forces within one period of their pose): two free-running 1 kHz clocks
+    // keep whatever phase they start with, so that count is luck (366 of 1499 seen once).
+    let (forces, poses) = (
+        bridge["forces"].as_u64().unwrap(),
+        bridge["poses"].as_u64().unwrap(),
+    );
     assert!(
-        answered > 1000,
-        "the restarted bridge got {answered} answers: {bridge}"
+        forces as f64 > 0.9 * poses as f64 && bridge["last_force_enabled"] == true,
+        "the restarted bridge got {forces} forces for {poses} poses: {bridge}"
     );
     assert!(bridge["all_finite"].as_bool().unwrap());
 }

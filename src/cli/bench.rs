@@ -10,6 +10,10 @@
 //!   device-sim` publishes poses at 1 kHz and busy-polls for the force answering each (by
 //!   `pose_seq`), against the loop on the device clock and on the 1 kHz wall clock, each for
 //!   `--round-trip-seconds` (20 by default).
+//! - `web`: `telerun serve` started as a separate process, one WebSocket client on the same
+//!   machine for `--web-seconds` (20 by default): the rate of `state` messages, and their
+//!   latency from the loop tick that made them (its CLOCK_MONOTONIC wake time, `tick_ns`) to
+//!   their arrival at the client.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -20,7 +24,8 @@ use serde::Serialize;
 use telerun::config::RobotDescription;
 use telerun::robot::sim::{exercise, BipedSim, HopperSim};
 use telerun::robot::{Robot, RobotCommand};
-use telerun::teleop::stats::{LoopReport, Quantiles};
+use telerun::teleop::clock::monotonic_ns;
+use telerun::teleop::stats::{Histogram, LoopReport, Quantiles};
 
 use super::run::{Args as RunArgs, Plan, Running};
 
@@ -39,12 +44,15 @@ pub struct Args {
     /// Wall time of each round-trip run, s.
     #[arg(long, default_value_t = 20.0)]
     round_trip_seconds: f64,
+    /// Wall time of the web run, s.
+    #[arg(long, default_value_t = 20.0)]
+    web_seconds: f64,
     /// Which sections to run.
     #[arg(
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "sim,loop,round-trip"
+        default_value = "sim,loop,round-trip,web"
     )]
     sections: Vec<Section>,
 }
@@ -55,6 +63,16 @@ enum Section {
     Sim,
     Loop,
     RoundTrip,
+    Web,
+}
+
+#[derive(Debug, Serialize)]
+struct WebFigure {
+    seconds: f64,
+    states: u64,
+    rate_hz: f64,
+    /// From the loop tick's wake to the client's receipt, µs.
+    latency_us: Quantiles,
 }
 
 #[derive(Debug, Serialize)]
@@ -99,6 +117,8 @@ struct Report {
     loop_: Vec<LoopFigure>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     round_trip: Vec<RoundTripFigure>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    web: Option<WebFigure>,
 }
 
 /// `telerun run` arguments for the hopper.
@@ -188,6 +208,74 @@ fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
     Ok(figures)
 }
 
+fn web_figure(seconds: f64) -> anyhow::Result<WebFigure> {
+    let exe = std::env::current_exe().context("locating telerun")?;
+    let dir = std::env::temp_dir().join(format!("telerun-bench-web-{}", std::process::id()));
+    let mut server = Command::new(&exe)
+        .args(["serve", "--bind", "127.0.0.1:0", "--dir"])
+        .arg(&dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .context("starting telerun serve")?;
+    let mut lines = BufReader::new(server.stdout.take().context("serve stdout")?).lines();
+    let url = match lines.next() {
+        Some(Ok(line)) => line
+            .strip_prefix("telerun: serving http://")
+            .map(|rest| format!("ws://{}/ws", rest.trim_end_matches('/'))),
+        _ => None,
+    };
+    let measured = match url {
+        Some(url) => measure_states(&url, seconds),
+        None => Err(anyhow::anyhow!("telerun serve did not start")),
+    };
+    // SAFETY: kill(2) on the child we spawned, with SIGINT: it stops its loop and exits.
+    unsafe {
+        libc::kill(server.id() as libc::pid_t, libc::SIGINT);
+    }
+    server.wait().context("waiting for telerun serve")?;
+    let _ = std::fs::remove_dir_all(&dir);
+    measured
+}
+
+fn measure_states(url: &str, seconds: f64) -> anyhow::Result<WebFigure> {
+    use futures_util::StreamExt;
+    use tokio_tungstenite::tungstenite::Message;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    runtime.block_on(async {
+        let (mut socket, _) = tokio_tungstenite::connect_async(url)
+            .await
+            .with_context(|| format!("connecting to {url}"))?;
+        let mut latency = Histogram::new(100_000);
+        let mut states = 0u64;
+        let start = Instant::now();
+        let end = start + Duration::from_secs_f64(seconds);
+        while let Ok(Some(frame)) = tokio::time::timeout_at(end.into(), socket.next()).await {
+            let Message::Text(text) = frame.context("reading a frame")? else {
+                continue;
+            };
+            let received = monotonic_ns();
+            let v: serde_json::Value = serde_json::from_str(text.as_str())?;
+            if v["type"] == "state" {
+                if let Some(tick) = v["tick_ns"].as_u64() {
+                    latency.record(received.saturating_sub(tick));
+                    states += 1;
+                }
+            }
+        }
+        let elapsed = start.elapsed().as_secs_f64();
+        Ok(WebFigure {
+            seconds: elapsed,
+            states,
+            rate_hz: states as f64 / elapsed,
+            latency_us: (&latency).into(),
+        })
+    })
+}
+
 /// Wall time of `seconds` of sim time, s.
 fn time_run(
     robot: &mut dyn Robot,
@@ -222,8 +310,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         args.seconds > 0.0
             && args.repeats > 0
             && args.loop_seconds > 0.0
-            && args.round_trip_seconds > 0.0,
-        "--seconds, --repeats, --loop-seconds and --round-trip-seconds must be positive"
+            && args.round_trip_seconds > 0.0
+            && args.web_seconds > 0.0,
+        "--seconds, --repeats and every --*-seconds must be positive"
     );
     let mut report = Report::default();
     if args.sections.contains(&Section::Sim) {
@@ -234,6 +323,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     if args.sections.contains(&Section::RoundTrip) {
         report.round_trip = round_trip_figures(args.round_trip_seconds)?;
+    }
+    if args.sections.contains(&Section::Web) {
+        report.web = Some(web_figure(args.web_seconds)?);
     }
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use telerun::config::RobotDescription;
 use telerun::record::csv::Columns;
+use telerun::record::rerun_stream::RerunTarget;
 use telerun::replay::{cost_of_transport, motor_energy};
 
 use super::{fit, record, replay};
@@ -22,6 +23,10 @@ pub struct Args {
     /// Overwrite existing files.
     #[arg(long)]
     force: bool,
+    /// Live rerun stream of the demonstration and the replay: `spawn`, `connect[=HOST:PORT]`,
+    /// `save=PATH` or `off` (the recording's own .rrd is written either way).
+    #[arg(long, default_value = "off")]
+    rerun: RerunTarget,
 }
 
 /// Table 3.5, Θ0 on the hardware: CoT, its uncertainty, v (m/s), foot clearance (m).
@@ -37,6 +42,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         device_model: None,
         out: args.out.clone(),
         force: args.force,
+        rerun: args.rerun.clone(),
     })?;
     let fitted = fit::execute(&fit::Args {
         recording: recorded.path.clone(),
@@ -48,6 +54,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         force: args.force,
         plots: None,
     })?;
+    // A live viewer sees the replay too; a saved file holds the demonstration only.
+    let replay_rerun = match &args.rerun {
+        RerunTarget::Save(_) => RerunTarget::Off,
+        live => live.clone(),
+    };
     let replayed = replay::execute(&replay::Args {
         trajectory: fitted.out.clone(),
         theta: Vec::new(),
@@ -58,6 +69,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         v0: None,
         record: None,
         force: false,
+        rerun: replay_rerun,
     })?;
     // The demonstration's own v and CoT over the fit window, from the recording.
     let names = ["t", "base_x", "tau_j_1", "tau_j_2", "qd_a_1", "qd_a_2"];

@@ -9,6 +9,7 @@ mod record;
 mod replay;
 mod robot_sim;
 mod run;
+mod serve;
 
 use clap::{Parser, Subcommand};
 
@@ -22,6 +23,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The main job: the web page as a virtual haptic device, the robot live, record, fit
+    /// and replay from the page (http://127.0.0.1:8080/).
+    Serve(serve::Args),
     /// The whole pipeline headless: record a scripted demonstration, fit it, replay it, report.
     Demo(demo::Args),
     /// Teleoperate without the web page: devices, loop and robot, statistics at the end.
@@ -46,6 +50,7 @@ enum Command {
 /// Parses the command line and runs the chosen subcommand.
 pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
+        Command::Serve(args) => serve::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Run(args) => run::run(args),

@@ -2,13 +2,15 @@
 //! device(s), the loop drives the robot, every sample goes to `recordings/<UTC time>-<robot>.csv`
 //! (or `--out`) with its `.json` sidecar (format in `telerun::record::recorder`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{bail, Context};
-use telerun::config::{device, locate, robot};
-use telerun::record::recorder::{columns, git_revision, utc_now, Metadata, Recorder};
+use telerun::config::{device, locate, robot, RobotDescription};
+use telerun::record::outputs::Outputs;
+use telerun::record::recorder::{utc_now, Metadata};
+use telerun::record::rerun_stream::RerunTarget;
 
 use super::run::{Args as RunArgs, Plan, Running};
 
@@ -36,6 +38,10 @@ pub struct Args {
     /// Overwrite existing files.
     #[arg(long)]
     pub(crate) force: bool,
+    /// Live rerun stream besides the recording's own .rrd: `spawn`, `connect[=HOST:PORT]`,
+    /// `save=PATH` or `off`.
+    #[arg(long, default_value = "off")]
+    pub(crate) rerun: RerunTarget,
 }
 
 /// What a recording run wrote.
@@ -48,16 +54,55 @@ pub(crate) struct Recorded {
     pub(crate) report: telerun::teleop::stats::LoopReport,
 }
 
+/// The sidecar of a new recording of `robot` (as named on the command line, loaded as
+/// `description`) with the device model `model` (the robot's default when `None`) at `rate`.
+pub(crate) fn metadata(
+    robot: &str,
+    description: &RobotDescription,
+    model: Option<&str>,
+    rate: f64,
+) -> anyhow::Result<Metadata> {
+    let robot_source = locate("robot", "robots", robot::BUILTIN, robot)?;
+    let model = model.unwrap_or(description.default_device());
+    let device_source = locate("device", "devices", device::BUILTIN, model)?;
+    let legs = description.legs();
+    Ok(Metadata::new(
+        description.name(),
+        robot_source,
+        vec![device_source; legs],
+        rate,
+        description.joints(),
+        legs,
+    ))
+}
+
+/// `dir/<UTC time>-<robot>.csv`, made unique by [`free_path`] (with its sidecar and .rrd).
+pub(crate) fn new_recording_path(dir: &Path, robot: &RobotDescription) -> PathBuf {
+    let stem = format!("{}-{}", utc_now().1, robot.name());
+    free_path(dir, &stem, "csv", &["json", "rrd"])
+}
+
+/// `dir/stem.ext`, or `stem-2.ext`, `stem-3.ext`, …: the first for which neither it nor a file
+/// with one of the `companions` extensions exists (two files in one second never collide).
+pub(crate) fn free_path(dir: &Path, stem: &str, ext: &str, companions: &[&str]) -> PathBuf {
+    let taken = |p: &PathBuf| p.exists() || companions.iter().any(|e| p.with_extension(e).exists());
+    std::iter::once(dir.join(format!("{stem}.{ext}")))
+        .chain((2..).map(|n| dir.join(format!("{stem}-{n}.{ext}"))))
+        .find(|p| !taken(p))
+        .unwrap_or_else(|| dir.join(format!("{stem}.{ext}")))
+}
+
 /// Runs `telerun record`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let r = execute(args)?;
     eprintln!("{}", r.report);
     println!(
-        "{} ({} rows, {} dropped) and {}",
+        "{} ({} rows, {} dropped), {} and {}",
         r.path.display(),
         r.rows,
         r.report.dropped_samples,
-        r.path.with_extension("json").display()
+        r.path.with_extension("json").display(),
+        r.path.with_extension("rrd").display()
     );
     Ok(())
 }
@@ -76,32 +121,22 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Recorded> {
         signal_hook::flag::register(signal, Arc::clone(&plan.stop))
             .context("installing signal handlers")?;
     }
-    let robot_source = locate("robot", "robots", robot::BUILTIN, &args.robot)?;
-    let model_name = args
-        .device_model
-        .clone()
-        .unwrap_or_else(|| plan.robot.default_device().to_string());
-    let device_source = locate("device", "devices", device::BUILTIN, &model_name)?;
-    let (joints, devices) = match plan.robot {
-        telerun::config::RobotDescription::Hopper(_) => (2, 1),
-        telerun::config::RobotDescription::Biped(_) => (6, 2),
+    let metadata = metadata(
+        &args.robot,
+        &plan.robot,
+        args.device_model.as_deref(),
+        plan.rate,
+    )?;
+    let path = match &args.out {
+        Some(path) => path.clone(),
+        None => new_recording_path(Path::new("recordings"), &plan.robot),
     };
-    let (start_utc, stamp) = utc_now();
-    let path = args.out.clone().unwrap_or_else(|| {
-        PathBuf::from("recordings").join(format!("{stamp}-{}.csv", plan.robot.name()))
-    });
-    let metadata = Metadata {
-        format: "telerun.recording/1",
-        robot: plan.robot.name().to_string(),
-        robot_file: (robot_source.name, robot_source.text),
-        device_files: vec![(device_source.name, device_source.text); devices],
-        rate_hz: plan.rate,
-        start_utc,
-        telerun_version: env!("CARGO_PKG_VERSION"),
-        git_revision: git_revision(),
-        columns: columns(joints, devices),
-    };
-    let mut recorder = Recorder::create(&path, &metadata, args.force)?;
+    let mut outputs = Outputs::open(
+        &plan.robot,
+        Some((&path, &metadata)),
+        &args.rerun,
+        args.force,
+    )?;
     // On the sim clock the loop outruns any writer: size the queue so that nothing drops.
     let capacity = if args.clock == "sim" {
         (args.seconds * plan.rate) as usize + 16
@@ -112,9 +147,9 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Recorded> {
     loop {
         let finished = thread.is_finished();
         while let Some(sample) = queue.pop() {
-            recorder.write(&sample)?;
+            outputs.write(&sample)?;
         }
-        recorder.flush_when_due()?;
+        outputs.idle()?;
         if finished {
             break;
         }
@@ -123,14 +158,13 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Recorded> {
     let outcome = thread
         .join()
         .map_err(|_| anyhow::anyhow!("the loop thread panicked"))??;
-    let rows = recorder.rows;
-    let path = recorder.finish()?;
+    let written = outputs.finish()?.context("the recording was not opened")?;
     if let Some(e) = outcome.error {
         bail!("the loop stopped: {e}");
     }
     Ok(Recorded {
-        path,
-        rows,
+        path: written.csv,
+        rows: written.rows,
         report: outcome.report,
     })
 }

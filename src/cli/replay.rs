@@ -11,7 +11,9 @@ use telerun::config::RobotDescription;
 use telerun::config::{locate, robot};
 use telerun::device::shm;
 use telerun::fit::trajectory::{Theta, Trajectory};
-use telerun::record::recorder::{columns, git_revision, utc_now, Metadata, Recorder};
+use telerun::record::outputs::Outputs;
+use telerun::record::recorder::Metadata;
+use telerun::record::rerun_stream::RerunTarget;
 use telerun::replay::{Episode, Metrics};
 use telerun::robot::shm::ShmRobot;
 use telerun::robot::sim::HopperSim;
@@ -47,6 +49,9 @@ pub struct Args {
     /// Overwrite an existing recording.
     #[arg(long)]
     pub(crate) force: bool,
+    /// Live rerun stream: `spawn`, `connect[=HOST:PORT]`, `save=PATH` or `off`.
+    #[arg(long, default_value = "off")]
+    pub(crate) rerun: RerunTarget,
 }
 
 /// What a replay measured, and with which Θ.
@@ -97,7 +102,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 pub(crate) fn execute(args: &Args) -> anyhow::Result<Report> {
     let trajectory = Trajectory::load(&args.trajectory)?;
     let theta = parse_theta(trajectory.theta, &args.theta)?;
-    let RobotDescription::Hopper(hopper) = RobotDescription::load(&args.robot)? else {
+    let description = RobotDescription::load(&args.robot)?;
+    let RobotDescription::Hopper(hopper) = &description else {
         bail!(
             "--robot `{}`: replay plays two-joint trajectories on a hopper",
             args.robot
@@ -115,7 +121,7 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Report> {
     }
     let node;
     let mut robot: Box<dyn Robot> = match args.robot_backend.split_once(':') {
-        None if args.robot_backend == "sim" => Box::new(HopperSim::new(&hopper)),
+        None if args.robot_backend == "sim" => Box::new(HopperSim::new(hopper)),
         Some(("shm", name)) if !name.is_empty() => {
             node = shm::node()?;
             let period = 1.0 / hopper.control_rate_hz;
@@ -138,27 +144,22 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Report> {
         mass_kg: hopper.body.mass_kg,
         v0,
     };
-    let mut recorder = match &args.record {
-        Some(path) => {
-            let source = locate("robot", "robots", robot::BUILTIN, &args.robot)?;
-            let metadata = Metadata {
-                format: "telerun.recording/1",
-                robot: hopper.name.clone(),
-                robot_file: (source.name, source.text),
-                device_files: Vec::new(),
-                rate_hz: hopper.control_rate_hz,
-                start_utc: utc_now().0,
-                telerun_version: env!("CARGO_PKG_VERSION"),
-                git_revision: git_revision(),
-                columns: columns(2, 1),
-            };
-            Some(Recorder::create(path, &metadata, args.force)?)
-        }
+    let metadata = match &args.record {
+        Some(_) => Some(Metadata::new(
+            &hopper.name,
+            locate("robot", "robots", robot::BUILTIN, &args.robot)?,
+            Vec::new(),
+            hopper.control_rate_hz,
+            description.joints(),
+            description.legs(),
+        )),
         None => None,
     };
+    let recording = args.record.as_deref().zip(metadata.as_ref());
+    let mut outputs = Outputs::open(&description, recording, &args.rerun, args.force)?;
     let mut write_error = None;
     let metrics = episode.run(robot.as_mut(), &trajectory, &theta, |t, q, state| {
-        if let (Some(r), None) = (recorder.as_mut(), &write_error) {
+        if write_error.is_none() {
             let mut sample = Sample {
                 t,
                 devices: 1,
@@ -166,17 +167,14 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Report> {
                 ..Sample::default()
             };
             sample.q_da[..2].copy_from_slice(q);
-            if let Err(e) = r.write(&sample) {
-                write_error = Some(e);
-            }
+            write_error = outputs.write(&sample).err();
         }
     })?;
     if let Some(e) = write_error {
         return Err(e.into());
     }
-    if let Some(r) = recorder {
-        let path = r.finish()?;
-        eprintln!("recorded {}", path.display());
+    if let Some(written) = outputs.finish()? {
+        eprintln!("recorded {}", written.csv.display());
     }
     Ok(Report { metrics, theta })
 }

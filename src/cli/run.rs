@@ -16,10 +16,12 @@ use iceoryx2::prelude::{ipc, Node};
 use serde::Serialize;
 use telerun::config::robot::RobotKind;
 use telerun::config::{DeviceDescription, RobotDescription};
-use telerun::device::operator::{Operator, Replay, Script};
+use telerun::device::operator::{Operator, Replay, Script, WebTarget};
 use telerun::device::shm::{self, PoseEvent, ShmDevice};
 use telerun::device::virtual_device::{Drive, Hand, VirtualDevice};
 use telerun::device::Device;
+use telerun::record::outputs::Outputs;
+use telerun::record::rerun_stream::RerunTarget;
 use telerun::robot::shm::ShmRobot;
 use telerun::robot::sim::simulate;
 use telerun::robot::{Robot, RobotCommand, Side};
@@ -44,7 +46,7 @@ pub struct Args {
     #[arg(long)]
     pub(crate) device_model: Option<String>,
     /// What moves a virtual device: `script` (the robot's periodic preset) or `file:PATH`
-    /// (the device track of a recording).
+    /// (the device track of a recording); `telerun serve` uses `web` (the page's pointer).
     #[arg(long, default_value = "script")]
     pub(crate) operator: String,
     /// Run for this long (loop time), s; without it the wall and device clocks run until
@@ -64,6 +66,10 @@ pub struct Args {
     /// Print one JSON object at the end instead of the text statistics.
     #[arg(long)]
     pub(crate) json: bool,
+    /// Live rerun stream: `spawn` (start a viewer), `connect[=HOST:PORT]`, `save=PATH` (an
+    /// .rrd file) or `off`.
+    #[arg(long, default_value = "off")]
+    pub(crate) rerun: RerunTarget,
 }
 
 impl Args {
@@ -80,6 +86,7 @@ impl Args {
             clock: clock.into(),
             robot_backend: "sim".into(),
             json: false,
+            rerun: RerunTarget::Off,
         }
     }
 }
@@ -116,8 +123,16 @@ fn operator(
     kind: RobotKind,
     side: Side,
     index: usize,
+    web: &[Arc<WebTarget>],
 ) -> anyhow::Result<(Box<dyn Operator>, Drive)> {
     match spec.split_once(':') {
+        // Only `telerun serve` has a page to follow, and gives its targets.
+        None if spec == "web" && !web.is_empty() => {
+            let target = web
+                .get(index)
+                .context("--operator web: one web target per device")?;
+            Ok((Box::new(Arc::clone(target)), Drive::Hand(Hand::default())))
+        }
         None if spec == "script" => Ok((
             Box::new(Script::preset(kind, side)),
             Drive::Hand(Hand::default()),
@@ -144,12 +159,13 @@ fn kind(robot: &RobotDescription) -> RobotKind {
 pub(crate) struct Plan {
     args: Args,
     pub(crate) robot: RobotDescription,
-    model: DeviceDescription,
+    pub(crate) model: DeviceDescription,
     specs: Vec<DeviceSpec>,
     pub(crate) rate: f64,
     queue: Arc<SampleQueue>,
     pub(crate) stop: Arc<AtomicBool>,
-    live: Arc<LiveStats>,
+    pub(crate) live: Arc<LiveStats>,
+    web: Vec<Arc<WebTarget>>,
 }
 
 /// A loop running on its own thread.
@@ -169,10 +185,7 @@ impl Plan {
                 .as_deref()
                 .unwrap_or(robot.default_device()),
         )?;
-        let legs = match robot {
-            RobotDescription::Hopper(_) => 1,
-            RobotDescription::Biped(_) => 2,
-        };
+        let legs = robot.legs();
         let specs = if args.devices.is_empty() {
             (0..legs).map(|_| DeviceSpec::Virtual).collect()
         } else {
@@ -188,10 +201,7 @@ impl Plan {
                 specs.len()
             );
         }
-        let rate = args.rate.unwrap_or(match &robot {
-            RobotDescription::Hopper(d) => d.control_rate_hz,
-            RobotDescription::Biped(d) => d.control_rate_hz,
-        });
+        let rate = args.rate.unwrap_or(robot.control_rate_hz());
         if !(rate.is_finite() && rate > 0.0 && rate <= 10_000.0) {
             bail!("--rate {rate}: must lie in (0, 10000] Hz");
         }
@@ -207,6 +217,7 @@ impl Plan {
             queue: Arc::new(SampleQueue::new(4096)),
             stop: Arc::new(AtomicBool::new(false)),
             live: Arc::new(LiveStats::default()),
+            web: Vec::new(),
         })
     }
 
@@ -220,6 +231,12 @@ impl Plan {
     /// drop any: it sizes the queue for the whole run).
     pub(crate) fn with_queue_capacity(mut self, capacity: usize) -> Self {
         self.queue = Arc::new(SampleQueue::new(capacity));
+        self
+    }
+
+    /// Lets `--operator web` follow these targets, one per device (the web page's pointers).
+    pub(crate) fn with_web_targets(mut self, targets: Vec<Arc<WebTarget>>) -> Self {
+        self.web = targets;
         self
     }
 
@@ -276,6 +293,7 @@ fn build(plan: Plan, node: Option<&Node<ipc::Service>>) -> anyhow::Result<Loop> 
         queue,
         stop,
         live,
+        web,
     } = plan;
     let node = || node.context("no iceoryx2 node");
     let (args, robot, model) = (&args, &robot, &model);
@@ -284,7 +302,7 @@ fn build(plan: Plan, node: Option<&Node<ipc::Service>>) -> anyhow::Result<Loop> 
         let side = if i == 0 { Side::Left } else { Side::Right };
         devices.push(match spec {
             DeviceSpec::Virtual => {
-                let (operator, drive) = operator(&args.operator, kind(robot), side, i)?;
+                let (operator, drive) = operator(&args.operator, kind(robot), side, i, &web)?;
                 Box::new(VirtualDevice::new(model, operator, drive, 1.0 / rate))
             }
             DeviceSpec::Shm(name) => Box::new(ShmDevice::open(node()?, name)?),
@@ -359,20 +377,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .context("installing signal handlers")?;
     }
     let robot = plan.robot.clone();
+    let mut outputs = Outputs::open(&robot, None, &args.rerun, false)?;
     let Running {
         thread: loop_thread,
         queue,
     } = plan.start()?;
     let mut track: Vec<(f64, f64)> = Vec::new();
-    while !loop_thread.is_finished() {
+    loop {
+        let finished = loop_thread.is_finished();
         while let Some(sample) = queue.pop() {
             track.push((sample.t, sample.robot.base.position[0]));
+            outputs.write(&sample)?;
+        }
+        if finished {
+            break;
         }
         std::thread::sleep(Duration::from_millis(2));
     }
-    while let Some(sample) = queue.pop() {
-        track.push((sample.t, sample.robot.base.position[0]));
-    }
+    outputs.finish()?;
     let outcome = loop_thread
         .join()
         .map_err(|_| anyhow::anyhow!("the loop thread panicked"))??;

@@ -374,6 +374,38 @@ impl RobotDescription {
         }
     }
 
+    /// Number of actuated joints (hopper 2, biped 6).
+    pub fn joints(&self) -> usize {
+        match self {
+            Self::Hopper(_) => 2,
+            Self::Biped(_) => 6,
+        }
+    }
+
+    /// Number of legs, one haptic device each (hopper 1, biped 2).
+    pub fn legs(&self) -> usize {
+        match self {
+            Self::Hopper(_) => 1,
+            Self::Biped(_) => 2,
+        }
+    }
+
+    /// The robot's mass m (for the cost of transport), kg.
+    pub fn mass_kg(&self) -> f64 {
+        match self {
+            Self::Hopper(d) => d.body.mass_kg,
+            Self::Biped(d) => d.body.mass_kg,
+        }
+    }
+
+    /// The control rate, Hz.
+    pub fn control_rate_hz(&self) -> f64 {
+        match self {
+            Self::Hopper(d) => d.control_rate_hz,
+            Self::Biped(d) => d.control_rate_hz,
+        }
+    }
+
     /// The device used when none is named.
     pub fn default_device(&self) -> &str {
         match self {

@@ -19,6 +19,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use serde::Serialize;
 
+use crate::config::Source;
 use crate::teleop::sample::Sample;
 
 /// The longest time a written row may wait in the buffer.
@@ -61,6 +62,31 @@ pub struct Metadata {
     pub git_revision: Option<String>,
     /// The CSV's columns, in order.
     pub columns: Vec<String>,
+}
+
+impl Metadata {
+    /// The sidecar of a recording starting now, of a robot with `joints` joints and `devices`
+    /// devices, from the description files used.
+    pub fn new(
+        robot: &str,
+        robot_file: Source,
+        device_files: Vec<Source>,
+        rate_hz: f64,
+        joints: usize,
+        devices: usize,
+    ) -> Self {
+        Self {
+            format: "telerun.recording/1",
+            robot: robot.into(),
+            robot_file: (robot_file.name, robot_file.text),
+            device_files: device_files.into_iter().map(|s| (s.name, s.text)).collect(),
+            rate_hz,
+            start_utc: utc_now().0,
+            telerun_version: env!("CARGO_PKG_VERSION"),
+            git_revision: git_revision(),
+            columns: columns(joints, devices),
+        }
+    }
 }
 
 /// A CSV recording being written.
@@ -124,6 +150,44 @@ pub fn columns(joints: usize, devices: usize) -> Vec<String> {
     c
 }
 
+/// Calls `put` with each value of a sample in [`columns`] order.
+pub fn for_each_value(s: &Sample, joints: usize, devices: usize, mut put: impl FnMut(f64)) {
+    put(s.t);
+    for d in &s.device[..devices] {
+        d.position
+            .iter()
+            .chain(d.velocity.iter())
+            .chain(d.force.iter())
+            .for_each(|v| put(*v));
+        put(f64::from(u8::from(d.live)));
+    }
+    for leg in &s.leg[..devices] {
+        for v in [
+            leg.x_in[0],
+            leg.x_in[1],
+            leg.x_sat[0],
+            leg.x_sat[1],
+            leg.delta,
+            leg.f_ext[0],
+            leg.f_ext[1],
+        ] {
+            put(v);
+        }
+        put(leg.q_sat[0]);
+        put(leg.q_sat[1]);
+    }
+    let r = &s.robot;
+    for values in [&s.q_da, &r.q_a, &r.qd_a, &r.q_u, &r.qd_u, &r.tau_j] {
+        values[..joints].iter().for_each(|v| put(*v));
+    }
+    r.base.to_array().iter().for_each(|v| put(*v));
+    put(r.com[0]);
+    put(r.com[1]);
+    for f in &r.foot[..devices] {
+        f.to_array().iter().for_each(|v| put(*v));
+    }
+}
+
 impl Recorder {
     /// Creates `path` (and its sidecar beside it, `.json`), refusing to overwrite either
     /// unless `force`.
@@ -184,43 +248,9 @@ impl Recorder {
     pub fn write(&mut self, s: &Sample) -> Result<(), RecordError> {
         let line = &mut self.line;
         line.clear();
-        let mut put = |v: f64| {
+        for_each_value(s, self.joints, self.devices, |v| {
             let _ = write!(line, "{v},");
-        };
-        put(s.t);
-        for d in &s.device[..self.devices] {
-            d.position
-                .iter()
-                .chain(d.velocity.iter())
-                .chain(d.force.iter())
-                .for_each(|v| put(*v));
-            put(f64::from(u8::from(d.live)));
-        }
-        for leg in &s.leg[..self.devices] {
-            for v in [
-                leg.x_in[0],
-                leg.x_in[1],
-                leg.x_sat[0],
-                leg.x_sat[1],
-                leg.delta,
-                leg.f_ext[0],
-                leg.f_ext[1],
-            ] {
-                put(v);
-            }
-            put(leg.q_sat[0]);
-            put(leg.q_sat[1]);
-        }
-        let r = &s.robot;
-        for values in [&s.q_da, &r.q_a, &r.qd_a, &r.q_u, &r.qd_u, &r.tau_j] {
-            values[..self.joints].iter().for_each(|v| put(*v));
-        }
-        r.base.to_array().iter().for_each(|v| put(*v));
-        put(r.com[0]);
-        put(r.com[1]);
-        for f in &r.foot[..self.devices] {
-            f.to_array().iter().for_each(|v| put(*v));
-        }
+        });
         line.pop();
         line.push('\n');
         let path = &self.path;

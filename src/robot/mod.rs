@@ -8,6 +8,7 @@
 //! over allocates nothing (rapier2d does allocate a few small blocks inside the simulated
 //! robots' step).
 
+pub mod figure;
 pub mod shm;
 pub mod sim;
 

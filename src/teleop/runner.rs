@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use super::clock::{monotonic_ns, Clock};
-use super::sample::SampleQueue;
+use super::sample::{Sample, SampleQueue};
 use super::stats::{Histogram, LiveStats, LoopReport};
 use super::tick::{release, Teleop};
 use crate::device::Device;
@@ -82,7 +82,10 @@ impl Loop {
             match outcome {
                 Ok(sample) => {
                     if let Some(queue) = &self.queue {
-                        queue.push(sample);
+                        queue.push(Sample {
+                            woke_ns: tick.woke_ns,
+                            ..sample
+                        });
                     }
                 }
                 Err(RobotError::Unresponsive { .. }) => robot_timeouts += 1,

@@ -42,6 +42,9 @@ pub struct LegTrace {
 pub struct Sample {
     /// Loop time, s.
     pub t: f64,
+    /// When the tick woke, CLOCK_MONOTONIC ns (system-wide: a viewer in another process can
+    /// measure how late a sample reaches it).
+    pub woke_ns: u64,
     /// Number of valid devices and legs (1 or 2).
     pub devices: usize,
     /// Per device / leg.

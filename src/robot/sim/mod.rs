@@ -64,7 +64,7 @@ pub(crate) fn fill_joints(
 }
 
 /// Rotates a vector by `angle` (rad, counter-clockwise in the x–z plane).
-pub(crate) fn rotate(v: Vec2, angle: f64) -> Vec2 {
+pub fn rotate(v: Vec2, angle: f64) -> Vec2 {
     let (s, c) = angle.sin_cos();
     Vec2::new(c * v[0] - s * v[1], s * v[0] + c * v[1])
 }

@@ -1,0 +1,106 @@
+//! Where a loop command's samples go: a recording (the CSV with its JSON sidecar, and the
+//! rerun `.rrd` beside them) and a live rerun stream. `run`, `record`, `replay` and `serve`
+//! all feed their samples through one [`Outputs`], on a thread of their own, never the loop's.
+
+use std::path::{Path, PathBuf};
+
+use super::recorder::{Metadata, RecordError, Recorder};
+use super::rerun_stream::{RerunError, RerunStream, RerunTarget};
+use crate::config::RobotDescription;
+use crate::robot::figure::Figure;
+use crate::teleop::sample::Sample;
+
+/// Why samples could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// The CSV recording or its sidecar.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// The rerun file or stream.
+    #[error(transparent)]
+    Rerun(#[from] RerunError),
+}
+
+/// A recording and a live stream being written (either may be absent).
+pub struct Outputs {
+    recorder: Option<Recorder>,
+    rerun: Option<RerunStream>,
+}
+
+/// What a finished recording wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Written {
+    /// The CSV file (its sidecar is `.json`, its rerun file `.rrd` beside it).
+    pub csv: PathBuf,
+    /// Rows written.
+    pub rows: u64,
+}
+
+impl Outputs {
+    /// Opens, for `robot`, the recording at `csv` (with `metadata`; refused if any of its
+    /// three files exists unless `force`) and the live stream `live`.
+    pub fn open(
+        robot: &RobotDescription,
+        recording: Option<(&Path, &Metadata)>,
+        live: &RerunTarget,
+        force: bool,
+    ) -> Result<Self, OutputError> {
+        let rrd = recording.map(|(csv, _)| csv.with_extension("rrd"));
+        if let Some(rrd) = rrd.as_deref().filter(|p| p.exists() && !force) {
+            return Err(RerunError::Exists(rrd.display().to_string()).into());
+        }
+        let recorder = recording
+            .map(|(csv, metadata)| Recorder::create(csv, metadata, force))
+            .transpose()?;
+        let rerun = RerunStream::open(
+            rrd.as_deref(),
+            live,
+            force,
+            Figure::new(robot),
+            robot.joints(),
+            robot.legs(),
+        )?;
+        Ok(Self { recorder, rerun })
+    }
+
+    /// Writes one sample to every output.
+    pub fn write(&mut self, sample: &Sample) -> Result<(), OutputError> {
+        if let Some(r) = self.recorder.as_mut() {
+            r.write(sample)?;
+        }
+        if let Some(r) = self.rerun.as_mut() {
+            r.log(sample)?;
+        }
+        Ok(())
+    }
+
+    /// Call while no samples come: flushes the CSV when a flush is due.
+    pub fn idle(&mut self) -> Result<(), OutputError> {
+        if let Some(r) = self.recorder.as_mut() {
+            r.flush_when_due()?;
+        }
+        Ok(())
+    }
+
+    /// Rows written to the CSV so far.
+    pub fn rows(&self) -> u64 {
+        self.recorder.as_ref().map_or(0, |r| r.rows)
+    }
+
+    /// Flushes and closes everything; what the recording wrote, if there was one.
+    pub fn finish(self) -> Result<Option<Written>, OutputError> {
+        if let Some(r) = self.rerun {
+            r.finish()?;
+        }
+        match self.recorder {
+            Some(r) => {
+                let rows = r.rows;
+                Ok(Some(Written {
+                    csv: r.finish()?,
+                    rows,
+                }))
+            }
+            None => Ok(None),
+        }
+    }
+}

@@ -1,0 +1,137 @@
+// End-to-end test of telerun serve's page in headless Chromium, driven by playwright-core.
+// Usage: node e2e.mjs URL [SCREENSHOT.png]. tests/server.rs starts the server, runs this and
+// checks the JSON it prints last; it fails (exit 1) on the first step that does not happen.
+//
+// Steps: load the page; check the canvas is drawn; click record; drag the device handle back
+// and forth at 2 Hz for 8 s and watch the foot move in the state messages; stop; fit; replay; read
+// the fit summary and the replay metrics off the page.
+import { chromium } from "playwright-core";
+
+const [url, screenshot] = process.argv.slice(2);
+if (!url) {
+  console.error("usage: node e2e.mjs URL [SCREENSHOT.png]");
+  process.exit(2);
+}
+
+const browser = await chromium.launch({
+  executablePath: process.env.TELERUN_CHROMIUM || "/usr/bin/chromium",
+  headless: true,
+  // This machine's network is closed: without these Chromium keeps trying to reach Google.
+  args: [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+  ],
+});
+
+function fail(step, detail) {
+  console.error(`e2e: ${step}: ${detail}`);
+  process.exitCode = 1;
+  throw new Error(step);
+}
+
+const result = {};
+try {
+  const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
+  const pageErrors = [];
+  page.on("pageerror", (e) => pageErrors.push(String(e)));
+  await page.goto(url);
+  await page
+    .waitForFunction(() => window.telerun.hello && window.telerun.states > 5, null, { timeout: 15000 })
+    .catch(() => fail("load", "no hello and states within 15 s"));
+
+  // The canvas is drawn: count pixels that are not the white background.
+  await page.waitForTimeout(300);
+  result.canvas_pixels = await page.evaluate(() => {
+    const c = document.getElementById("view");
+    const data = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let drawn = 0;
+    for (let i = 0; i < data.length; i += 4) if (data[i] < 240 || data[i + 1] < 240 || data[i + 2] < 240) drawn++;
+    return drawn;
+  });
+  if (result.canvas_pixels < 1000) fail("canvas", `only ${result.canvas_pixels} pixels drawn`);
+  const frames0 = await page.evaluate(() => window.telerun.frames);
+
+  await page.click('button[data-action="record"]');
+  await page
+    .waitForFunction(() => window.telerun.state.recording.active, null, { timeout: 5000 })
+    .catch(() => fail("record", "the recording did not start"));
+
+  // A point in device coordinates (Ω, m) as a position in the page (CSS px).
+  const clientFor = (x, z) =>
+    page.evaluate(([x, z]) => {
+      const [cx, cy] = toCanvas(deviceToWorld([x, 0, z], window.telerun.state.base));
+      const r = document.getElementById("view").getBoundingClientRect();
+      return [r.left + (cx / view.width) * r.width, r.top + (cy / view.height) * r.height];
+    }, [x, z]);
+  const footInBase = () =>
+    page.evaluate(() => window.telerun.state.feet[0][0] - window.telerun.state.base[0]);
+
+  // The view follows the base, so device → page is (nearly) affine: measure it once, then
+  // only move the mouse (one round trip per step: ~100 steps a second, a clean 2 Hz path).
+  const origin = await clientFor(0, 0);
+  const ex = await clientFor(0.05, 0), ez = await clientFor(0, 0.05);
+  const toPage = (x, z) => [
+    origin[0] + ((ex[0] - origin[0]) * x + (ez[0] - origin[0]) * z) / 0.05,
+    origin[1] + ((ex[1] - origin[1]) * x + (ez[1] - origin[1]) * z) / 0.05,
+  ];
+  await page.mouse.move(origin[0], origin[1]);
+  await page.mouse.down();
+  let lo = Infinity, hi = -Infinity, steps = 0;
+  const t0 = Date.now();
+  while (Date.now() - t0 < 8000) {
+    const phase = 2 * Math.PI * 2.0 * ((Date.now() - t0) / 1000);
+    const [x, y] = toPage(0.04 * Math.sin(phase), -0.01 + 0.03 * Math.sin(phase));
+    await page.mouse.move(x, y);
+    if (++steps % 10 === 0) {
+      const foot = await footInBase();
+      lo = Math.min(lo, foot);
+      hi = Math.max(hi, foot);
+    }
+  }
+  result.drag_steps_per_s = steps / 8;
+  await page.mouse.up();
+  result.foot_range_m = hi - lo;
+  result.controller_is_page = await page.evaluate(() => window.telerun.controller === window.telerun.hello.client);
+  if (result.foot_range_m < 0.02) fail("drag", `the foot moved only ${result.foot_range_m} m`);
+
+  await page.click('button[data-action="stop"]');
+  await page
+    .waitForFunction(() => !window.telerun.state.recording.active && window.telerun.lists.recordings.length > 0, null, { timeout: 5000 })
+    .catch(() => fail("stop", "no recording in the list"));
+  result.recording = await page.evaluate(() => window.telerun.lists.recordings.at(-1));
+
+  await page.click('button[data-action="fit"]');
+  await page
+    .waitForFunction(() => document.getElementById("fit-summary").textContent.includes("ω0"), null, { timeout: 30000 })
+    .catch(async () => fail("fit", await page.evaluate(() => document.getElementById("log").textContent)));
+  result.fit_summary = await page.textContent("#fit-summary");
+  result.fitted = await page.evaluate(() => window.telerun.fitted);
+
+  await page.click('button[data-action="replay"]');
+  await page
+    .waitForFunction(() => document.getElementById("replay-metrics").textContent.includes("CoT"), null, { timeout: 60000 })
+    .catch(async () => fail("replay", await page.evaluate(() => document.getElementById("log").textContent)));
+  result.replay_metrics = await page.textContent("#replay-metrics");
+  result.replayed = await page.evaluate(() => window.telerun.replayed);
+  result.trajectories = await page.evaluate(() => window.telerun.lists.trajectories);
+
+  const frames1 = await page.evaluate(() => window.telerun.frames);
+  result.seconds = (Date.now() - t0) / 1000;
+  result.frames_drawn = frames1 - frames0;
+  result.page_errors = pageErrors;
+  if (pageErrors.length) fail("page", pageErrors.join("; "));
+  if (screenshot) await page.screenshot({ path: screenshot });
+  console.log(JSON.stringify(result));
+} catch (e) {
+  if (!process.exitCode) {
+    console.error(`e2e: ${e}`);
+    process.exitCode = 1;
+  }
+} finally {
+  await browser.close();
+}

@@ -1,0 +1,454 @@
+//! `telerun serve` as a client sees it: each test starts its own server on a free loopback
+//! port (`--bind 127.0.0.1:0`), waits for the `telerun: serving http://ADDR/` line, talks to
+//! it over HTTP and the WebSocket, and kills it at the end.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use futures_util::{SinkExt, StreamExt};
+use serde_json::{json, Value};
+use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+use tokio_tungstenite::tungstenite::Message;
+
+/// A running `telerun serve`, killed when dropped.
+struct Server {
+    child: Child,
+    addr: String,
+    dir: TempDir,
+}
+
+struct TempDir(std::path::PathBuf);
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+impl Server {
+    fn start(name: &str, extra: &[&str]) -> Self {
+        let dir = std::env::temp_dir().join(format!("telerun-serve-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut child = Command::new(env!("CARGO_BIN_EXE_telerun"))
+            .args(["serve", "--bind", "127.0.0.1:0", "--dir"])
+            .arg(&dir)
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("telerun starts");
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        let addr = line
+            .trim()
+            .strip_prefix("telerun: serving http://")
+            .and_then(|rest| rest.split('/').next())
+            .unwrap_or_else(|| panic!("no readiness line, got `{line}`"))
+            .to_string();
+        Self {
+            child,
+            addr,
+            dir: TempDir(dir),
+        }
+    }
+
+    fn url(&self, query: &str) -> String {
+        format!("ws://{}/ws{query}", self.addr)
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+type Socket =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+async fn connect(url: &str) -> Socket {
+    tokio_tungstenite::connect_async(url)
+        .await
+        .expect("the handshake succeeds")
+        .0
+}
+
+/// The next message of `kind`, skipping others (states arrive at 60 Hz in between).
+async fn next_of(socket: &mut Socket, kind: &str) -> Value {
+    let wait = async {
+        while let Some(frame) = socket.next().await {
+            if let Ok(Message::Text(text)) = frame {
+                let v: Value = serde_json::from_str(text.as_str()).unwrap();
+                if v["type"] == kind {
+                    return v;
+                }
+            }
+        }
+        panic!("the connection closed while waiting for `{kind}`");
+    };
+    tokio::time::timeout(Duration::from_secs(10), wait)
+        .await
+        .unwrap_or_else(|_| panic!("no `{kind}` within 10 s"))
+}
+
+async fn send(socket: &mut Socket, message: Value) {
+    socket
+        .send(Message::Text(message.to_string().into()))
+        .await
+        .unwrap();
+}
+
+/// The status line of a raw HTTP request for `path` (raw, so nothing normalises the path).
+fn status_of(addr: &str, path: &str) -> String {
+    let mut stream = TcpStream::connect(addr).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(5)))
+        .unwrap();
+    write!(
+        stream,
+        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut response = String::new();
+    let _ = stream.read_to_string(&mut response);
+    response.lines().next().unwrap_or_default().to_string()
+}
+
+/// A small deterministic generator (xorshift64*), so a failure can be replayed.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+}
+
+/// A frame that must be answered with an error: malformed JSON, wrong shapes, unknown types
+/// or fields, non-finite or out-of-range values, a target without control, binary data.
+fn bad_frame(rng: &mut Rng) -> Message {
+    let valid = [
+        r#"{"type":"target","device":0,"pos":[0.01,0,0.02]}"#,
+        r#"{"type":"fit","recording":"x.csv"}"#,
+        r#"{"type":"switch_robot","robot":"hopper"}"#,
+        r#"{"type":"replay","theta":{"A1":1.0}}"#,
+    ];
+    match rng.below(10) {
+        // Random printable text.
+        0 => Message::Text(
+            (0..rng.below(64))
+                .map(|_| char::from(32 + rng.below(95) as u8))
+                .collect::<String>()
+                .into(),
+        ),
+        // A valid frame cut short.
+        1 => {
+            let v = valid[rng.below(valid.len() as u64) as usize];
+            Message::Text(v[..rng.below(v.len() as u64) as usize].to_string().into())
+        }
+        2 => Message::Text(format!(r#"{{"type":"no_such_{}"}}"#, rng.below(1000)).into()),
+        3 => Message::Text(r#"{"type":"target","device":0,"pos":[1e999,0,0]}"#.into()),
+        4 => Message::Text(r#"{"type":"target","device":"zero","pos":[0,0,0]}"#.into()),
+        5 => Message::Text(r#"{"type":"list","extra":true}"#.into()),
+        6 => Message::Text(format!("[{}]", rng.below(100)).into()),
+        7 => Message::Binary((0..rng.below(32)).map(|_| rng.next() as u8).collect()),
+        // A well-formed target, but this client does not hold control.
+        8 => Message::Text(valid[0].into()),
+        _ => Message::Text(
+            format!(
+                r#"{{"type":"target","device":0,"pos":[0,0]{}}}"#,
+                "}".repeat(rng.below(3) as usize)
+            )
+            .into(),
+        ),
+    }
+}
+
+/// 10 000 random and malformed frames: every one gets an error reply, the connection stays
+/// up, and the server keeps serving pages, new clients and states.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn random_and_malformed_frames_leave_the_server_running_and_serving() {
+    const FRAMES: usize = 10_000;
+    let server = Server::start("fuzz", &[]);
+    let (mut sink, mut stream) = connect(&server.url("")).await.split();
+    let mut rng = Rng(0x5eed_1234_abcd_0001);
+    let frames: Vec<Message> = (0..FRAMES).map(|_| bad_frame(&mut rng)).collect();
+    let writer = tokio::spawn(async move {
+        for frame in frames {
+            sink.send(frame).await.unwrap();
+        }
+        sink
+    });
+    let counted = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let seen = std::sync::Arc::clone(&counted);
+    let stream_ref = &mut stream;
+    let count = async move {
+        let mut errors = 0;
+        while errors < FRAMES {
+            seen.store(errors, std::sync::atomic::Ordering::Relaxed);
+            match stream_ref.next().await {
+                Some(Ok(Message::Text(text))) => {
+                    let v: Value = serde_json::from_str(text.as_str()).unwrap();
+                    if v["type"] == "error" {
+                        assert!(!v["message"].as_str().unwrap().is_empty());
+                        errors += 1;
+                    }
+                }
+                Some(Ok(_)) => {}
+                other => panic!("the connection ended after {errors} errors: {other:?}"),
+            }
+        }
+        errors
+    };
+    let errors = tokio::time::timeout(Duration::from_secs(60), count)
+        .await
+        .unwrap_or_else(|_| {
+            panic!(
+                "{} of {FRAMES} frames answered within 60 s",
+                counted.load(std::sync::atomic::Ordering::Relaxed)
+            )
+        });
+    assert_eq!(errors, FRAMES);
+    let sink = writer.await.unwrap();
+    let mut socket = sink.reunite(stream).unwrap();
+    send(&mut socket, json!({"type": "list"})).await;
+    assert_eq!(next_of(&mut socket, "lists").await["type"], "lists");
+    assert!(status_of(&server.addr, "/").contains(" 200 "));
+    let mut fresh = connect(&server.url("")).await;
+    assert_eq!(
+        next_of(&mut fresh, "hello").await["protocol"],
+        "telerun.ws/1"
+    );
+    let state = next_of(&mut fresh, "state").await;
+    assert!(state["t"].as_f64().unwrap() > 0.0);
+}
+
+/// One client controls at a time: a second one is refused control and targets until the
+/// first releases it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_second_client_cannot_take_control_while_the_first_holds_it() {
+    let server = Server::start("control", &[]);
+    let mut a = connect(&server.url("")).await;
+    let mut b = connect(&server.url("")).await;
+    let id_a = next_of(&mut a, "hello").await["client"].clone();
+    next_of(&mut b, "hello").await;
+    send(&mut a, json!({"type": "take_control"})).await;
+    assert_eq!(next_of(&mut a, "reply").await["controller"], id_a);
+    send(&mut b, json!({"type": "take_control"})).await;
+    let refused = next_of(&mut b, "error").await;
+    assert_eq!(refused["re"], "take_control");
+    assert!(refused["message"]
+        .as_str()
+        .unwrap()
+        .contains("holds control"));
+    send(
+        &mut b,
+        json!({"type": "target", "device": 0, "pos": [0.0, 0.0, 0.0]}),
+    )
+    .await;
+    assert_eq!(next_of(&mut b, "error").await["re"], "target");
+    send(&mut b, json!({"type": "reset"})).await;
+    assert_eq!(next_of(&mut b, "error").await["re"], "reset");
+    send(&mut a, json!({"type": "release_control"})).await;
+    next_of(&mut a, "reply").await;
+    send(&mut b, json!({"type": "take_control"})).await;
+    assert_eq!(next_of(&mut b, "reply").await["re"], "take_control");
+}
+
+/// Moving the device's target moves the foot: 3 cm forwards in Ω is K_S·3 cm in B.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_target_moves_the_foot() {
+    let server = Server::start("target", &[]);
+    let mut socket = connect(&server.url("")).await;
+    let hello = next_of(&mut socket, "hello").await;
+    let k_s = hello["mapping"]["k_s"][0].as_f64().unwrap();
+    send(&mut socket, json!({"type": "take_control"})).await;
+    next_of(&mut socket, "reply").await;
+    let base = |s: &Value| s["base"][0].as_f64().unwrap();
+    let foot = |s: &Value| s["feet"][0][0].as_f64().unwrap() - base(s);
+    let commanded = |s: &Value| s["devices"][0]["foot_target"][0].as_f64().unwrap() - base(s);
+    let handle = |s: &Value| s["devices"][0]["pos"][0].as_f64().unwrap();
+    let before = next_of(&mut socket, "state").await;
+    send(
+        &mut socket,
+        json!({"type": "target", "device": 0, "pos": [0.03, 0.0, 0.0]}),
+    )
+    .await;
+    // A second for the handle to follow the hand and the foot the handle.
+    let mut after = before.clone();
+    for _ in 0..60 {
+        after = next_of(&mut socket, "state").await;
+    }
+    assert_eq!(after["devices"][0]["target"][0], 0.03);
+    // The handle moved towards the target (the foot's force holds it off the pointer a little:
+    // that is the feedback), the commanded foot position K_S times as far (DESIGN §3: x_in =
+    // K_S x_do + x_0, unsaturated here), and the foot itself forwards with it. The foot stands
+    // on the ground and the elastic joints deflect under the robot's weight differently as the
+    // leg leans, so it follows the command only roughly (seen: 1.4-1.6 times as far).
+    let dh = handle(&after) - handle(&before);
+    let (dc, df) = (
+        commanded(&after) - commanded(&before),
+        foot(&after) - foot(&before),
+    );
+    assert!(
+        dh > 0.01,
+        "the handle moved {dh} m towards a target 3 cm away"
+    );
+    // (The sample's handle position is read after the tick mapped it: it settles at < 1 mm/s.)
+    assert!(
+        (dc - k_s * dh).abs() < 1e-5,
+        "x_sat moved {dc} m, the handle {dh} m, K_S = {k_s}"
+    );
+    assert!(
+        df > 0.5 * dc && df < 2.0 * dc,
+        "the foot moved {df} m against the base, its command {dc} m"
+    );
+}
+
+/// Anything but loopback needs a token; the handshake checks it, and the Origin.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tokens_and_origins_are_checked() {
+    let out = Command::new(env!("CARGO_BIN_EXE_telerun"))
+        .args(["serve", "--bind", "0.0.0.0:0"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--token"));
+
+    let server = Server::start("token", &["--token", "s3cret"]);
+    let refused =
+        |result: Result<_, tokio_tungstenite::tungstenite::Error>, status: u16| match result {
+            Err(tokio_tungstenite::tungstenite::Error::Http(response)) => {
+                assert_eq!(response.status().as_u16(), status)
+            }
+            Err(e) => panic!("expected HTTP {status}, got {e}"),
+            Ok(_) => panic!("expected HTTP {status}, the handshake succeeded"),
+        };
+    refused(
+        tokio_tungstenite::connect_async(server.url(""))
+            .await
+            .map(|_| ()),
+        401,
+    );
+    refused(
+        tokio_tungstenite::connect_async(server.url("?token=wrong"))
+            .await
+            .map(|_| ()),
+        401,
+    );
+    let mut ok = connect(&server.url("?token=s3cret")).await;
+    next_of(&mut ok, "hello").await;
+    let mut request = server.url("?token=s3cret").into_client_request().unwrap();
+    request
+        .headers_mut()
+        .insert("Origin", "http://evil.example".parse().unwrap());
+    refused(
+        tokio_tungstenite::connect_async(request).await.map(|_| ()),
+        403,
+    );
+    let mut request = server.url("?token=s3cret").into_client_request().unwrap();
+    let origin = format!("http://{}", server.addr);
+    request
+        .headers_mut()
+        .insert("Origin", origin.parse().unwrap());
+    assert!(tokio_tungstenite::connect_async(request).await.is_ok());
+}
+
+/// Only the page's own files are served; every other path, traversal included, is a 404.
+#[test]
+fn paths_outside_web_get_404() {
+    let server = Server::start("paths", &[]);
+    for path in ["/", "/index.html", "/app.js", "/style.css"] {
+        assert!(status_of(&server.addr, path).contains(" 200 "), "{path}");
+    }
+    for path in [
+        "/../Cargo.toml",
+        "/%2e%2e/Cargo.toml",
+        "/..%2fCargo.toml",
+        "/web/app.js",
+        "/src/main.rs",
+        "//etc/passwd",
+        "/app.js/../../Cargo.toml",
+        "/README.md",
+    ] {
+        let status = status_of(&server.addr, path);
+        assert!(status.contains(" 404 "), "{path}: {status}");
+    }
+}
+
+/// The page in headless Chromium (tests/e2e/e2e.mjs, playwright-core; `scripts/test`
+/// installs both): it loads and draws, a pointer drag moves the foot, and record → stop →
+/// fit → replay from the buttons give a recording, a trajectory and replay metrics on the
+/// page. `TELERUN_SCREENSHOT=PATH` keeps a screenshot of the page at the end.
+#[test]
+fn the_page_records_fits_and_replays_in_chromium() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let script = format!("{root}/tests/e2e/e2e.mjs");
+    assert!(
+        std::path::Path::new(&format!("{root}/tests/e2e/node_modules/playwright-core")).is_dir(),
+        "playwright-core is not installed: run scripts/test (npm ci --prefix tests/e2e)"
+    );
+    let server = Server::start("e2e", &[]);
+    let screenshot = std::env::var("TELERUN_SCREENSHOT")
+        .unwrap_or_else(|_| server.dir.0.join("page.png").display().to_string());
+    let mut node = Command::new("node")
+        .args([&script, &format!("http://{}/", server.addr), &screenshot])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("node starts (scripts/test installs Node.js packages, the machine has node)");
+    let deadline = std::time::Instant::now() + Duration::from_secs(180);
+    while node.try_wait().unwrap().is_none() {
+        if std::time::Instant::now() > deadline {
+            let _ = node.kill();
+            panic!("the browser test did not finish within 180 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let out = node.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "e2e failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let result: Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert!(result["canvas_pixels"].as_u64().unwrap() > 1000);
+    assert!(result["foot_range_m"].as_f64().unwrap() > 0.02, "{result}");
+    assert_eq!(result["controller_is_page"], true);
+    let recording = server
+        .dir
+        .0
+        .join("recordings")
+        .join(result["recording"].as_str().unwrap());
+    for ext in ["csv", "json", "rrd"] {
+        assert!(
+            recording.with_extension(ext).is_file(),
+            "{ext} of {}",
+            recording.display()
+        );
+    }
+    // The drag was a 2 Hz ellipse: the fit finds it.
+    let omega0 = result["fitted"]["omega0"].as_f64().unwrap();
+    assert!(
+        (omega0 / (2.0 * std::f64::consts::PI) - 2.0).abs() < 0.2,
+        "ω0 = {omega0}"
+    );
+    let trajectory = result["fitted"]["trajectory"].as_str().unwrap();
+    assert!(server.dir.0.join("trajectories").join(trajectory).is_file());
+    let metrics = &result["replayed"]["metrics"];
+    assert!(metrics["time_s"].as_f64().unwrap() > 0.0, "{metrics}");
+    assert!(metrics["cot"].as_f64().unwrap().is_finite());
+    assert!(result["replay_metrics"].as_str().unwrap().contains("CoT"));
+}
