@@ -246,7 +246,8 @@ fn measure_states(url: &str, seconds: f64) -> anyhow::Result<WebFigure> {
         .build()
         .context("starting the async runtime")?;
     runtime.block_on(async {
-        let (mut socket, _) = tokio_tungstenite::connect_async(url)
+        // The client side without Nagle too, as a browser does.
+        let (mut socket, _) = tokio_tungstenite::connect_async_with_config(url, None, true)
             .await
             .with_context(|| format!("connecting to {url}"))?;
         let mut latency = Histogram::new(100_000);

@@ -116,9 +116,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     println!("{:<16}{:>15}{:>15.3}", "CoT_v0", "", m.cot_v0);
     println!(
-        "files: {}, {}, {}",
+        "files: {}, {}, {}, {}",
         recorded.path.display(),
         recorded.path.with_extension("json").display(),
+        recorded.path.with_extension("rrd").display(),
         fitted.out.display()
     );
     Ok(())
