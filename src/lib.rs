@@ -22,6 +22,7 @@
 //! - [`replay`]: a trajectory played on a robot, measured (v, E, CoT, CoT_v0, clearance).
 //! - [`fit`]: a periodic gait fitted to a demonstration (PSD, sine, mean period, Fourier).
 //! - [`server`]: HTTP and WebSocket for the web page, and its protocol.
+//! - [`optimize`]: studies over Θ for the lowest cost of transport (TPE).
 //!
 //! The `telerun` command itself (`src/main.rs`, `src/cli/`) is a thin binary over this
 //! library; it alone uses `anyhow`, the library's errors are `thiserror` enums.
@@ -32,6 +33,7 @@ pub mod feedback;
 pub mod fit;
 pub mod kinematics;
 pub mod mapping;
+pub mod optimize;
 pub mod record;
 pub mod replay;
 pub mod robot;

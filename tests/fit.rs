@@ -165,6 +165,33 @@ fn a_channel_peaking_at_a_harmonic_does_not_fool_the_fundamental() {
     }
 }
 
+/// The operator lets go before the recording stops: the last second holds still. The steady
+/// window skips that ragged end as it skips the start-up (regression: the window was counted
+/// back from the end and held one period, and the fit refused a browser demonstration).
+#[test]
+fn a_ragged_end_does_not_hide_the_steady_part() {
+    let (t, _, mut noisy) = synthetic();
+    let (j1, j2, omega, _) = truth();
+    let cut = t.partition_point(|ti| *ti < 29.0);
+    for (channel, a0) in noisy.iter_mut().zip([j1.a0, j2.a0]) {
+        channel[cut..]
+            .iter_mut()
+            .for_each(|v| *v = a0 + 0.2 * (*v - a0));
+    }
+    let f = fit(&t, [("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
+    assert!(
+        (f.omega0 / omega - 1.0).abs() < 0.002,
+        "ω0 {} vs {omega}",
+        f.omega0
+    );
+    assert!(
+        f.window.1 <= 29.0 + 2.0 * PI / omega,
+        "window {:?}",
+        f.window
+    );
+    assert!(f.periods >= 40, "{} periods", f.periods);
+}
+
 #[test]
 fn phi_shifts_joint_2_by_exactly_its_change() {
     let (t, _, noisy) = synthetic();

@@ -388,9 +388,10 @@ fn paths_outside_web_get_404() {
 }
 
 /// The page in headless Chromium (tests/e2e/e2e.mjs, playwright-core; `scripts/test`
-/// installs both): it loads and draws, a pointer drag moves the foot, and record → stop →
-/// fit → replay from the buttons give a recording, a trajectory and replay metrics on the
-/// page. `TELERUN_SCREENSHOT=PATH` keeps a screenshot of the page at the end.
+/// installs both): it loads and draws, a pointer drag moves the foot, record → stop → fit →
+/// replay from the buttons give a recording, a trajectory and replay metrics on the page, and
+/// an optimisation started from the page survives a reload. `TELERUN_SCREENSHOT=PATH` keeps a
+/// screenshot of the page at the end.
 #[test]
 fn the_page_records_fits_and_replays_in_chromium() {
     let root = env!("CARGO_MANIFEST_DIR");
@@ -451,4 +452,20 @@ fn the_page_records_fits_and_replays_in_chromium() {
     assert!(metrics["time_s"].as_f64().unwrap() > 0.0, "{metrics}");
     assert!(metrics["cot"].as_f64().unwrap().is_finite());
     assert!(result["replay_metrics"].as_str().unwrap().contains("CoT"));
+    // The study survived the reload and ended with a best trajectory in the list.
+    assert!(
+        result["study_after_reload"]
+            .as_str()
+            .unwrap()
+            .contains("trial"),
+        "{result}"
+    );
+    let best = result["optimized"]["best"].as_str().unwrap();
+    assert!(server.dir.0.join("trajectories").join(best).is_file());
+    assert!(
+        result["optimized"]["report"]["best"]["cost"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
 }

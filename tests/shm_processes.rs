@@ -261,3 +261,61 @@ fn sigint_stops_the_loop_and_releases_the_device() {
     assert!(report["forces"].as_u64().unwrap() > 300, "{report}");
     assert_eq!(report["last_force_enabled"], false, "{report}");
 }
+
+/// `telerun optimize` against an external robot: trials one after the other (with a hold in
+/// between), and SIGINT during the study stops it cleanly, keeping every finished trial.
+#[test]
+fn a_study_on_an_external_robot_stops_cleanly_on_sigint() {
+    let _one_at_a_time = serial();
+    let dir = std::env::temp_dir().join(format!("telerun-shm-opt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (csv, traj) = (dir.join("demo.csv"), dir.join("demo-traj.json"));
+    for args in [
+        vec!["record", "--seconds", "12", "--out", csv.to_str().unwrap()],
+        vec![
+            "fit",
+            csv.to_str().unwrap(),
+            "--out",
+            traj.to_str().unwrap(),
+        ],
+    ] {
+        let (ok, _) = spawn(&args).finish();
+        assert!(ok, "{args:?}");
+    }
+    let robot = name("optrobot");
+    let server = spawn(&["robot-sim", "--robot", "hopper", "--name", &robot]);
+    server.wait_for(false, "ready");
+    let study = dir.join("study");
+    let optimize = spawn(&[
+        "optimize",
+        traj.to_str().unwrap(),
+        "--robot-backend",
+        &format!("shm:{robot}"),
+        "--trials",
+        "12",
+        "--transient",
+        "1",
+        "--periods",
+        "2",
+        "--out",
+        study.to_str().unwrap(),
+    ]);
+    // Not a terminal: one plain line per trial.
+    optimize.wait_for(true, "trial 3/12");
+    optimize.interrupt();
+    let (ok, report) = optimize.finish();
+    server.interrupt();
+    assert!(ok, "{report}");
+    assert_eq!(report["interrupted"], true, "{report}");
+    assert_eq!(report["jobs"], 1);
+    let trials = report["trials"].as_u64().unwrap();
+    assert!((3..12).contains(&trials), "{report}");
+    let rows = std::fs::read_to_string(study.join("study.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(rows as u64, trials, "every finished trial is in the CSV");
+    assert!(study.join("best.json").is_file());
+}

@@ -12,6 +12,7 @@ const telerun = {
   selected: { recordings: null, trajectories: null },
   fitted: null,
   replayed: null,
+  study: null,      // the newest study progress or result
   frames: 0,        // frames drawn
   socket: null,
   send(message) {
@@ -70,6 +71,12 @@ function receive(m) {
       if (history.length && m.t < history[history.length - 1].t) history.length = 0;
       showReadout(m);
       showControl();
+      if (m.study && JSON.stringify(m.study) !== JSON.stringify(telerun.study)) showStudy(m.study);
+      break;
+    case "optimizing":
+    case "optimized":
+      showStudy(m);
+      if (m.type === "optimized") log(`optimised ${m.trajectory} → ${m.best}`);
       break;
     case "control":
       telerun.controller = m.controller;
@@ -113,6 +120,27 @@ function receive(m) {
       log(`${m.re ? m.re + ": " : ""}${m.message}`, true);
       break;
   }
+}
+
+function showStudy(m) {
+  telerun.study = m;
+  const bar = $("study-progress");
+  if (!m.done) {
+    bar.max = m.total;
+    bar.value = m.trial;
+    const best = m.best_cost === null || m.best_cost === undefined ? "–" : m.best_cost.toFixed(4);
+    $("study").textContent = `${m.trajectory}: trial ${m.trial}/${m.total}, best CoT_v0 ${best}`;
+    return;
+  }
+  const r = m.report;
+  bar.max = 1;
+  bar.value = 1;
+  const base = r.baseline.cost === null ? "–" : r.baseline.cost.toFixed(4);
+  const best = r.best ? r.best.cost.toFixed(4) : "–";
+  const gain = r.improvement === null ? "" : ` (${(100 * r.improvement).toFixed(1)} % better)`;
+  $("study").textContent =
+    `${m.trajectory} → ${m.best}\n${r.trials} trials in ${r.wall_s.toFixed(1)} s\n` +
+    `CoT_v0: fitted gait ${base}, best ${best}${gain}`;
 }
 
 function showReadout(m) {
@@ -356,6 +384,7 @@ const actions = {
   stop: () => telerun.send({ type: "stop" }),
   fit: () => telerun.send({ type: "fit", recording: telerun.selected.recordings ?? undefined }),
   replay: () => telerun.send({ type: "replay", trajectory: telerun.selected.trajectories ?? undefined, theta: theta() }),
+  optimize: () => telerun.send({ type: "optimize", trajectory: telerun.selected.trajectories ?? undefined }),
 };
 
 for (const button of document.querySelectorAll("button[data-action]")) {

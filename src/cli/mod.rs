@@ -5,6 +5,7 @@ mod demo;
 mod device_sim;
 mod fit;
 mod map;
+mod optimize;
 mod record;
 mod replay;
 mod robot_sim;
@@ -36,6 +37,8 @@ enum Command {
     Fit(fit::Args),
     /// Play a trajectory on the hopper and measure it (v, energy, CoT, CoT_v0, clearance).
     Replay(replay::Args),
+    /// Search Θ for the lowest CoT or CoT_v0 (TPE), in simulation or on an external robot.
+    Optimize(optimize::Args),
     /// Map device positions through the whole chain (K_S, x_0, SAT, SOLVE, overdrive) and print
     /// every stage as JSON.
     Map(map::Args),
@@ -52,6 +55,7 @@ pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Serve(args) => serve::run(&args),
         Command::Map(args) => map::run(&args),
+        Command::Optimize(args) => optimize::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Run(args) => run::run(args),
         Command::Demo(args) => demo::run(&args),

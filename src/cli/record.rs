@@ -84,12 +84,20 @@ pub(crate) fn new_recording_path(dir: &Path, robot: &RobotDescription) -> PathBu
 
 /// `dir/stem.ext`, or `stem-2.ext`, `stem-3.ext`, …: the first for which neither it nor a file
 /// with one of the `companions` extensions exists (two files in one second never collide).
+/// An empty `ext` names a folder, `dir/stem`, `dir/stem-2`, ….
 pub(crate) fn free_path(dir: &Path, stem: &str, ext: &str, companions: &[&str]) -> PathBuf {
+    let name = |stem: String| {
+        if ext.is_empty() {
+            dir.join(stem)
+        } else {
+            dir.join(format!("{stem}.{ext}"))
+        }
+    };
     let taken = |p: &PathBuf| p.exists() || companions.iter().any(|e| p.with_extension(e).exists());
-    std::iter::once(dir.join(format!("{stem}.{ext}")))
-        .chain((2..).map(|n| dir.join(format!("{stem}-{n}.{ext}"))))
+    std::iter::once(name(stem.to_string()))
+        .chain((2..).map(|n| name(format!("{stem}-{n}"))))
         .find(|p| !taken(p))
-        .unwrap_or_else(|| dir.join(format!("{stem}.{ext}")))
+        .unwrap_or_else(|| name(stem.to_string()))
 }
 
 /// Runs `telerun record`.

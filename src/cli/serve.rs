@@ -6,7 +6,8 @@
 //! that owns the loop, drains its samples into the live rerun stream and the recording, answers
 //! the clients' requests and broadcasts `state` at 60 Hz; a worker thread per fit or replay;
 //! and tokio (`telerun::server`) for HTTP and the WebSocket. The loop never waits on any of
-//! them. Files go to `DIR/recordings/` and `DIR/trajectories/` (`--dir`, default `.`).
+//! them. Files go to `DIR/recordings/`, `DIR/trajectories/` and `DIR/studies/` (`--dir`,
+//! default `.`).
 //!
 //! Readiness: once it listens, serve prints `telerun: serving http://ADDR/` on stdout (tests
 //! and scripts wait for that line).
@@ -35,7 +36,7 @@ use tokio::sync::{broadcast, mpsc as async_mpsc};
 
 use super::record::{free_path, metadata, new_recording_path};
 use super::run::{Args as RunArgs, Plan, Running};
-use super::{fit, replay};
+use super::{fit, optimize, replay};
 
 /// Arguments of `telerun serve`.
 #[derive(Debug, Clone, clap::Args)]
@@ -203,8 +204,13 @@ struct HubState {
     recording: Option<Recording>,
     busy: Option<&'static str>,
     jobs: (mpsc::Sender<JobDone>, mpsc::Receiver<JobDone>),
+    /// Set when serve stops: a running study ends after its running episodes.
+    jobs_stop: Arc<AtomicBool>,
     latest: Option<Sample>,
     metrics: LiveMetrics,
+    /// Progress of the newest study, from its worker; kept for pages that connect later.
+    study: Option<Value>,
+    study_progress: (mpsc::Sender<Value>, mpsc::Receiver<Value>),
 }
 
 impl HubState {
@@ -231,8 +237,11 @@ impl HubState {
             recording: None,
             busy: None,
             jobs: mpsc::channel(),
+            jobs_stop: Arc::new(AtomicBool::new(false)),
             latest: None,
             metrics: LiveMetrics::default(),
+            study: None,
+            study_progress: mpsc::channel(),
         };
         hub.start_loop()?;
         Ok(hub)
@@ -309,6 +318,10 @@ impl HubState {
             {
                 self.loop_ended();
             }
+            while let Ok(progress) = self.study_progress.1.try_recv() {
+                self.broadcast(progress.to_string());
+                self.study = Some(progress);
+            }
             while let Ok(done) = self.jobs.1.try_recv() {
                 self.job_done(done);
             }
@@ -321,6 +334,7 @@ impl HubState {
                 }
             }
         }
+        self.jobs_stop.store(true, Ordering::Relaxed);
         self.stop_loop();
         self.finish_recording();
         if let Some(out) = self.live_out.take() {
@@ -480,6 +494,7 @@ impl HubState {
             },
             "controller": self.controller,
             "busy": self.busy,
+            "study": self.study,
         });
         self.broadcast(state.to_string());
     }
@@ -660,12 +675,12 @@ impl HubState {
             }
             ClientMessage::Fit { recording } => {
                 self.may_act(client)?;
-                let dir = self.args.dir.join("recordings");
-                let name = match recording {
-                    Some(name) => name,
-                    None => newest(&dir, "csv").context("no recording yet: record one first")?,
-                };
-                let source = within(&dir, &name, "csv")?;
+                let (name, source) = self.chosen(
+                    "recordings",
+                    "csv",
+                    recording,
+                    "no recording yet: record one first",
+                )?;
                 let out_dir = self.args.dir.join("trajectories");
                 std::fs::create_dir_all(&out_dir)
                     .with_context(|| format!("creating {}", out_dir.display()))?;
@@ -700,14 +715,12 @@ impl HubState {
             }
             ClientMessage::Replay { trajectory, theta } => {
                 self.may_act(client)?;
-                let dir = self.args.dir.join("trajectories");
-                let name = match trajectory {
-                    Some(name) => name,
-                    None => {
-                        newest(&dir, "json").context("no trajectory yet: fit a recording first")?
-                    }
-                };
-                let path = within(&dir, &name, "json")?;
+                let (name, path) = self.chosen(
+                    "trajectories",
+                    "json",
+                    trajectory,
+                    "no trajectory yet: fit a recording first",
+                )?;
                 let theta: Vec<String> = theta.iter().map(|(k, v)| format!("{k}={v}")).collect();
                 self.spawn_job(client, "replay", move || {
                     let report = replay::execute(&replay::Args {
@@ -726,8 +739,79 @@ impl HubState {
                 })?;
                 Ok(ok("replay", json!({"started": true})))
             }
+            ClientMessage::Optimize { trajectory, trials } => {
+                self.may_act(client)?;
+                let (name, path) = self.chosen(
+                    "trajectories",
+                    "json",
+                    trajectory,
+                    "no trajectory yet: fit a recording first",
+                )?;
+                let stem = Path::new(&name)
+                    .file_stem()
+                    .map_or_else(|| "study".into(), |s| s.to_string_lossy().into_owned());
+                let studies = self.args.dir.join("studies");
+                std::fs::create_dir_all(&studies)
+                    .with_context(|| format!("creating {}", studies.display()))?;
+                let out = free_path(&studies, &stem, "", &[]);
+                let best = free_path(
+                    &self.args.dir.join("trajectories"),
+                    &format!("{stem}-best"),
+                    "json",
+                    &[],
+                );
+                let trials = trials.unwrap_or(50);
+                let progress = self.study_progress.0.clone();
+                let stop = Arc::clone(&self.jobs_stop);
+                self.study = Some(
+                    json!({"type": "optimizing", "trajectory": name, "trial": 0, "total": trials, "done": false}),
+                );
+                self.spawn_job(client, "optimize", move || {
+                    let mut best_cost = f64::INFINITY;
+                    let report = optimize::execute(
+                        &optimize::Args::new(path, out.clone(), trials),
+                        &stop,
+                        &mut |t, _, total| {
+                            if let Some(c) = t.cost {
+                                best_cost = best_cost.min(c);
+                            }
+                            let _ = progress.send(json!({
+                                "type": "optimizing",
+                                "trajectory": name,
+                                "trial": t.number + 1,
+                                "total": total,
+                                "cost": t.cost,
+                                "best_cost": best_cost.is_finite().then_some(best_cost),
+                                "done": false,
+                            }));
+                        },
+                    )?;
+                    std::fs::copy(out.join("best.json"), &best)
+                        .with_context(|| format!("copying the best trajectory to {}", best.display()))?;
+                    Ok(json!({"trajectory": name, "best": file_name(&best), "report": report, "done": true}))
+                })?;
+                Ok(ok("optimize", json!({"started": true})))
+            }
             ClientMessage::List {} => Ok(Some(self.lists())),
         }
+    }
+
+    /// The file a request names in `DIR/folder` (checked to be a plain `*.ext` there), or the
+    /// newest one; `missing` says what to do when there is none.
+    fn chosen(
+        &self,
+        folder: &str,
+        ext: &str,
+        name: Option<String>,
+        missing: &'static str,
+    ) -> anyhow::Result<(String, PathBuf)> {
+        let dir = self.args.dir.join(folder);
+        let name = match name {
+            Some(name) => name,
+            None => newest(&dir, ext).context(missing)?,
+        };
+        let path = within(&dir, &name, ext)?;
+        Ok((name, path))
     }
 
     fn spawn_job(
@@ -756,16 +840,25 @@ impl HubState {
 
     fn job_done(&mut self, done: JobDone) {
         self.busy = None;
+        // The study's last progress may still wait in its channel: pass it on first, so that
+        // it cannot come after (and overwrite) the result.
+        while let Ok(progress) = self.study_progress.1.try_recv() {
+            self.broadcast(progress.to_string());
+        }
         match done.result {
             Ok(Value::Object(mut body)) => {
-                let event = if done.kind == "fit" {
-                    "fitted"
-                } else {
-                    "replayed"
+                let event = match done.kind {
+                    "fit" => "fitted",
+                    "optimize" => "optimized",
+                    _ => "replayed",
                 };
                 body.insert("type".into(), event.into());
-                self.broadcast(Value::Object(body).to_string());
-                if done.kind == "fit" {
+                let body = Value::Object(body);
+                self.broadcast(body.to_string());
+                if done.kind == "optimize" {
+                    self.study = Some(body);
+                }
+                if done.kind != "replay" {
                     self.broadcast(self.lists());
                 }
             }
@@ -773,10 +866,15 @@ impl HubState {
                 done.client,
                 protocol::error(Some(done.kind), &format!("unexpected result {other}")),
             ),
-            Err(e) => self.reply(
-                done.client,
-                protocol::error(Some(done.kind), &format!("{e:#}")),
-            ),
+            Err(e) => {
+                if done.kind == "optimize" {
+                    self.study = None;
+                }
+                self.reply(
+                    done.client,
+                    protocol::error(Some(done.kind), &format!("{e:#}")),
+                )
+            }
         }
     }
 

@@ -4,8 +4,9 @@
 //! 2. a least-squares sine fit per channel ([`sine`]): ω0 is the mean of the two fitted
 //!    frequencies, φ0 the time offset of channel 2 against channel 1. Both fits start from the
 //!    gait's fundamental ([`sine::fundamental`]): the more prominent of the two peaks, or the
-//!    other when the prominent one is its 2nd–4th harmonic (a joint may barely move with the
-//!    gait, or move twice per step, like the hopper's hip when it hops);
+//!    other when the prominent one is its 2nd–4th harmonic and it stands out nearly as well
+//!    (a joint may barely move with the gait, or move twice per step, like the hopper's hip
+//!    when it hops);
 //! 3. the steady window (the start-up skipped) and the mean signal over its whole periods
 //!    with its spread ([`periods`]);
 //! 4. a Fourier series of order n per channel, fitted by least squares at ω0 to the mean

@@ -23,12 +23,14 @@ pub fn interpolate(t: &[f64], y: &[f64], x: f64) -> f64 {
     y[i - 1] + a * (y[i] - y[i - 1])
 }
 
-/// The steady periodic part: whole periods counted back from the end, kept while each one's
-/// peak-to-peak amplitude stays within ±25 % of the median of the later half — so a start-up
-/// (the robot standing, the operator finding the rhythm) is left out.
+/// The steady periodic part: on a grid of whole periods laid back from the end, the longest
+/// run of consecutive periods whose peak-to-peak amplitude stays within ±25 % of the median
+/// over all periods (the later run on a tie) — so a start-up (the robot standing, the
+/// operator finding the rhythm) and a ragged end (the operator letting go) are left out.
 pub fn steady_window(t: &[f64], y: &[f64], period: f64) -> (f64, f64) {
     let end = t[t.len() - 1];
     let count = ((end - t[0]) / period).floor() as usize;
+    // amplitudes[k]: the k-th period counted back from the end.
     let amplitudes: Vec<f64> = (1..=count)
         .map(|k| {
             let r = index_range(t, end - k as f64 * period, end - (k - 1) as f64 * period);
@@ -39,15 +41,26 @@ pub fn steady_window(t: &[f64], y: &[f64], period: f64) -> (f64, f64) {
     if amplitudes.len() < 3 {
         return (t[0], end);
     }
-    let mut recent = amplitudes[..amplitudes.len().div_ceil(2)].to_vec();
-    recent.sort_by(f64::total_cmp);
-    let reference = recent[recent.len() / 2];
-    let kept = amplitudes
-        .iter()
-        .take_while(|a| (**a - reference).abs() <= 0.25 * reference)
-        .count()
-        .max(1);
-    (end - kept as f64 * period, end)
+    let mut sorted = amplitudes.clone();
+    sorted.sort_by(f64::total_cmp);
+    let reference = sorted[sorted.len() / 2];
+    let steady = |a: f64| (a - reference).abs() <= 0.25 * reference;
+    // (length, first index from the end) of the longest run; scanning from the end keeps the
+    // later run on a tie.
+    let (mut best, mut run) = ((0, 0), (0, 0));
+    for (k, a) in amplitudes.iter().enumerate() {
+        run = if steady(*a) {
+            (run.0 + 1, if run.0 == 0 { k } else { run.1 })
+        } else {
+            (0, 0)
+        };
+        if run.0 > best.0 {
+            best = run;
+        }
+    }
+    let (length, from_end) = if best.0 == 0 { (1, 0) } else { best };
+    let stop = end - from_end as f64 * period;
+    (stop - length as f64 * period, stop)
 }
 
 /// The mean of `y` over `n` whole periods starting at `first`, on [`PHASES`] points per

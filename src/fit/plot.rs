@@ -1,6 +1,8 @@
-//! The fit's figures as SVG, drawn by hand (no plotting dependency), after thesis figures
-//! 3.8 (PSD), 3.9 (mean period with its spread), 3.10 (series against the mean), 3.11 (series
-//! against the recording) and 3.12 (foot path in the base frame).
+//! Figures as SVG, drawn by hand (no plotting dependency): line charts ([`chart`]) for the
+//! fit's figures after thesis figures 3.8 (PSD), 3.9 (mean period with its spread), 3.10
+//! (series against the mean), 3.11 (series against the recording) and 3.12 (foot path in the
+//! base frame), and the optimiser's history; bar charts ([`bars`]) for its parameter change
+//! and importance.
 
 use std::fmt::Write as _;
 
@@ -168,5 +170,60 @@ pub fn chart(
         );
     }
     s.push_str("</svg>\n");
+    s
+}
+
+/// A bar chart of labelled values (negative bars go down from zero).
+pub fn bars(title: &str, y_label: &str, values: &[(&str, f64)]) -> String {
+    let (pw, ph) = (W - LEFT - RIGHT, H - TOP - BOTTOM);
+    let finite = values.iter().map(|(_, v)| *v).filter(|v| v.is_finite());
+    let (mut y0, mut y1) = finite.fold((0.0_f64, 0.0_f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if y1 - y0 <= 0.0 {
+        y1 = y0 + 1.0;
+    }
+    let pad = 0.05 * (y1 - y0);
+    (y0, y1) = (y0 - if y0 < 0.0 { pad } else { 0.0 }, y1 + pad);
+    let sy = |y: f64| TOP + (1.0 - (y - y0) / (y1 - y0)) * ph;
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12"><rect width="{W}" height="{H}" fill="white"/><text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
+        W / 2.0
+    );
+    for k in 0..=5 {
+        let yv = y0 + (y1 - y0) * k as f64 / 5.0;
+        let _ = write!(
+            s,
+            r##"<line x1="{LEFT}" y1="{0:.1}" x2="{1}" y2="{0:.1}" stroke="#ddd"/><text x="{2}" y="{3:.1}" text-anchor="end">{4:.3}</text>"##,
+            sy(yv),
+            LEFT + pw,
+            LEFT - 6.0,
+            sy(yv) + 4.0,
+            yv
+        );
+    }
+    let slot = pw / values.len().max(1) as f64;
+    for (i, (label, v)) in values.iter().enumerate() {
+        let v = if v.is_finite() { *v } else { 0.0 };
+        let (top, bottom) = (sy(v.max(0.0)), sy(v.min(0.0)));
+        let x = LEFT + slot * (i as f64 + 0.2);
+        let _ = write!(
+            s,
+            r##"<rect x="{x:.1}" y="{top:.1}" width="{:.1}" height="{:.1}" fill="#2a62c9"/><text x="{:.1}" y="{:.1}" text-anchor="middle">{label}</text><text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="10">{v:.3}</text>"##,
+            slot * 0.6,
+            (bottom - top).max(0.5),
+            x + slot * 0.3,
+            TOP + ph + 16.0,
+            x + slot * 0.3,
+            top - 4.0,
+        );
+    }
+    let _ = write!(
+        s,
+        r##"<line x1="{LEFT}" y1="{0:.1}" x2="{1}" y2="{0:.1}" stroke="#333"/><text x="16" y="{2}" transform="rotate(-90 16 {2})" text-anchor="middle">{y_label}</text></svg>"##,
+        sy(0.0),
+        LEFT + pw,
+        TOP + ph / 2.0
+    );
     s
 }

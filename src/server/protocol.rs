@@ -18,6 +18,9 @@
 //!   `trajectories/<recording stem>.json`.
 //! - `{"type": "replay", "trajectory": name?, "theta": {"A1": …, …}?}`: replay a trajectory
 //!   (the newest when not given) on a simulated hopper and measure it.
+//! - `{"type": "optimize", "trajectory": name?, "trials": n?}`: a study over Θ for the lowest
+//!   CoT_v0 (`telerun optimize`, 50 trials by default) into `studies/<stem>/`; the best
+//!   trajectory is copied to `trajectories/<stem>-best.json`.
 //! - `{"type": "list"}`: the recordings and trajectories.
 //!
 //! Server → client:
@@ -30,7 +33,8 @@
 //!   "target": [x, y, z], "live": bool, "foot_target": [x, z]}, …], "strips": [[[x, z], …], …], "q_da": […], "q_a":
 //!   […], "tau_j": […], "v": m/s, "cot": number | null, "recording": {"active", "file",
 //!   "rows"}, "loop": {"ticks", "overruns", "stale", "rejected", "dropped", "period_us",
-//!   "compute_us"}, "controller": id | null, "busy": job | null}`. `tick_ns` is the
+//!   "compute_us"}, "controller": id | null, "busy": job | null, "study": progress | null}`: `study` is the
+//!   newest progress of a study (running or ended; a page loaded later sees it). `tick_ns` is the
 //!   CLOCK_MONOTONIC time at which the loop tick woke (a client on the same machine measures
 //!   latency with it); `foot_target` is x_sat, the foot position the device commands, in W;
 //!   `strips` is the robot drawing (`telerun::robot::figure`); v and CoT
@@ -41,7 +45,10 @@
 //! - events to everyone: `recording` (`{"active", "file", "rows"}`), `fitted` (`{"recording",
 //!   "trajectory", "omega0", "phi0", "periods", "rmse_mean": […], "rmse_raw": […]}`),
 //!   `replayed` (`{"trajectory", "metrics": {…telerun replay's JSON…}}`), `lists`
-//!   (`{"recordings": […], "trajectories": […]}`, newest last), `control` (`{"controller"}`).
+//!   (`{"recordings": […], "trajectories": […]}`, newest last), `control` (`{"controller"}`),
+//!   `optimizing` (after each trial: `{"trajectory", "trial", "total", "cost", "best_cost",
+//!   "done": false}`), `optimized` (`{"trajectory", "best", "report": {…telerun optimize's
+//!   JSON…}, "done": true}`).
 
 use std::collections::BTreeMap;
 
@@ -102,6 +109,15 @@ pub enum ClientMessage {
         #[serde(default)]
         theta: BTreeMap<String, f64>,
     },
+    /// Optimise a trajectory's Θ (a study as `telerun optimize` runs it).
+    Optimize {
+        /// A file name in `trajectories/`; the newest when absent.
+        #[serde(default)]
+        trajectory: Option<String>,
+        /// Trials (50 when absent).
+        #[serde(default)]
+        trials: Option<usize>,
+    },
     /// List recordings and trajectories.
     List {},
 }
@@ -136,6 +152,7 @@ impl ClientMessage {
             Self::Stop {} => "stop",
             Self::Fit { .. } => "fit",
             Self::Replay { .. } => "replay",
+            Self::Optimize { .. } => "optimize",
             Self::List {} => "list",
         }
     }

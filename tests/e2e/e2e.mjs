@@ -54,7 +54,10 @@ try {
     return drawn;
   });
   if (result.canvas_pixels < 1000) fail("canvas", `only ${result.canvas_pixels} pixels drawn`);
-  const frames0 = await page.evaluate(() => window.telerun.frames);
+  // Frames drawn per second (requestAnimationFrame: the display's rate in a real browser).
+  const framesBefore = await page.evaluate(() => window.telerun.frames);
+  await page.waitForTimeout(2000);
+  result.frames_per_s = ((await page.evaluate(() => window.telerun.frames)) - framesBefore) / 2;
 
   await page.click('button[data-action="record"]');
   await page
@@ -120,12 +123,27 @@ try {
   result.replayed = await page.evaluate(() => window.telerun.replayed);
   result.trajectories = await page.evaluate(() => window.telerun.lists.trajectories);
 
-  const frames1 = await page.evaluate(() => window.telerun.frames);
+  if (screenshot) await page.screenshot({ path: screenshot });
+
+  // Optimise the fitted gait (a study of 50 trials), reload the page while it runs: the new page
+  // shows the same study, and its result when it ends.
+  await page.click('button[data-action="optimize"]');
+  await page
+    .waitForFunction(() => window.telerun.study && window.telerun.study.trial >= 1, null, { timeout: 60000 })
+    .catch(async () => fail("optimize", await page.evaluate(() => document.getElementById("log").textContent)));
+  await page.reload();
+  await page
+    .waitForFunction(() => window.telerun.study !== null, null, { timeout: 15000 })
+    .catch(() => fail("reload", "the reloaded page does not show the study"));
+  result.study_after_reload = await page.textContent("#study");
+  await page
+    .waitForFunction(() => window.telerun.study && window.telerun.study.done, null, { timeout: 150000 })
+    .catch(async () => fail("optimized", await page.evaluate(() => JSON.stringify([window.telerun.study, window.telerun.state && window.telerun.state.study, document.getElementById("log").textContent]))));
+  result.study = await page.textContent("#study");
+  result.optimized = await page.evaluate(() => window.telerun.study);
   result.seconds = (Date.now() - t0) / 1000;
-  result.frames_drawn = frames1 - frames0;
   result.page_errors = pageErrors;
   if (pageErrors.length) fail("page", pageErrors.join("; "));
-  if (screenshot) await page.screenshot({ path: screenshot });
   console.log(JSON.stringify(result));
 } catch (e) {
   if (!process.exitCode) {

@@ -1,0 +1,71 @@
+"""Optuna's TPE driving `telerun replay`: the reference `telerun optimize` is compared with
+at equal trials (thesis 3.4.3: Optuna, TPE, 5 random start-up trials).
+
+Usage:
+    python -m venv /tmp/optuna && /tmp/optuna/bin/pip install -r scripts/optuna-requirements.txt
+    /tmp/optuna/bin/python scripts/optuna_compare.py TRAJ.json [--trials 50] [--seed 0]
+        [--telerun target/release/telerun] [--transient 5] [--periods 20]
+
+Each trial plays one episode with `telerun replay TRAJ --theta …` and scores it with the
+replay's `cot_v0` (eq. 3.10), within the trajectory's bounds. Prints one JSON object: the
+best cost and Θ, and every trial's cost.
+"""
+
+import argparse
+import json
+import subprocess
+import time
+
+import optuna
+
+PARAMETERS = ["A1", "A2", "d1", "d2", "omega", "phi"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("trajectory")
+    parser.add_argument("--trials", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--telerun", default="telerun")
+    parser.add_argument("--transient", type=int, default=5)
+    parser.add_argument("--periods", type=int, default=20)
+    args = parser.parse_args()
+    with open(args.trajectory) as f:
+        bounds = json.load(f)["bounds"]
+
+    def objective(trial: optuna.Trial) -> float:
+        theta = {p: trial.suggest_float(p, bounds[p][0], bounds[p][1]) for p in PARAMETERS}
+        out = subprocess.run(
+            [
+                args.telerun, "replay", args.trajectory,
+                "--theta", ",".join(f"{p}={theta[p]!r}" for p in PARAMETERS),
+                "--transient", str(args.transient), "--periods", str(args.periods),
+            ],
+            capture_output=True, text=True, check=False,
+        )
+        if out.returncode != 0:
+            raise RuntimeError(out.stderr.strip())
+        return json.loads(out.stdout)["cot_v0"]
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(
+        direction="minimize",
+        sampler=optuna.samplers.TPESampler(n_startup_trials=5, seed=args.seed),
+    )
+    started = time.monotonic()
+    study.optimize(objective, n_trials=args.trials, catch=(RuntimeError,))
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    print(json.dumps({
+        "sampler": "optuna TPESampler",
+        "optuna": optuna.__version__,
+        "trials": len(study.trials),
+        "complete": len(done),
+        "wall_s": time.monotonic() - started,
+        "best_cost": study.best_value if done else None,
+        "best_theta": study.best_params if done else None,
+        "costs": [t.value for t in study.trials],
+    }))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,270 @@
+//! A study on disk, in its output folder:
+//!
+//! - `study.json` (format `telerun.study/1`): the settings (objective, sampler, seed, start-up
+//!   trials, trials, episode lengths, bounds, v0, the trajectory's path), so that `--resume DIR`
+//!   needs nothing else.
+//! - `study.csv`: one row per finished trial, in trial order, in the spirit of Optuna's
+//!   `trials_dataframe`: `trial,state,A1,A2,d1,d2,omega,phi,cost,cot,cot_v0,v_m_s,distance_m,
+//!   time_s,energy_j,clearance_m,hops,error` (empty cells for a failed trial's metrics). Values
+//!   are written with Rust's shortest round-trip formatting, so a resumed study reads back the
+//!   very Θ and costs it wrote. Each row is flushed as its trial ends: an interrupted study
+//!   keeps every finished trial.
+
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::{from_array, Objective, State, Trial};
+use crate::fit::trajectory::Bounds;
+use crate::replay::Metrics;
+
+/// The settings file's format.
+pub const FORMAT: &str = "telerun.study/1";
+
+/// The CSV's header.
+pub const HEADER: &str = "trial,state,A1,A2,d1,d2,omega,phi,cost,cot,cot_v0,v_m_s,distance_m,time_s,energy_j,clearance_m,hops,error";
+
+/// Why a study record could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// A file could not be read or written.
+    #[error("{path}: {error}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The error.
+        error: std::io::Error,
+    },
+    /// A file is not what it should be.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// What is wrong, with the line.
+        message: String,
+    },
+    /// The folder holds a study already.
+    #[error("{0}: holds a study already (use --resume to continue it, or --force to start over)")]
+    Exists(String),
+}
+
+/// `study.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyFile {
+    /// [`FORMAT`].
+    pub format: String,
+    /// The trajectory optimised.
+    pub trajectory: PathBuf,
+    /// What is minimised.
+    pub objective: Objective,
+    /// The sampler.
+    pub sampler: super::sampler::Kind,
+    /// The seed.
+    pub seed: u64,
+    /// Random start-up trials.
+    pub startup: usize,
+    /// Trials in all.
+    pub trials: usize,
+    /// Transient periods per episode.
+    pub transient: u32,
+    /// Measured periods per episode.
+    pub periods: u32,
+    /// v0 of eq. 3.10, m/s.
+    pub v0_m_s: f64,
+    /// Θ's bounds.
+    pub bounds: Bounds,
+    /// Where the episodes ran (`sim` or `shm:NAME`).
+    pub robot_backend: String,
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> RecordError + '_ {
+    move |error| RecordError::Io {
+        path: path.display().to_string(),
+        error,
+    }
+}
+
+impl StudyFile {
+    /// Reads `dir/study.json`.
+    pub fn load(dir: &Path) -> Result<Self, RecordError> {
+        let path = dir.join("study.json");
+        let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+        let study: Self = serde_json::from_str(&text).map_err(|e| RecordError::Parse {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        if study.format != FORMAT {
+            return Err(RecordError::Parse {
+                path: path.display().to_string(),
+                message: format!("format `{}` is not `{FORMAT}`", study.format),
+            });
+        }
+        Ok(study)
+    }
+
+    /// Writes `dir/study.json`.
+    pub fn save(&self, dir: &Path) -> Result<(), RecordError> {
+        let path = dir.join("study.json");
+        let text = serde_json::to_string_pretty(self).map_err(|e| RecordError::Parse {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        std::fs::write(&path, text + "\n").map_err(io(&path))
+    }
+}
+
+/// Appends trials to `study.csv`.
+pub struct TrialWriter {
+    path: PathBuf,
+    out: File,
+}
+
+impl TrialWriter {
+    /// Opens `dir/study.csv`: a new file with its header, or (`append`) the existing one.
+    pub fn open(dir: &Path, append: bool) -> Result<Self, RecordError> {
+        let path = dir.join("study.csv");
+        let out = if append {
+            OpenOptions::new().append(true).open(&path)
+        } else {
+            File::create(&path)
+        }
+        .map_err(io(&path))?;
+        let mut writer = Self { path, out };
+        if !append {
+            writer.line(HEADER)?;
+        }
+        Ok(writer)
+    }
+
+    fn line(&mut self, text: &str) -> Result<(), RecordError> {
+        let path = self.path.clone();
+        writeln!(self.out, "{text}")
+            .and_then(|()| self.out.flush())
+            .map_err(io(&path))
+    }
+
+    /// Writes one trial as a row.
+    pub fn write(&mut self, t: &Trial) -> Result<(), RecordError> {
+        let th = super::to_array(&t.theta);
+        let mut cells: Vec<String> = vec![
+            t.number.to_string(),
+            match t.state {
+                State::Complete => "complete".into(),
+                State::Fail => "fail".into(),
+            },
+        ];
+        cells.extend(th.iter().map(|v| v.to_string()));
+        cells.push(t.cost.map(|c| c.to_string()).unwrap_or_default());
+        match &t.metrics {
+            Some(m) => cells.extend(
+                [
+                    m.cot,
+                    m.cot_v0,
+                    m.v_m_s,
+                    m.distance_m,
+                    m.time_s,
+                    m.energy_j,
+                    m.clearance_m,
+                ]
+                .iter()
+                .map(|v| v.to_string())
+                .chain(std::iter::once(m.hops.to_string())),
+            ),
+            None => cells.extend(std::iter::repeat_n(String::new(), 8)),
+        }
+        // Errors are free text: keep them in one cell.
+        cells.push(
+            t.error
+                .as_deref()
+                .unwrap_or_default()
+                .replace([',', '\n', '\r'], ";"),
+        );
+        self.line(&cells.join(","))
+    }
+}
+
+/// Reads the trials of `dir/study.csv` (with `v0` for their metrics), checking that they are
+/// numbered 0, 1, 2, … A last line cut short by a kill is dropped.
+pub fn read_trials(dir: &Path, v0: f64) -> Result<Vec<Trial>, RecordError> {
+    let path = dir.join("study.csv");
+    let file = File::open(&path).map_err(io(&path))?;
+    let bad = |line: usize, message: String| RecordError::Parse {
+        path: path.display().to_string(),
+        message: format!("line {line}: {message}"),
+    };
+    let mut lines = BufReader::new(file).lines();
+    match lines.next() {
+        Some(Ok(h)) if h == HEADER => {}
+        _ => return Err(bad(1, format!("the header is not `{HEADER}`"))),
+    }
+    let mut trials = Vec::new();
+    let rows: Vec<String> = lines.collect::<Result<_, _>>().map_err(io(&path))?;
+    let fields = HEADER.split(',').count();
+    for (i, row) in rows.iter().enumerate() {
+        let cells: Vec<&str> = row.split(',').collect();
+        if cells.len() != fields {
+            // Only the last row may be cut short (a killed study).
+            if i + 1 == rows.len() {
+                break;
+            }
+            return Err(bad(
+                i + 2,
+                format!("{} cells, {fields} expected", cells.len()),
+            ));
+        }
+        let number = |k: usize| -> Result<f64, RecordError> {
+            cells[k]
+                .parse::<f64>()
+                .map_err(|_| bad(i + 2, format!("`{}` is not a number", cells[k])))
+        };
+        let trial_number: usize = cells[0]
+            .parse()
+            .map_err(|_| bad(i + 2, format!("trial `{}`", cells[0])))?;
+        if trial_number != trials.len() {
+            return Err(bad(
+                i + 2,
+                format!("trial {trial_number} where {} was expected", trials.len()),
+            ));
+        }
+        let mut x = [0.0; 6];
+        for (p, slot) in x.iter_mut().enumerate() {
+            *slot = number(2 + p)?;
+        }
+        let trial = match cells[1] {
+            "complete" => Trial {
+                number: trial_number,
+                theta: from_array(x),
+                state: State::Complete,
+                cost: Some(number(8)?),
+                metrics: Some(Metrics {
+                    cot: number(9)?,
+                    cot_v0: number(10)?,
+                    v_m_s: number(11)?,
+                    distance_m: number(12)?,
+                    time_s: number(13)?,
+                    energy_j: number(14)?,
+                    clearance_m: number(15)?,
+                    hops: cells[16]
+                        .parse()
+                        .map_err(|_| bad(i + 2, format!("hops `{}`", cells[16])))?,
+                    v0_m_s: v0,
+                }),
+                error: None,
+            },
+            "fail" => Trial {
+                number: trial_number,
+                theta: from_array(x),
+                state: State::Fail,
+                cost: None,
+                metrics: None,
+                error: Some(cells[17].to_string()),
+            },
+            other => return Err(bad(i + 2, format!("state `{other}`"))),
+        };
+        trials.push(trial);
+    }
+    Ok(trials)
+}

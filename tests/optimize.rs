@@ -1,0 +1,330 @@
+//! The optimiser: the objective against hand-computed values, bounds never left, a study that
+//! follows from its seed whatever the number of threads, and one that ends the same when it
+//! is interrupted and resumed; the CLI writes what it says.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use telerun::config::RobotDescription;
+use telerun::fit::trajectory::{Bounds, Theta, Trajectory};
+use telerun::optimize::record::{read_trials, TrialWriter};
+use telerun::optimize::sampler::Kind;
+use telerun::optimize::{self, Objective, Outcome, Player, Settings, State, Trial};
+use telerun::replay::{Episode, Metrics};
+use telerun::robot::sim::HopperSim;
+
+fn metrics(cot: f64, v: f64, v0: f64) -> Metrics {
+    Metrics {
+        distance_m: 1.0,
+        time_s: 1.0,
+        v_m_s: v,
+        energy_j: 1.0,
+        cot,
+        cot_v0: f64::NAN,
+        v0_m_s: v0,
+        clearance_m: 0.0,
+        hops: 0,
+    }
+}
+
+/// Eq. 3.10 by hand: CoT · max(k, ((v − v0)/(2 v0))²) / k with k = 0.01.
+#[test]
+fn the_objective_matches_hand_computed_values() {
+    let close = |a: f64, b: f64| assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+    // At v = v0 the deviation is 0 and saturates at k: the cost is the CoT itself.
+    close(Objective::CotV0.cost(&metrics(0.3, 0.5, 0.5)), 0.3);
+    // Within ±20 % of v0 ((Δv / 2v0)² = 0.1² = k) it still saturates.
+    close(Objective::CotV0.cost(&metrics(0.3, 0.6, 0.5)), 0.3);
+    // v = 0.7, v0 = 0.5: (0.2 / 1.0)² = 0.04 → 0.3 · 0.04 / 0.01 = 1.2.
+    close(Objective::CotV0.cost(&metrics(0.3, 0.7, 0.5)), 1.2);
+    // Backwards: CoT −0.1 is punished by −10 → 1.0; at v = −0.5, v0 = 0.5: (−1/1)² = 1 → 100.
+    close(Objective::CotV0.cost(&metrics(-0.1, -0.5, 0.5)), 100.0);
+    close(Objective::CotV0.cost(&metrics(-0.1, 0.5, 0.5)), 1.0);
+    // CoT alone: as it is, negative punished the same way.
+    close(Objective::Cot.cost(&metrics(0.25, 0.1, 0.5)), 0.25);
+    close(Objective::Cot.cost(&metrics(-0.05, -0.1, 0.5)), 0.5);
+}
+
+fn settings(trials: usize, sampler: Kind, seed: u64) -> Settings {
+    Settings {
+        objective: Objective::CotV0,
+        trials,
+        startup: 5,
+        sampler,
+        seed,
+        bounds: Bounds::default(),
+    }
+}
+
+/// A cheap stand-in for an episode: a smooth bowl with its minimum inside the bounds.
+fn bowl(theta: &Theta) -> Outcome {
+    let cot = 0.2
+        + (theta.A1 - 1.1).powi(2)
+        + (theta.A2 - 0.9).powi(2)
+        + (theta.d1 - 0.05).powi(2)
+        + theta.d2.powi(2)
+        + 0.001 * (theta.omega - 12.0).powi(2)
+        + (theta.phi - 0.1).powi(2);
+    Ok(metrics(cot, 0.5, 0.5))
+}
+
+fn within(theta: &Theta, b: &Bounds) -> bool {
+    optimize::to_array(theta)
+        .iter()
+        .zip(optimize::bounds_array(b))
+        .all(|(v, [lo, hi])| lo <= *v && *v <= hi)
+}
+
+/// Every proposed Θ lies within the bounds, for both samplers, over 200 trials; and TPE finds
+/// a lower cost than random sampling with the same seed and budget.
+#[test]
+fn bounds_are_never_left_and_tpe_beats_random_on_a_bowl() {
+    let stop = AtomicBool::new(false);
+    let mut best = Vec::new();
+    for kind in [Kind::Tpe, Kind::Random] {
+        let s = settings(200, kind, 7);
+        let trials = optimize::run(
+            &s,
+            &[],
+            Player::Parallel {
+                jobs: 2,
+                play: &bowl,
+            },
+            &stop,
+            &mut |_| Ok(()),
+        )
+        .unwrap();
+        assert_eq!(trials.len(), 200);
+        for t in &trials {
+            assert!(
+                within(&t.theta, &s.bounds),
+                "trial {} left the bounds: {:?}",
+                t.number,
+                t.theta
+            );
+        }
+        best.push(optimize::best(&trials).unwrap().cost.unwrap());
+    }
+    assert!(best[0] < best[1], "TPE {} vs random {}", best[0], best[1]);
+}
+
+fn hopper_episode(name: &str) -> (Trajectory, impl Fn(&Theta) -> Outcome + Sync) {
+    let trajectory = demo_trajectory(name);
+    let RobotDescription::Hopper(hopper) = RobotDescription::load("hopper").unwrap() else {
+        unreachable!("hopper.toml is a hopper")
+    };
+    let episode = Episode {
+        transient: 1,
+        periods: 3,
+        mass_kg: hopper.body.mass_kg,
+        v0: 0.35,
+    };
+    let traj = trajectory.clone();
+    let play = move |theta: &Theta| -> Outcome {
+        let mut robot = HopperSim::new(&hopper);
+        episode
+            .run(&mut robot, &traj, theta, |_, _, _| {})
+            .map_err(|e| e.to_string())
+    };
+    (trajectory, play)
+}
+
+/// The trajectory of a short scripted demonstration, fitted (as `telerun demo` makes it).
+fn demo_trajectory(name: &str) -> Trajectory {
+    let dir = temp(&format!("traj-{name}"));
+    let csv = dir.join("demo.csv");
+    let out = telerun(&["record", "--seconds", "12", "--out", csv.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Not demo.json: that is the recording's sidecar.
+    let traj = dir.join("demo-traj.json");
+    let out = telerun(&[
+        "fit",
+        csv.to_str().unwrap(),
+        "--out",
+        traj.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Trajectory::load(&traj).unwrap()
+}
+
+fn telerun(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_telerun"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("telerun starts")
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("telerun-opt-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The same seed gives the same study, trial for trial, on 1 and on 2 threads, on the
+/// simulated hopper.
+#[test]
+fn the_same_seed_gives_the_same_study_with_one_and_two_jobs() {
+    let (_, play) = hopper_episode("jobs");
+    let stop = AtomicBool::new(false);
+    let study = |jobs| {
+        optimize::run(
+            &settings(12, Kind::Tpe, 3),
+            &[],
+            Player::Parallel { jobs, play: &play },
+            &stop,
+            &mut |_| Ok(()),
+        )
+        .unwrap()
+    };
+    let (one, two) = (study(1), study(2));
+    assert_eq!(one, two);
+    assert!(one.iter().all(|t| t.state == State::Complete));
+    assert_eq!(optimize::best(&one), optimize::best(&two));
+}
+
+/// A study stopped after 6 of 10 trials (mid-round) and resumed from its CSV ends with the
+/// same trials as one run through.
+#[test]
+fn an_interrupted_and_resumed_study_ends_like_one_run_through() {
+    let (_, play) = hopper_episode("resume");
+    let s = settings(10, Kind::Tpe, 11);
+    let never = AtomicBool::new(false);
+    let through = optimize::run(
+        &s,
+        &[],
+        Player::Parallel {
+            jobs: 2,
+            play: &play,
+        },
+        &never,
+        &mut |_| Ok(()),
+    )
+    .unwrap();
+
+    let dir = temp("resume");
+    let mut writer = TrialWriter::open(&dir, false).unwrap();
+    // As SIGINT would: the stop comes while the sixth episode (the second of round 2) plays.
+    let stop = AtomicBool::new(false);
+    let mut played = 0;
+    let mut interrupted = |t: &Theta| {
+        played += 1;
+        if played == 6 {
+            stop.store(true, Ordering::Relaxed);
+        }
+        play(t)
+    };
+    let first = optimize::run(
+        &s,
+        &[],
+        Player::Sequential(&mut interrupted),
+        &stop,
+        &mut |t| Ok(writer.write(t)?),
+    )
+    .unwrap();
+    assert_eq!(first.len(), 6, "the stop takes effect after trial 6");
+    let finished = read_trials(&dir, 0.35).unwrap();
+    assert_eq!(finished.len(), 6);
+    let resumed = optimize::run(
+        &s,
+        &finished,
+        Player::Parallel {
+            jobs: 2,
+            play: &play,
+        },
+        &never,
+        &mut |t| Ok(writer.write(t)?),
+    )
+    .unwrap();
+    assert_eq!(resumed.len(), 10);
+    for (a, b) in through.iter().zip(&resumed) {
+        assert_eq!(a.theta, b.theta, "trial {}", a.number);
+        assert_eq!(a.cost, b.cost, "trial {}", a.number);
+    }
+    // The CSV holds all ten, in order, as read back.
+    let all: Vec<Trial> = read_trials(&dir, 0.35).unwrap();
+    assert_eq!(
+        all.iter().map(|t| t.number).collect::<Vec<_>>(),
+        (0..10).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        all.iter().map(|t| t.cost).collect::<Vec<_>>(),
+        through.iter().map(|t| t.cost).collect::<Vec<_>>()
+    );
+}
+
+/// `telerun optimize` writes the study, the best trajectory and the figures; refuses to
+/// overwrite a study; resumes to a larger total.
+#[test]
+fn the_cli_writes_the_study_and_resumes_it() {
+    let dir = temp("cli");
+    let traj = dir.join("demo.json");
+    std::fs::write(
+        &traj,
+        serde_json::to_string(&demo_trajectory("cli")).unwrap(),
+    )
+    .unwrap();
+    let out_dir = dir.join("study");
+    let args = |trials: &str| {
+        vec![
+            "optimize".to_string(),
+            traj.display().to_string(),
+            "--trials".into(),
+            trials.into(),
+            "--transient".into(),
+            "1".into(),
+            "--periods".into(),
+            "3".into(),
+            "--out".into(),
+            out_dir.display().to_string(),
+        ]
+    };
+    let run = |a: Vec<String>| telerun(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let out = run(args("6"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["trials"], 6);
+    assert!(report["best"]["cost"].as_f64().unwrap() > 0.0);
+    for f in [
+        "study.json",
+        "study.csv",
+        "best.json",
+        "history.svg",
+        "parameters.svg",
+        "importance.svg",
+    ] {
+        assert!(out_dir.join(f).is_file(), "no {f}");
+    }
+    let best = Trajectory::load(&out_dir.join("best.json")).unwrap();
+    assert!(within(&best.theta, &best.bounds));
+    let again = run(args("6"));
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+    let resumed = telerun(&[
+        "optimize",
+        "--resume",
+        out_dir.to_str().unwrap(),
+        "--trials",
+        "8",
+    ]);
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    assert_eq!(read_trials(&out_dir, 0.35).unwrap().len(), 8);
+}
