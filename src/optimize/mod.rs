@@ -22,7 +22,7 @@ use crate::replay::{cot_v0, Metrics};
 use sampler::Sampler;
 
 /// Trials proposed together (see the module docs); episodes of a round run on up to this
-/// many threads. Rounds of 1, 2 and 4 gave identical 50-trial studies on the demo's
+/// many threads. Rounds of 1, 2 and 4 gave the same best costs in 50-trial studies on the demo's
 /// trajectory (5 seeds): TPE's proposals hardly change with a round's results.
 pub const ROUND: usize = 4;
 
