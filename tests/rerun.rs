@@ -179,8 +179,9 @@ fn connect_without_a_viewer_is_refused_at_once() {
     assert!(started.elapsed() < std::time::Duration::from_secs(30));
 }
 
-/// `connect` to a listening viewer (the official `rerun` serving gRPC on a free port)
-/// streams a whole run and ends.
+/// `connect` to a listening viewer (the official `rerun` serving gRPC on a free port): the
+/// run streams to it and ends cleanly (what arrives in the viewer is not read back here; the
+/// same stream's file form is verified above).
 #[test]
 fn connect_streams_to_a_running_viewer() {
     let port = std::net::TcpListener::bind("127.0.0.1:0")

@@ -44,33 +44,17 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         force: args.force,
         rerun: args.rerun.clone(),
     })?;
-    let fitted = fit::execute(&fit::Args {
-        recording: recorded.path.clone(),
-        channels: vec!["q_da_1".into(), "q_da_2".into()],
-        from: None,
-        to: None,
-        order: 4,
-        out: None,
-        force: args.force,
-        plots: None,
-    })?;
+    let fitted = fit::execute(&fit::Args::defaults(
+        recorded.path.clone(),
+        None,
+        args.force,
+    ))?;
     // A live viewer sees the replay too; a saved file holds the demonstration only.
     let replay_rerun = match &args.rerun {
         RerunTarget::Save(_) => RerunTarget::Off,
         live => live.clone(),
     };
-    let replayed = replay::execute(&replay::Args {
-        trajectory: fitted.out.clone(),
-        theta: Vec::new(),
-        transient: 5,
-        periods: 20,
-        robot: "hopper".into(),
-        robot_backend: "sim".into(),
-        v0: None,
-        record: None,
-        force: false,
-        rerun: replay_rerun,
-    })?;
+    let replayed = replay::execute(&replay::Args::simulated(fitted.out.clone(), replay_rerun))?;
     // The demonstration's own v and CoT over the fit window, from the recording.
     let names = ["t", "base_x", "tau_j_1", "tau_j_2", "qd_a_1", "qd_a_2"];
     let c = Columns::read(&recorded.path, &names)?.columns;

@@ -47,6 +47,23 @@ pub(crate) struct Fitted {
     pub(crate) out: PathBuf,
 }
 
+impl Args {
+    /// The defaults of `telerun fit RECORDING` (q_da_1, q_da_2, the window found, order 4, no
+    /// plots), for the commands that fit themselves (`demo`, `serve`).
+    pub(crate) fn defaults(recording: PathBuf, out: Option<PathBuf>, force: bool) -> Self {
+        Self {
+            recording,
+            channels: vec!["q_da_1".into(), "q_da_2".into()],
+            from: None,
+            to: None,
+            order: 4,
+            out,
+            force,
+            plots: None,
+        }
+    }
+}
+
 /// Runs `telerun fit`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let Fitted { fit: f, out, .. } = execute(args)?;

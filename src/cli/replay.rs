@@ -92,6 +92,26 @@ fn parse_theta(base: Theta, pairs: &[String]) -> anyhow::Result<Theta> {
     Ok(theta)
 }
 
+impl Args {
+    /// The defaults of `telerun replay TRAJECTORY` on the simulated hopper (5 transient and 20
+    /// measured periods, Θ from the file, no recording), for the commands that replay
+    /// themselves (`demo`, `serve`).
+    pub(crate) fn simulated(trajectory: PathBuf, rerun: RerunTarget) -> Self {
+        Self {
+            trajectory,
+            theta: Vec::new(),
+            transient: 5,
+            periods: 20,
+            robot: "hopper".into(),
+            robot_backend: "sim".into(),
+            v0: None,
+            record: None,
+            force: false,
+            rerun,
+        }
+    }
+}
+
 /// Runs `telerun replay`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     println!("{}", serde_json::to_string(&execute(args)?)?);

@@ -257,6 +257,11 @@ impl HubState {
         }
     }
 
+    /// The loop rate: `--rate`, or the robot's control rate.
+    fn rate(&self) -> f64 {
+        self.args.rate.unwrap_or(self.description.control_rate_hz())
+    }
+
     fn start_loop(&mut self) -> anyhow::Result<()> {
         let targets: Vec<Arc<WebTarget>> = (0..self.description.legs())
             .map(|_| WebTarget::new())
@@ -414,7 +419,7 @@ impl HubState {
             "client": client,
             "robot": self.description.name(),
             "kind": match self.figure { Figure::Hopper { .. } => "hopper", Figure::Biped { .. } => "biped" },
-            "rate_hz": self.run_args().rate.unwrap_or(self.description.control_rate_hz()),
+            "rate_hz": self.rate(),
             "legs": self.description.legs(),
             "mapping": {
                 "k_s": [mapping.k_s[0], mapping.k_s[1]],
@@ -644,10 +649,7 @@ impl HubState {
                 }
                 let dir = self.args.dir.join("recordings");
                 let path = new_recording_path(&dir, &self.description);
-                let rate = self
-                    .run_args()
-                    .rate
-                    .unwrap_or(self.description.control_rate_hz());
+                let rate = self.rate();
                 let meta = metadata(
                     &self.robot,
                     &self.description,
@@ -684,21 +686,10 @@ impl HubState {
                 let out_dir = self.args.dir.join("trajectories");
                 std::fs::create_dir_all(&out_dir)
                     .with_context(|| format!("creating {}", out_dir.display()))?;
-                let stem = Path::new(&name)
-                    .file_stem()
-                    .map_or_else(|| "trajectory".into(), |s| s.to_string_lossy().into_owned());
+                let stem = stem(&name);
                 let out = free_path(&out_dir, &stem, "json", &[]);
                 self.spawn_job(client, "fit", move || {
-                    let fitted = fit::execute(&fit::Args {
-                        recording: source,
-                        channels: vec!["q_da_1".into(), "q_da_2".into()],
-                        from: None,
-                        to: None,
-                        order: 4,
-                        out: Some(out),
-                        force: false,
-                        plots: None,
-                    })?;
+                    let fitted = fit::execute(&fit::Args::defaults(source, Some(out), false))?;
                     let f = &fitted.fit;
                     Ok(json!({
                         "recording": name,
@@ -724,16 +715,8 @@ impl HubState {
                 let theta: Vec<String> = theta.iter().map(|(k, v)| format!("{k}={v}")).collect();
                 self.spawn_job(client, "replay", move || {
                     let report = replay::execute(&replay::Args {
-                        trajectory: path,
                         theta,
-                        transient: 5,
-                        periods: 20,
-                        robot: "hopper".into(),
-                        robot_backend: "sim".into(),
-                        v0: None,
-                        record: None,
-                        force: false,
-                        rerun: RerunTarget::Off,
+                        ..replay::Args::simulated(path, RerunTarget::Off)
                     })?;
                     Ok(json!({"trajectory": name, "metrics": serde_json::to_value(&report)?}))
                 })?;
@@ -747,9 +730,7 @@ impl HubState {
                     trajectory,
                     "no trajectory yet: fit a recording first",
                 )?;
-                let stem = Path::new(&name)
-                    .file_stem()
-                    .map_or_else(|| "study".into(), |s| s.to_string_lossy().into_owned());
+                let stem = stem(&name);
                 let studies = self.args.dir.join("studies");
                 std::fs::create_dir_all(&studies)
                     .with_context(|| format!("creating {}", studies.display()))?;
@@ -911,6 +892,13 @@ impl HubState {
         })
         .to_string()
     }
+}
+
+/// A listed file's name without its extension (names are checked plain file names).
+fn stem(name: &str) -> String {
+    Path::new(name)
+        .file_stem()
+        .map_or_else(|| name.to_string(), |s| s.to_string_lossy().into_owned())
 }
 
 fn file_name(path: &Path) -> String {
