@@ -45,8 +45,14 @@ struct Run {
     rated: f64,
 }
 
-/// Runs the hopper at 1 kHz for `ticks` with one scripted omega.3.
-fn drive(ticks: u64, pose: PoseScript) -> Run {
+/// The loop time of tick `i` at 1 kHz, every deadline met.
+fn on_time(i: u64) -> f64 {
+    i as f64 * 0.001
+}
+
+/// Runs the hopper at 1 kHz for `ticks` with one scripted omega.3, tick `i` at loop time
+/// `clock(i)` (a wall-clock loop that wakes late skips deadlines: its time jumps).
+fn drive(ticks: u64, pose: PoseScript, clock: fn(u64) -> f64) -> Run {
     let robot = RobotDescription::load("hopper").unwrap();
     let model = DeviceDescription::load("omega3").unwrap();
     let mut sim = simulate(&robot);
@@ -61,7 +67,7 @@ fn drive(ticks: u64, pose: PoseScript) -> Run {
     let mut q_da = Vec::new();
     for i in 0..ticks {
         let sample = teleop
-            .tick(i as f64 * 0.001, 0.001, &mut devices, sim.as_mut())
+            .tick(clock(i), 0.001, &mut devices, sim.as_mut())
             .unwrap();
         q_da.push([sample.q_da[0], sample.q_da[1]]);
     }
@@ -98,6 +104,7 @@ fn a_silent_device_gets_zero_force_and_the_robot_holds_then_resumes_smoothly() {
             1000..1500 => None,
             _ => Some(after),
         }),
+        on_time,
     );
     for (i, f) in run.forces.iter().enumerate().take(1500).skip(1000) {
         if i < 1003 {
@@ -122,6 +129,36 @@ fn a_silent_device_gets_zero_force_and_the_robot_holds_then_resumes_smoothly() {
     assert!(run.forces[1500..].iter().all(|f| f.enable));
 }
 
+/// The loop itself wakes 6 ms late at tick 1000 (five deadlines skipped, longer than the
+/// omega.3's 3 ms timeout) and the handle has moved 4 cm meanwhile. The pose it then reads is
+/// fresh, so nothing is stale and the force stays on, but the loop did not hear from the device
+/// for longer than the timeout: the targets blend over RESUME_S as after a silent device.
+/// On time, the same 4 cm move between two ticks is followed at once.
+#[test]
+fn a_late_loop_blends_the_move_it_missed() {
+    let before = Vector3::new(0.0, 0.0, -0.01);
+    let after = Vector3::new(0.0, 0.0, -0.05);
+    let pose = || -> PoseScript { Box::new(move |i| Some(if i < 1000 { before } else { after })) };
+    let late = drive(2000, pose(), |i| on_time(if i < 1000 { i } else { i + 6 }));
+    assert_eq!(late.stale, 0);
+    assert!(late.forces.iter().all(|f| f.enable));
+    let held = late.q_da[999];
+    let jump = (late.q_da[1999][0] - held[0]).abs();
+    assert!(jump > 0.1, "the test needs a large move: {jump} rad");
+    let worst = (1000..2000)
+        .map(|i| step(&late.q_da, i))
+        .fold(0.0, f64::max);
+    assert!(
+        worst < jump / 50.0,
+        "resumed with a step of {worst} rad (full move {jump} rad)"
+    );
+    let on_time = drive(2000, pose(), on_time);
+    assert!(
+        step(&on_time.q_da, 1000) > 0.9 * jump,
+        "on time the move is followed in one tick"
+    );
+}
+
 /// Non-finite poses and poses outside the device's workspace are rejected and counted, and
 /// never reach the mapping: once the start-up blend is over (RESUME_S), the target stays
 /// where the last good pose put it.
@@ -137,6 +174,7 @@ fn bad_poses_are_rejected_and_never_mapped() {
             450 => Some(Vector3::new(0.0, 0.0, -0.2)),
             _ => Some(good),
         }),
+        on_time,
     );
     assert_eq!(run.rejected, 4);
     for i in [300, 350, 400, 450] {
@@ -167,6 +205,7 @@ fn every_force_sent_is_finite_and_within_the_rated_force() {
                 _ => Some(p),
             }
         }),
+        on_time,
     );
     assert_eq!(run.forces.len(), 5000);
     for (i, f) in run.forces.iter().enumerate() {
@@ -194,6 +233,7 @@ fn a_rejected_pose_does_not_reach_the_feedback() {
             10 => Some(Vector3::new(f64::NAN, 0.0, 0.0)),
             _ => Some(Vector3::new(0.0, 0.0, -0.01)),
         }),
+        on_time,
     );
     assert_eq!(run.rejected, 1);
     assert!(run.forces[10].enable, "the last valid pose is still fresh");

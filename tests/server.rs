@@ -9,6 +9,7 @@ use std::time::Duration;
 
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
+use telerun::device::RESUME_S;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 use tokio_tungstenite::tungstenite::Message;
 
@@ -285,12 +286,33 @@ async fn a_target_moves_the_foot() {
         json!({"type": "target", "device": 0, "pos": [0.03, 0.0, 0.0]}),
     )
     .await;
-    // A second for the handle to follow the hand and the foot the handle.
-    let mut after = before.clone();
-    for _ in 0..60 {
-        after = next_of(&mut socket, "state").await;
-    }
-    assert_eq!(after["devices"][0]["target"][0], 0.03);
+    // A second of loop time for the handle to follow the hand and the foot the handle, counted
+    // in the samples' loop time, not in states (60 a second of wall time: a loaded loop falls
+    // behind while they repeat its last sample). And a sample with no blend under way: a loop
+    // that woke late by more than the device's timeout blends the mapped position over RESUME_S
+    // (Guard), which a CI run caught as x_sat 1.1 mm off K_S times the handle.
+    let overruns = |s: &Value| s["loop"]["overruns"].as_u64().unwrap();
+    let settle = async {
+        let mut after = next_of(&mut socket, "state").await;
+        while after["devices"][0]["target"][0] != 0.03 {
+            after = next_of(&mut socket, "state").await;
+        }
+        let set = after["t"].as_f64().unwrap();
+        let mut quiet_since = (overruns(&after), set);
+        loop {
+            after = next_of(&mut socket, "state").await;
+            let t = after["t"].as_f64().unwrap();
+            if overruns(&after) != quiet_since.0 {
+                quiet_since = (overruns(&after), t);
+            }
+            if t >= set + 1.0 && t - quiet_since.1 > RESUME_S + 0.05 {
+                return after;
+            }
+        }
+    };
+    let after = tokio::time::timeout(Duration::from_secs(60), settle)
+        .await
+        .expect("the target taken, a second of loop time and a quiet stretch within 60 s");
     // The handle moved towards the target (the foot's force holds it off the pointer a little:
     // that is the feedback), the commanded foot position K_S times as far (DESIGN §3: x_in =
     // K_S x_do + x_0, unsaturated here), and the foot itself forwards with it. The foot stands

@@ -73,7 +73,9 @@ pub enum Guarded {
 ///   loop holds the robot's last target and sends zero force. Before the first pose the
 ///   device is stale too.
 /// - When poses come back, the position handed to the mapping moves from where it was held
-///   to the device's over `resume_s` (a linear blend), so the robot does not jump.
+///   to the device's over `resume_s` (a linear blend), so the robot does not jump. Silence is
+///   judged in loop time, so a loop that wakes later than the timeout (skipped deadlines)
+///   blends too: it has not heard from the device for that long and the handle may have moved.
 #[derive(Debug, Clone)]
 pub struct Guard {
     lo: Vector3<f64>,
