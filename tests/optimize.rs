@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use telerun::config::RobotDescription;
 use telerun::fit::trajectory::{Bounds, Theta, Trajectory};
 use telerun::optimize::record::{read_trials, TrialWriter};
-use telerun::optimize::sampler::Kind;
+use telerun::optimize::sampler::{Kind, POPULATION};
 use telerun::optimize::{self, Objective, Outcome, Player, Settings, State, Trial};
 use telerun::replay::{Episode, Metrics};
 use telerun::robot::sim::HopperSim;
@@ -76,13 +76,14 @@ fn within(theta: &Theta, b: &Bounds) -> bool {
         .all(|(v, [lo, hi])| lo <= *v && *v <= hi)
 }
 
-/// Every proposed Θ lies within the bounds, for both samplers, over 200 trials; and TPE finds
-/// a lower cost than random sampling with the same seed and budget.
+/// Every proposed Θ lies within the bounds, for every sampler, over 200 trials (CMA-ES's
+/// σ0 = 0.3 of each range draws outside them often: those are clipped); and TPE and CMA-ES
+/// find a lower cost than random sampling with the same seed and budget.
 #[test]
-fn bounds_are_never_left_and_tpe_beats_random_on_a_bowl() {
+fn bounds_are_never_left_and_tpe_and_cmaes_beat_random_on_a_bowl() {
     let stop = AtomicBool::new(false);
     let mut best = Vec::new();
-    for kind in [Kind::Tpe, Kind::Random] {
+    for kind in [Kind::Tpe, Kind::Cmaes, Kind::Random] {
         let s = settings(200, kind, 7);
         let trials = optimize::run(
             &s,
@@ -106,7 +107,59 @@ fn bounds_are_never_left_and_tpe_beats_random_on_a_bowl() {
         }
         best.push(optimize::best(&trials).unwrap().cost.unwrap());
     }
-    assert!(best[0] < best[1], "TPE {} vs random {}", best[0], best[1]);
+    assert!(best[0] < best[2], "TPE {} vs random {}", best[0], best[2]);
+    assert!(
+        best[1] < best[2],
+        "CMA-ES {} vs random {}",
+        best[1],
+        best[2]
+    );
+}
+
+/// CMA-ES through failing episodes (the bowl fails wherever A2 < 0.9, right at its minimum, so
+/// that the search keeps meeting failures): each failure is told as the worst value, so the generations stay aligned with the
+/// crate's draws (misaligned, a generation would be drawn twice and Θ repeat), and the search
+/// still improves on its start-up trials.
+#[test]
+fn cmaes_goes_on_through_failed_trials() {
+    let failing = |theta: &Theta| {
+        if theta.A2 < 0.9 {
+            Err("fell".to_string())
+        } else {
+            bowl(theta)
+        }
+    };
+    let s = settings(5 + 4 * POPULATION, Kind::Cmaes, 2);
+    let trials = optimize::run(
+        &s,
+        &[],
+        Player::Parallel {
+            jobs: 2,
+            play: &failing,
+        },
+        &AtomicBool::new(false),
+        &mut |_| Ok(()),
+    )
+    .unwrap();
+    assert_eq!(trials.len(), s.trials);
+    let failed = trials.iter().filter(|t| t.state == State::Fail).count();
+    assert!(failed > 0, "the test needs failures");
+    for (i, a) in trials.iter().enumerate() {
+        for b in &trials[..i] {
+            assert_ne!(
+                a.theta, b.theta,
+                "trials {} and {} repeat Θ",
+                b.number, a.number
+            );
+        }
+    }
+    let best = |t: &[Trial]| optimize::best(t).unwrap().cost.unwrap();
+    assert!(
+        best(&trials) < best(&trials[..5]),
+        "CMA-ES {} vs its start-up {}",
+        best(&trials),
+        best(&trials[..5])
+    );
 }
 
 fn hopper_episode(name: &str) -> (Trajectory, impl Fn(&Theta) -> Outcome + Sync) {
@@ -172,54 +225,59 @@ fn temp(name: &str) -> PathBuf {
 }
 
 /// The same seed gives the same study, trial for trial, on 1 and on 2 threads, on the
-/// simulated hopper.
+/// simulated hopper: TPE, and CMA-ES over its start-up and into its second generation.
 #[test]
 fn the_same_seed_gives_the_same_study_with_one_and_two_jobs() {
     let (_, play) = hopper_episode("jobs");
     let stop = AtomicBool::new(false);
-    let study = |jobs| {
-        optimize::run(
-            &settings(12, Kind::Tpe, 3),
-            &[],
-            Player::Parallel { jobs, play: &play },
-            &stop,
-            &mut |_| Ok(()),
-        )
-        .unwrap()
-    };
-    let (one, two) = (study(1), study(2));
-    assert_eq!(one, two);
-    assert!(one.iter().all(|t| t.state == State::Complete));
-    assert_eq!(optimize::best(&one), optimize::best(&two));
+    for (kind, trials) in [(Kind::Tpe, 12), (Kind::Cmaes, 5 + POPULATION + 3)] {
+        let study = |jobs| {
+            optimize::run(
+                &settings(trials, kind, 3),
+                &[],
+                Player::Parallel { jobs, play: &play },
+                &stop,
+                &mut |_| Ok(()),
+            )
+            .unwrap()
+        };
+        let (one, two) = (study(1), study(2));
+        assert_eq!(one, two, "{kind:?}");
+        assert!(one.iter().all(|t| t.state == State::Complete));
+        assert_eq!(optimize::best(&one), optimize::best(&two));
+    }
 }
 
-/// A study stopped after 6 of 10 trials (mid-round) and resumed from its CSV ends with the
-/// same trials as one run through.
+/// A study stopped mid-round and resumed from its CSV ends with the same trials as one run
+/// through: TPE stopped after 6 of 10 trials; CMA-ES after 11 of 16, in its first generation,
+/// and resumed into its second.
 #[test]
 fn an_interrupted_and_resumed_study_ends_like_one_run_through() {
     let (_, play) = hopper_episode("resume");
-    let s = settings(10, Kind::Tpe, 11);
+    for (kind, trials, stop_after) in [(Kind::Tpe, 10, 6), (Kind::Cmaes, 16, 11)] {
+        interrupt_and_resume(&play, settings(trials, kind, 11), stop_after);
+    }
+}
+
+fn interrupt_and_resume(play: &(dyn Fn(&Theta) -> Outcome + Sync), s: Settings, stop_after: usize) {
     let never = AtomicBool::new(false);
     let through = optimize::run(
         &s,
         &[],
-        Player::Parallel {
-            jobs: 2,
-            play: &play,
-        },
+        Player::Parallel { jobs: 2, play },
         &never,
         &mut |_| Ok(()),
     )
     .unwrap();
 
-    let dir = temp("resume");
+    let dir = temp(&format!("resume-{:?}", s.sampler));
     let mut writer = TrialWriter::open(&dir, false).unwrap();
-    // As SIGINT would: the stop comes while the sixth episode (the second of round 2) plays.
+    // As SIGINT would: the stop comes while an episode that is not its round's last plays.
     let stop = AtomicBool::new(false);
     let mut played = 0;
     let mut interrupted = |t: &Theta| {
         played += 1;
-        if played == 6 {
+        if played == stop_after {
             stop.store(true, Ordering::Relaxed);
         }
         play(t)
@@ -232,30 +290,31 @@ fn an_interrupted_and_resumed_study_ends_like_one_run_through() {
         &mut |t| Ok(writer.write(t)?),
     )
     .unwrap();
-    assert_eq!(first.len(), 6, "the stop takes effect after trial 6");
+    assert_eq!(
+        first.len(),
+        stop_after,
+        "the stop takes effect after trial {stop_after}"
+    );
     let finished = read_trials(&dir, 0.35).unwrap();
-    assert_eq!(finished.len(), 6);
+    assert_eq!(finished.len(), stop_after);
     let resumed = optimize::run(
         &s,
         &finished,
-        Player::Parallel {
-            jobs: 2,
-            play: &play,
-        },
+        Player::Parallel { jobs: 2, play },
         &never,
         &mut |t| Ok(writer.write(t)?),
     )
     .unwrap();
-    assert_eq!(resumed.len(), 10);
+    assert_eq!(resumed.len(), s.trials);
     for (a, b) in through.iter().zip(&resumed) {
-        assert_eq!(a.theta, b.theta, "trial {}", a.number);
-        assert_eq!(a.cost, b.cost, "trial {}", a.number);
+        assert_eq!(a.theta, b.theta, "{:?} trial {}", s.sampler, a.number);
+        assert_eq!(a.cost, b.cost, "{:?} trial {}", s.sampler, a.number);
     }
-    // The CSV holds all ten, in order, as read back.
+    // The CSV holds them all, in order, as read back.
     let all: Vec<Trial> = read_trials(&dir, 0.35).unwrap();
     assert_eq!(
         all.iter().map(|t| t.number).collect::<Vec<_>>(),
-        (0..10).collect::<Vec<_>>()
+        (0..s.trials).collect::<Vec<_>>()
     );
     assert_eq!(
         all.iter().map(|t| t.cost).collect::<Vec<_>>(),

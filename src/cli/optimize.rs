@@ -49,7 +49,7 @@ pub struct Args {
     /// Random start-up trials before TPE.
     #[arg(long, default_value_t = 5)]
     pub(crate) startup: usize,
-    /// The sampler (`tpe` or `random`).
+    /// The sampler (`tpe`, `cmaes` or `random`).
     #[arg(long, value_enum, default_value = "tpe")]
     pub(crate) sampler: Kind,
     /// The seed the whole study follows from.

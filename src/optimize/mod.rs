@@ -1,12 +1,13 @@
 //! Gait optimisation: a black-box search over Θ = {A1, A2, d1, d2, ω, φ} for the lowest cost
 //! of transport (thesis 2.3.3, 3.4.2, 3.4.3, appendix C; DESIGN §6).
 //!
-//! A study proposes Θ with a sampler ([`sampler`]: TPE, as the thesis's Optuna study, or
-//! uniform random), plays each as one episode (n0 transient periods, then n measured, see
+//! A study proposes Θ with a sampler ([`sampler`]: TPE, as the thesis's Optuna study, CMA-ES,
+//! or uniform random), plays each as one episode (n0 transient periods, then n measured, see
 //! [`crate::replay`]) and scores it with an [`Objective`]. Trials are proposed in rounds of
-//! [`ROUND`] from everything finished before the round, the round's episodes may run in
-//! parallel, and results are told to the sampler in trial order: so the whole study follows
-//! from its seed, whatever the number of threads. The record of a study is its CSV
+//! [`ROUND`] (fewer where CMA-ES ends its start-up or a generation) from everything finished
+//! before the round, the round's episodes may run in parallel, and results are told to the
+//! sampler in trial order: so the whole study follows from its seed, whatever the number of
+//! threads. The record of a study is its CSV
 //! ([`record`]); a study resumes from it by replaying the same asks and tells.
 
 pub mod record;
@@ -84,7 +85,7 @@ pub enum State {
     /// The episode ran and was scored.
     Complete,
     /// The episode failed (the simulation diverged, the robot stopped answering); not told
-    /// to the sampler, like Optuna's failed trials.
+    /// to TPE, like Optuna's failed trials; the worst value to CMA-ES.
     Fail,
 }
 
@@ -177,7 +178,7 @@ pub struct Settings {
     pub objective: Objective,
     /// Trials in all.
     pub trials: usize,
-    /// Trials sampled at random before TPE takes over.
+    /// Trials sampled at random before TPE or CMA-ES takes over.
     pub startup: usize,
     /// The sampler.
     pub sampler: sampler::Kind,
@@ -228,7 +229,8 @@ pub fn run(
     let mut trials: Vec<Trial> = Vec::with_capacity(settings.trials);
     let mut first = 0;
     while first < settings.trials && !stop.load(Ordering::Relaxed) {
-        let numbers = first..(first + ROUND).min(settings.trials);
+        let size = ROUND.min(sampler.available(first));
+        let numbers = first..(first + size).min(settings.trials);
         let proposed: Vec<[f64; 6]> = numbers.clone().map(|n| sampler.ask(n)).collect();
         let mut round: Vec<Option<Trial>> = Vec::with_capacity(proposed.len());
         for (n, x) in numbers.clone().zip(&proposed) {
@@ -257,9 +259,8 @@ pub fn run(
         }
         // Tell in order; a round cut short by `stop` keeps its finished trials.
         for trial in round.into_iter().flatten() {
-            if let (State::Complete, Some(cost)) = (trial.state, trial.cost) {
-                sampler.tell(&to_array(&trial.theta), cost);
-            }
+            let cost = trial.cost.filter(|_| trial.state == State::Complete);
+            sampler.tell(&to_array(&trial.theta), cost);
             if trial.number >= finished.len() {
                 on_trial(&trial)?;
             }
