@@ -67,8 +67,55 @@ fn bench_reports_loop_jitter_and_round_trips() {
         .map(|f| f["clock"].as_str().unwrap())
         .collect();
     assert_eq!(clocks, ["device", "wall"]);
+    // 0.5 s at 1 kHz: 500 poses. On the device clock the loop ticks on each pose and answers
+    // it at once. On the wall clock the two free-running 1 kHz clocks keep whatever
+    // phase they start with, and an answer counts only within one period of its pose: a clean
+    // CI run saw 56 of 515 answered (p50 987 µs), so only the count of poses is fixed there.
     for figure in report["round_trip"].as_array().unwrap() {
-        assert!(figure["answered"].as_u64().unwrap() > 100, "{figure}");
-        assert!(figure["round_trip_us"]["p50"].as_f64().unwrap() > 0.0);
+        let (poses, answered) = (
+            figure["poses"].as_u64().unwrap(),
+            figure["answered"].as_u64().unwrap(),
+        );
+        assert!(poses > 400 && answered <= poses, "{figure}");
+        if figure["clock"] == "device" {
+            assert!(answered > 100, "{figure}");
+        }
+        // Answered within about a period (the emulator's wait ends a little past it).
+        if answered > 0 {
+            let p50 = figure["round_trip_us"]["p50"].as_f64().unwrap();
+            assert!(p50 > 0.0 && p50 < 2000.0, "{figure}");
+        }
+    }
+}
+
+/// The optimisation section runs the default study with both samplers, and each improves on
+/// the demonstrated gait Θ0.
+#[test]
+fn bench_times_a_study_per_sampler() {
+    let out = Command::new(env!("CARGO_BIN_EXE_telerun"))
+        .args(["bench", "--sections", "optimize", "--repeats", "1"])
+        .output()
+        .expect("telerun starts");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    let figures = report["optimize"].as_array().unwrap();
+    let samplers: Vec<&str> = figures
+        .iter()
+        .map(|f| f["sampler"].as_str().unwrap())
+        .collect();
+    assert_eq!(samplers, ["tpe", "cmaes"]);
+    for f in figures {
+        assert_eq!(f["trials"], 50);
+        assert_eq!(f["periods"], 25);
+        assert!(f["wall_seconds_median"].as_f64().unwrap() > 0.0, "{f}");
+        let (baseline, best) = (
+            f["baseline_cost"].as_f64().unwrap(),
+            f["best_cost"].as_f64().unwrap(),
+        );
+        assert!(best < baseline, "{f}");
     }
 }

@@ -14,20 +14,28 @@
 //!   machine for `--web-seconds` (20 by default): the rate of `state` messages, and their
 //!   latency from the loop tick that made them (its CLOCK_MONOTONIC wake time, `tick_ns`) to
 //!   their arrival at the client.
+//! - `optimize`: `telerun optimize`'s default study (50 trials of 5 + 20 periods on 2 jobs) of
+//!   the trajectory fitted to a 30 s scripted demonstration (as `telerun demo` makes it), with
+//!   TPE and with CMA-ES, each `--repeats` times: the study's wall time (target ≤ 15 s).
 
 use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use serde::Serialize;
 use telerun::config::RobotDescription;
+use telerun::optimize::sampler::Kind;
+use telerun::record::rerun_stream::RerunTarget;
 use telerun::robot::sim::{exercise, BipedSim, HopperSim};
 use telerun::robot::{Robot, RobotCommand};
 use telerun::teleop::clock::monotonic_ns;
 use telerun::teleop::stats::{Histogram, LoopReport, Quantiles};
 
 use super::run::{Args as RunArgs, Plan, Running};
+use super::{fit, optimize, record};
 
 /// Arguments of `telerun bench`.
 #[derive(Debug, clap::Args)]
@@ -52,7 +60,7 @@ pub struct Args {
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "sim,loop,round-trip,web"
+        default_value = "sim,loop,round-trip,web,optimize"
     )]
     sections: Vec<Section>,
 }
@@ -64,6 +72,20 @@ enum Section {
     Loop,
     RoundTrip,
     Web,
+    Optimize,
+}
+
+#[derive(Debug, Serialize)]
+struct OptimizeFigure {
+    sampler: Kind,
+    trials: usize,
+    periods: u32,
+    jobs: usize,
+    wall_seconds: Vec<f64>,
+    wall_seconds_median: f64,
+    /// Θ0's cost and the study's best (the same in every repeat: one seed).
+    baseline_cost: f64,
+    best_cost: f64,
 }
 
 #[derive(Debug, Serialize)]
@@ -119,6 +141,8 @@ struct Report {
     round_trip: Vec<RoundTripFigure>,
     #[serde(skip_serializing_if = "Option::is_none")]
     web: Option<WebFigure>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    optimize: Vec<OptimizeFigure>,
 }
 
 /// `telerun run` arguments for the hopper.
@@ -328,6 +352,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if args.sections.contains(&Section::Web) {
         report.web = Some(web_figure(args.web_seconds)?);
     }
+    if args.sections.contains(&Section::Optimize) {
+        report.optimize = optimize_figures(args.repeats)?;
+    }
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
 }
@@ -381,4 +408,55 @@ fn sim_figures(args: &Args) -> anyhow::Result<Vec<SimFigure>> {
         });
     }
     Ok(sim)
+}
+
+fn optimize_figures(repeats: usize) -> anyhow::Result<Vec<OptimizeFigure>> {
+    let dir = std::env::temp_dir().join(format!("telerun-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let figures = optimize_in(&dir, repeats);
+    // Best effort: the figures stand whether or not the scratch files go.
+    let _ = std::fs::remove_dir_all(&dir);
+    figures
+}
+
+fn optimize_in(dir: &Path, repeats: usize) -> anyhow::Result<Vec<OptimizeFigure>> {
+    let recorded = record::execute(&record::Args {
+        robot: "hopper".into(),
+        operator: "script".into(),
+        seconds: 30.0,
+        clock: "sim".into(),
+        device_model: None,
+        out: Some(dir.join("demo.csv")),
+        force: true,
+        rerun: RerunTarget::Off,
+    })?;
+    let fitted = fit::execute(&fit::Args::defaults(recorded.path, None, true))?;
+    let stop = AtomicBool::new(false);
+    let mut figures = Vec::new();
+    for sampler in [Kind::Tpe, Kind::Cmaes] {
+        let mut wall = Vec::new();
+        let (mut baseline, mut best) = (f64::NAN, f64::NAN);
+        for i in 0..repeats {
+            let study = optimize::Args {
+                sampler,
+                ..optimize::Args::new(fitted.out.clone(), dir.join(format!("{sampler:?}-{i}")), 50)
+            };
+            let report = optimize::execute(&study, &stop, &mut |_, _, _| {})?;
+            wall.push(report["wall_s"].as_f64().context("the study's wall time")?);
+            baseline = report["baseline"]["cost"].as_f64().unwrap_or(f64::NAN);
+            best = report["best"]["cost"].as_f64().unwrap_or(f64::NAN);
+        }
+        let defaults = optimize::Args::new(PathBuf::new(), PathBuf::new(), 50);
+        figures.push(OptimizeFigure {
+            sampler,
+            trials: 50,
+            periods: defaults.transient + defaults.periods,
+            jobs: defaults.jobs,
+            wall_seconds_median: median(&wall),
+            wall_seconds: wall,
+            baseline_cost: baseline,
+            best_cost: best,
+        });
+    }
+    Ok(figures)
 }
