@@ -19,7 +19,7 @@
 //!   TPE and with CMA-ES, each `--repeats` times: the study's wall time (target ≤ 15 s).
 
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
@@ -434,24 +434,28 @@ fn optimize_in(dir: &Path, repeats: usize) -> anyhow::Result<Vec<OptimizeFigure>
     let stop = AtomicBool::new(false);
     let mut figures = Vec::new();
     for sampler in [Kind::Tpe, Kind::Cmaes] {
+        let study = |i: usize| optimize::Args {
+            sampler,
+            ..optimize::Args::new(
+                fitted.out.clone(),
+                dir.join(format!("{sampler:?}-{i}")),
+                optimize::TRIALS,
+            )
+        };
         let mut wall = Vec::new();
         let (mut baseline, mut best) = (f64::NAN, f64::NAN);
         for i in 0..repeats {
-            let study = optimize::Args {
-                sampler,
-                ..optimize::Args::new(fitted.out.clone(), dir.join(format!("{sampler:?}-{i}")), 50)
-            };
-            let report = optimize::execute(&study, &stop, &mut |_, _, _| {})?;
+            let report = optimize::execute(&study(i), &stop, &mut |_, _, _| {})?;
             wall.push(report["wall_s"].as_f64().context("the study's wall time")?);
             baseline = report["baseline"]["cost"].as_f64().unwrap_or(f64::NAN);
             best = report["best"]["cost"].as_f64().unwrap_or(f64::NAN);
         }
-        let defaults = optimize::Args::new(PathBuf::new(), PathBuf::new(), 50);
+        let args = study(0);
         figures.push(OptimizeFigure {
             sampler,
-            trials: 50,
-            periods: defaults.transient + defaults.periods,
-            jobs: defaults.jobs,
+            trials: optimize::TRIALS,
+            periods: args.transient + args.periods,
+            jobs: args.jobs,
             wall_seconds_median: median(&wall),
             wall_seconds: wall,
             baseline_cost: baseline,

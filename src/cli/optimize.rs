@@ -86,7 +86,7 @@ pub struct Args {
 }
 
 /// Default number of trials (the thesis's study).
-const TRIALS: usize = 50;
+pub(crate) const TRIALS: usize = 50;
 
 impl Args {
     /// A new study of `trajectory` into `out` with the defaults (`telerun serve` starts these).
