@@ -267,6 +267,32 @@ async fn a_second_client_cannot_take_control_while_the_first_holds_it() {
     assert_eq!(next_of(&mut b, "reply").await["re"], "take_control");
 }
 
+/// The first state at loop time ≥ `from` whose sample no resume blend touches: none since the
+/// first state seen and no overrun for RESUME_S (+ 50 ms) before it. The guard blends the
+/// mapped position over RESUME_S at the first pose and after a loop that woke later than the
+/// device's timeout, so x_sat is K_S times the handle only outside those (a CI run caught
+/// x_sat 1.1 mm off after a late wake).
+async fn settled_state(socket: &mut Socket, from: f64) -> Value {
+    let overruns = |s: &Value| s["loop"]["overruns"].as_u64().unwrap();
+    let wait = async {
+        let mut s = next_of(socket, "state").await;
+        let mut quiet_since = (overruns(&s), s["t"].as_f64().unwrap());
+        loop {
+            let t = s["t"].as_f64().unwrap();
+            if overruns(&s) != quiet_since.0 {
+                quiet_since = (overruns(&s), t);
+            }
+            if t >= from && t - quiet_since.1 > RESUME_S + 0.05 {
+                return s;
+            }
+            s = next_of(socket, "state").await;
+        }
+    };
+    tokio::time::timeout(Duration::from_secs(60), wait)
+        .await
+        .expect("a settled state within 60 s")
+}
+
 /// Moving the device's target moves the foot: 3 cm forwards in Ω is K_S·3 cm in B.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_target_moves_the_foot() {
@@ -280,7 +306,7 @@ async fn a_target_moves_the_foot() {
     let foot = |s: &Value| s["feet"][0][0].as_f64().unwrap() - base(s);
     let commanded = |s: &Value| s["devices"][0]["foot_target"][0].as_f64().unwrap() - base(s);
     let handle = |s: &Value| s["devices"][0]["pos"][0].as_f64().unwrap();
-    let before = next_of(&mut socket, "state").await;
+    let before = settled_state(&mut socket, 0.0).await;
     send(
         &mut socket,
         json!({"type": "target", "device": 0, "pos": [0.03, 0.0, 0.0]}),
@@ -288,31 +314,19 @@ async fn a_target_moves_the_foot() {
     .await;
     // A second of loop time for the handle to follow the hand and the foot the handle, counted
     // in the samples' loop time, not in states (60 a second of wall time: a loaded loop falls
-    // behind while they repeat its last sample). And a sample with no blend under way: a loop
-    // that woke late by more than the device's timeout blends the mapped position over RESUME_S
-    // (Guard), which a CI run caught as x_sat 1.1 mm off K_S times the handle.
-    let overruns = |s: &Value| s["loop"]["overruns"].as_u64().unwrap();
-    let settle = async {
-        let mut after = next_of(&mut socket, "state").await;
-        while after["devices"][0]["target"][0] != 0.03 {
-            after = next_of(&mut socket, "state").await;
-        }
-        let set = after["t"].as_f64().unwrap();
-        let mut quiet_since = (overruns(&after), set);
+    // behind while they repeat its last sample).
+    let taken = async {
         loop {
-            after = next_of(&mut socket, "state").await;
-            let t = after["t"].as_f64().unwrap();
-            if overruns(&after) != quiet_since.0 {
-                quiet_since = (overruns(&after), t);
-            }
-            if t >= set + 1.0 && t - quiet_since.1 > RESUME_S + 0.05 {
-                return after;
+            let s = next_of(&mut socket, "state").await;
+            if s["devices"][0]["target"][0] == 0.03 {
+                return s["t"].as_f64().unwrap();
             }
         }
     };
-    let after = tokio::time::timeout(Duration::from_secs(60), settle)
+    let set = tokio::time::timeout(Duration::from_secs(10), taken)
         .await
-        .expect("the target taken, a second of loop time and a quiet stretch within 60 s");
+        .expect("the target taken within 10 s");
+    let after = settled_state(&mut socket, set + 1.0).await;
     // The handle moved towards the target (the foot's force holds it off the pointer a little:
     // that is the feedback), the commanded foot position K_S times as far (DESIGN §3: x_in =
     // K_S x_do + x_0, unsaturated here), and the foot itself forwards with it. The foot stands
