@@ -3,18 +3,13 @@
 
 use std::process::Command;
 
-#[test]
-fn bench_prints_a_real_time_factor_per_robot() {
+use serde_json::Value;
+
+/// Runs `telerun bench ARGS`, which must succeed and print JSON.
+fn bench(args: &[&str]) -> Value {
     let out = Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args([
-            "bench",
-            "--sections",
-            "sim",
-            "--seconds",
-            "0.2",
-            "--repeats",
-            "1",
-        ])
+        .arg("bench")
+        .args(args)
         .output()
         .expect("telerun starts");
     assert!(
@@ -22,7 +17,12 @@ fn bench_prints_a_real_time_factor_per_robot() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+#[test]
+fn bench_prints_a_real_time_factor_per_robot() {
+    let report = bench(&["--sections", "sim", "--seconds", "0.2", "--repeats", "1"]);
     let sim = report["sim"].as_array().expect("a sim section");
     let robots: Vec<&str> = sim.iter().map(|f| f["robot"].as_str().unwrap()).collect();
     assert_eq!(robots, ["hopper", "biped"]);
@@ -35,24 +35,14 @@ fn bench_prints_a_real_time_factor_per_robot() {
 
 #[test]
 fn bench_reports_loop_jitter_and_round_trips() {
-    let out = Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args([
-            "bench",
-            "--sections",
-            "loop,round-trip",
-            "--loop-seconds",
-            "0.3",
-            "--round-trip-seconds",
-            "0.5",
-        ])
-        .output()
-        .expect("telerun starts");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    let report = bench(&[
+        "--sections",
+        "loop,round-trip",
+        "--loop-seconds",
+        "0.3",
+        "--round-trip-seconds",
+        "0.5",
+    ]);
     let rates: Vec<f64> = report["loop"]
         .as_array()
         .unwrap()
@@ -92,16 +82,7 @@ fn bench_reports_loop_jitter_and_round_trips() {
 /// the demonstrated gait Θ0.
 #[test]
 fn bench_times_a_study_per_sampler() {
-    let out = Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args(["bench", "--sections", "optimize", "--repeats", "1"])
-        .output()
-        .expect("telerun starts");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    let report = bench(&["--sections", "optimize", "--repeats", "1"]);
     let figures = report["optimize"].as_array().unwrap();
     let samplers: Vec<&str> = figures
         .iter()

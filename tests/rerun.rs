@@ -7,6 +7,23 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// `telerun run` on the sim clock for `seconds` with `--rerun TARGET` (and `--json`).
+fn sim_run(seconds: &str, target: &str, json: bool) -> Output {
+    let mut args = vec![
+        "run",
+        "--clock",
+        "sim",
+        "--seconds",
+        seconds,
+        "--rerun",
+        target,
+    ];
+    if json {
+        args.push("--json");
+    }
+    telerun(&args)
+}
+
 fn telerun(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_telerun"))
         .args(args)
@@ -97,27 +114,10 @@ fn run_saves_a_live_stream_to_a_file() {
     let dir = temp("save");
     let rrd = dir.join("live.rrd");
     let target = format!("save={}", rrd.display());
-    assert_ok(&telerun(&[
-        "run",
-        "--clock",
-        "sim",
-        "--seconds",
-        "1",
-        "--rerun",
-        &target,
-        "--json",
-    ]));
+    assert_ok(&sim_run("1", &target, true));
     assert_ok(&rerun(&["rrd", "verify"], &rrd));
     // The same path again is refused: run never overwrites.
-    let again = telerun(&[
-        "run",
-        "--clock",
-        "sim",
-        "--seconds",
-        "1",
-        "--rerun",
-        &target,
-    ]);
+    let again = sim_run("1", &target, false);
     assert!(!again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("live.rrd"));
 }
@@ -125,30 +125,14 @@ fn run_saves_a_live_stream_to_a_file() {
 /// A bad `--rerun` names the accepted forms; a bad address names itself.
 #[test]
 fn bad_rerun_targets_are_refused_by_name() {
-    let out = telerun(&[
-        "run",
-        "--clock",
-        "sim",
-        "--seconds",
-        "1",
-        "--rerun",
-        "bogus",
-    ]);
+    let out = sim_run("1", "bogus", false);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains("bogus") && stderr.contains("connect[=ADDR]"),
         "{stderr}"
     );
-    let out = telerun(&[
-        "run",
-        "--clock",
-        "sim",
-        "--seconds",
-        "1",
-        "--rerun",
-        "connect=not a host",
-    ]);
+    let out = sim_run("1", "connect=not a host", false);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("not a host"));
 }
@@ -164,15 +148,7 @@ fn connect_without_a_viewer_is_refused_at_once() {
         .port();
     let target = format!("connect=127.0.0.1:{port}");
     let started = std::time::Instant::now();
-    let out = telerun(&[
-        "run",
-        "--clock",
-        "sim",
-        "--seconds",
-        "1",
-        "--rerun",
-        &target,
-    ]);
+    let out = sim_run("1", &target, false);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("no rerun viewer listens"), "{stderr}");
@@ -214,16 +190,7 @@ fn connect_streams_to_a_running_viewer() {
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
     let target = format!("connect=127.0.0.1:{port}");
-    let out = telerun(&[
-        "run",
-        "--clock",
-        "sim",
-        "--seconds",
-        "2",
-        "--rerun",
-        &target,
-        "--json",
-    ]);
+    let out = sim_run("2", &target, true);
     let _ = viewer.kill();
     let _ = viewer.wait();
     assert_ok(&out);

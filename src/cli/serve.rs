@@ -706,12 +706,7 @@ impl HubState {
             }
             ClientMessage::Replay { trajectory, theta } => {
                 self.may_act(client)?;
-                let (name, path) = self.chosen(
-                    "trajectories",
-                    "json",
-                    trajectory,
-                    "no trajectory yet: fit a recording first",
-                )?;
+                let (name, path) = self.chosen_trajectory(trajectory)?;
                 let theta: Vec<String> = theta.iter().map(|(k, v)| format!("{k}={v}")).collect();
                 self.spawn_job(client, "replay", move || {
                     let report = replay::execute(&replay::Args {
@@ -724,12 +719,7 @@ impl HubState {
             }
             ClientMessage::Optimize { trajectory, trials } => {
                 self.may_act(client)?;
-                let (name, path) = self.chosen(
-                    "trajectories",
-                    "json",
-                    trajectory,
-                    "no trajectory yet: fit a recording first",
-                )?;
+                let (name, path) = self.chosen_trajectory(trajectory)?;
                 let stem = stem(&name);
                 let studies = self.args.dir.join("studies");
                 std::fs::create_dir_all(&studies)
@@ -793,6 +783,16 @@ impl HubState {
         };
         let path = within(&dir, &name, ext)?;
         Ok((name, path))
+    }
+
+    /// The trajectory named, or the newest one.
+    fn chosen_trajectory(&self, name: Option<String>) -> anyhow::Result<(String, PathBuf)> {
+        self.chosen(
+            "trajectories",
+            "json",
+            name,
+            "no trajectory yet: fit a recording first",
+        )
     }
 
     fn spawn_job(

@@ -259,8 +259,8 @@ pub fn run(
         }
         // Tell in order; a round cut short by `stop` keeps its finished trials.
         for trial in round.into_iter().flatten() {
-            let cost = trial.cost.filter(|_| trial.state == State::Complete);
-            sampler.tell(&to_array(&trial.theta), cost);
+            // A cost exactly when complete (Trial::scored, read_trials).
+            sampler.tell(&to_array(&trial.theta), trial.cost);
             if trial.number >= finished.len() {
                 on_trial(&trial)?;
             }
