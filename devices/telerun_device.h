@@ -44,7 +44,7 @@ typedef struct telerun_RobotCommand {
     uint32_t joints;                 /* valid targets */
 } telerun_RobotCommand;
 
-/* robot -> telerun, 480 bytes: the state after the step answering command seq. */
+/* robot -> telerun, 504 bytes: the state after the step answering command seq. */
 typedef struct telerun_RobotState {
     uint64_t seq;
     double t;
@@ -55,7 +55,8 @@ typedef struct telerun_RobotState {
     double q_u[TELERUN_MAX_JOINTS];
     double qd_u[TELERUN_MAX_JOINTS];
     double tau_j[TELERUN_MAX_JOINTS];
-    double base[6];        /* x, z, vx, vz, gamma, gamma_rate (world) */
+    double energy;         /* eq. 3.11 since the robot started, J: integral of tau_j qd_a */
+    double base[8];        /* x, z, vx, vz, ax, az, gamma, gamma_rate (world) */
     double foot[2][8];     /* contact, fx, fz, x_B, z_B, x_W, z_W, clearance */
     double com[4];         /* x_W, z_W, x_B, z_B */
     uint64_t status;       /* 0 ok, 1 diverged */

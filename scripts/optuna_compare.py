@@ -1,5 +1,6 @@
 """Optuna's TPE driving `telerun replay`: the reference `telerun optimize` is compared with
-at equal trials (thesis 3.4.3: Optuna, TPE, 5 random start-up trials).
+at equal trials, set up as the thesis's study (appendix C): `TPESampler(multivariate=True,
+n_startup_trials=5)`, the period T sampled uniformly (ω = 2π/T), CoT_v0.
 
 Usage:
     python -m venv /tmp/optuna && /tmp/optuna/bin/pip install -r scripts/optuna-requirements.txt
@@ -7,12 +8,13 @@ Usage:
         [--telerun target/release/telerun] [--transient 5] [--periods 20]
 
 Each trial plays one episode with `telerun replay TRAJ --theta …` and scores it with the
-replay's `cot_v0` (eq. 3.10), within the trajectory's bounds. Prints one JSON object: the
-best cost and Θ, and every trial's cost.
+replay's `cot_v0` (eq. 3.10), within the trajectory's bounds (ω's as bounds of T). Prints one
+JSON object: the best cost and Θ, and every trial's cost.
 """
 
 import argparse
 import json
+import math
 import subprocess
 import time
 
@@ -34,7 +36,13 @@ def main() -> None:
         bounds = json.load(f)["bounds"]
 
     def objective(trial: optuna.Trial) -> float:
-        theta = {p: trial.suggest_float(p, bounds[p][0], bounds[p][1]) for p in PARAMETERS}
+        theta = {}
+        for p in PARAMETERS:
+            if p == "omega":
+                low, high = bounds["omega"]
+                theta[p] = 2.0 * math.pi / trial.suggest_float("T", 2.0 * math.pi / high, 2.0 * math.pi / low)
+            else:
+                theta[p] = trial.suggest_float(p, bounds[p][0], bounds[p][1])
         out = subprocess.run(
             [
                 args.telerun, "replay", args.trajectory,
@@ -50,13 +58,13 @@ def main() -> None:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(
         direction="minimize",
-        sampler=optuna.samplers.TPESampler(n_startup_trials=5, seed=args.seed),
+        sampler=optuna.samplers.TPESampler(n_startup_trials=5, multivariate=True, seed=args.seed),
     )
     started = time.monotonic()
     study.optimize(objective, n_trials=args.trials, catch=(RuntimeError,))
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     print(json.dumps({
-        "sampler": "optuna TPESampler",
+        "sampler": "optuna TPESampler(multivariate=True)",
         "optuna": optuna.__version__,
         "trials": len(study.trials),
         "complete": len(done),

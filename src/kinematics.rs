@@ -1,14 +1,14 @@
 //! Planar two-link leg kinematics: forward kinematics, the analytic inverse (SOLVE), the
 //! link-side foot Jacobian J_F and the coupled ↔ serial transformation of eq. 3.1.
 //!
-//! Conventions (DESIGN §2): positions are in the base frame B, x forward, z up, metres. A
+//! Conventions: positions are in the base frame B, x forward, z up, metres. A
 //! link's *absolute* angle is measured from the base's downward axis (−z_B), positive towards
 //! +x_B. The hopper's joint coordinates are coupled: both are absolute angles (eq. 3.1), so
 //! in this module "coupled" and "absolute" are the same pair `q = (q_1, q_2)`. Serial
 //! coordinates are `q̆ = (q_1, q_2 − q_1)`, hip and knee as on an ordinary serial leg.
 //!
-//! The thesis's appendix A works in a frame rotated by π/2; [`appendix`] converts at that
-//! boundary.
+//! The thesis's x axis points against the direction of travel, ours along it; [`thesis`]
+//! converts at that boundary.
 
 use std::f64::consts::PI;
 
@@ -22,7 +22,8 @@ pub type Mat2 = Matrix2<f64>;
 
 /// The side of the hip–foot line the knee lies on, seen along the direction of travel.
 ///
-/// Appendix A calls these configuration 1 (front) and 2 (back) in its own frame.
+/// Appendix A calls these configuration 2 (front) and 1 (back) in its own frame (see
+/// [`thesis`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Knee {
@@ -168,33 +169,39 @@ pub fn wrap_angle(a: f64) -> f64 {
     }
 }
 
-/// The frame of the thesis's appendix A and our B frame, converted at that boundary.
+/// The thesis's convention and ours, converted at that boundary.
 ///
-/// Appendix A writes the forward kinematics as `x = l1 cos q1 + l2 cos q2`,
-/// `z = l1 sin q1 + l2 sin q2` with x along the leg's downward axis and z forward, and then
-/// adds π/2 to both angles ("rotate for initial position"). So, with B as in DESIGN §2:
-/// `x_A = −z_B`, `z_A = x_B`, and `q_A = q + π/2` for each absolute link angle. Its
-/// configuration 1 is [`Knee::Front`], configuration 2 [`Knee::Back`].
-pub mod appendix {
-    use super::{wrap_angle, Vec2, PI};
+/// Appendix A's `x2joint` solves `x = l1 sin q1 + l2 sin q2`, `z = −l1 cos q1 − l2 cos q2`
+/// (its `cos`/`sin` form with the "+π/2, rotate for initial position" folded in): angles from
+/// the downward axis towards +x, like ours, and standing near zero (appendix B's means are
+/// (0.39, −0.14) rad). But the thesis draws the hopper with its knee on the right (figure 3.1,
+/// configuration 1, q1 > q2) travelling leftwards (figure 3.13), so its x points against the
+/// direction of travel, while ours points along it. Hence, for the hopper:
+///
+/// - positions: x_thesis = −x_B, z_thesis = z_B;
+/// - every absolute link (or motor) angle, and so every offset d of eq. 3.8: q_thesis = −q;
+///   a joint's Fourier series (eq. 3.7, appendix B) is negated, coefficient by coefficient;
+/// - gains A, ω (or T) and φ are the same in both;
+/// - configuration 1 is [`Knee::Back`], configuration 2 [`Knee::Front`].
+pub mod thesis {
+    use super::{Knee, Vec2};
 
-    /// A position in B expressed in the appendix frame.
-    pub fn position_from_base(x: Vec2) -> Vec2 {
-        Vec2::new(-x[1], x[0])
+    /// A position in the thesis's frame expressed in B (and back: the map is its own inverse).
+    pub fn position(x: Vec2) -> Vec2 {
+        Vec2::new(-x[0], x[1])
     }
 
-    /// A position in the appendix frame expressed in B.
-    pub fn position_to_base(x_a: Vec2) -> Vec2 {
-        Vec2::new(x_a[1], -x_a[0])
+    /// Link angles (or offsets) in the thesis's convention expressed in ours (and back).
+    pub fn angles(q: Vec2) -> Vec2 {
+        -q
     }
 
-    /// Absolute link angles of the appendix (after its +π/2) as ours, wrapped to (−π, π].
-    pub fn angles_to_base(q_a: Vec2) -> Vec2 {
-        q_a.map(|a| wrap_angle(a - PI / 2.0))
-    }
-
-    /// Our absolute link angles as the appendix's (its +π/2 applied), wrapped to (−π, π].
-    pub fn angles_from_base(q: Vec2) -> Vec2 {
-        q.map(|a| wrap_angle(a + PI / 2.0))
+    /// The knee side of appendix A's `configuration` (1 or 2).
+    pub fn knee(configuration: u8) -> Option<Knee> {
+        match configuration {
+            1 => Some(Knee::Back),
+            2 => Some(Knee::Front),
+            _ => None,
+        }
     }
 }

@@ -1,5 +1,4 @@
-//! The mapping chain from a device position to joint targets (DESIGN §3, thesis 3.3.1, 4.2,
-//! appendix A):
+//! The mapping chain from a device position to joint targets (thesis 3.3.1, 4.2, appendix A):
 //!
 //! ```text
 //! x_do ──K_S·x + x_0──► x_in ──SAT──► x_sat ──SOLVE──► q_sat ──overdrive / ankle──► q_da
@@ -82,20 +81,44 @@ impl Workspace {
     }
 }
 
-/// Eq. 3.4 as DESIGN §3 reads it: the radial excess drives the motors past the saturated
-/// pose along the direction that lengthens (r_o > 0) or shortens (r_o < 0) the leg.
+/// Eq. 3.4, the overdrive: the radial excess r_o drives the motors past the saturated pose,
+/// closing the commanded knee, so that the springs load while the foot is on the ground.
+///
+/// How we read it: eq. 3.4 as printed, q_da = diag(−k_o r_o, k_o r_o) q_sat, lost its identity
+/// term, and its factor k_o r_o multiplies an angle, so it is a fraction ("saturated to 0.5").
+/// Applied to the joint angles themselves it would turn the leg rather than lengthen it
+/// (for a symmetric pose it only rotates it), so we apply it to the knee: with
+/// κ = |q_2 − q_1| / 2 the knee's half-angle in coupled coordinates (the straight leg at
+/// κ = 0), the command closes κ by the fraction s = clamp(k_o r_o, 0, limit):
+///
+/// q_da = q_sat + δ e,  δ = min(s κ_sat, max(0, κ_sat − margin)),
+///
+/// e the unit direction that moves the two absolute link angles towards each other
+/// ([`Overdrive::extension`]). So eq. 3.4's 0.5 means "at most half of the knee's half-angle
+/// closes"; the knee margin keeps the command on q_sat's knee side whatever the limit, and the
+/// commanded leg is never shorter than the saturated one. Inside r_min (r_o < 0) there is no
+/// overdrive: folding past r_min would only bring the knee towards the base.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Overdrive {
-    /// k_o, rad/m.
+    /// k_o, 1/m: the fraction of the knee's half-angle closed per metre of radial excess.
     pub gain: f64,
-    /// The clamp on |δ|, rad (thesis: 0.5).
+    /// The saturation of k_o r_o, in [0, 1) (thesis: 0.5).
     pub limit: f64,
+    /// The smallest half-knee angle a command keeps, rad.
+    pub knee_margin: f64,
 }
 
 impl Overdrive {
-    /// Eq. 3.4: δ = clamp(k_o · r_o, −limit, limit).
-    pub fn delta(&self, r_o: f64) -> f64 {
-        (self.gain * r_o).clamp(-self.limit, self.limit)
+    /// Eq. 3.4: s = clamp(k_o r_o, 0, limit), the fraction of the knee's half-angle closed.
+    pub fn fraction(&self, r_o: f64) -> f64 {
+        (self.gain * r_o).clamp(0.0, self.limit)
+    }
+
+    /// Eq. 3.4: δ, rad, for the radial excess `r_o` at the saturated angles `q_sat`
+    /// (coupled): the fraction of κ_sat, stopped at the knee margin.
+    pub fn delta(&self, r_o: f64, q_sat: Vec2) -> f64 {
+        let kappa = half_knee(q_sat);
+        (self.fraction(r_o) * kappa).min((kappa - self.knee_margin).max(0.0))
     }
 
     /// The unit direction e in coupled coordinates that extends the leg: the two absolute
@@ -106,6 +129,12 @@ impl Overdrive {
             Knee::Back => Vec2::new(1.0, -1.0),
         }
     }
+}
+
+/// κ = |q_2 − q_1| / 2: the knee's half-angle of absolute (coupled) link angles, rad; zero for
+/// the straight leg.
+pub fn half_knee(q: Vec2) -> f64 {
+    (q[1] - q[0]).abs() / 2.0
 }
 
 /// How the solved angles become joint targets: the robot's joint coordinates.
@@ -212,7 +241,7 @@ impl LegMapping {
         let foot = self.leg.foot(q_abs);
         let (q_sat, delta, q_da, ankle) = match self.joints {
             Joints::CoupledMotor(overdrive) => {
-                let delta = overdrive.delta(r_o);
+                let delta = overdrive.delta(r_o, q_abs);
                 let q_da = q_abs + Overdrive::extension(self.knee) * delta;
                 (q_abs, delta, q_da, None)
             }

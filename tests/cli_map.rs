@@ -45,19 +45,20 @@ fn one_position_prints_the_whole_chain() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v = &lines(&out)[0];
-    // By hand: x_in = (0, −0.27), SAT to r_max = 0.235, r_o = 0.035 m, δ = 5 × 0.035 = 0.175.
+    // By hand: x_in = (0, −0.27), SAT to r_max = 0.235, r_o = 0.035 m; k_o r_o = 25 × 0.035
+    // saturates at 0.5, so δ is half the knee's half-angle θ = acos(0.1175 / 0.12).
     assert_eq!(pair(&v["x_in"]), [0.0, -0.27]);
     let x_sat = pair(&v["x_sat"]);
     assert!((x_sat[1] + 0.235).abs() < 1e-12 && x_sat[0] == 0.0);
     assert_eq!(v["saturated"], true);
     assert!((v["r_o"].as_f64().unwrap() - 0.035).abs() < 1e-12);
-    assert!((v["delta"].as_f64().unwrap() - 0.175).abs() < 1e-12);
-    // q_sat for r = 0.235: links at ∓acos(0.1175 / 0.12).
+    // q_sat for r = 0.235: links at ∓θ.
     let theta = (0.1175_f64 / 0.12).acos();
+    assert!((v["delta"].as_f64().unwrap() - theta / 2.0).abs() < 1e-12);
     let q_sat = pair(&v["q_sat"]);
     assert!((q_sat[0] + theta).abs() < 1e-12 && (q_sat[1] - theta).abs() < 1e-12);
     let q_da = pair(&v["q_da"]);
-    assert!((q_da[0] - (0.175 - theta)).abs() < 1e-12);
+    assert!((q_da[0] + theta / 2.0).abs() < 1e-12 && (q_da[1] - theta / 2.0).abs() < 1e-12);
     let foot = pair(&v["foot"]);
     assert!(foot[0].abs() < 1e-12 && (foot[1] + 0.235).abs() < 1e-12);
     assert_eq!(v["joints"], serde_json::json!(["q_da_1", "q_da_2"]));

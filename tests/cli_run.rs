@@ -173,3 +173,38 @@ fn a_recorded_device_track_replays_as_the_operator() {
     std::fs::remove_file(&csv).ok();
     std::fs::remove_file(csv.with_extension("json")).ok();
 }
+
+/// `--seconds` is loop time on every clock: on the device clock with a device that never
+/// sends a pose (no bridge at all), each tick waits for the omega.3 model's 3 ms timeout, and a
+/// 2 s run still ends after 2 s of loop time. Counting ticks instead (4 kHz × 2 s = 8000, as
+/// before this was fixed) would have run for 26 s.
+#[test]
+fn seconds_are_loop_time_on_a_silent_device_clock() {
+    let device = format!("shm:silent-{}", std::process::id());
+    let out = telerun(&[
+        "run",
+        "--device",
+        &device,
+        "--clock",
+        "device",
+        "--seconds",
+        "2",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let stats = &summary["stats"];
+    let loop_seconds = stats["loop_seconds"].as_f64().unwrap();
+    assert!((1.9..2.0).contains(&loop_seconds), "{summary}");
+    let ticks = stats["ticks"].as_u64().unwrap();
+    // One tick per period + timeout (0.25 ms + 3 ms): about 600, never 8000.
+    assert!((300..1000).contains(&ticks), "{ticks} ticks: {summary}");
+    assert!(
+        summary["stale_samples"].as_u64().unwrap() + 2 >= ticks,
+        "{summary}"
+    );
+}

@@ -40,7 +40,7 @@ fn hopper_file_carries_table_3_1() {
     assert_eq!(h.actuators.static_friction_nm, 0.1);
     assert_eq!(h.actuators.viscous_friction_nm_s_per_rad, 0.05);
     assert_eq!(h.mapping.x0_m, [0.0, -0.22]);
-    assert_eq!(h.overdrive.limit_rad, 0.5);
+    assert_eq!(h.overdrive.limit, 0.5);
     assert_eq!(h.leg.knee, Knee::Back);
     // DESIGN §5: the boom adds 0.547 / 1.36² ≈ 0.296 kg of inertia to the base.
     assert!((h.boom.effective_mass_kg() - 0.295_740).abs() < 1e-6);
@@ -80,7 +80,8 @@ fn every_assumption_the_issue_names_is_marked() {
         "body.base_mass_kg",
         "body.thigh_mass_kg",
         "body.shank_mass_kg",
-        "overdrive.gain_rad_per_m",
+        "overdrive.gain_per_m",
+        "overdrive.knee_margin_rad",
         "feedback.k_f",
         "feedback.k_p_n_per_m",
         "feedback.k_d_n_s_per_m",

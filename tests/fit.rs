@@ -292,8 +292,23 @@ fn bad_input_is_refused_with_the_reason() {
         fit(&t[..10], [("a", &wave[..10]), ("b", &wave[..10])], None, 4),
         Err(FitError::TooShort(10))
     ));
-    assert!(matches!(
-        fit(&t, [("a", &wave), ("b", &wave)], Some((3.0, 9.0)), 4),
-        Err(FitError::BadWindow { .. })
-    ));
+    // A window with no samples is refused: past the end (the recording is 0–4.999 s), or empty.
+    for window in [(6.0, 9.0), (3.0, 2.0)] {
+        assert!(matches!(
+            fit(&t, [("a", &wave), ("b", &wave)], Some(window), 4),
+            Err(FitError::BadWindow { .. })
+        ));
+    }
+}
+
+/// A window that reaches past an end of the recording is clipped to it (the case:
+/// `--to 33` on a recording that ends at 32.999 s): the same fit as the window that ends there.
+#[test]
+fn a_window_past_the_end_is_clipped_to_the_recording() {
+    let t: Vec<f64> = (0..5000).map(|i| i as f64 * 1e-3).collect();
+    let wave: Vec<f64> = t.iter().map(|x| (2.0 * PI * 2.0 * x).sin()).collect();
+    let clipped = fit(&t, [("a", &wave), ("b", &wave)], Some((-1.0, 9.0)), 4).unwrap();
+    let exact = fit(&t, [("a", &wave), ("b", &wave)], Some((0.0, 4.999)), 4).unwrap();
+    assert_eq!(clipped, exact);
+    assert!((clipped.omega0 - 2.0 * PI * 2.0).abs() < 1e-6);
 }

@@ -1,12 +1,12 @@
-//! Two-link kinematics: FK ∘ IK, the knee branch, the reach errors, the appendix A frame,
+//! Two-link kinematics: FK ∘ IK, the knee branch, the reach errors, the thesis's convention,
 //! eq. 3.1 and the virtual-work identity of J_F.
 
 use std::f64::consts::PI;
 
 use telerun::config::RobotDescription;
 use telerun::kinematics::{
-    appendix, coupled_to_serial, coupled_to_serial_matrix, coupled_torque_to_serial,
-    serial_to_coupled, serial_torque_to_coupled, wrap_angle, Knee, SolveError, TwoLink, Vec2,
+    coupled_to_serial, coupled_to_serial_matrix, coupled_torque_to_serial, serial_to_coupled,
+    serial_torque_to_coupled, thesis, Knee, SolveError, TwoLink, Vec2,
 };
 
 fn robots() -> Vec<RobotDescription> {
@@ -121,59 +121,50 @@ fn targets_out_of_reach_and_the_singular_points_are_errors() {
     }
 }
 
-/// Appendix A's `x2joint`, transcribed from the thesis as an independent reference: angles in
-/// the appendix frame, configuration 1 or 2.
-fn x2joint(x_a: Vec2, l1: f64, l2: f64, configuration: u8) -> Vec2 {
-    let (x, z) = (x_a[0], x_a[1]);
-    let temp_1 = (-l1 * l1 + 2.0 * l1 * l2 - l2 * l2 + x * x + z * z)
-        * (l1 * l1 + 2.0 * l1 * l2 + l2 * l2 - x * x - z * z);
-    let temp_2 = l1 * l1 + 2.0 * l1 * x - l2 * l2 + x * x + z * z;
-    let temp_3 = -l1 * l1 + l2 * l2 + 2.0 * l2 * x + x * x + z * z;
-    let (q1, q2) = if configuration == 1 {
-        (
-            2.0 * (2.0 * l1 * z + temp_1.sqrt()).atan2(temp_2),
-            2.0 * (2.0 * l2 * z - temp_1.sqrt()).atan2(temp_3),
-        )
-    } else {
-        (
-            2.0 * (2.0 * l1 * z - temp_1.sqrt()).atan2(temp_2),
-            2.0 * (2.0 * l2 * z + temp_1.sqrt()).atan2(temp_3),
-        )
-    };
-    Vec2::new(q1 + PI / 2.0, q2 + PI / 2.0)
+/// Our SOLVE against appendix A's `x2joint` for l1 = l2 = 0.12 m. The expected angles are
+/// the appendix's own code evaluated by hand (its frame, after its +π/2), e.g. for the foot
+/// at (0, −0.22) in configuration 1: temp_1 = (0.0484)(0.0092) = 4.4528e-4, √ = 0.0211017;
+/// temp_2 = 0.0484; q1 = 2 atan2(2·0.12·(−0.22) + 0.0211017, 0.0484) + π/2
+/// = 2 (−0.579829) + 1.570796 = 0.411138; q2 = 2 atan2(−0.0528 − 0.0211017, 0.0484) + π/2
+/// = −0.411138. Ours reaches them only through the documented conversion
+/// (x_thesis = −x, q_thesis = −q, configuration 1 = knee back).
+#[test]
+fn solve_agrees_with_the_appendix_x2joint_by_hand() {
+    let leg = TwoLink { l1: 0.12, l2: 0.12 };
+    // (foot in the thesis's frame, configuration, x2joint's q1, q2)
+    let cases = [
+        ((0.0, -0.22), 1, (0.411138, -0.411138)),
+        ((0.0, -0.22), 2, (-0.411138, 0.411138)),
+        ((0.05, -0.2), 1, (0.782500, -0.292543)),
+        ((0.05, -0.2), 2, (-0.292543, 0.782500)),
+        ((-0.04, -0.21), 1, (0.283623, -0.660066)),
+        ((-0.04, -0.21), 2, (-0.660066, 0.283623)),
+    ];
+    for ((x, z), configuration, (q1, q2)) in cases {
+        let knee = thesis::knee(configuration).unwrap();
+        let ours = leg.solve(thesis::position(Vec2::new(x, z)), knee).unwrap();
+        let theirs = thesis::angles(ours);
+        assert!(
+            (theirs - Vec2::new(q1, q2)).norm() < 2e-6,
+            "({x}, {z}) configuration {configuration}: {theirs:?}"
+        );
+    }
+    assert_eq!(thesis::knee(3), None);
 }
 
+/// Appendix B's mean motor angles (a0 = 0.3905, −0.1428 rad) in our convention stand for the
+/// thesis's hopper as it is drawn: the knee behind the leg (q_2 > q_1 in ours) and the foot
+/// a little behind the hip, against the direction of travel (the mean leg angle is
+/// (−0.3905 + 0.1428) / 2 = −0.124 rad).
 #[test]
-fn solve_agrees_with_the_appendix_x2joint_after_the_frame_change() {
-    let (l1, l2) = (0.12, 0.12);
-    let leg = TwoLink { l1, l2 };
-    for (configuration, knee) in [(1, Knee::Front), (2, Knee::Back)] {
-        // The appendix solves for feet below the hip (its x > 0).
-        for x in workspace_grid(0.10, 0.235).filter(|x| x[1] < -1e-3) {
-            let ours = leg.solve(x, knee).unwrap();
-            let theirs = appendix::angles_to_base(x2joint(
-                appendix::position_from_base(x),
-                l1,
-                l2,
-                configuration,
-            ));
-            for i in 0..2 {
-                let diff = wrap_angle(ours[i] - theirs[i]).abs();
-                assert!(
-                    diff < 1e-9,
-                    "config {configuration} at {x:?}: q{} differs by {diff}",
-                    i + 1
-                );
-            }
-            // And back: our angles in the appendix frame reproduce its own FK there.
-            let q_a = appendix::angles_from_base(ours).map(|a| a - PI / 2.0);
-            let fk_a = Vec2::new(
-                l1 * q_a[0].cos() + l2 * q_a[1].cos(),
-                l1 * q_a[0].sin() + l2 * q_a[1].sin(),
-            );
-            assert!((appendix::position_to_base(fk_a) - x).norm() < 1e-12);
-        }
-    }
+fn appendix_b_means_are_a_back_knee_pose_behind_the_hip() {
+    let q = thesis::angles(Vec2::new(0.3905, -0.1428));
+    assert_eq!(q, Vec2::new(-0.3905, 0.1428));
+    let leg = TwoLink { l1: 0.12, l2: 0.12 };
+    assert!(knee_side(&leg, q) < 0.0, "knee in front");
+    let foot = leg.foot(q);
+    assert!(foot[0] < 0.0 && foot[1] < -0.2, "foot at {foot:?}");
+    assert!(((q[0] + q[1]) / 2.0 + 0.12385).abs() < 1e-5);
 }
 
 #[test]

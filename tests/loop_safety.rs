@@ -91,12 +91,12 @@ fn step(q: &[[f64; 2]], i: usize) -> f64 {
 /// The device sends poses for 1 s, falls silent for 0.5 s, and comes back 4 cm away. With the
 /// omega.3's 3 ms timeout: the force stays on for the 3 ticks after the last pose, then is zero
 /// with enable off; the robot's targets stay exactly as they were; when the poses return, the
-/// targets move over RESUME_S = 0.2 s instead of jumping (the jump would be ≈ 0.17 rad:
-/// k_o × 4 cm of overdrive).
+/// targets move over RESUME_S = 0.2 s instead of jumping (the jump would be ≈ 0.17 rad: the
+/// leg turned to put the foot 4 cm further forward).
 #[test]
 fn a_silent_device_gets_zero_force_and_the_robot_holds_then_resumes_smoothly() {
-    let before = Vector3::new(0.0, 0.0, -0.01);
-    let after = Vector3::new(0.0, 0.0, -0.05);
+    let before = Vector3::new(-0.02, 0.0, -0.01);
+    let after = Vector3::new(0.02, 0.0, -0.01);
     let run = drive(
         2000,
         Box::new(move |i| match i {
@@ -136,8 +136,8 @@ fn a_silent_device_gets_zero_force_and_the_robot_holds_then_resumes_smoothly() {
 /// On time, the same 4 cm move between two ticks is followed at once.
 #[test]
 fn a_late_loop_blends_the_move_it_missed() {
-    let before = Vector3::new(0.0, 0.0, -0.01);
-    let after = Vector3::new(0.0, 0.0, -0.05);
+    let before = Vector3::new(-0.02, 0.0, -0.01);
+    let after = Vector3::new(0.02, 0.0, -0.01);
     let pose = || -> PoseScript { Box::new(move |i| Some(if i < 1000 { before } else { after })) };
     let late = drive(2000, pose(), |i| on_time(if i < 1000 { i } else { i + 6 }));
     assert_eq!(late.stale, 0);

@@ -1,13 +1,13 @@
-//! The mapping chain: SAT's invariants, overdrive (eq. 3.4 as DESIGN §3 reads it), the
+//! The mapping chain: SAT's invariants, overdrive (eq. 3.4, read as `mapping::Overdrive` says), the
 //! biped's ankle rule (eq. 4.1/4.2), and robustness against any input.
 
 use std::f64::consts::PI;
 
 use nalgebra::Vector3;
 use proptest::prelude::*;
-use telerun::config::RobotDescription;
+use telerun::config::{DeviceDescription, RobotDescription};
 use telerun::kinematics::{serial_to_coupled, Knee, Vec2};
-use telerun::mapping::{Joints, LegMapping, MapError, Overdrive, Workspace};
+use telerun::mapping::{half_knee, Joints, LegMapping, MapError, Overdrive, Workspace};
 
 fn hopper() -> LegMapping {
     RobotDescription::load("hopper").unwrap().leg_mapping()
@@ -104,25 +104,71 @@ fn angle_limits_clamp_the_direction_only() {
     assert_eq!(s.r_in, s.r_sat);
 }
 
+/// κ_sat at r_max for the hopper's 0.12 m links: cos κ = (r_max / 2) / l.
+fn half_knee_at_r_max() -> f64 {
+    (0.235f64 / 2.0 / 0.12).acos()
+}
+
 #[test]
-fn overdrive_extends_the_leg_by_hand_computed_delta() {
+fn overdrive_closes_the_knee_by_the_hand_computed_fraction() {
     let m = hopper();
-    // Device 5 cm down: x_in = (0, −0.27), r_o = 0.27 − 0.235 = 0.035 m,
-    // δ = k_o r_o = 5 rad/m × 0.035 m = 0.175 rad.
-    let t = m.map(Vector3::new(0.0, 0.0, -0.05), 0.0).unwrap();
-    assert!(t.saturated);
-    assert!((t.r_o - 0.035).abs() < 1e-12);
-    assert!((t.delta - 0.175).abs() < 1e-12);
+    // Device 1 cm down: x_in = (0, −0.23), inside r_max: no overdrive.
+    let t = m.map(Vector3::new(0.0, 0.0, -0.01), 0.0).unwrap();
+    assert!(!t.saturated);
+    assert_eq!((t.r_o, t.delta), (0.0, 0.0));
+    // Device 3.3 cm down: x_in = (0, −0.253), r_o = 0.253 − 0.235 = 0.018 m,
+    // s = k_o r_o = 25 /m × 0.018 m = 0.45 of κ_sat = acos(0.1175 / 0.12) = 0.20448 rad.
+    let t = m.map(Vector3::new(0.0, 0.0, -0.033), 0.0).unwrap();
+    assert!((t.r_o - 0.018).abs() < 1e-12);
+    let kappa = half_knee_at_r_max();
+    assert!((kappa - 0.204_48).abs() < 1e-5);
+    assert!((t.delta - 0.45 * kappa).abs() < 1e-12, "delta {}", t.delta);
     // The hopper's knee is behind the leg: extending moves q_1 forward and q_2 back.
-    assert!((t.q_da - (t.q_sat + Vec2::new(0.175, -0.175))).norm() < 1e-12);
+    assert!((t.q_da - (t.q_sat + Vec2::new(t.delta, -t.delta))).norm() < 1e-12);
     // The motor targets stand for a longer, not a turned, leg: same direction, larger radius.
     let commanded = m.leg.foot(t.q_da);
     assert!(commanded.norm() > t.foot.norm());
     assert!(commanded[0].abs() < 1e-12, "leg turned: {commanded:?}");
 }
 
+/// The case: 8 cm down on the omega.3 used to command (+0.1205, −0.1205), the knee
+/// folded the other way through the straight leg.
 #[test]
-fn overdrive_extends_for_both_knees_and_retracts_inside_r_min() {
+fn overdrive_never_folds_the_knee_through_the_straight_leg() {
+    let m = hopper();
+    let t = m.map(Vector3::new(0.0, 0.0, -0.08), 0.0).unwrap();
+    assert!((t.q_sat - Vec2::new(-0.2045, 0.2045)).norm() < 1e-4);
+    // s saturates at 0.5: half of κ_sat closes, the knee stays behind.
+    let kappa = half_knee_at_r_max();
+    assert!((t.delta - 0.5 * kappa).abs() < 1e-12);
+    assert!(
+        t.q_da[0] < 0.0 && t.q_da[1] > 0.0,
+        "knee flipped: {:?}",
+        t.q_da
+    );
+    assert!((t.q_da[1] - t.q_da[0]) / 2.0 >= 0.05);
+}
+
+#[test]
+fn the_knee_margin_holds_when_the_limit_would_straighten_the_leg() {
+    let base = hopper();
+    let Joints::CoupledMotor(od) = base.joints else {
+        panic!("the hopper commands its motors")
+    };
+    assert_eq!((od.limit, od.knee_margin), (0.5, 0.05));
+    let od = Overdrive { limit: 0.99, ..od };
+    let m = LegMapping {
+        joints: Joints::CoupledMotor(od),
+        ..base
+    };
+    let t = m.map(Vector3::new(0.0, 0.0, -0.08), 0.0).unwrap();
+    // 0.99 of κ_sat would leave 0.002 rad; the margin stops the knee at 0.05 rad.
+    assert!((t.delta - (half_knee_at_r_max() - 0.05)).abs() < 1e-12);
+    assert!(((t.q_da[1] - t.q_da[0]) / 2.0 - 0.05).abs() < 1e-12);
+}
+
+#[test]
+fn overdrive_extends_for_both_knees_and_not_inside_r_min() {
     let base = hopper();
     for knee in [Knee::Front, Knee::Back] {
         let m = LegMapping { knee, ..base };
@@ -132,11 +178,12 @@ fn overdrive_extends_for_both_knees_and_retracts_inside_r_min() {
             let x_do = x_in - m.x0;
             let t = m.map(Vector3::new(x_do[0], 0.0, x_do[1]), 0.0).unwrap();
             let (r_sat, r_cmd) = (t.foot.norm(), m.leg.foot(t.q_da).norm());
-            assert_eq!(
-                r_cmd > r_sat,
-                longer,
-                "{knee:?}: r_sat {r_sat}, commanded {r_cmd}"
-            );
+            if longer {
+                assert!(r_cmd > r_sat, "{knee:?}: r_sat {r_sat}, commanded {r_cmd}");
+            } else {
+                assert_eq!(t.delta, 0.0, "{knee:?}: overdrive inside r_min");
+                assert_eq!(t.q_da, t.q_sat);
+            }
             let turned = (m.leg.foot(t.q_da).normalize() - ray).norm();
             assert!(
                 turned < 1e-12,
@@ -146,17 +193,56 @@ fn overdrive_extends_for_both_knees_and_retracts_inside_r_min() {
     }
 }
 
+/// Every pose in every device's workspace box (a 25³ grid), both knees, both robots: the
+/// command keeps q_sat's knee side with the margin and is never shorter than the saturated leg.
 #[test]
-fn overdrive_saturates_at_its_limit() {
-    let od = Overdrive {
-        gain: 5.0,
-        limit: 0.5,
+fn overdrive_keeps_the_knee_side_over_every_device_workspace() {
+    let margin: f64 = 0.05;
+    for device in ["omega3", "falcon", "virtual"] {
+        let d = DeviceDescription::load(device).unwrap();
+        for robot in [hopper(), biped()] {
+            for knee in [Knee::Front, Knee::Back] {
+                let m = LegMapping { knee, ..robot };
+                let mut overdriven = 0;
+                for x_do in box_grid(d.workspace_min_m, d.workspace_max_m, 24) {
+                    let t = m.map(x_do, 0.0).unwrap();
+                    // Both in coupled (absolute) angles; the biped's are serial hip and knee.
+                    let (sat, cmd) = match m.joints {
+                        Joints::CoupledMotor(_) => (t.q_sat, t.q_da),
+                        Joints::SerialWithAnkle => {
+                            (serial_to_coupled(t.q_sat), serial_to_coupled(t.q_da))
+                        }
+                    };
+                    let side = |q: Vec2| (q[1] - q[0]).signum();
+                    let what = format!("{device}, {knee:?}, x_do {x_do:?}: {sat:?} -> {cmd:?}");
+                    assert_eq!(side(cmd), side(sat), "knee side changed: {what}");
+                    assert!(
+                        half_knee(cmd) >= margin.min(half_knee(sat)) - 1e-12,
+                        "inside the margin: {what}"
+                    );
+                    let (r_sat, r_cmd) = (m.leg.foot(sat).norm(), m.leg.foot(cmd).norm());
+                    assert!(r_cmd >= r_sat - 1e-12, "leg shortened: {what}");
+                    overdriven += usize::from(t.delta > 0.0);
+                }
+                if matches!(m.joints, Joints::CoupledMotor(_)) {
+                    assert!(
+                        overdriven > 100,
+                        "{device}: only {overdriven} overdriven poses"
+                    );
+                }
+            }
+        }
+    }
+}
+
+fn box_grid(lo: [f64; 3], hi: [f64; 3], steps: u32) -> impl Iterator<Item = Vector3<f64>> {
+    let at = move |axis: usize, i: u32| {
+        lo[axis] + (hi[axis] - lo[axis]) * f64::from(i) / f64::from(steps)
     };
-    assert_eq!(od.delta(0.5), 0.5);
-    assert_eq!(od.delta(-3.0), -0.5);
-    assert!((od.delta(0.02) - 0.1).abs() < 1e-15);
-    let t = hopper().map(Vector3::new(0.0, 0.0, -10.0), 0.0).unwrap();
-    assert_eq!(t.delta, 0.5);
+    (0..=steps).flat_map(move |i| {
+        (0..=steps)
+            .flat_map(move |j| (0..=steps).map(move |k| Vector3::new(at(0, i), at(1, j), at(2, k))))
+    })
 }
 
 #[test]
@@ -239,7 +325,7 @@ proptest! {
                 prop_assert!(all.iter().all(|v| v.is_finite()), "{t:?}");
                 prop_assert!(m.workspace.contains(t.x_sat) || (t.x_sat.norm() - m.workspace.r_max).abs() < 1e-12
                     || (t.x_sat.norm() - m.workspace.r_min).abs() < 1e-12);
-                prop_assert!(t.delta.abs() <= 0.5);
+                prop_assert!((0.0..=0.5).contains(&t.delta));
                 prop_assert!(t.q_da.iter().all(|q| q.abs() < 4.0 * PI));
             }
             Err(e) => prop_assert!(

@@ -25,6 +25,7 @@ fn metrics(cot: f64, v: f64, v0: f64) -> Metrics {
         v0_m_s: v0,
         clearance_m: 0.0,
         hops: 0,
+        ledger: None,
     }
 }
 
@@ -53,7 +54,8 @@ fn settings(trials: usize, sampler: Kind, seed: u64) -> Settings {
         startup: 5,
         sampler,
         seed,
-        bounds: Bounds::default(),
+        bounds: Bounds::table_3_3(),
+        theta0: Trajectory::thesis().theta,
     }
 }
 
@@ -78,48 +80,49 @@ fn within(theta: &Theta, b: &Bounds) -> bool {
 
 /// Every proposed Θ lies within the bounds, for every sampler, over 200 trials (CMA-ES's
 /// σ0 = 0.3 of each range draws outside them often: those are clipped); and TPE and CMA-ES
-/// find a lower cost than random sampling with the same seed and budget.
+/// come closer to the bowl's minimum (0.2) than random sampling with the same seeds and budget,
+/// summed over seeds 0–4 (one seed alone can be lucky for random sampling).
 #[test]
 fn bounds_are_never_left_and_tpe_and_cmaes_beat_random_on_a_bowl() {
     let stop = AtomicBool::new(false);
-    let mut best = Vec::new();
-    for kind in [Kind::Tpe, Kind::Cmaes, Kind::Random] {
-        let s = settings(200, kind, 7);
-        let trials = optimize::run(
-            &s,
-            &[],
-            Player::Parallel {
-                jobs: 2,
-                play: &bowl,
-            },
-            &stop,
-            &mut |_| Ok(()),
-        )
-        .unwrap();
-        assert_eq!(trials.len(), 200);
-        for t in &trials {
-            assert!(
-                within(&t.theta, &s.bounds),
-                "trial {} left the bounds: {:?}",
-                t.number,
-                t.theta
-            );
+    let mut gap = [0.0; 3];
+    for seed in 0..5 {
+        for (k, kind) in [Kind::Tpe, Kind::Cmaes, Kind::Random]
+            .into_iter()
+            .enumerate()
+        {
+            let s = settings(200, kind, seed);
+            let trials = optimize::run(
+                &s,
+                &[],
+                Player::Parallel {
+                    jobs: 2,
+                    play: &bowl,
+                },
+                &stop,
+                &mut |_| Ok(()),
+            )
+            .unwrap();
+            assert_eq!(trials.len(), 200);
+            for t in &trials {
+                assert!(
+                    within(&t.theta, &s.bounds),
+                    "trial {} left the bounds: {:?}",
+                    t.number,
+                    t.theta
+                );
+            }
+            gap[k] += optimize::best(&trials).unwrap().cost.unwrap() - 0.2;
         }
-        best.push(optimize::best(&trials).unwrap().cost.unwrap());
     }
-    assert!(best[0] < best[2], "TPE {} vs random {}", best[0], best[2]);
-    assert!(
-        best[1] < best[2],
-        "CMA-ES {} vs random {}",
-        best[1],
-        best[2]
-    );
+    assert!(gap[0] < gap[2], "TPE {} vs random {}", gap[0], gap[2]);
+    assert!(gap[1] < gap[2], "CMA-ES {} vs random {}", gap[1], gap[2]);
 }
 
 /// CMA-ES through failing episodes (the bowl fails wherever A2 < 0.9, right at its minimum, so
 /// that the search keeps meeting failures): each failure is told as the worst value, so the generations stay aligned with the
 /// crate's draws (misaligned, a generation would be drawn twice and Θ repeat), and the search
-/// still improves on its start-up trials.
+/// still improves on its first generation.
 #[test]
 fn cmaes_goes_on_through_failed_trials() {
     let failing = |theta: &Theta| {
@@ -155,10 +158,10 @@ fn cmaes_goes_on_through_failed_trials() {
     }
     let best = |t: &[Trial]| optimize::best(t).unwrap().cost.unwrap();
     assert!(
-        best(&trials) < best(&trials[..5]),
-        "CMA-ES {} vs its start-up {}",
+        best(&trials) < best(&trials[..POPULATION]),
+        "CMA-ES {} vs its first generation {}",
         best(&trials),
-        best(&trials[..5])
+        best(&trials[..POPULATION])
     );
 }
 
@@ -170,8 +173,7 @@ fn hopper_episode(name: &str) -> (Trajectory, impl Fn(&Theta) -> Outcome + Sync)
     let episode = Episode {
         transient: 1,
         periods: 3,
-        mass_kg: hopper.body.mass_kg,
-        v0: 0.35,
+        ..Episode::thesis(hopper.body.mass_kg, 0.35)
     };
     let traj = trajectory.clone();
     let play = move |theta: &Theta| -> Outcome {
@@ -225,7 +227,8 @@ fn temp(name: &str) -> PathBuf {
 }
 
 /// The same seed gives the same study, trial for trial, on 1 and on 2 threads, on the
-/// simulated hopper: TPE, and CMA-ES over its start-up and into its second generation.
+/// simulated hopper: TPE over its start-up and into its proposals, CMA-ES into its second
+/// generation.
 #[test]
 fn the_same_seed_gives_the_same_study_with_one_and_two_jobs() {
     let (_, play) = hopper_episode("jobs");
@@ -249,7 +252,7 @@ fn the_same_seed_gives_the_same_study_with_one_and_two_jobs() {
 }
 
 /// A study stopped mid-round and resumed from its CSV ends with the same trials as one run
-/// through: TPE stopped after 6 of 10 trials; CMA-ES after 11 of 16, in its first generation,
+/// through: TPE stopped after 6 of 10 trials; CMA-ES after 11 of 16, in its second generation,
 /// and resumed into its second.
 #[test]
 fn an_interrupted_and_resumed_study_ends_like_one_run_through() {

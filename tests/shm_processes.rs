@@ -140,6 +140,43 @@ fn an_external_robot_process_gives_the_in_process_result() {
     assert_eq!(external["stats"]["robot_timeouts"], 0);
 }
 
+/// An episode is measured on the robot's own clock: two replays in a row against one
+/// `telerun robot-sim` (the second starts on a robot that has already run 12 s and stands
+/// somewhere else) give the in-process replay's v and CoT within 2 %.
+#[test]
+fn replays_on_an_external_robot_that_has_run_measure_like_in_process() {
+    let _one_at_a_time = serial();
+    let robot = name("replayed");
+    let server = spawn(&["robot-sim", "--robot", "hopper", "--name", &robot]);
+    server.wait_for(false, "ready");
+    let replay = |backend: &str| {
+        let peer = spawn(&["replay", "thesis", "--robot-backend", backend]);
+        let (ok, json) = peer.finish();
+        assert!(ok, "telerun replay --robot-backend {backend} failed");
+        json
+    };
+    let backend = format!("shm:{robot}");
+    let first = replay(&backend);
+    let second = replay(&backend);
+    let internal = replay("sim");
+    let mut server = server;
+    server.kill();
+    let v = internal["v_m_s"].as_f64().unwrap();
+    let cot = internal["cot"].as_f64().unwrap();
+    assert!(v > 0.1, "the thesis's gait hops forwards: {internal}");
+    for external in [&first, &second] {
+        for (key, expected) in [("v_m_s", v), ("cot", cot)] {
+            let got = external[key].as_f64().unwrap();
+            assert!(
+                (got - expected).abs() < 0.02 * expected.abs(),
+                "{key}: {got} on the external robot, {expected} in process"
+            );
+        }
+        let time = external["time_s"].as_f64().unwrap();
+        assert!((time - internal["time_s"].as_f64().unwrap()).abs() < 1e-9);
+    }
+}
+
 /// A device bridge killed mid-run: the loop counts stale samples (and sends no force) while it
 /// is gone, and picks the restarted bridge up again.
 #[test]

@@ -3,13 +3,15 @@
 use std::f64::consts::PI;
 
 use rapier2d_f64::prelude::{Pose, RigidBodyBuilder, Vector};
+use telerun::config::robot::RobotKind;
 use telerun::config::robot::{BipedDescription, HopperDescription};
 use telerun::config::RobotDescription;
+use telerun::device::operator::{Operator as _, Script};
 use telerun::kinematics::{Knee, TwoLink, Vec2};
 use telerun::robot::sim::actuator::{Motor, MotorParams};
 use telerun::robot::sim::world::{Inertia, PlanarWorld, GRAVITY};
 use telerun::robot::sim::{exercise, BipedSim, HopperSim, HopperStart};
-use telerun::robot::{Robot, RobotCommand, RobotError, RobotState};
+use telerun::robot::{Robot, RobotCommand, RobotError, RobotState, Side};
 
 fn hopper() -> HopperDescription {
     match RobotDescription::load("hopper").unwrap() {
@@ -56,7 +58,7 @@ fn hop(q0: [f64; 2], swing: f64) -> impl FnMut(f64) -> Option<RobotCommand> {
 #[test]
 fn single_elastic_joint_oscillates_at_sqrt_k_over_i() {
     let dt = 1.0 / 2000.0;
-    let mut world = PlanarWorld::new(dt, 0.8);
+    let mut world = PlanarWorld::new(dt);
     world.physics.gravity = Vector::ZERO;
     let top = Vector::new(0.0, 1.0);
     let fixed = world
@@ -82,7 +84,7 @@ fn single_elastic_joint_oscillates_at_sqrt_k_over_i() {
     let (mut last, mut crossings, mut late_peak) = (0.1, Vec::new(), 0.0_f64);
     for i in 0..20_000 {
         let ((_, q_u), (_, qd_u)) = (world.pose(link), world.velocity(link));
-        world.reset_torques(&[link]);
+        world.reset_forces(&[link]);
         world.physics.bodies[link].add_torque(spring.spring_torque(&held, q_u, qd_u), false);
         world.step();
         let (_, q) = world.pose(link);
@@ -147,6 +149,10 @@ fn standing_hopper_settles_and_carries_its_weight() {
 /// fall. Initially it is all potential: the hip at z = 0.22 + 0.01 (foot radius) + 0.05 m,
 /// the thigh's midpoint 0.06 cos 0.411 = 0.055 m below it, the shank's 0.165 m, so
 /// Σ m_i g z_i = 9.81 × (0.85 × 0.28 + 0.09 × 0.225 + 0.047 × 0.115) = 2.587 J.
+fn stored(sim: &HopperSim) -> f64 {
+    sim.ledger().expect("the simulator keeps a ledger").stored()
+}
+
 #[test]
 fn dropped_hopper_never_gains_energy() {
     let mut d = hopper();
@@ -156,21 +162,20 @@ fn dropped_hopper_never_gains_energy() {
     d.actuators.motor_inertia_kg_m2 = [1e9, 1e9];
     d.contact.friction = 0.0;
     let start = HopperStart {
-        foot: Vec2::new(0.0, -0.22),
         height: 0.05,
-        x: 0.0,
+        ..HopperStart::standing(Vec2::new(0.0, -0.22))
     };
     let mut sim = HopperSim::with_start(&d, start).unwrap();
     sim.command(&RobotCommand {
         q_d: [0.0; 6],
         enabled: false,
     });
-    let e0 = sim.energy().total();
+    let e0 = stored(&sim);
     assert!((e0 - 2.587).abs() < 1e-3, "initial energy {e0} J");
     let mut worst = f64::MIN;
     for _ in 0..5000 {
         sim.step().unwrap();
-        worst = worst.max(sim.energy().total());
+        worst = worst.max(stored(&sim));
     }
     assert!(worst <= 1.01 * e0, "energy rose to {worst} J from {e0} J");
 }
@@ -367,4 +372,48 @@ fn hopper_with_free_pitch_tips_over() {
     }
     let t = tipped_at.unwrap_or_else(|| panic!("γ stayed at {} rad", sim.state().base.gamma));
     assert!(t > 0.2, "tipped within {t} s: a kick, not a fall");
+}
+
+/// The energy ledger closes: over 10 s of hopping (the hopper) and of walking (the biped,
+/// its feet on the device preset's stepping path, after 2 s to settle onto its springs), the
+/// motors' work equals the change of everything stored plus every loss to within 1 % of the
+/// work: nothing is created or lost that the ledger does not name.
+#[test]
+fn the_energy_ledger_closes_for_the_hopper_and_the_biped() {
+    let d = hopper();
+    let mut sim = HopperSim::new(&d);
+    let q0 = [sim.state().q_a[0], sim.state().q_a[1]];
+    let start = sim.ledger().unwrap();
+    run(&mut sim, 10.0, hop(q0, 0.15));
+    let hopper = sim.ledger().unwrap().since(&start);
+    let bd = biped();
+    let mapping = bd.leg_mapping();
+    let mut sim = BipedSim::new(&bd);
+    run(&mut sim, 2.0, |_| None);
+    let start = sim.ledger().unwrap();
+    let mut feet = Side::BOTH.map(|side| Script::preset(RobotKind::Biped, side));
+    let states = run(&mut sim, 10.0, |t| {
+        let mut q = [0.0; 6];
+        for (side, script) in feet.iter_mut().enumerate() {
+            let targets = mapping.map(script.target(t), 0.0).unwrap();
+            q[3 * side..3 * side + 3].copy_from_slice(&[
+                targets.q_da[0],
+                targets.q_da[1],
+                targets.ankle.unwrap(),
+            ]);
+        }
+        Some(RobotCommand::targets(&q))
+    });
+    let walked = states.last().unwrap().base.position[0];
+    assert!(walked > 1.0, "the biped walked {walked} m");
+    let biped = sim.ledger().unwrap().since(&start);
+    for (name, l) in [("hopper", hopper), ("biped", biped)] {
+        assert!(l.motor_work > 0.0, "{name}: {l:?}");
+        assert!(
+            l.residual().abs() < 0.01 * l.motor_work,
+            "{name}: residual {} J of {} J motor work: {l:?}",
+            l.residual(),
+            l.motor_work
+        );
+    }
 }

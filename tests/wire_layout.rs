@@ -26,7 +26,7 @@ int main(void) {
     F(telerun_RobotState, seq) F(telerun_RobotState, t) F(telerun_RobotState, joints)
     F(telerun_RobotState, feet) F(telerun_RobotState, q_a) F(telerun_RobotState, qd_a)
     F(telerun_RobotState, q_u) F(telerun_RobotState, qd_u) F(telerun_RobotState, tau_j)
-    F(telerun_RobotState, base) F(telerun_RobotState, foot) F(telerun_RobotState, com)
+    F(telerun_RobotState, energy) F(telerun_RobotState, base) F(telerun_RobotState, foot) F(telerun_RobotState, com)
     F(telerun_RobotState, status)
     return 0;
 }
@@ -134,6 +134,10 @@ fn the_c_header_matches_the_rust_payloads() {
             offset_of!(RobotStateMsg, tau_j)
         ),
         format!(
+            "telerun_RobotState.energy {}",
+            offset_of!(RobotStateMsg, energy)
+        ),
+        format!(
             "telerun_RobotState.base {}",
             offset_of!(RobotStateMsg, base)
         ),
@@ -156,7 +160,7 @@ fn the_c_header_matches_the_rust_payloads() {
             size_of::<RobotCommandMsg>(),
             size_of::<RobotStateMsg>()
         ],
-        [72, 56, 64, 480]
+        [72, 56, 64, 504]
     );
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -5,9 +5,10 @@
 use std::path::PathBuf;
 
 use telerun::config::RobotDescription;
+use telerun::fit::periods::index_range;
 use telerun::record::csv::Columns;
 use telerun::record::rerun_stream::RerunTarget;
-use telerun::replay::{cost_of_transport, motor_energy};
+use telerun::replay::cost_of_transport;
 
 use super::{fit, record, replay};
 
@@ -55,19 +56,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         live => live.clone(),
     };
     let replayed = replay::execute(&replay::Args::simulated(fitted.out.clone(), replay_rerun))?;
-    // The demonstration's own v and CoT over the fit window, from the recording.
-    let names = ["t", "base_x", "tau_j_1", "tau_j_2", "qd_a_1", "qd_a_2"];
-    let c = Columns::read(&recorded.path, &names)?.columns;
-    let from = c[0].partition_point(|t| *t < fitted.fit.window.0);
-    let w = |i: usize| &c[i][from..];
-    let (t, x) = (w(0), w(1));
-    let distance = x[x.len() - 1] - x[0];
-    let v_demo = distance / (t[t.len() - 1] - t[0]);
+    // The demonstration's own v and CoT over the fit window, from the recording (the robot's
+    // eq. 3.11 energy counter).
+    let c = Columns::read(&recorded.path, &["t", "base_x", "energy"])?.columns;
+    let rows = index_range(&c[0], fitted.fit.window.0, fitted.fit.window.1);
+    let (from, to) = (rows.start, rows.end - 1);
+    let (t, x, e) = (&c[0], &c[1], &c[2]);
+    let distance = x[to] - x[from];
+    let v_demo = distance / (t[to] - t[from]);
     let mass = match RobotDescription::load("hopper")? {
         RobotDescription::Hopper(d) => d.body.mass_kg,
         RobotDescription::Biped(_) => unreachable!("hopper.toml is a hopper"),
     };
-    let cot_demo = cost_of_transport(motor_energy(t, [w(2), w(3)], [w(4), w(5)]), mass, distance);
+    let cot_demo = cost_of_transport(e[to] - e[from], mass, distance);
     let f = &fitted.fit;
     let m = &replayed.metrics;
     println!(

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use telerun::config::RobotDescription;
+use telerun::fit::periods::index_range;
 use telerun::fit::plot::{chart, Band, Line};
 use telerun::fit::{fit, trajectory::Trajectory, Fit};
 use telerun::kinematics::Vec2;
@@ -106,6 +107,13 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Fitted> {
     }
     let [t, q1, q2] = [&read.columns[0], &read.columns[1], &read.columns[2]];
     let window = args.from.zip(args.to);
+    if let (Some((from, to)), Some(first), Some(last)) = (window, t.first(), t.last()) {
+        if from < *first || to > *last {
+            eprintln!(
+                "note: window [{from}, {to}] s reaches past the recording [{first}, {last}] s: clipped to it"
+            );
+        }
+    }
     let f = fit(t, [(first, q1), (second, q2)], window, args.order)
         .with_context(|| format!("fitting {}", args.recording.display()))?;
     let out = args.out.clone().unwrap_or_else(|| {
@@ -123,9 +131,9 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Fitted> {
         .ok()
         .and_then(|c| {
             let (t, x) = (&c.columns[0], &c.columns[1]);
-            let from = t.partition_point(|ti| *ti < f.window.0).min(t.len() - 1);
-            let to = t.len() - 1;
-            (t[to] > t[from]).then(|| (x[to] - x[from]) / (t[to] - t[from]))
+            let rows = index_range(t, f.window.0, f.window.1);
+            let (from, to) = (rows.start, rows.end.checked_sub(1)?);
+            (to > from).then(|| (x[to] - x[from]) / (t[to] - t[from]))
         });
     let trajectory = Trajectory::from_fit(&f, &args.recording.display().to_string(), v0);
     std::fs::write(&out, serde_json::to_string_pretty(&trajectory)? + "\n")

@@ -2,7 +2,7 @@
 //!
 //! In simulation each trial plays its episode on a fresh simulated hopper, on `--jobs` threads;
 //! against an external robot (`--robot-backend shm:NAME`) trials run one after the other on the
-//! robot's own clock, each after a hold of [`HOLD_S`] at the trajectory's first targets. SIGINT
+//! robot's own clock. Every episode starts with the hold of `telerun::replay::HOLD_S`. SIGINT
 //! stops the study after the running episodes and keeps every finished trial; `--resume DIR`
 //! continues it. Before the study, Θ0 (the trajectory's own Θ) is played once as the baseline
 //! the report compares with. Output in `--out`: `study.json`, `study.csv` (see
@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
 use serde_json::json;
-use telerun::config::RobotDescription;
+use telerun::config::Setting;
 use telerun::device::shm;
 use telerun::fit::plot::{bars, chart, Line};
 use telerun::fit::trajectory::{Theta, Trajectory};
@@ -29,16 +29,12 @@ use telerun::optimize::{self, Objective, Outcome, Player, Settings, State, Trial
 use telerun::replay::Episode;
 use telerun::robot::shm::ShmRobot;
 use telerun::robot::sim::HopperSim;
-use telerun::robot::{Robot, RobotCommand};
-
-/// Hold between episodes on an external robot, s.
-pub const HOLD_S: f64 = 2.0;
 
 /// Arguments of `telerun optimize`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The trajectory to optimise (telerun.trajectory/1); its bounds bound the search.
-    /// Not needed with --resume.
+    /// The trajectory to optimise (telerun.trajectory/1, or `thesis`); its bounds bound the
+    /// search. Not needed with --resume.
     pub(crate) trajectory: Option<PathBuf>,
     /// What to minimise.
     #[arg(long, value_enum, default_value = "cot-v0")]
@@ -83,6 +79,10 @@ pub struct Args {
     /// The robot (a hopper description).
     #[arg(long, default_value = "hopper")]
     pub(crate) robot: String,
+    /// Change a key of the robot file for the study, KEY=VALUE (repeatable), e.g.
+    /// `--set contact.stiffness_n_per_m=5000` (recorded in study.json).
+    #[arg(long = "set")]
+    pub(crate) set: Vec<Setting>,
 }
 
 /// Default number of trials (the thesis's study).
@@ -107,6 +107,7 @@ impl Args {
             resume: None,
             force: false,
             robot: "hopper".into(),
+            set: Vec::new(),
         }
     }
 }
@@ -140,18 +141,17 @@ pub(crate) fn execute(
     on_trial: &mut dyn FnMut(&Trial, usize, usize),
 ) -> anyhow::Result<serde_json::Value> {
     let (dir, study, finished) = open(args)?;
-    let trajectory = Trajectory::load(&study.trajectory)?;
-    let RobotDescription::Hopper(hopper) = RobotDescription::load(&args.robot)? else {
-        bail!(
-            "--robot `{}`: optimize plays two-joint trajectories on a hopper",
-            args.robot
-        );
-    };
+    let trajectory = Trajectory::open(&study.trajectory)?;
+    let settings = study
+        .set
+        .iter()
+        .map(|s| s.parse::<Setting>().map_err(anyhow::Error::msg))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let (hopper, _) = super::replay::hopper(&study.robot, &settings)?;
     let episode = Episode {
         transient: study.transient,
         periods: study.periods,
-        mass_kg: hopper.body.mass_kg,
-        v0: study.v0_m_s,
+        ..Episode::thesis(hopper.body.mass_kg, study.v0_m_s)
     };
     let external = match study.robot_backend.split_once(':') {
         None if study.robot_backend == "sim" => None,
@@ -180,7 +180,6 @@ pub(crate) fn execute(
     };
     let mut external_episode = |theta: &Theta| -> Outcome {
         let robot = robot.as_mut().ok_or("no external robot")?;
-        hold(robot, &trajectory, theta).map_err(|e| e.to_string())?;
         episode
             .run(robot, &trajectory, theta, |_, _, _| {})
             .map_err(|e| e.to_string())
@@ -199,6 +198,7 @@ pub(crate) fn execute(
         sampler: study.sampler,
         seed: study.seed,
         bounds: study.bounds,
+        theta0: trajectory.theta,
     };
     // The record is rewritten from what was read (a row cut by a kill goes), then appended to.
     let mut writer = TrialWriter::open(&dir, false)?;
@@ -271,7 +271,7 @@ fn open(args: &Args) -> anyhow::Result<(PathBuf, StudyFile, Vec<Trial>)> {
         .trajectory
         .clone()
         .context("give the trajectory to optimise (or --resume DIR)")?;
-    let trajectory = Trajectory::load(&path)?;
+    let trajectory = Trajectory::open(&path)?;
     let v0 = args
         .v0
         .or(trajectory.source.v0_m_s)
@@ -307,24 +307,13 @@ fn open(args: &Args) -> anyhow::Result<(PathBuf, StudyFile, Vec<Trial>)> {
         v0_m_s: v0,
         bounds: trajectory.bounds,
         robot_backend: args.robot_backend.clone(),
+        robot: args.robot.clone(),
+        set: args.set.iter().map(Setting::to_string).collect(),
     };
+    // The robot and its changed keys are checked before anything is written.
+    super::replay::hopper(&study.robot, &args.set)?;
     study.save(&dir)?;
     Ok((dir, study, Vec::new()))
-}
-
-/// Holds the trajectory's first targets for [`HOLD_S`] (between episodes on a real robot).
-fn hold(
-    robot: &mut dyn Robot,
-    trajectory: &Trajectory,
-    theta: &Theta,
-) -> Result<(), telerun::robot::RobotError> {
-    let q = trajectory.eval(0.0, theta);
-    let ticks = (HOLD_S / robot.period()).round() as u64;
-    for _ in 0..ticks {
-        robot.command(&RobotCommand::targets(&q));
-        robot.step()?;
-    }
-    Ok(())
 }
 
 /// A progress bar on a terminal, plain lines otherwise.

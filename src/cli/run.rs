@@ -356,7 +356,6 @@ fn build(plan: Plan, node: Option<&Node<ipc::Service>>) -> anyhow::Result<Loop> 
         RobotDescription::Biped(_) => RobotCommand::targets(&robot_box.state().q_u),
     };
     let teleop = Teleop::new(robot, &models, start)?;
-    let max_ticks = args.seconds.map(|s| (s * rate).round() as u64);
     Ok(Loop {
         teleop,
         devices,
@@ -365,7 +364,7 @@ fn build(plan: Plan, node: Option<&Node<ipc::Service>>) -> anyhow::Result<Loop> 
         queue: Some(queue),
         stop,
         live,
-        max_ticks,
+        duration: args.seconds,
     })
 }
 

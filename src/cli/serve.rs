@@ -146,26 +146,14 @@ struct JobDone {
 /// Live v and CoT over the last [`LIVE_WINDOW_S`].
 #[derive(Default)]
 struct LiveMetrics {
-    energy: f64,
-    last_t: Option<f64>,
-    /// (t, base x, energy so far).
+    /// (t, base x, the robot's eq. 3.11 energy).
     window: VecDeque<(f64, f64, f64)>,
 }
 
 impl LiveMetrics {
-    /// Eq. 3.11's integrand, summed over every joint.
-    fn add(&mut self, s: &Sample) {
-        let r = &s.robot;
-        if let Some(last) = self.last_t {
-            let power: f64 = (0..r.joints).map(|j| r.tau_j[j] * r.qd_a[j]).sum();
-            self.energy += power * (s.t - last);
-        }
-        self.last_t = Some(s.t);
-    }
-
     fn mark(&mut self, s: &Sample) {
         self.window
-            .push_back((s.t, s.robot.base.position[0], self.energy));
+            .push_back((s.t, s.robot.base.position[0], s.robot.energy));
         while self
             .window
             .front()
@@ -350,7 +338,6 @@ impl HubState {
 
     fn drain(&mut self, queue: &SampleQueue) {
         while let Some(sample) = queue.pop() {
-            self.metrics.add(&sample);
             let mut failed = None;
             if let Some(out) = self.live_out.as_mut() {
                 if let Err(e) = out.write(&sample) {

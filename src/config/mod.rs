@@ -61,6 +61,44 @@ pub enum LoadError {
     },
 }
 
+/// One key of a description changed for one run (`--set KEY=VALUE`): `foot.stiffness_n_per_m=2000`.
+/// The value is TOML (`0.5`, `[1.0, 2.0]`, `true`, `"back"`); a bare word is a string.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Setting {
+    /// The dotted key.
+    pub key: String,
+    /// Its new value.
+    pub value: toml::Value,
+}
+
+impl std::str::FromStr for Setting {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (key, value) = s
+            .split_once('=')
+            .ok_or_else(|| format!("`{s}`: expected KEY=VALUE"))?;
+        let (key, value) = (key.trim(), value.trim());
+        if key.is_empty() {
+            return Err(format!("`{s}`: the key is empty"));
+        }
+        let value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        Ok(Self {
+            key: key.to_string(),
+            value,
+        })
+    }
+}
+
+impl std::fmt::Display for Setting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}={}", self.key, self.value)
+    }
+}
+
 /// A description file's text and where it came from.
 #[derive(Debug, Clone)]
 pub struct Source {
@@ -68,6 +106,52 @@ pub struct Source {
     pub name: String,
     /// The file's contents.
     pub text: String,
+}
+
+impl Source {
+    /// This source with `settings` applied: each key must exist in the file and keep its type
+    /// (an integer may stand for a float); the validation that follows checks the value.
+    pub fn with(&self, settings: &[Setting]) -> Result<Source, LoadError> {
+        if settings.is_empty() {
+            return Ok(self.clone());
+        }
+        let mut table: toml::Table = parse(self)?;
+        let invalid = |key: &str, reason: String| LoadError::Invalid {
+            source_name: self.name.clone(),
+            key: key.to_string(),
+            reason,
+        };
+        for setting in settings {
+            let slot = lookup_mut(&mut table, &setting.key).ok_or_else(|| {
+                invalid(&setting.key, "--set: not a key of this file".to_string())
+            })?;
+            let value = match (&*slot, &setting.value) {
+                (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(*i as f64),
+                (old, new) if std::mem::discriminant(old) == std::mem::discriminant(new) => {
+                    new.clone()
+                }
+                (old, new) => {
+                    return Err(invalid(
+                        &setting.key,
+                        format!(
+                            "--set: `{new}` is a {}, the file has a {}",
+                            new.type_str(),
+                            old.type_str()
+                        ),
+                    ))
+                }
+            };
+            *slot = value;
+        }
+        let names: Vec<String> = settings.iter().map(Setting::to_string).collect();
+        Ok(Source {
+            name: format!("{} with {}", self.name, names.join(", ")),
+            text: toml::to_string(&table).map_err(|e| LoadError::Parse {
+                source_name: self.name.clone(),
+                message: e.to_string(),
+            })?,
+        })
+    }
 }
 
 /// Finds a description by path or by name (see the module docs).
@@ -192,6 +276,16 @@ impl<'a> Checker<'a> {
         }
         Ok(())
     }
+}
+
+/// The value at a dotted key of a TOML table, to change it.
+fn lookup_mut<'t>(table: &'t mut toml::Table, key: &str) -> Option<&'t mut toml::Value> {
+    let mut parts = key.split('.');
+    let mut value = table.get_mut(parts.next()?)?;
+    for part in parts {
+        value = value.as_table_mut()?.get_mut(part)?;
+    }
+    Some(value)
 }
 
 /// The value at a dotted key (`leg.thigh_length_m`) of a TOML table.

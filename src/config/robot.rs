@@ -9,10 +9,11 @@ use std::f64::consts::PI;
 
 use serde::Deserialize;
 
-use super::{locate, parse, Checker, LoadError, Source};
+use super::{locate, parse, Checker, LoadError, Setting, Source};
 use crate::feedback::{BipedFeedback, HopperFeedback, JacobianDamping, LateralLock};
 use crate::kinematics::{Knee, TwoLink, Vec2};
 use crate::mapping::{Joints, LegMapping, Overdrive, Workspace};
+use crate::robot::sim::contact::Compliance;
 
 /// The format tag every robot file carries.
 pub const FORMAT: &str = "telerun.robot/1";
@@ -78,14 +79,16 @@ pub struct MappingSection {
     pub x0_m: [f64; 2],
 }
 
-/// `[overdrive]`: eq. 3.4 (hopper only).
+/// `[overdrive]`: eq. 3.4 (hopper only; see [`Overdrive`] for how it is read).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OverdriveSection {
-    /// k_o, rad/m.
-    pub gain_rad_per_m: f64,
-    /// The clamp on |δ|, rad.
-    pub limit_rad: f64,
+    /// k_o, 1/m: the fraction of the knee's half-angle closed per metre past r_max.
+    pub gain_per_m: f64,
+    /// The saturation of k_o r_o, in [0, 1) (thesis 3.3.1: 0.5).
+    pub limit: f64,
+    /// The smallest half-knee angle a command keeps, rad: the margin to the straight leg.
+    pub knee_margin_rad: f64,
 }
 
 /// `[simulation]`: how the simulated robot is integrated (not a property of the robot).
@@ -106,12 +109,28 @@ pub struct LateralLockSection {
     pub damping_n_s_per_m: f64,
 }
 
-/// `[contact]`: foot–ground contact.
+/// `[contact]`: foot–ground contact: each foot point is a compliant pad (normal and
+/// tangential spring and damper, Coulomb friction; see `robot::sim::contact`).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContactSection {
     /// Coulomb friction coefficient μ between foot and ground.
     pub friction: f64,
+    /// k, the pad's stiffness per contact point, N/m.
+    pub stiffness_n_per_m: f64,
+    /// c, the pad's damping per contact point, N s/m.
+    pub damping_n_s_per_m: f64,
+}
+
+impl ContactSection {
+    /// The pads' compliance.
+    pub fn compliance(&self) -> Compliance {
+        Compliance {
+            stiffness: self.stiffness_n_per_m,
+            damping: self.damping_n_s_per_m,
+            friction: self.friction,
+        }
+    }
 }
 
 /// `[body]` of the hopper: masses and the base.
@@ -346,6 +365,11 @@ impl RobotDescription {
         Self::from_source(&locate("robot", "robots", BUILTIN, name_or_path)?)
     }
 
+    /// The source of a robot by name or path with `settings` applied (see [`Source::with`]).
+    pub fn source(name_or_path: &str, settings: &[Setting]) -> Result<Source, LoadError> {
+        locate("robot", "robots", BUILTIN, name_or_path)?.with(settings)
+    }
+
     /// Parses and validates a robot description.
     pub fn from_source(source: &Source) -> Result<Self, LoadError> {
         let header: Header = parse(source)?;
@@ -476,8 +500,9 @@ impl HopperDescription {
     /// The leg's mapping: coupled motor targets with overdrive.
     pub fn leg_mapping(&self) -> LegMapping {
         let overdrive = Overdrive {
-            gain: self.overdrive.gain_rad_per_m,
-            limit: self.overdrive.limit_rad,
+            gain: self.overdrive.gain_per_m,
+            limit: self.overdrive.limit,
+            knee_margin: self.overdrive.knee_margin_rad,
         };
         leg_mapping(
             &self.leg,
@@ -556,8 +581,19 @@ impl HopperDescription {
             "actuators.viscous_friction_nm_s_per_rad",
             a.viscous_friction_nm_s_per_rad,
         )?;
-        c.non_negative("overdrive.gain_rad_per_m", self.overdrive.gain_rad_per_m)?;
-        c.positive("overdrive.limit_rad", self.overdrive.limit_rad)?;
+        let o = &self.overdrive;
+        c.non_negative("overdrive.gain_per_m", o.gain_per_m)?;
+        c.require(
+            o.limit.is_finite() && (0.0..1.0).contains(&o.limit),
+            "overdrive.limit",
+            || {
+                format!(
+                    "{} must lie in [0, 1): the fraction of the knee closed",
+                    o.limit
+                )
+            },
+        )?;
+        c.positive("overdrive.knee_margin_rad", o.knee_margin_rad)?;
         let f = &self.feedback;
         c.all_non_negative("feedback.k_f", &f.k_f)?;
         c.all_non_negative("feedback.k_p_n_per_m", &f.k_p_n_per_m)?;
@@ -729,6 +765,8 @@ impl Common<'_> {
         c.non_negative("lateral_lock.stiffness_n_per_m", lock.stiffness_n_per_m)?;
         c.non_negative("lateral_lock.damping_n_s_per_m", lock.damping_n_s_per_m)?;
         c.non_negative("contact.friction", contact.friction)?;
+        c.positive("contact.stiffness_n_per_m", contact.stiffness_n_per_m)?;
+        c.non_negative("contact.damping_n_s_per_m", contact.damping_n_s_per_m)?;
         substep_rate(
             c,
             "simulation.physics_rate_hz",

@@ -1,5 +1,7 @@
 //! The shared-memory protocol (iceoryx2 publish-subscribe and events) between telerun and the
-//! processes beside it: device bridges and external robots. Version 1.
+//! processes beside it: device bridges and external robots. Version 2 (version 1's
+//! `RobotState` had no base acceleration and no energy; its size differs, so a version-1 peer
+//! is refused when it connects).
 //!
 //! Every payload is `#[repr(C)]`, native endianness, no padding holes, with an iceoryx2 type
 //! name so that a C or Python peer can match it (`devices/README.md` has the C header and a
@@ -31,14 +33,16 @@
 //!
 //! ```text
 //! RobotCommandMsg (64 bytes)  u64 seq | f64 q_d[6] | u32 enabled | u32 joints
-//! RobotStateMsg  (480 bytes)  u64 seq (the command it answers) | f64 t | u32 joints | u32 feet |
-//!                             f64 q_a[6] | qd_a[6] | q_u[6] | qd_u[6] | tau_j[6] |
-//!                             f64 base[6] (x, z, vx, vz, gamma, gamma_rate) |
+//! RobotStateMsg  (504 bytes)  u64 seq (the command it answers) | f64 t | u32 joints | u32 feet |
+//!                             f64 q_a[6] | qd_a[6] | q_u[6] | qd_u[6] | tau_j[6] | f64 energy |
+//!                             f64 base[8] (x, z, vx, vz, ax, az, gamma, gamma_rate) |
 //!                             f64 foot[2][8] (contact, fx, fz, x_B, z_B, x_W, z_W, clearance) |
 //!                             f64 com[4] (x_W, z_W, x_B, z_B) | u64 status (0 ok, 1 diverged)
 //! ```
 //!
-//! The robot steps once per command and answers with the state after the step.
+//! The robot steps once per command and answers with the state after the step. `energy` is
+//! eq. 3.11's integral since the robot started (see `RobotState::energy`): a bridge integrates
+//! it at its servo rate.
 
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -121,8 +125,10 @@ pub struct RobotStateMsg {
     pub qd_u: [f64; MAX_JOINTS],
     /// τ_j, N m.
     pub tau_j: [f64; MAX_JOINTS],
-    /// x, z, vx, vz, γ, γ̇ of the base in W.
-    pub base: [f64; 6],
+    /// E of eq. 3.11 since the robot started, J.
+    pub energy: f64,
+    /// x, z, vx, vz, ax, az, γ, γ̇ of the base in W.
+    pub base: [f64; 8],
     /// Per foot: contact (0/1), f_x, f_z, x and z in B, x and z in W, clearance.
     pub foot: [[f64; 8]; 2],
     /// CoM x, z in W, then in B.
@@ -164,6 +170,7 @@ impl RobotStateMsg {
             q_u: s.q_u,
             qd_u: s.qd_u,
             tau_j: s.tau_j,
+            energy: s.energy,
             base: s.base.to_array(),
             foot: s.foot.map(|f| f.to_array()),
             com: [s.com[0], s.com[1], s.com_in_base[0], s.com_in_base[1]],
@@ -181,6 +188,7 @@ impl RobotStateMsg {
             q_u: self.q_u,
             qd_u: self.qd_u,
             tau_j: self.tau_j,
+            energy: self.energy,
             base: BaseState::from_array(self.base),
             feet: (self.feet as usize).min(2),
             foot: self.foot.map(FootState::from_array),

@@ -65,8 +65,8 @@ pub enum FitError {
         /// The period, s.
         period_s: f64,
     },
-    /// The window asked for lies outside the recording or is empty.
-    #[error("window [{from}, {to}] s is empty or outside the recording [{start}, {end}] s")]
+    /// The window asked for holds no samples: empty, or wholly outside the recording.
+    #[error("window [{from}, {to}] s holds no samples of the recording [{start}, {end}] s")]
     BadWindow {
         /// Asked start, s.
         from: f64,
@@ -141,8 +141,8 @@ pub fn validate(t: &[f64], channels: &[(&str, &[f64])]) -> Result<(), FitError> 
     Ok(())
 }
 
-/// The four steps on two channels; `window` as given, or found automatically; `order` of
-/// the Fourier series.
+/// The four steps on two channels; `window` as given (clipped to the recording), or found
+/// automatically; `order` of the Fourier series.
 pub fn fit(
     t: &[f64],
     channels: [(&str, &[f64]); 2],
@@ -158,8 +158,11 @@ pub fn fit(
         sine::dominant(t, channels[1].1, channels[1].0)?.0,
     ]);
     let (from, to) = match window {
+        // A window reaching past an end of the recording is clipped to it; one holding no
+        // samples is an error.
         Some((from, to)) => {
-            if !(from < to && from >= start && to <= end) {
+            let (from_c, to_c) = (from.max(start), to.min(end));
+            if !(from < to && from_c < to_c) {
                 return Err(FitError::BadWindow {
                     from,
                     to,
@@ -167,7 +170,7 @@ pub fn fit(
                     end,
                 });
             }
-            (from, to)
+            (from_c, to_c)
         }
         None => periods::steady_window(t, channels[lead].1, 1.0 / rough),
     };

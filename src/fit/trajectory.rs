@@ -57,7 +57,14 @@ pub struct Theta {
     pub phi: f64,
 }
 
-/// Bounds of Θ (table 3.3 by default; ω from the period bounds 0.4–0.6 s).
+/// Bounds of Θ: table 3.3 ([`Bounds::table_3_3`]) for the thesis's own trajectory, table 3.3's
+/// widths about Θ0 for a fitted one ([`Bounds::around`]).
+///
+/// Why about Θ0: table 3.3 bounds φ absolutely, to [0, 0.24] s, which holds the thesis's
+/// φ0 = 0.195 s; a fitted φ0 is the time offset of joint 2 in (−T/2, T/2], and no wrap by whole
+/// periods brings every φ0 into a 0.24 s window of a ~0.5 s period. Likewise T ∈ [0.4, 0.6] s
+/// would not hold a demonstration at 1.5 Hz. Around Θ0 every fitted trajectory's study can
+/// revisit Θ0, and a demonstration at 2 Hz (T0 = 0.5 s) gets table 3.3's T bounds exactly.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 #[allow(non_snake_case)]
@@ -76,9 +83,10 @@ pub struct Bounds {
     pub phi: [f64; 2],
 }
 
-impl Default for Bounds {
-    /// Table 3.3.
-    fn default() -> Self {
+impl Bounds {
+    /// Table 3.3 as printed: A ∈ [0.8, 1.2], d ∈ [−0.1, 0.1] rad, T ∈ [0.4, 0.6] s,
+    /// φ ∈ [0, 0.24] s.
+    pub fn table_3_3() -> Self {
         Self {
             A1: [0.8, 1.2],
             A2: [0.8, 1.2],
@@ -87,6 +95,48 @@ impl Default for Bounds {
             omega: [2.0 * PI / 0.6, 2.0 * PI / 0.4],
             phi: [0.0, 0.24],
         }
+    }
+
+    /// Table 3.3's widths centred on `theta0`: A0 ± 0.2, d0 ± 0.1 rad, T0 ± 0.1 s (at most
+    /// down to T0 / 2) and φ0 ± 0.12 s.
+    pub fn around(theta0: &Theta) -> Self {
+        let period = 2.0 * PI / theta0.omega;
+        let t = [(period - 0.1).max(period / 2.0), period + 0.1];
+        let pm = |centre: f64, half: f64| [centre - half, centre + half];
+        Self {
+            A1: pm(theta0.A1, 0.2),
+            A2: pm(theta0.A2, 0.2),
+            d1: pm(theta0.d1, 0.1),
+            d2: pm(theta0.d2, 0.1),
+            omega: [2.0 * PI / t[1], 2.0 * PI / t[0]],
+            phi: pm(theta0.phi, 0.12),
+        }
+    }
+
+    /// The bounds as (name, [low, high]) in Θ's order.
+    pub fn named(&self) -> [(&'static str, [f64; 2]); 6] {
+        [
+            ("A1", self.A1),
+            ("A2", self.A2),
+            ("d1", self.d1),
+            ("d2", self.d2),
+            ("omega", self.omega),
+            ("phi", self.phi),
+        ]
+    }
+}
+
+impl Theta {
+    /// Θ as (name, value) in its order.
+    pub fn named(&self) -> [(&'static str, f64); 6] {
+        [
+            ("A1", self.A1),
+            ("A2", self.A2),
+            ("d1", self.d1),
+            ("d2", self.d2),
+            ("omega", self.omega),
+            ("phi", self.phi),
+        ]
     }
 }
 
@@ -168,10 +218,25 @@ pub enum TrajectoryError {
         /// What it says it is.
         found: String,
     },
+    /// A value that cannot be played: a bound that is no interval, Θ outside its bounds, a
+    /// series of the wrong shape.
+    #[error("{path}: {key}: {message}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// The key, e.g. `theta.phi` or `bounds.omega`.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
+/// The built-in trajectories, by name (`telerun replay thesis`).
+pub const BUILTIN: &[&str] = &["thesis"];
+
 impl Trajectory {
-    /// The trajectory of a fit, Θ at Θ0; `v0` the demonstration's velocity, if known.
+    /// The trajectory of a fit, Θ at Θ0 within [`Bounds::around`] it; `v0` the
+    /// demonstration's velocity, if known.
     pub fn from_fit(fit: &Fit, recording: &str, v0: Option<f64>) -> Self {
         let joints = fit
             .channels
@@ -183,21 +248,22 @@ impl Trajectory {
                 b: c.series.b.clone(),
             })
             .collect();
+        let theta = Theta {
+            A1: 1.0,
+            A2: 1.0,
+            d1: 0.0,
+            d2: 0.0,
+            omega: fit.omega0,
+            phi: fit.phi0,
+        };
         Self {
             format: FORMAT.into(),
             omega0: fit.omega0,
             phi0: fit.phi0,
             order: fit.channels.first().map_or(0, |c| c.series.a.len()),
             joints,
-            theta: Theta {
-                A1: 1.0,
-                A2: 1.0,
-                d1: 0.0,
-                d2: 0.0,
-                omega: fit.omega0,
-                phi: fit.phi0,
-            },
-            bounds: Bounds::default(),
+            theta,
+            bounds: Bounds::around(&theta),
             fit: Quality {
                 periods: fit.periods,
                 window: [fit.window.0, fit.window.1],
@@ -210,6 +276,70 @@ impl Trajectory {
                 v0_m_s: v0,
             },
         }
+    }
+
+    /// The thesis's own demonstrated gait: appendix B's fourth-order series of q_da,1 and
+    /// q_da,2 (MATLAB's `fourier4`, in our convention: every coefficient negated, see
+    /// [`crate::kinematics::thesis`]) at table 3.4's Θ0 (ω0 = 2π · 2.038 rad/s, φ0 = 0.195 s),
+    /// within table 3.3's bounds, v0 = 0.6268 m/s (table 3.5, Θ0 with the old foot tip).
+    pub fn thesis() -> Self {
+        let joint = |channel: &str, a0: f64, a: [f64; 4], b: [f64; 4]| Joint {
+            channel: channel.into(),
+            a0: -a0,
+            a: a.iter().map(|v| -v).collect(),
+            b: b.iter().map(|v| -v).collect(),
+        };
+        let omega0 = 2.0 * PI * 2.038;
+        let phi0 = 0.195;
+        Self {
+            format: FORMAT.into(),
+            omega0,
+            phi0,
+            order: 4,
+            joints: vec![
+                joint(
+                    "q_da_1",
+                    0.3905,
+                    [-0.1963, -0.07066, -0.03269, -0.01268],
+                    [0.03698, -0.005418, -0.004374, -0.003078],
+                ),
+                joint(
+                    "q_da_2",
+                    -0.1428,
+                    [-0.3334, 0.07895, -0.02601, 0.006339],
+                    [0.0117, -0.03212, 0.01959, -0.007807],
+                ),
+            ],
+            theta: Theta {
+                A1: 1.0,
+                A2: 1.0,
+                d1: 0.0,
+                d2: 0.0,
+                omega: omega0,
+                phi: phi0,
+            },
+            bounds: Bounds::table_3_3(),
+            fit: Quality {
+                periods: 23,
+                window: [0.0, 0.0],
+                rmse_mean: Vec::new(),
+                rmse_raw: Vec::new(),
+            },
+            source: Source {
+                recording: "thesis appendix B".into(),
+                channels: vec!["q_da_1".into(), "q_da_2".into()],
+                v0_m_s: Some(0.6268),
+            },
+        }
+    }
+
+    /// A trajectory file, or a built-in trajectory by name ([`BUILTIN`]) where no such file
+    /// exists.
+    pub fn open(name_or_path: &Path) -> Result<Self, TrajectoryError> {
+        if !name_or_path.exists() && name_or_path.as_os_str() == "thesis" {
+            return Ok(Self::thesis());
+        }
+        Self::load(name_or_path)
     }
 
     /// Reads and checks a trajectory file.
@@ -231,10 +361,76 @@ impl Trajectory {
                 found: found.to_string(),
             });
         }
-        serde_json::from_value(value).map_err(|e| TrajectoryError::Parse {
-            path: name,
-            message: e.to_string(),
-        })
+        let trajectory: Self =
+            serde_json::from_value(value).map_err(|e| TrajectoryError::Parse {
+                path: name.clone(),
+                message: e.to_string(),
+            })?;
+        trajectory
+            .validate()
+            .map_err(|(key, message)| TrajectoryError::Invalid {
+                path: name,
+                key,
+                message,
+            })?;
+        Ok(trajectory)
+    }
+
+    /// The checks a trajectory passes before it is played: two joints with series of the
+    /// file's order, finite values, bounds that are intervals (ω's positive), Θ inside them.
+    /// The error names the key.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        if self.joints.len() != 2 {
+            return Err((
+                "joints".into(),
+                format!(
+                    "{} series; two are played (joint 1, joint 2)",
+                    self.joints.len()
+                ),
+            ));
+        }
+        for (j, joint) in self.joints.iter().enumerate() {
+            let key = format!("joints[{j}]");
+            if joint.a.len() != self.order || joint.b.len() != self.order {
+                return Err((
+                    key,
+                    format!(
+                        "{} and {} coefficients where the order is {}",
+                        joint.a.len(),
+                        joint.b.len(),
+                        self.order
+                    ),
+                ));
+            }
+            let values = std::iter::once(joint.a0).chain(joint.a.iter().chain(&joint.b).copied());
+            if values.clone().any(|v| !v.is_finite()) {
+                return Err((key, "a coefficient is not finite".into()));
+            }
+        }
+        for ((name, [low, high]), (_, value)) in self.bounds.named().iter().zip(self.theta.named())
+        {
+            let positive = *name != "omega" || *low > 0.0;
+            if !(low.is_finite() && high.is_finite() && low < high && positive) {
+                return Err((
+                    format!("bounds.{name}"),
+                    format!(
+                        "[{low}, {high}] is not a finite, non-empty interval{}",
+                        if *name == "omega" {
+                            " of positive frequencies"
+                        } else {
+                            ""
+                        }
+                    ),
+                ));
+            }
+            if !(value.is_finite() && (*low..=*high).contains(&value)) {
+                return Err((
+                    format!("theta.{name}"),
+                    format!("{value} lies outside its bounds [{low}, {high}]"),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Eq. 3.8: both joints' targets at time `t` for `theta`.

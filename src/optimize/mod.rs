@@ -1,8 +1,8 @@
 //! Gait optimisation: a black-box search over Θ = {A1, A2, d1, d2, ω, φ} for the lowest cost
-//! of transport (thesis 2.3.3, 3.4.2, 3.4.3, appendix C; DESIGN §6).
+//! of transport (thesis 2.3.3, 3.4.2, 3.4.3, appendix C).
 //!
-//! A study proposes Θ with a sampler ([`sampler`]: TPE, as the thesis's Optuna study, CMA-ES,
-//! or uniform random), plays each as one episode (n0 transient periods, then n measured, see
+//! A study proposes Θ with a sampler ([`sampler`]: multivariate TPE ([`tpe`]), as the thesis's
+//! Optuna study, CMA-ES, or uniform random; all search the period T uniformly, not ω), plays each as one episode (n0 transient periods, then n measured, see
 //! [`crate::replay`]) and scores it with an [`Objective`]. Trials are proposed in rounds of
 //! [`ROUND`] (fewer where CMA-ES ends its start-up or a generation) from everything finished
 //! before the round, the round's episodes may run in parallel, and results are told to the
@@ -12,9 +12,12 @@
 
 pub mod record;
 pub mod sampler;
+pub mod tpe;
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
+
+use std::f64::consts::TAU;
 
 use serde::{Deserialize, Serialize};
 
@@ -23,8 +26,7 @@ use crate::replay::{cot_v0, Metrics};
 use sampler::Sampler;
 
 /// Trials proposed together (see the module docs); episodes of a round run on up to this
-/// many threads. Rounds of 1, 2 and 4 gave the same best costs in 50-trial studies on the demo's
-/// trajectory (5 seeds): TPE's proposals hardly change with a round's results.
+/// many threads.
 pub const ROUND: usize = 4;
 
 /// The parameters of Θ, in the order of every array here.
@@ -76,6 +78,18 @@ pub fn from_array(x: [f64; 6]) -> Theta {
 /// The bounds as [low, high] per parameter, in [`PARAMETERS`] order.
 pub fn bounds_array(b: &Bounds) -> [[f64; 2]; 6] {
     [b.A1, b.A2, b.d1, b.d2, b.omega, b.phi]
+}
+
+/// The space the samplers search: Θ with the period T = 2π/ω in ω's place (appendix C samples
+/// T uniformly in [0.4, 0.6] s, table 3.3), as [low, high] per parameter.
+pub fn search_bounds(b: &Bounds) -> [[f64; 2]; 6] {
+    let [low, high] = b.omega;
+    [b.A1, b.A2, b.d1, b.d2, [TAU / high, TAU / low], b.phi]
+}
+
+/// Θ of a point of the search space ([`search_bounds`]).
+pub fn from_search(x: [f64; 6]) -> Theta {
+    from_array([x[0], x[1], x[2], x[3], TAU / x[4], x[5]])
 }
 
 /// How a trial ended.
@@ -178,7 +192,7 @@ pub struct Settings {
     pub objective: Objective,
     /// Trials in all.
     pub trials: usize,
-    /// Trials sampled at random before TPE or CMA-ES takes over.
+    /// Trials sampled at random before TPE takes over.
     pub startup: usize,
     /// The sampler.
     pub sampler: sampler::Kind,
@@ -186,6 +200,13 @@ pub struct Settings {
     pub seed: u64,
     /// Θ's bounds.
     pub bounds: Bounds,
+    /// Θ0, where CMA-ES starts.
+    pub theta0: Theta,
+}
+
+/// Θ as a point of the search space ([`search_bounds`]).
+pub fn to_search(t: &Theta) -> [f64; 6] {
+    [t.A1, t.A2, t.d1, t.d2, TAU / t.omega, t.phi]
 }
 
 /// What an episode returns: its metrics, or why it failed.
@@ -215,9 +236,12 @@ pub fn run(
     stop: &AtomicBool,
     on_trial: &mut dyn FnMut(&Trial) -> Result<(), OptimizeError>,
 ) -> Result<Vec<Trial>, OptimizeError> {
-    let bounds = bounds_array(&settings.bounds);
-    for (parameter, [low, high]) in PARAMETERS.iter().zip(bounds) {
-        if !(low.is_finite() && high.is_finite() && low < high) {
+    for (parameter, [low, high]) in PARAMETERS.iter().zip(bounds_array(&settings.bounds)) {
+        if !(low.is_finite()
+            && high.is_finite()
+            && low < high
+            && (parameter != &"omega" || low > 0.0))
+        {
             return Err(OptimizeError::BadBounds {
                 parameter,
                 low,
@@ -225,17 +249,24 @@ pub fn run(
             });
         }
     }
-    let mut sampler = Sampler::new(settings.sampler, settings.startup, bounds, settings.seed);
+    let bounds = search_bounds(&settings.bounds);
+    let mut sampler = Sampler::new(
+        settings.sampler,
+        settings.startup,
+        bounds,
+        to_search(&settings.theta0),
+        settings.seed,
+    );
     let mut trials: Vec<Trial> = Vec::with_capacity(settings.trials);
     let mut first = 0;
     while first < settings.trials && !stop.load(Ordering::Relaxed) {
         let size = ROUND.min(sampler.available(first));
         let numbers = first..(first + size).min(settings.trials);
-        let proposed: Vec<[f64; 6]> = numbers.clone().map(|n| sampler.ask(n)).collect();
+        let proposed: Vec<[f64; 6]> = numbers.clone().map(|_| sampler.ask()).collect();
         let mut round: Vec<Option<Trial>> = Vec::with_capacity(proposed.len());
         for (n, x) in numbers.clone().zip(&proposed) {
             round.push(match finished.get(n) {
-                Some(done) if to_array(&done.theta) == *x => Some(done.clone()),
+                Some(done) if done.theta == from_search(*x) => Some(done.clone()),
                 Some(_) => return Err(OptimizeError::Diverged { number: n }),
                 None => None,
             });
@@ -257,10 +288,11 @@ pub fn run(
         if let Some(hole) = round.iter().position(Option::is_none) {
             round[hole..].iter_mut().for_each(|t| *t = None);
         }
-        // Tell in order; a round cut short by `stop` keeps its finished trials.
-        for trial in round.into_iter().flatten() {
+        // Tell in order, at the points asked; a round cut short by `stop` keeps its finished
+        // trials.
+        for (trial, x) in round.into_iter().flatten().zip(&proposed) {
             // A cost exactly when complete (Trial::scored, read_trials).
-            sampler.tell(&to_array(&trial.theta), trial.cost);
+            sampler.tell(x, trial.cost);
             if trial.number >= finished.len() {
                 on_trial(&trial)?;
             }
@@ -285,7 +317,7 @@ fn play(
     first: usize,
 ) -> Vec<(usize, Trial)> {
     let trial = |i: usize, outcome: Outcome| {
-        let theta = from_array(proposed[i]);
+        let theta = from_search(proposed[i]);
         (i, Trial::scored(first + i, theta, objective, outcome))
     };
     match player {
@@ -295,7 +327,7 @@ fn play(
                 if stop.load(Ordering::Relaxed) {
                     break;
                 }
-                done.push(trial(i, play(&from_array(proposed[i]))));
+                done.push(trial(i, play(&from_search(proposed[i]))));
             }
             done
         }
@@ -308,7 +340,7 @@ fn play(
                     break;
                 }
                 let i = missing[k];
-                let done = trial(i, play(&from_array(proposed[i])));
+                let done = trial(i, play(&from_search(proposed[i])));
                 if let Ok(mut r) = results.lock() {
                     r.push(done);
                 }

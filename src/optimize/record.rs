@@ -78,6 +78,16 @@ pub struct StudyFile {
     pub bounds: Bounds,
     /// Where the episodes ran (`sim` or `shm:NAME`).
     pub robot_backend: String,
+    /// The robot description (studies before it was recorded: the hopper).
+    #[serde(default = "hopper")]
+    pub robot: String,
+    /// Keys of the robot file changed for the study, `KEY=VALUE` (`--set`).
+    #[serde(default)]
+    pub set: Vec<String>,
+}
+
+fn hopper() -> String {
+    "hopper".into()
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> RecordError + '_ {
@@ -251,6 +261,7 @@ pub fn read_trials(dir: &Path, v0: f64) -> Result<Vec<Trial>, RecordError> {
                         .parse()
                         .map_err(|_| bad(i + 2, format!("hops `{}`", cells[16])))?,
                     v0_m_s: v0,
+                    ledger: None,
                 }),
                 error: None,
             },

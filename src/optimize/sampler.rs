@@ -1,17 +1,19 @@
-//! The samplers that propose Θ: TPE (the `tpe` crate, by an Optuna author: one univariate
-//! Parzen-estimator TPE per parameter, as Optuna's default `TPESampler`) or CMA-ES (the `cmaes`
-//! crate) after a number of uniform random start-up trials, or uniform random throughout. Every
-//! draw comes from the seed, in trial order, so a study is a function of its seed.
+//! The samplers that propose Θ: multivariate TPE ([`super::tpe`], the thesis's Optuna study
+//! of appendix C) or CMA-ES (the `cmaes` crate) after a number of uniform random start-up
+//! trials, or uniform random throughout. They search Θ with the period T = 2π/ω in place of
+//! ω, uniform in T as appendix C samples it ([`super::search_bounds`]). Every draw comes from
+//! the seed, in trial order, so a study is a function of its seed.
 //!
-//! The TPE crate's defaults are kept (γ = 0.1, 24 candidates): on the demo's trajectory, 5 seeds
-//! of 50 trials, they gave the lowest best CoT_v0 (mean 0.187) of the settings tried (γ = 0.25:
-//! 0.213, γ = 0.5: 0.233, 64 candidates: 0.207). Over seeds 0–9 it reaches 0.195, CMA-ES 0.175
-//! and Optuna 5.1's TPESampler 0.170 (`scripts/optuna_compare.py`): Optuna's Parzen estimator
-//! (prior weight, bandwidth rule) is not the crate's.
+//! TPE starts once `startup` trials are complete (failed ones do not count, as in Optuna),
+//! and counts the proposals of its round that are not told yet as bad trials (Optuna's
+//! constant liar, on by default in 5.1), so a round of parallel trials spreads out.
 //!
-//! CMA-ES searches Θ normalised to [0, 1] per parameter, starting at the best start-up trial
-//! (the centre if none completed) with σ0 = 0.3 of each range ([`SIGMA0`]), in generations of
-//! [`POPULATION`]. A proposal outside the bounds is played clipped to them and its cost told
+//! CMA-ES searches Θ normalised to [0, 1] per parameter from the first trial on (it has no
+//! random start-up), its mean starting at Θ0, the demonstrated gait (as one gives CMA-ES its
+//! x0), with σ0 = 0.15 of each range ([`SIGMA0`]), in generations of [`POPULATION`]. (It once
+//! started from the best of the random start-up trials; with table 3.3's widths centred on
+//! Θ0 those were all worse than Θ0 on the demo's trajectory, and 45 trials from there never
+//! caught up.) A proposal outside the bounds is played clipped to them and its cost told
 //! for the point the crate drew (the Python `cmaes` library behind Optuna's CmaEsSampler clips
 //! too, after resampling). A failed trial is told as the worst value: CMA-ES uses only the
 //! ranks of the values. The crate evaluates a generation through a callback rather than asking
@@ -23,8 +25,8 @@ use cmaes::{CMAESOptions, DVector};
 use rand::rngs::StdRng;
 use rand::{RngExt as _, SeedableRng as _};
 use serde::{Deserialize, Serialize};
-use tpe::density_estimation::DefaultEstimatorBuilder;
-use tpe::TpeOptimizer;
+
+use super::tpe;
 
 /// Which sampler.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -45,7 +47,10 @@ pub struct Sampler {
     bounds: [[f64; 2]; 6],
     seed: u64,
     rng: StdRng,
-    tpe: Vec<TpeOptimizer<DefaultEstimatorBuilder>>,
+    /// The complete trials told, (point, cost), in trial order.
+    complete: Vec<([f64; 6], f64)>,
+    /// Every point asked, in trial order.
+    asked: Vec<[f64; 6]>,
     cmaes: Cmaes,
     /// Trials told so far (start-up ones included).
     told: usize,
@@ -55,17 +60,15 @@ pub struct Sampler {
 /// a round of one (the crate's default for six parameters is 9).
 pub const POPULATION: usize = 2 * super::ROUND;
 
-/// σ0 in the normalised space. On the demo's trajectory, 50 trials, the mean best CoT_v0 over
-/// seeds 0–9 was 0.175 with 0.3 and 0.190 with 1/6 (Optuna's `CmaEsSampler` default, a sixth
-/// of the range); over seeds 0–4, 0.1: 0.182, 0.25: 0.179, 0.3: 0.165, 0.4: 0.178. Our TPE:
-/// 0.195 (seeds 0–9), Optuna 5.1's TPE 0.170 (`scripts/optuna_compare.py`).
-pub const SIGMA0: f64 = 0.3;
+/// σ0 in the normalised space. On the demo's trajectory, 50 trials from Θ0, the mean best
+/// CoT_v0 over seeds 0–9 was 0.209 with 0.1 and 0.203 with 0.15, every seed better than Θ0's
+/// 0.242; with 0.3 (seeds 0–3) 0.206, but two of the four seeds never got below Θ0.
+pub const SIGMA0: f64 = 0.15;
 
 /// The CMA-ES sampler's record: what it was told and the generation being asked.
-#[derive(Default)]
 struct Cmaes {
-    /// The best start-up trial, normalised, and its cost.
-    best_startup: Option<(f64, [f64; 6])>,
+    /// The mean it starts at, normalised.
+    start: [f64; 6],
     /// The values told for the crate's points, in the order it drew them.
     values: Vec<f64>,
     /// The current generation's points, normalised (possibly outside [0, 1]).
@@ -78,7 +81,7 @@ impl Cmaes {
     /// The points of the generation after the `values.len() / POPULATION` told ones.
     fn next_generation(&self, seed: u64) -> Vec<[f64; 6]> {
         let done = self.values.len() / POPULATION;
-        let mean = self.best_startup.map_or([0.5; 6], |(_, x)| x);
+        let mean = self.start;
         let mut points = Vec::with_capacity(POPULATION);
         let mut evaluated = 0;
         let objective = |x: &DVector<f64>| {
@@ -104,59 +107,65 @@ impl Cmaes {
 }
 
 impl Sampler {
-    /// A sampler over `bounds` (finite, low < high: checked by the caller).
-    pub fn new(kind: Kind, startup: usize, bounds: [[f64; 2]; 6], seed: u64) -> Self {
-        let tpe = bounds
-            .iter()
-            .filter_map(|[low, high]| tpe::range(*low, *high).ok())
-            .map(|range| TpeOptimizer::new(tpe::parzen_estimator(), range))
-            .collect();
+    /// A sampler over `bounds` (finite, low < high: checked by the caller); CMA-ES starts at
+    /// `start` (a point of the bounds: Θ0).
+    pub fn new(
+        kind: Kind,
+        startup: usize,
+        bounds: [[f64; 2]; 6],
+        start: [f64; 6],
+        seed: u64,
+    ) -> Self {
+        let normalised = std::array::from_fn(|p| {
+            let [low, high] = bounds[p];
+            ((start[p] - low) / (high - low)).clamp(0.0, 1.0)
+        });
         Self {
             kind,
             startup,
             bounds,
             seed,
             rng: StdRng::seed_from_u64(seed),
-            tpe,
-            cmaes: Cmaes::default(),
+            complete: Vec::new(),
+            asked: Vec::new(),
+            cmaes: Cmaes {
+                start: normalised,
+                values: Vec::new(),
+                generation: Vec::new(),
+                asked: 0,
+            },
             told: 0,
         }
     }
 
-    /// How many trials from `number` on may be asked before the next tell: for CMA-ES the rest
-    /// of the start-up trials (its mean starts at their best), then the rest of the generation
-    /// (the next one needs the whole of this one told); TPE and random sampling take any number.
+    /// How many trials from `number` on may be asked before the next tell: for TPE the rest of
+    /// the start-up trials (it starts from them), for CMA-ES the rest of the generation (the
+    /// next one needs the whole of this one told); otherwise any number.
     pub fn available(&self, number: usize) -> usize {
         let c = &self.cmaes;
         match self.kind {
-            Kind::Cmaes if number < self.startup => self.startup - number,
+            Kind::Tpe if number < self.startup => self.startup - number,
             Kind::Cmaes if c.asked == c.generation.len() => POPULATION,
             Kind::Cmaes => c.generation.len() - c.asked,
             Kind::Tpe | Kind::Random => usize::MAX,
         }
     }
 
-    /// Θ (as an array) for trial `number`, within the bounds; at most
+    /// The point for the next trial, within the bounds; at most
     /// [`available`](Self::available) before the next tell.
-    pub fn ask(&mut self, number: usize) -> [f64; 6] {
-        if self.kind == Kind::Cmaes && number >= self.startup {
-            return self.ask_cmaes();
-        }
-        let mut x = [0.0; 6];
-        for (p, slot) in x.iter_mut().enumerate() {
-            let [low, high] = self.bounds[p];
-            let uniform = |rng: &mut StdRng| rng.random_range(low..high);
-            *slot = if self.kind != Kind::Tpe || number < self.startup {
-                uniform(&mut self.rng)
-            } else {
-                // The estimator samples inside its range; should it ever fail, fall back to a
-                // uniform draw rather than stop the study.
-                match self.tpe[p].ask(&mut self.rng) {
-                    Ok(v) if (low..=high).contains(&v) => v,
-                    _ => uniform(&mut self.rng),
-                }
-            };
-        }
+    pub fn ask(&mut self) -> [f64; 6] {
+        let x = match self.kind {
+            Kind::Cmaes => self.ask_cmaes(),
+            Kind::Tpe if self.complete.len() >= self.startup && !self.complete.is_empty() => {
+                let pending = &self.asked[self.told..];
+                tpe::propose(&self.complete, pending, self.bounds, &mut self.rng)
+            }
+            _ => {
+                let rng = &mut self.rng;
+                self.bounds.map(|[low, high]| rng.random_range(low..high))
+            }
+        };
+        self.asked.push(x);
         x
     }
 
@@ -174,30 +183,15 @@ impl Sampler {
         })
     }
 
-    /// The outcome of the next trial in order, at `x`: its cost, or `None` if it failed.
+    /// The outcome of the next trial in order, at the point asked for it `x`: its cost, or
+    /// `None` if it failed.
     pub fn tell(&mut self, x: &[f64; 6], cost: Option<f64>) {
-        let startup = self.told < self.startup;
         self.told += 1;
-        match (self.kind, cost) {
-            (Kind::Tpe, Some(cost)) => {
-                for (optimizer, v) in self.tpe.iter_mut().zip(x) {
-                    // In range by construction (ask), and the cost is finite (Trial::scored).
-                    let _ = optimizer.tell(*v, cost);
-                }
-            }
-            (Kind::Cmaes, Some(cost))
-                if startup && self.cmaes.best_startup.is_none_or(|(best, _)| cost < best) =>
-            {
-                let u = std::array::from_fn(|p| {
-                    let [low, high] = self.bounds[p];
-                    (x[p] - low) / (high - low)
-                });
-                self.cmaes.best_startup = Some((cost, u));
-            }
-            (Kind::Cmaes, _) if !startup => {
-                self.cmaes.values.push(cost.unwrap_or(f64::MAX));
-            }
-            _ => {}
+        if let Some(cost) = cost {
+            self.complete.push((*x, cost));
+        }
+        if self.kind == Kind::Cmaes {
+            self.cmaes.values.push(cost.unwrap_or(f64::MAX));
         }
     }
 }

@@ -1,4 +1,4 @@
-//! The recorder: every sample of the loop into a CSV file with a JSON sidecar (DESIGN §6).
+//! The recorder: every sample of the loop into a CSV file with a JSON sidecar.
 //!
 //! Files: `<dir>/<UTC time>-<robot>.csv` (a header row of column names, `t` first, then one row
 //! per tick) and `<dir>/<UTC time>-<robot>.json` (format `telerun.recording/1`: robot and
@@ -20,6 +20,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use serde::Serialize;
 
 use crate::config::Source;
+use crate::robot::BaseState;
 use crate::teleop::sample::Sample;
 
 /// The longest time a written row may wait in the buffer.
@@ -130,16 +131,8 @@ pub fn columns(joints: usize, devices: usize) -> Vec<String> {
             c.push(format!("{signal}_{j}"));
         }
     }
-    for s in [
-        "base_x",
-        "base_z",
-        "base_vx",
-        "base_vz",
-        "gamma",
-        "gamma_rate",
-        "com_x",
-        "com_z",
-    ] {
+    c.push("energy".to_string());
+    for s in BaseState::COLUMNS.iter().chain(&["com_x", "com_z"]) {
         c.push(s.to_string());
     }
     for d in 0..devices {
@@ -180,6 +173,7 @@ pub fn for_each_value(s: &Sample, joints: usize, devices: usize, mut put: impl F
     for values in [&s.q_da, &r.q_a, &r.qd_a, &r.q_u, &r.qd_u, &r.tau_j] {
         values[..joints].iter().for_each(|v| put(*v));
     }
+    put(r.energy);
     r.base.to_array().iter().for_each(|v| put(*v));
     put(r.com[0]);
     put(r.com[1]);

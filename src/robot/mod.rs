@@ -64,13 +64,16 @@ impl RobotCommand {
     }
 }
 
-/// The base's pose and velocity in the world frame W (x forward, z up).
+/// The base's pose, velocity and acceleration in the world frame W (x forward, z up).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BaseState {
     /// x_b: the base frame's origin (the hip), m.
     pub position: Vec2,
     /// ẋ_b, m/s.
     pub velocity: Vec2,
+    /// ẍ_b, m/s²: the mean over the last control period (what an IMU on the base measures,
+    /// with gravity added; thesis 3.2, figures 3.13, 3.16, 3.17).
+    pub acceleration: Vec2,
     /// γ: the base's pitch, rad, positive from −z towards +x (like the joint angles).
     pub gamma: f64,
     /// γ̇, rad/s.
@@ -93,25 +96,40 @@ pub struct FootState {
 }
 
 impl BaseState {
-    /// x, z, ẋ, ż, γ, γ̇: the order the wire format and the recordings use.
-    pub fn to_array(&self) -> [f64; 6] {
+    /// The recordings' column names of [`BaseState::to_array`]'s values.
+    pub const COLUMNS: [&'static str; 8] = [
+        "base_x",
+        "base_z",
+        "base_vx",
+        "base_vz",
+        "base_ax",
+        "base_az",
+        "gamma",
+        "gamma_rate",
+    ];
+
+    /// x, z, ẋ, ż, ẍ, z̈, γ, γ̇: the order the wire format and the recordings use.
+    pub fn to_array(&self) -> [f64; 8] {
         [
             self.position[0],
             self.position[1],
             self.velocity[0],
             self.velocity[1],
+            self.acceleration[0],
+            self.acceleration[1],
             self.gamma,
             self.gamma_rate,
         ]
     }
 
     /// The inverse of [`BaseState::to_array`].
-    pub fn from_array(b: [f64; 6]) -> Self {
+    pub fn from_array(b: [f64; 8]) -> Self {
         Self {
             position: Vec2::new(b[0], b[1]),
             velocity: Vec2::new(b[2], b[3]),
-            gamma: b[4],
-            gamma_rate: b[5],
+            acceleration: Vec2::new(b[4], b[5]),
+            gamma: b[6],
+            gamma_rate: b[7],
         }
     }
 }
@@ -161,6 +179,11 @@ pub struct RobotState {
     pub qd_u: [f64; MAX_JOINTS],
     /// τ_j = K (q_a − q_u), spring torques, N m.
     pub tau_j: [f64; MAX_JOINTS],
+    /// Eq. 3.11's integral since the robot started, J: E = ∫ Σ_j τ_j q̇_a,j dt, the motors'
+    /// mechanical output into the springs, integrated by the robot at the rate its motors are
+    /// integrated or servoed (not from the control ticks' samples). Energy over an interval is
+    /// the difference of two states' values.
+    pub energy: f64,
     /// The base.
     pub base: BaseState,
     /// Number of valid feet (1 or 2).
@@ -230,4 +253,99 @@ pub trait Robot {
     fn step(&mut self) -> Result<&RobotState, RobotError>;
     /// The state after the latest step.
     fn state(&self) -> &RobotState;
+    /// The energy ledger after the latest step, where the robot keeps one (the simulators);
+    /// `None` for robots that cannot (hardware, external robots).
+    fn ledger(&self) -> Option<Ledger> {
+        None
+    }
+}
+
+/// Where a simulated robot's energy went since it started, J: what the motors put in, what is
+/// stored now, and every loss. An interval's balance is the difference of two ledgers
+/// ([`Ledger::since`]); it closes when `motor_work − Δstored − losses` ([`Ledger::residual`])
+/// is small against `motor_work`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Ledger {
+    /// Input: ∫ Σ u q̇_a dt, the motor torques (servo or ESπ, after the limit) times the motor
+    /// speeds.
+    pub motor_work: f64,
+    /// Eq. 3.11: ∫ Σ τ_j q̇_a dt, what the motors pass on to the springs (the thesis's E).
+    pub spring_input: f64,
+    /// The positive part of that integrand alone, ∫ Σ max(0, τ_j q̇_a) dt: what E would be if
+    /// the springs' returns were not credited (motors that cannot take energy back).
+    pub spring_input_positive: f64,
+    /// Stored: Σ ½ b q̇_a², the motors' kinetic energy.
+    pub motor_kinetic: f64,
+    /// Stored: Σ ½ K (q_a − q_u)², the springs' elastic energy.
+    pub spring: f64,
+    /// Stored: the links' and base's kinetic energy (the boom's effective mass included).
+    pub kinetic: f64,
+    /// Stored: the robot's potential energy in gravity.
+    pub potential: f64,
+    /// Stored: the foot pads' springs on the ground.
+    pub pads: f64,
+    /// Loss: ∫ −Q_a q̇_a dt, the motors' Coulomb and viscous friction.
+    pub motor_friction: f64,
+    /// Loss: ∫ D (q̇_a − q̇_u)² dt, the springs' structural damping.
+    pub spring_damping: f64,
+    /// Loss: what the ground's normal forces take out of the feet and do not keep in the pads'
+    /// springs (impacts, the pads' damping).
+    pub contact: f64,
+    /// Loss: the same of the ground's friction (slip, the pads' tangential damping).
+    pub slip: f64,
+    /// Loss of the integration, not of the robot: the work rapier's joints take out of the links
+    /// (their constraints, solved once per step, are not ideal).
+    pub joints: f64,
+}
+
+impl Ledger {
+    /// The sum of the stored parts.
+    pub fn stored(&self) -> f64 {
+        self.motor_kinetic + self.spring + self.kinetic + self.potential + self.pads
+    }
+
+    /// A simulator's ledger whose `contact` and `slip` hold minus the ground's work on the
+    /// feet so far, completed with the pads' spring energy now (normal, tangential per pad):
+    /// a pad's loss is the work it took less what its springs still hold.
+    pub fn with_pads(self, pads: &[(f64, f64)]) -> Self {
+        let normal: f64 = pads.iter().map(|p| p.0).sum();
+        let tangential: f64 = pads.iter().map(|p| p.1).sum();
+        Self {
+            pads: normal + tangential,
+            contact: self.contact - normal,
+            slip: self.slip - tangential,
+            ..self
+        }
+    }
+
+    /// The sum of the losses.
+    pub fn losses(&self) -> f64 {
+        self.motor_friction + self.spring_damping + self.contact + self.slip + self.joints
+    }
+
+    /// The flows from `earlier` to this ledger, the stored parts as their changes.
+    pub fn since(&self, earlier: &Ledger) -> Ledger {
+        Ledger {
+            motor_work: self.motor_work - earlier.motor_work,
+            spring_input: self.spring_input - earlier.spring_input,
+            spring_input_positive: self.spring_input_positive - earlier.spring_input_positive,
+            motor_kinetic: self.motor_kinetic - earlier.motor_kinetic,
+            spring: self.spring - earlier.spring,
+            kinetic: self.kinetic - earlier.kinetic,
+            potential: self.potential - earlier.potential,
+            pads: self.pads - earlier.pads,
+            motor_friction: self.motor_friction - earlier.motor_friction,
+            spring_damping: self.spring_damping - earlier.spring_damping,
+            contact: self.contact - earlier.contact,
+            slip: self.slip - earlier.slip,
+            joints: self.joints - earlier.joints,
+        }
+    }
+
+    /// What the balance leaves unexplained: motor work − stored − losses (of a ledger
+    /// [`since`](Ledger::since) another, whose stored parts are changes). It is the
+    /// integrators' own error.
+    pub fn residual(&self) -> f64 {
+        self.motor_work - self.stored() - self.losses()
+    }
 }

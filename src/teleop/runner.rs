@@ -1,6 +1,6 @@
 //! The loop itself: a clock, the devices, the robot and the [`Teleop`] state, run tick after
 //! tick on the calling thread (the CLI gives it an OS thread of its own) until a stop is
-//! requested, a tick limit is reached or the robot fails. Statistics are kept live in
+//! requested, its loop time is up or the robot fails. Statistics are kept live in
 //! [`LiveStats`]; the run ends with a [`LoopReport`] and zero force on every device.
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -32,8 +32,10 @@ pub struct Loop {
     pub stop: Arc<AtomicBool>,
     /// Counters readable while the loop runs.
     pub live: Arc<LiveStats>,
-    /// Stop after this many ticks.
-    pub max_ticks: Option<u64>,
+    /// Stop at the first tick whose loop time reaches this, s. Loop time is the clock's: on
+    /// the wall and device clocks real time since the start (a silent device's clock ticks
+    /// once per timeout, so the run still ends on time), on the sim clock ticks × period.
+    pub duration: Option<f64>,
 }
 
 /// How a run ended.
@@ -58,8 +60,13 @@ impl Loop {
         let mut error = None;
         let mut overruns = 0;
         let mut robot_timeouts = 0;
-        while !self.stop.load(Ordering::Relaxed) && self.max_ticks.is_none_or(|m| ticks < m) {
+        // Half a period of tolerance: `duration × rate` ticks on the sim clock, not one more.
+        let end = self.duration.map(|d| d - dt / 2.0);
+        while !self.stop.load(Ordering::Relaxed) {
             let tick = self.clock.next();
+            if end.is_some_and(|end| tick.t >= end) {
+                break;
+            }
             let outcome = self
                 .teleop
                 .tick(tick.t, dt, &mut self.devices, self.robot.as_mut())

@@ -47,15 +47,53 @@ impl MotorParams {
 
     /// Eq. 2.3 over `h` seconds by semi-implicit Euler, with the motor torque `u` (clamped to
     /// the torque limit) and the link at `q_u` moving at `qd_u`. Returns the spring torque at
-    /// the start of the step, the one the links feel over it.
-    pub fn advance(&self, motor: &mut Motor, u: f64, q_u: f64, qd_u: f64, h: f64) -> f64 {
+    /// the start of the step, the one the links feel over it, and the step's energy flows.
+    ///
+    /// The flows are the torques times the step's mean motor speed (q̇_a + q̇_a') / 2: with
+    /// that speed, motor work − spring input − friction equals the change of ½ b q̇_a² to
+    /// rounding, so the motor side of the ledger closes exactly whatever the step.
+    pub fn advance(&self, motor: &mut Motor, u: f64, q_u: f64, qd_u: f64, h: f64) -> Step {
         let tau_j = self.spring_torque(motor, q_u, qd_u);
         let u = u.clamp(-self.torque_limit, self.torque_limit);
-        let qdd = (u - tau_j + self.friction(motor.qd)) / self.inertia;
-        motor.qd += h * qdd;
+        let friction = self.friction(motor.qd);
+        let qd_before = motor.qd;
+        motor.qd += h * (u - tau_j + friction) / self.inertia;
         motor.q += h * motor.qd;
-        tau_j
+        let travel = h * (qd_before + motor.qd) / 2.0;
+        let damping = self.damping * (qd_before - qd_u);
+        Step {
+            tau_j,
+            motor_work: u * travel,
+            spring_input: tau_j * travel,
+            friction: -friction * travel,
+            damping: damping * (travel - h * qd_u),
+        }
     }
+
+    /// ½ K (q_a − q_u)²: the spring's elastic energy, J.
+    pub fn elastic_energy(&self, motor: &Motor, q_u: f64) -> f64 {
+        0.5 * self.stiffness * (motor.q - q_u).powi(2)
+    }
+
+    /// ½ b q̇_a²: the motor's kinetic energy, J.
+    pub fn kinetic_energy(&self, motor: &Motor) -> f64 {
+        0.5 * self.inertia * motor.qd.powi(2)
+    }
+}
+
+/// One motor step: the spring torque the links feel and the step's energy flows, J.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Step {
+    /// τ_j at the start of the step, N m.
+    pub tau_j: f64,
+    /// u times the motor's travel.
+    pub motor_work: f64,
+    /// τ_j times the motor's travel (eq. 3.11's integrand).
+    pub spring_input: f64,
+    /// The friction's loss, ≥ 0.
+    pub friction: f64,
+    /// The spring damper's loss, D (q̇_a − q̇_u) times the relative travel.
+    pub damping: f64,
 }
 
 /// The motors' internal position controller (the hopper's, thesis 3.3.1): a PD law run at

@@ -19,15 +19,16 @@
 
 use std::f64::consts::PI;
 
-use rapier2d_f64::prelude::{ColliderBuilder, ColliderHandle, Pose, RigidBodyHandle, Vector};
+use rapier2d_f64::prelude::{Pose, RigidBodyHandle, Vector};
 
 use super::actuator::{Motor, MotorParams};
+use super::contact::{Compliance, Point};
 use super::world::{to_glam, Inertia, PlanarWorld};
 use super::{fill_joints, rotate, Diverge};
 use crate::config::robot::BipedDescription;
 use crate::kinematics::{coupled_to_serial, wrap_angle, Vec2};
 use crate::mapping::ankle_parallel;
-use crate::robot::{Robot, RobotCommand, RobotError, RobotState, Side, MAX_JOINTS};
+use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState, Side, MAX_JOINTS};
 
 /// Corner frequency of the filter that differentiates u_u, Hz.
 const DIFFERENTIATOR_HZ: f64 = 20.0;
@@ -38,7 +39,8 @@ struct Leg {
     thigh: RigidBodyHandle,
     shank: RigidBodyHandle,
     foot: RigidBodyHandle,
-    sole: ColliderHandle,
+    /// The sole's pads on the ground, heel and toe.
+    pads: [Point; 2],
 }
 
 impl Leg {
@@ -70,6 +72,9 @@ pub struct BipedSim {
     motors: [Motor; MAX_JOINTS],
     params: [MotorParams; MAX_JOINTS],
     esp: Esp,
+    /// Heel and toe of a sole in the foot's frame, m.
+    corners: [Vec2; 2],
+    compliance: Compliance,
     /// Motor torques u for the current tick.
     u: [f64; MAX_JOINTS],
     command: RobotCommand,
@@ -77,6 +82,8 @@ pub struct BipedSim {
     period: f64,
     tick: u64,
     state: RobotState,
+    /// The ledger's flows since the start (its stored parts are filled when asked).
+    flows: Ledger,
 }
 
 impl BipedSim {
@@ -108,7 +115,7 @@ impl BipedSim {
             weight_fraction: 1.0,
         };
         let dt = 1.0 / d.simulation.physics_rate_hz;
-        let mut world = PlanarWorld::new(dt, d.contact.friction);
+        let mut world = PlanarWorld::new(dt);
         let hip = Vec2::new(0.0, -leg.foot(q_abs)[1] + b.ankle_height_m);
         let torso = world.add_base(&torso_inertia, hip, b.gamma_locked);
         let torso_pose = Pose::new(to_glam(hip), 0.0);
@@ -134,18 +141,11 @@ impl BipedSim {
                 &foot_inertia,
                 0.0,
             );
-            let sole = world.add_collider(
-                foot,
-                ColliderBuilder::cuboid(half_length, half_height)
-                    .translation(to_glam(foot_center))
-                    .friction(d.contact.friction)
-                    .restitution(0.0),
-            );
             Leg {
                 thigh,
                 shank,
                 foot,
-                sole,
+                pads: [Point::default(); 2],
             }
         });
         let a = &d.actuators;
@@ -198,14 +198,18 @@ impl BipedSim {
             motors: start.map(|q| Motor { q, qd: 0.0 }),
             params,
             esp,
+            corners: [-1.0, 1.0]
+                .map(|side| foot_center + Vec2::new(side * half_length, -half_height)),
+            compliance: d.contact.compliance(),
             u: [0.0; MAX_JOINTS],
             command: RobotCommand::targets(&start),
             physics_steps: (d.simulation.physics_rate_hz / d.control_rate_hz).round() as usize,
             period: 1.0 / d.control_rate_hz,
             tick: 0,
             state: RobotState::default(),
+            flows: Ledger::default(),
         };
-        sim.state = sim.observe([None, None]);
+        sim.state = sim.observe([None, None], Vec2::zeros());
         sim
     }
 
@@ -245,6 +249,17 @@ impl BipedSim {
         }
     }
 
+    /// Heel and toe of `leg`'s sole in the world, m.
+    fn pad_points(&self, leg: &Leg) -> [Vec2; 2] {
+        let (ankle, angle) = self.world.pose(leg.foot);
+        self.corners.map(|c| ankle + super::rotate(c, angle))
+    }
+
+    /// The inertia of body `k` of [`BipedSim::bodies`].
+    fn inertia_of(&self, k: usize) -> &Inertia {
+        &self.inertia[if k == 0 { 0 } else { 1 + (k - 1) % 3 }]
+    }
+
     /// Every body: torso, then thigh, shank and foot of each leg.
     fn bodies(&self) -> [RigidBodyHandle; 7] {
         let [l, r] = self.legs;
@@ -253,7 +268,34 @@ impl BipedSim {
         ]
     }
 
-    fn observe(&self, forces: [Option<Vec2>; 2]) -> RobotState {
+    /// The ledger now: the flows since the start and the energy stored at this moment.
+    fn balance(&self) -> Ledger {
+        let (q_u, _) = self.links();
+        let bodies = self.bodies();
+        let inertia = |k: usize| self.inertia_of(k);
+        Ledger {
+            motor_kinetic: (0..MAX_JOINTS)
+                .map(|j| self.params[j].kinetic_energy(&self.motors[j]))
+                .sum(),
+            spring: (0..MAX_JOINTS)
+                .map(|j| self.params[j].elastic_energy(&self.motors[j], q_u[j]))
+                .sum(),
+            kinetic: (0..bodies.len())
+                .map(|k| self.world.kinetic_energy(bodies[k], inertia(k)))
+                .sum(),
+            potential: (0..bodies.len())
+                .map(|k| self.world.potential_energy(bodies[k], inertia(k)))
+                .sum(),
+            ..self.flows
+        }
+        .with_pads(&self.legs.map(|leg| {
+            let points = self.pad_points(&leg);
+            let [heel, toe] = [0, 1].map(|k| leg.pads[k].energy(&self.compliance, points[k]));
+            (heel.0 + toe.0, heel.1 + toe.1)
+        }))
+    }
+
+    fn observe(&self, forces: [Option<Vec2>; 2], acceleration: Vec2) -> RobotState {
         let (q_u, qd_u) = self.links();
         let (hip, gamma) = self.world.pose(self.torso);
         let mut state = RobotState {
@@ -263,7 +305,9 @@ impl BipedSim {
             ..RobotState::default()
         };
         fill_joints(&mut state, &self.motors, &self.params, &q_u, &qd_u);
+        state.energy = self.flows.spring_input;
         state.base = self.world.base_state(self.torso);
+        state.base.acceleration = acceleration;
         let mut weighted =
             self.world.center_of_mass(self.torso, &self.inertia[0]) * self.inertia[0].mass;
         let mut total = self.inertia[0].mass;
@@ -274,9 +318,9 @@ impl BipedSim {
             foot.force = forces[side].unwrap_or_else(Vec2::zeros);
             foot.in_world = ankle;
             foot.in_base = rotate(ankle - hip, -gamma);
-            // Lowest corner of the sole box above the ground.
-            let sole = self.world.physics.colliders[leg.sole].compute_aabb();
-            foot.clearance = sole.mins.y.max(0.0);
+            // The lower of heel and toe above the ground.
+            let [heel, toe] = self.pad_points(leg);
+            foot.clearance = heel[1].min(toe[1]).max(0.0);
             for (body, inertia) in [leg.thigh, leg.shank, leg.foot]
                 .iter()
                 .zip(&self.inertia[1..])
@@ -310,13 +354,22 @@ impl Robot for BipedSim {
         let h = self.world.physics.integration_parameters.dt;
         let mut impulse = [Vec2::zeros(); 2];
         let mut touched = [false; 2];
+        let mut flows = self.flows;
+        let velocity = self.world.velocity(self.torso).0;
         for _ in 0..self.physics_steps {
             let (q_u, qd_u) = self.links();
             let mut tau = [0.0; MAX_JOINTS];
             for j in 0..MAX_JOINTS {
-                tau[j] = self.params[j].advance(&mut self.motors[j], self.u[j], q_u[j], qd_u[j], h);
+                let step =
+                    self.params[j].advance(&mut self.motors[j], self.u[j], q_u[j], qd_u[j], h);
+                tau[j] = step.tau_j;
+                flows.motor_work += step.motor_work;
+                flows.spring_input += step.spring_input;
+                flows.spring_input_positive += step.spring_input.max(0.0);
+                flows.motor_friction += step.friction;
+                flows.spring_damping += step.damping;
             }
-            self.world.reset_torques(&self.bodies());
+            self.world.reset_forces(&self.bodies());
             for (side, leg) in self.legs.iter().enumerate() {
                 let chain = leg.chain(self.torso);
                 for i in 0..3 {
@@ -324,21 +377,66 @@ impl Robot for BipedSim {
                         .add_internal_torque(chain[i + 1], chain[i], tau[3 * side + i]);
                 }
             }
-            self.world.step();
-            for (side, leg) in self.legs.iter().enumerate() {
-                if let Some(f) = self.world.ground_force(leg.sole) {
-                    impulse[side] += f;
-                    touched[side] = true;
+            // Heel and toe of each sole: where, how the foot moves, the ground's force.
+            let mut pads = [[(Vec2::zeros(), Vec2::zeros()); 2]; 2];
+            let feet = self.legs.map(|leg| self.world.motion(leg.foot));
+            for side in 0..2 {
+                let points = self.pad_points(&self.legs[side]);
+                for (k, point) in points.into_iter().enumerate() {
+                    let v = feet[side].velocity(point - feet[side].com);
+                    let force = self.legs[side].pads[k]
+                        .force(&self.compliance, point, v, h)
+                        .force;
+                    self.world.apply_force(self.legs[side].foot, force, point);
+                    pads[side][k] = (point, force);
                 }
             }
+            let bodies = self.bodies();
+            let motion = bodies.map(|b| self.world.motion(b));
+            self.world.step();
+            let mut applied = 0.0;
+            for (side, leg) in self.legs.iter().enumerate() {
+                for (point, force) in pads[side] {
+                    let normal = Vec2::new(0.0, force[1]);
+                    let ground = [normal, force - normal]
+                        .map(|f| self.world.work(leg.foot, &feet[side], point, f));
+                    flows.contact -= ground[0];
+                    flows.slip -= ground[1];
+                    applied += ground[0] + ground[1];
+                    if force[1] > 0.0 {
+                        impulse[side] += force;
+                        touched[side] = true;
+                    }
+                }
+                // Torso, thigh, shank, foot of this leg: indices into `bodies`.
+                let chain = [0, 1 + 3 * side, 2 + 3 * side, 3 + 3 * side];
+                for i in 0..3 {
+                    let (parent, child) = (chain[i], chain[i + 1]);
+                    applied += self.world.torque_work(
+                        tau[3 * side + i],
+                        (bodies[child], &motion[child]),
+                        (bodies[parent], &motion[parent]),
+                    );
+                }
+            }
+            let parts: Vec<_> = (0..bodies.len())
+                .map(|k| (bodies[k], self.inertia_of(k), &motion[k]))
+                .collect();
+            flows.joints -= self.world.joint_work(&parts, applied);
         }
         self.tick += 1;
+        self.flows = flows;
         let n = self.physics_steps as f64;
         let forces = [0, 1].map(|s| touched[s].then(|| impulse[s] / n));
-        let state = self.observe(forces);
+        let acceleration = (self.world.velocity(self.torso).0 - velocity) / self.period;
+        let state = self.observe(forces, acceleration);
         Diverge::check(&state, self.tick)?;
         self.state = state;
         Ok(&self.state)
+    }
+
+    fn ledger(&self) -> Option<Ledger> {
+        Some(self.balance())
     }
 
     fn state(&self) -> &RobotState {

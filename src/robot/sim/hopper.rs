@@ -10,14 +10,15 @@
 //! controller's rate (8 kHz); rapier steps at the physics rate with the springs' mean torque
 //! over its step.
 
-use rapier2d_f64::prelude::{ColliderBuilder, ColliderHandle, Pose, RigidBodyHandle};
+use rapier2d_f64::prelude::{Pose, RigidBodyHandle};
 
 use super::actuator::{Motor, MotorParams, PositionServo};
+use super::contact::{Compliance, Point};
 use super::world::{to_glam, Inertia, PlanarWorld};
-use super::{fill_joints, rotate, Diverge, Energy};
+use super::{fill_joints, rotate, Diverge};
 use crate::config::robot::HopperDescription;
 use crate::kinematics::{wrap_angle, SolveError, TwoLink, Vec2};
-use crate::robot::{Robot, RobotCommand, RobotError, RobotState};
+use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState};
 
 /// Where the hopper starts.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,6 +29,20 @@ pub struct HopperStart {
     pub height: f64,
     /// Base x in the world, m.
     pub x: f64,
+    /// The base's velocity at the start (a push), m/s, world x–z.
+    pub velocity: Vec2,
+}
+
+impl HopperStart {
+    /// Standing still at `foot` (in B) on the ground at x = 0.
+    pub fn standing(foot: Vec2) -> Self {
+        Self {
+            foot,
+            height: 0.0,
+            x: 0.0,
+            velocity: Vec2::zeros(),
+        }
+    }
 }
 
 /// The hopper in simulation.
@@ -36,7 +51,9 @@ pub struct HopperSim {
     base: RigidBodyHandle,
     thigh: RigidBodyHandle,
     shank: RigidBodyHandle,
-    foot: ColliderHandle,
+    /// The foot tip's pad on the ground, at the round foot's lowest point.
+    pad: Point,
+    compliance: Compliance,
     /// Base, thigh, shank.
     inertia: [Inertia; 3],
     leg: TwoLink,
@@ -50,16 +67,14 @@ pub struct HopperSim {
     period: f64,
     tick: u64,
     state: RobotState,
+    /// The ledger's flows since the start (its stored parts are filled when asked).
+    flows: Ledger,
 }
 
 impl HopperSim {
     /// The hopper standing on its nominal pose (the mapping's x_0), motors commanded there.
     pub fn new(d: &HopperDescription) -> Self {
-        let start = HopperStart {
-            foot: Vec2::from(d.mapping.x0_m),
-            height: 0.0,
-            x: 0.0,
-        };
+        let start = HopperStart::standing(Vec2::from(d.mapping.x0_m));
         Self::with_start(d, start).expect("a validated description's x_0 lies in the workspace")
     }
 
@@ -78,7 +93,7 @@ impl HopperSim {
         let thigh_inertia = Inertia::rod(b.thigh_mass_kg, leg.l1);
         let shank_inertia = Inertia::rod(b.shank_mass_kg, leg.l2);
         let dt = 1.0 / d.simulation.physics_rate_hz;
-        let mut world = PlanarWorld::new(dt, d.contact.friction);
+        let mut world = PlanarWorld::new(dt);
         let hip = Vec2::new(start.x, -leg.foot(q)[1] + b.foot_radius_m + start.height);
         let base = world.add_base(&base_inertia, hip, b.gamma_locked);
         let base_pose = Pose::new(to_glam(hip), 0.0);
@@ -91,13 +106,9 @@ impl HopperSim {
             &shank_inertia,
             q[1],
         );
-        let foot = world.add_collider(
-            shank,
-            ColliderBuilder::ball(b.foot_radius_m)
-                .translation(rapier2d_f64::prelude::Vector::new(0.0, -leg.l2))
-                .friction(d.contact.friction)
-                .restitution(0.0),
-        );
+        for body in [base, thigh, shank] {
+            world.push(body, start.velocity);
+        }
         let a = &d.actuators;
         let params = [0, 1].map(|j| MotorParams {
             inertia: a.motor_inertia_kg_m2[j],
@@ -116,7 +127,8 @@ impl HopperSim {
             base,
             thigh,
             shank,
-            foot,
+            pad: Point::default(),
+            compliance: d.contact.compliance(),
             inertia: [base_inertia, thigh_inertia, shank_inertia],
             leg,
             foot_radius: b.foot_radius_m,
@@ -132,8 +144,9 @@ impl HopperSim {
             period: 1.0 / d.control_rate_hz,
             tick: 0,
             state: RobotState::default(),
+            flows: Ledger::default(),
         };
-        sim.state = sim.observe(None);
+        sim.state = sim.observe(None, Vec2::zeros());
         Ok(sim)
     }
 
@@ -149,13 +162,23 @@ impl HopperSim {
         )
     }
 
+    /// The centre of the round foot in the world, m.
+    fn foot_centre(&self) -> Vec2 {
+        let (knee, shank_angle) = self.world.pose(self.shank);
+        knee + Vec2::new(shank_angle.sin(), -shank_angle.cos()) * self.leg.l2
+    }
+
+    /// The foot's lowest point, where its pad touches the ground, m.
+    fn pad_point(&self) -> Vec2 {
+        self.foot_centre() - Vec2::new(0.0, self.foot_radius)
+    }
+
     /// The robot state from the world and the motors; `force` is the mean ground force over
-    /// the last tick, if the foot touched the ground.
-    fn observe(&self, force: Option<Vec2>) -> RobotState {
+    /// the last tick, if the foot touched the ground, `acceleration` the base's over it.
+    fn observe(&self, force: Option<Vec2>, acceleration: Vec2) -> RobotState {
         let (q_u, qd_u) = self.links();
         let (hip, gamma) = self.world.pose(self.base);
-        let (knee, shank_angle) = self.world.pose(self.shank);
-        let foot_world = knee + Vec2::new(shank_angle.sin(), -shank_angle.cos()) * self.leg.l2;
+        let foot_world = self.foot_centre();
         let mut state = RobotState {
             t: self.tick as f64 * self.period,
             joints: 2,
@@ -163,7 +186,9 @@ impl HopperSim {
             ..RobotState::default()
         };
         fill_joints(&mut state, &self.motors, &self.params, &q_u, &qd_u);
+        state.energy = self.flows.spring_input;
         state.base = self.world.base_state(self.base);
+        state.base.acceleration = acceleration;
         let foot = &mut state.foot[0];
         foot.contact = force.is_some();
         foot.force = force.unwrap_or_else(Vec2::zeros);
@@ -182,13 +207,18 @@ impl HopperSim {
         state
     }
 
-    /// The mechanical energy now: bodies, gravity, springs, motors.
-    pub fn energy(&self) -> Energy {
+    /// The ledger now: the flows since the start and the energy stored at this moment.
+    fn balance(&self) -> Ledger {
         let bodies = [self.base, self.thigh, self.shank];
         let (q_u, _) = self.links();
-        // Only the elastic part of τ_j stores energy.
-        let deflection = |j: usize| self.motors[j].q - q_u[j];
-        Energy {
+        let each = |f: &dyn Fn(&MotorParams, &Motor, f64) -> f64| -> f64 {
+            (0..2)
+                .map(|j| f(&self.params[j], &self.motors[j], q_u[j]))
+                .sum()
+        };
+        Ledger {
+            motor_kinetic: each(&|p, m, _| p.kinetic_energy(m)),
+            spring: each(&|p, m, q| p.elastic_energy(m, q)),
             kinetic: bodies
                 .iter()
                 .zip(&self.inertia)
@@ -199,13 +229,9 @@ impl HopperSim {
                 .zip(&self.inertia)
                 .map(|(&b, i)| self.world.potential_energy(b, i))
                 .sum(),
-            spring: (0..2)
-                .map(|j| 0.5 * self.params[j].stiffness * deflection(j).powi(2))
-                .sum(),
-            motor: (0..2)
-                .map(|j| 0.5 * self.params[j].inertia * self.motors[j].qd.powi(2))
-                .sum(),
+            ..self.flows
         }
+        .with_pads(&[self.pad.energy(&self.compliance, self.pad_point())])
     }
 
     /// Linear momentum of all bodies (the boom's effective mass included), kg m/s.
@@ -240,9 +266,12 @@ impl Robot for HopperSim {
     }
 
     fn step(&mut self) -> Result<&RobotState, RobotError> {
-        let h = self.world.physics.integration_parameters.dt / self.motor_steps as f64;
+        let dt = self.world.physics.integration_parameters.dt;
+        let h = dt / self.motor_steps as f64;
         let mut impulse = Vec2::zeros();
         let mut touched = false;
+        let mut flows = self.flows;
+        let velocity = self.world.velocity(self.base).0;
         for _ in 0..self.physics_steps {
             let (q_u, qd_u) = self.links();
             let mut tau = [0.0; 2];
@@ -253,28 +282,65 @@ impl Robot for HopperSim {
                     } else {
                         0.0
                     };
-                    tau[j] += self.params[j].advance(&mut self.motors[j], u, q_u[j], qd_u[j], h);
+                    let step = self.params[j].advance(&mut self.motors[j], u, q_u[j], qd_u[j], h);
+                    tau[j] += step.tau_j;
+                    flows.motor_work += step.motor_work;
+                    flows.spring_input += step.spring_input;
+                    flows.spring_input_positive += step.spring_input.max(0.0);
+                    flows.motor_friction += step.friction;
+                    flows.spring_damping += step.damping;
                 }
             }
             let tau = tau.map(|t| t / self.motor_steps as f64);
             self.world
-                .reset_torques(&[self.base, self.thigh, self.shank]);
+                .reset_forces(&[self.base, self.thigh, self.shank]);
             self.world
                 .add_internal_torque(self.thigh, self.base, tau[0]);
             self.world
                 .add_internal_torque(self.shank, self.base, tau[1]);
+            let bodies = [self.base, self.thigh, self.shank];
+            let motion = bodies.map(|b| self.world.motion(b));
+            let shank = &motion[2];
+            let point = self.pad_point();
+            let v = shank.velocity(point - shank.com);
+            let pad = self.pad.force(&self.compliance, point, v, dt);
+            self.world.apply_force(self.shank, pad.force, point);
             self.world.step();
-            if let Some(f) = self.world.ground_force(self.foot) {
-                impulse += f;
+            let normal = Vec2::new(0.0, pad.force[1]);
+            let ground =
+                [normal, pad.force - normal].map(|f| self.world.work(self.shank, shank, point, f));
+            flows.contact -= ground[0];
+            flows.slip -= ground[1];
+            let springs: f64 = (0..2)
+                .map(|j| {
+                    let link = (bodies[j + 1], &motion[j + 1]);
+                    self.world
+                        .torque_work(tau[j], link, (self.base, &motion[0]))
+                })
+                .sum();
+            let parts: Vec<_> = (0..3)
+                .map(|i| (bodies[i], &self.inertia[i], &motion[i]))
+                .collect();
+            flows.joints -= self
+                .world
+                .joint_work(&parts, springs + ground[0] + ground[1]);
+            if pad.force[1] > 0.0 {
+                impulse += pad.force;
                 touched = true;
             }
         }
         self.tick += 1;
         let force = touched.then(|| impulse / self.physics_steps as f64);
-        let state = self.observe(force);
+        let acceleration = (self.world.velocity(self.base).0 - velocity) / self.period;
+        self.flows = flows;
+        let state = self.observe(force, acceleration);
         Diverge::check(&state, self.tick)?;
         self.state = state;
         Ok(&self.state)
+    }
+
+    fn ledger(&self) -> Option<Ledger> {
+        Some(self.balance())
     }
 
     fn state(&self) -> &RobotState {

@@ -7,6 +7,7 @@
 
 pub mod actuator;
 pub mod biped;
+pub mod contact;
 pub mod exercise;
 pub mod hopper;
 pub mod world;
@@ -23,26 +24,6 @@ pub fn simulate(description: &RobotDescription) -> Box<dyn Robot + Send> {
     match description {
         RobotDescription::Hopper(d) => Box::new(HopperSim::new(d)),
         RobotDescription::Biped(d) => Box::new(BipedSim::new(d)),
-    }
-}
-
-/// Mechanical energy of a simulated robot, J.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Energy {
-    /// Kinetic energy of the links and base (the boom's effective mass included).
-    pub kinetic: f64,
-    /// Potential energy of the robot's weight.
-    pub potential: f64,
-    /// Energy stored in the springs, Σ ½ K (q_a − q_u)².
-    pub spring: f64,
-    /// Kinetic energy of the motors, Σ ½ b q̇_a².
-    pub motor: f64,
-}
-
-impl Energy {
-    /// The sum of all parts, J.
-    pub fn total(&self) -> f64 {
-        self.kinetic + self.potential + self.spring + self.motor
     }
 }
 

@@ -1,5 +1,5 @@
-//! The rapier2d side of the simulated robots: a planar world with the ground, rigid links
-//! joined by revolute impulse joints, and the conversions between rapier's glam vectors and
+//! The rapier2d side of the simulated robots: a planar world of rigid links joined by revolute
+//! impulse joints (the ground is [`super::contact`]'s), and the conversions between rapier's glam vectors and
 //! telerun's nalgebra ones.
 //!
 //! The world's x–y plane is telerun's x–z plane (x forward, z up). A link body's frame has its
@@ -17,17 +17,12 @@
 //!   pumped that link's amplitude up twentyfold in 10 s at the default four.
 
 use rapier2d_f64::prelude::{
-    ColliderBuilder, ColliderHandle, Group, InteractionGroups, InteractionTestMode, MassProperties,
-    PhysicsWorld, Pose, RevoluteJointBuilder, RigidBodyBuilder, RigidBodyHandle,
-    SpringCoefficients, Vector,
+    MassProperties, PhysicsWorld, Pose, RevoluteJointBuilder, RigidBodyBuilder, RigidBodyHandle,
+    Vector,
 };
 
 use crate::kinematics::Vec2;
 use crate::robot::BaseState;
-
-/// Collision group of the ground; robot parts are in another and collide only with it.
-const GROUND: Group = Group::GROUP_1;
-const ROBOT: Group = Group::GROUP_2;
 
 /// Standard gravity, m/s².
 pub const GRAVITY: f64 = 9.81;
@@ -66,41 +61,42 @@ pub(crate) fn from_glam(v: Vector) -> Vec2 {
     Vec2::new(v.x, v.y)
 }
 
-/// A planar rapier world with a flat ground at z = 0 and one robot multibody.
+/// A rigid body's velocity field at one moment: its centre of mass's velocity and its
+/// angular velocity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Motion {
+    /// Velocity of the centre of mass, m/s.
+    pub linvel: Vec2,
+    /// Angular velocity, rad/s.
+    pub angvel: f64,
+    /// The centre of mass, m.
+    pub com: Vec2,
+}
+
+impl Motion {
+    /// The velocity of the body's material point at `arm` from its centre of mass, m/s.
+    pub fn velocity(&self, arm: Vec2) -> Vec2 {
+        self.linvel + Vec2::new(-self.angvel * arm[1], self.angvel * arm[0])
+    }
+}
+
+/// A planar rapier world of rigid links and joints; the ground (z = 0) is not rapier's but
+/// [`super::contact`]'s, applied as forces.
 pub struct PlanarWorld {
     /// rapier's state.
     pub physics: PhysicsWorld,
-    /// The ground's collider.
-    pub ground: ColliderHandle,
 }
 
 impl PlanarWorld {
-    /// A world stepping at `dt` seconds with a ground of friction coefficient `friction`.
-    pub fn new(dt: f64, friction: f64) -> Self {
+    /// A world stepping at `dt` seconds.
+    pub fn new(dt: f64) -> Self {
         let mut physics = PhysicsWorld {
             gravity: Vector::new(0.0, -GRAVITY),
             ..PhysicsWorld::default()
         };
         physics.integration_parameters.dt = dt;
         physics.integration_parameters.num_solver_iterations = 1;
-        // rapier's contact softness is a natural frequency, so its stiffness scales with the
-        // mass behind the contact: the default 60 Hz let the hopper's 47 g shank sink 7 mm into
-        // the ground under the spring's 20 N. 1 kHz keeps it under 0.1 mm.
-        physics.integration_parameters.static_contact_softness =
-            SpringCoefficients::new(1000.0, 1.0);
-        let (_, ground) = physics.insert(
-            RigidBodyBuilder::fixed(),
-            ColliderBuilder::cuboid(1000.0, 1.0)
-                .translation(Vector::new(0.0, -1.0))
-                .friction(friction)
-                .restitution(0.0)
-                .collision_groups(InteractionGroups::new(
-                    GROUND,
-                    ROBOT,
-                    InteractionTestMode::And,
-                )),
-        );
-        Self { physics, ground }
+        Self { physics }
     }
 
     fn body(inertia: &Inertia, pose: Pose) -> RigidBodyBuilder {
@@ -130,6 +126,11 @@ impl PlanarWorld {
         self.physics.insert_body(body)
     }
 
+    /// Sets a body's linear velocity (a push at the start), m/s.
+    pub fn push(&mut self, body: RigidBodyHandle, velocity: Vec2) {
+        self.physics.bodies[body].set_linvel(to_glam(velocity), true);
+    }
+
     /// A link hinged to `parent` at `anchor` (parent frame), its own frame origin at the hinge,
     /// starting at absolute angle `angle` (rad). `parent_pose` is the parent's start pose.
     pub fn add_hinged(
@@ -154,25 +155,6 @@ impl PlanarWorld {
         child
     }
 
-    /// Attaches a collider to a robot body; it collides with the ground only.
-    pub fn add_collider(
-        &mut self,
-        body: RigidBodyHandle,
-        collider: ColliderBuilder,
-    ) -> ColliderHandle {
-        let collider = collider
-            .density(0.0)
-            .collision_groups(InteractionGroups::new(
-                ROBOT,
-                GROUND,
-                InteractionTestMode::And,
-            ));
-        let bodies = &mut self.physics.bodies;
-        self.physics
-            .colliders
-            .insert_with_parent(collider, body, bodies)
-    }
-
     /// A body's pose: frame origin in the world (m) and rotation (rad).
     pub fn pose(&self, body: RigidBodyHandle) -> (Vec2, f64) {
         let b = &self.physics.bodies[body];
@@ -190,13 +172,15 @@ impl PlanarWorld {
         from_glam(self.physics.bodies[body].linvel())
     }
 
-    /// A base body's pose and velocity at its frame origin, as the robot state reports them.
+    /// A base body's pose and velocity at its frame origin, as the robot state reports them
+    /// (the acceleration is the robot's to fill: it spans a control period).
     pub fn base_state(&self, body: RigidBodyHandle) -> BaseState {
         let (position, gamma) = self.pose(body);
         let (velocity, gamma_rate) = self.velocity(body);
         BaseState {
             position,
             velocity,
+            acceleration: Vec2::zeros(),
             gamma,
             gamma_rate,
         }
@@ -218,35 +202,78 @@ impl PlanarWorld {
         self.physics.bodies[from].add_torque(-tau, false);
     }
 
-    /// Clears the torques applied for the previous physics step.
-    pub fn reset_torques(&mut self, bodies: &[RigidBodyHandle]) {
+    /// Clears the forces and torques applied for the previous physics step.
+    pub fn reset_forces(&mut self, bodies: &[RigidBodyHandle]) {
         for &b in bodies {
-            self.physics.bodies[b].reset_torques(false);
+            let body = &mut self.physics.bodies[b];
+            body.reset_torques(false);
+            body.reset_forces(false);
         }
     }
 
-    /// The ground's force on `foot` during the last step (N, world x–z: normal and friction),
-    /// if it pushed: a contact pair within rapier's prediction distance but without force is
-    /// no contact.
-    pub fn ground_force(&self, foot: ColliderHandle) -> Option<Vec2> {
-        let pair = self.physics.narrow_phase.contact_pair(self.ground, foot)?;
-        let mut on_first = Vec2::zeros();
-        for manifold in pair.solver_manifolds() {
-            // rapier applies a contact's impulses to the pair's first collider along
-            // −normal and along that direction's orthonormal (−n_y, n_x) rotated: (n_y, −n_x).
-            let n = from_glam(manifold.data.normal);
-            let tangent = Vec2::new(n[1], -n[0]);
-            for point in &manifold.points {
-                on_first += -n * point.data.impulse + tangent * point.data.tangent_impulse[0];
-            }
-        }
-        let on_foot = if pair.collider1 == foot {
-            on_first
-        } else {
-            -on_first
+    /// The work a force did on `body` over the last step, J: the force (applied at `point` before
+    /// the step, [`PlanarWorld::apply_force`]) times the mean velocity of that material point,
+    /// `before` (the body's motion before the step) and now. rapier changes a body's velocity
+    /// by the force's impulse F dt, and F dt (v + v') / 2 is exactly the kinetic energy that
+    /// adds, so this is the work that the ledger can balance.
+    pub fn work(&self, body: RigidBodyHandle, before: &Motion, point: Vec2, force: Vec2) -> f64 {
+        let after = self.motion(body);
+        let arm = point - before.com;
+        let v = (before.velocity(arm) + after.velocity(arm)) / 2.0;
+        force.dot(&v) * self.physics.integration_parameters.dt
+    }
+
+    /// The work a torque `tau` acting between `on` (+τ) and `from` (−τ) did over the last step,
+    /// J, with the bodies' mean angular velocities (see [`PlanarWorld::work`]).
+    pub fn torque_work(
+        &self,
+        tau: f64,
+        on: (RigidBodyHandle, &Motion),
+        from: (RigidBodyHandle, &Motion),
+    ) -> f64 {
+        let mean = |(body, before): (RigidBodyHandle, &Motion)| {
+            (before.angvel + self.physics.bodies[body].angvel()) / 2.0
         };
-        let force = on_foot / self.physics.integration_parameters.dt;
-        (force[1] > 0.0).then_some(force)
+        tau * (mean(on) - mean(from)) * self.physics.integration_parameters.dt
+    }
+
+    /// The work the joints did on `bodies` over the last step, J: the change of their kinetic
+    /// energy (each body with its motion `before`) that neither gravity nor the `applied` work
+    /// (of the springs' torques and the pads' forces, [`PlanarWorld::work`],
+    /// [`PlanarWorld::torque_work`]) accounts for. Ideal joints do none; rapier's, solved by one
+    /// iteration per step, take a little in every step under load (their position correction),
+    /// less at a higher physics rate.
+    pub fn joint_work(&self, bodies: &[(RigidBodyHandle, &Inertia, &Motion)], applied: f64) -> f64 {
+        let dt = self.physics.integration_parameters.dt;
+        let change: f64 = bodies
+            .iter()
+            .map(|(body, inertia, before)| {
+                let after = self.motion(*body);
+                let kinetic = |m: &Motion| {
+                    0.5 * inertia.mass * m.linvel.norm_squared()
+                        + 0.5 * inertia.inertia * m.angvel.powi(2)
+                };
+                let weight = inertia.mass * inertia.weight_fraction * GRAVITY;
+                let gravity = -weight * dt * (before.linvel[1] + after.linvel[1]) / 2.0;
+                kinetic(&after) - kinetic(before) - gravity
+            })
+            .sum();
+        change - applied
+    }
+
+    /// Applies `force` (N, world) at `point` (world) of `body` for the next step.
+    pub fn apply_force(&mut self, body: RigidBodyHandle, force: Vec2, point: Vec2) {
+        self.physics.bodies[body].add_force_at_point(to_glam(force), to_glam(point), false);
+    }
+
+    /// A body's velocity field now.
+    pub fn motion(&self, body: RigidBodyHandle) -> Motion {
+        let b = &self.physics.bodies[body];
+        Motion {
+            linvel: from_glam(b.linvel()),
+            angvel: b.angvel(),
+            com: from_glam(b.center_of_mass()),
+        }
     }
 
     /// Kinetic energy of a body (translation of its centre of mass and rotation), J.
