@@ -1,4 +1,4 @@
-//! Force feedback laws (DESIGN §4, thesis 3.3.2 and 4.3) and the safety clamp.
+//! Force feedback laws (thesis 3.3.2 and 4.3) and the safety clamp.
 //!
 //! Each law turns robot and device signals into a force f_Ω in the device frame Ω
 //! (x forward, y lateral, z up, N). The lateral axis Ω_y is held by a stiff virtual spring

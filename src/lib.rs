@@ -2,7 +2,7 @@
 //!
 //! An operator moves a haptic device; telerun maps its position to the robot's foot, drives the
 //! robot and sends the forces on the foot back to the device (the method of the "Tele Running"
-//! thesis, chapters 3 and 4; `DESIGN.md` in the shared folder has the whole picture).
+//! thesis, chapters 3 and 4; the README has the whole picture).
 //!
 //! One control tick, as pure functions of their inputs:
 //!

@@ -1,7 +1,29 @@
-//! `telerun demo`: the headless pipeline end to end.
+//! `telerun demo`: the headless pipeline end to end, judged by what it measured.
 
 use std::process::Command;
 
+use telerun::fit::periods::index_range;
+use telerun::fit::trajectory::Trajectory;
+use telerun::record::csv::Columns;
+
+/// The numbers of the report's row `label`: demonstration, replay (and the thesis's).
+fn row(report: &str, label: &str) -> Vec<f64> {
+    let line = report
+        .lines()
+        .find(|l| l.starts_with(label))
+        .unwrap_or_else(|| panic!("no row `{label}` in:\n{report}"));
+    line[label.len()..]
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect()
+}
+
+/// The scripted operator pushes at 2 Hz (`device::operator::Script::preset`), so the fit finds
+/// 2 Hz; the hopper hops forwards (an independent model of this hopper reached 0.25–0.3 m/s
+/// open loop with such a pattern; the test asks for at least 0.2) and its fitted gait replays within 15 % of the
+/// demonstrated speed; the CoT is positive and within a factor of 2.5 of the thesis's hardware
+/// figure (0.2467, table 3.5), and the demonstration's CoT is the recording's own: its energy
+/// counter and distance over the fitted window, E / (m g d) with m = 0.987 kg.
 #[test]
 fn the_demo_records_fits_replays_and_reports() {
     let csv = std::env::temp_dir().join(format!("telerun-demo-{}.csv", std::process::id()));
@@ -15,23 +37,45 @@ fn the_demo_records_fits_replays_and_reports() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let report = String::from_utf8_lossy(&out.stdout);
-    for needle in [
-        "omega0",
-        "v [m/s]",
-        "CoT",
-        "clearance [m]",
-        "0.2467 ± 0.0214",
-        "0.6268",
-    ] {
-        assert!(report.contains(needle), "no `{needle}` in:\n{report}");
-    }
+    let report = String::from_utf8_lossy(&out.stdout).to_string();
     let traj = csv.with_file_name(format!(
         "{}-traj.json",
         csv.file_stem().unwrap().to_string_lossy()
     ));
+    let trajectory = Trajectory::load(&traj).unwrap();
+    let hz = trajectory.omega0 / (2.0 * std::f64::consts::PI);
+    assert!((hz - 2.0).abs() < 0.04, "fitted {hz} Hz");
+    let (v, cot) = (row(&report, "v [m/s]"), row(&report, "CoT"));
+    let (v_demo, v_replay, cot_demo, cot_replay) = (v[0], v[1], cot[0], cot[1]);
+    assert!(v_demo > 0.2, "demonstrated at {v_demo} m/s");
+    assert!(
+        (v_replay - v_demo).abs() < 0.15 * v_demo,
+        "replayed at {v_replay} m/s"
+    );
+    for c in [cot_demo, cot_replay] {
+        assert!(0.2467 / 2.5 < c && c < 0.2467 * 2.5, "CoT {c}:\n{report}");
+    }
+    let clearance = row(&report, "clearance [m]")[0];
+    assert!((0.01..0.15).contains(&clearance), "clearance {clearance} m");
+    let c = Columns::read(&csv, &["t", "base_x", "energy"])
+        .unwrap()
+        .columns;
+    let window = trajectory.fit.window;
+    let rows = index_range(&c[0], window[0], window[1]);
+    let (from, to) = (rows.start, rows.end - 1);
+    let distance = c[1][to] - c[1][from];
+    let cot_recorded = (c[2][to] - c[2][from]) / (0.987 * 9.81 * distance);
+    assert!(
+        (cot_recorded - cot_demo).abs() < 1e-3,
+        "the report's {cot_demo} against the recording's {cot_recorded}"
+    );
+    let v0 = trajectory.source.v0_m_s.unwrap();
+    let v_window = distance / (c[0][to] - c[0][from]);
+    assert!(
+        (v0 - v_window).abs() < 1e-5 * v0,
+        "v0 {v0}, over the window {v_window}"
+    );
     for f in [&csv, &csv.with_extension("json"), &traj] {
-        assert!(f.exists(), "{} not written", f.display());
         assert!(
             report.contains(&f.display().to_string()),
             "the report does not name {}",
@@ -39,4 +83,5 @@ fn the_demo_records_fits_replays_and_reports() {
         );
         std::fs::remove_file(f).ok();
     }
+    std::fs::remove_file(csv.with_extension("rrd")).ok();
 }

@@ -13,8 +13,8 @@ fn telerun(args: &[&str]) -> Output {
 }
 
 /// The figure: the scripted operator on the virtual device makes the simulated hopper
-/// travel forwards at ≥ 0.2 m/s over the last 10 s of a 20 s run (DESIGN §5 expects
-/// 0.25–0.3 m/s open loop from a leg-length plus leg-angle oscillation).
+/// travel forwards at ≥ 0.2 m/s over the last 10 s of a 20 s run (an independent model of this
+/// hopper gave 0.25–0.3 m/s open loop from a leg-length plus leg-angle oscillation).
 #[test]
 fn the_scripted_operator_makes_the_hopper_hop_forwards() {
     let out = telerun(&[

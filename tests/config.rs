@@ -42,7 +42,7 @@ fn hopper_file_carries_table_3_1() {
     assert_eq!(h.mapping.x0_m, [0.0, -0.22]);
     assert_eq!(h.overdrive.limit, 0.5);
     assert_eq!(h.leg.knee, Knee::Back);
-    // DESIGN §5: the boom adds 0.547 / 1.36² ≈ 0.296 kg of inertia to the base.
+    // Table 3.1: the boom adds 0.547 / 1.36² ≈ 0.296 kg of inertia to the base.
     assert!((h.boom.effective_mass_kg() - 0.295_740).abs() < 1e-6);
 }
 

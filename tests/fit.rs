@@ -5,6 +5,7 @@
 use std::f64::consts::PI;
 
 use telerun::fit::fourier::Series;
+use telerun::fit::trajectory::{Bounds, Trajectory};
 use telerun::fit::{fit, FitError};
 
 /// Known gait: appendix B's joint-1 magnitudes, a made-up joint 2, ω = 2π · 2.04 Hz, φ = 0.06 s.
@@ -311,4 +312,64 @@ fn a_window_past_the_end_is_clipped_to_the_recording() {
     let exact = fit(&t, [("a", &wave), ("b", &wave)], Some((0.0, 4.999)), 4).unwrap();
     assert_eq!(clipped, exact);
     assert!((clipped.omega0 - 2.0 * PI * 2.0).abs() < 1e-6);
+}
+
+/// Θ0 always lies within its bounds: a demonstration whose joint 2 leads (φ0 < 0, which table
+/// 3.3's absolute φ ∈ [0, 0.24] s would exclude) gets bounds centred on Θ0 with table 3.3's
+/// widths: A 1 ± 0.2, d 0 ± 0.1 rad, T0 ± 0.1 s, φ0 ± 0.12 s.
+#[test]
+fn a_leading_joint_2_gets_bounds_that_hold_theta0() {
+    let (j1, j2, omega, _) = truth();
+    // With these series the fit reports φ0 = φ − 0.22 s: φ = 0.12 s gives φ0 ≈ −0.1 s.
+    let (t, _, noisy) = synthetic_of((j1, j2, omega, 0.12));
+    let f = fit(&t, [("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
+    assert!(f.phi0 < 0.0, "φ0 = {}", f.phi0);
+    let trajectory = Trajectory::from_fit(&f, "synthetic", Some(0.3));
+    assert_eq!(trajectory.validate(), Ok(()));
+    let b = trajectory.bounds;
+    assert_eq!(
+        (b.A1, b.A2, b.d1, b.d2),
+        ([0.8, 1.2], [0.8, 1.2], [-0.1, 0.1], [-0.1, 0.1])
+    );
+    assert!(
+        (b.phi[0] - (f.phi0 - 0.12)).abs() < 1e-15 && (b.phi[1] - (f.phi0 + 0.12)).abs() < 1e-15
+    );
+    let period = 2.0 * PI / f.omega0;
+    let t_bounds = [2.0 * PI / b.omega[1], 2.0 * PI / b.omega[0]];
+    assert!(
+        (t_bounds[0] - (period - 0.1)).abs() < 1e-12
+            && (t_bounds[1] - (period + 0.1)).abs() < 1e-12
+    );
+    // The thesis's own gait keeps table 3.3 as printed.
+    assert_eq!(Trajectory::thesis().bounds, Bounds::table_3_3());
+    assert_eq!(Trajectory::thesis().validate(), Ok(()));
+}
+
+/// A trajectory file whose Θ lies outside its bounds, or whose bounds are no interval, is
+/// refused at load, the message naming the key.
+#[test]
+fn a_trajectory_outside_its_bounds_is_refused_by_key() {
+    let path = std::env::temp_dir().join(format!("telerun-bounds-{}.json", std::process::id()));
+    let write = |t: &Trajectory| std::fs::write(&path, serde_json::to_string(t).unwrap()).unwrap();
+    let mut t = Trajectory::thesis();
+    t.theta.phi = 0.3;
+    write(&t);
+    let e = Trajectory::load(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("theta.phi") && e.contains("outside its bounds [0, 0.24]"),
+        "{e}"
+    );
+    let mut t = Trajectory::thesis();
+    t.bounds.omega = [12.0, 11.0];
+    write(&t);
+    let e = Trajectory::load(&path).unwrap_err().to_string();
+    assert!(e.contains("bounds.omega"), "{e}");
+    let mut t = Trajectory::thesis();
+    t.joints[1].b.pop();
+    write(&t);
+    let e = Trajectory::load(&path).unwrap_err().to_string();
+    assert!(e.contains("joints[1]") && e.contains("order is 4"), "{e}");
+    write(&Trajectory::thesis());
+    assert_eq!(Trajectory::load(&path).unwrap(), Trajectory::thesis());
+    std::fs::remove_file(&path).ok();
 }

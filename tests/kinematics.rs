@@ -71,7 +71,7 @@ fn ik_reaches_just_below_the_stretched_leg() {
 #[test]
 fn nominal_hopper_pose_matches_the_hand_computed_link_angle() {
     // Foot 0.22 m straight below the hip with two 0.12 m links: each link makes the angle
-    // acos(0.11 / 0.12) = 0.41113786… rad with the leg axis (DESIGN §5: "0.412").
+    // acos(0.11 / 0.12) = 0.41113786… rad with the leg axis (0.412 by hand).
     let leg = TwoLink { l1: 0.12, l2: 0.12 };
     let q = leg.solve(Vec2::new(0.0, -0.22), Knee::Back).unwrap();
     let expected = (0.11_f64 / 0.12).acos();

@@ -1,4 +1,4 @@
-//! Safety of the loop, in process: stale devices, rejected poses, force limits (DESIGN §4).
+//! Safety of the loop, in process: stale devices, rejected poses, force limits.
 
 use std::cell::RefCell;
 use std::rc::Rc;

@@ -6,11 +6,14 @@ use std::path::PathBuf;
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use rand::rngs::StdRng;
+use rand::SeedableRng as _;
+
 use telerun::config::RobotDescription;
 use telerun::fit::trajectory::{Bounds, Theta, Trajectory};
 use telerun::optimize::record::{read_trials, TrialWriter};
 use telerun::optimize::sampler::{Kind, POPULATION};
-use telerun::optimize::{self, Objective, Outcome, Player, Settings, State, Trial};
+use telerun::optimize::{self, tpe, Objective, Outcome, Player, Settings, State, Trial};
 use telerun::replay::{Episode, Metrics};
 use telerun::robot::sim::HopperSim;
 
@@ -389,4 +392,43 @@ fn the_cli_writes_the_study_and_resumes_it() {
         String::from_utf8_lossy(&resumed.stderr)
     );
     assert_eq!(read_trials(&out_dir, 0.35).unwrap().len(), 8);
+}
+
+/// Optuna 5.1's split and weights: γ(n) = min(⌈0.1 n⌉, 25) good trials; weight 1 for the
+/// newest 25 observations, a ramp from 1/n for the older ones.
+#[test]
+fn tpe_split_and_weights_are_optunas() {
+    let counts: Vec<usize> = [1, 10, 11, 50, 250, 300].map(tpe::good_count).to_vec();
+    assert_eq!(counts, [1, 1, 2, 5, 25, 25]);
+    assert_eq!(tpe::weights(3), [1.0; 3]);
+    let w = tpe::weights(30);
+    assert_eq!(w.len(), 30);
+    // linspace(1/30, 1, 5): 1/30, 0.275, 0.5167, 0.7583, 1.
+    for (got, expected) in w[..5]
+        .iter()
+        .zip([1.0 / 30.0, 0.275, 0.516_667, 0.758_333, 1.0])
+    {
+        assert!((got - expected).abs() < 1e-6, "{w:?}");
+    }
+    assert!(w[5..].iter().all(|v| *v == 1.0));
+}
+
+/// The Parzen estimator of observations 0.2, 0.5, 0.6 in [0, 1], by hand: bandwidths are the
+/// larger neighbour distance, the outermost observations ignoring the bounds (0.3, 0.3, 0.1),
+/// clipped below at 1 / (n + 2) = 0.2, so (0.3, 0.3, 0.2); the prior kernel sits at 0.5 with
+/// spread 1; all four weigh 1/4. The mixture of truncated normals then has log density
+/// ln Σ_k ¼ φ((x − μ_k)/σ_k) / (σ_k (Φ((1 − μ_k)/σ_k) − Φ(−μ_k/σ_k))): 0.300205 at x = 0.5
+/// and −0.273290 at x = 0.05 (evaluated with erf).
+#[test]
+fn the_parzen_estimator_matches_hand_computed_densities() {
+    let p = tpe::Parzen::new(&[[0.2], [0.5], [0.6]], [[0.0, 1.0]]);
+    assert!((p.log_pdf(&[0.5]) - 0.300_204_642).abs() < 1e-8);
+    assert!((p.log_pdf(&[0.05]) + 0.273_290_053).abs() < 1e-8);
+    // Draws stay in the bounds and follow the density: the mixture's mass below 0.35 by the
+    // same formula is 0.3324 (the four kernels' truncated CDFs).
+    let mut rng = StdRng::seed_from_u64(1);
+    let draws: Vec<f64> = (0..20_000).map(|_| p.sample(&mut rng)[0]).collect();
+    assert!(draws.iter().all(|x| (0.0..=1.0).contains(x)));
+    let below = draws.iter().filter(|x| **x < 0.35).count() as f64 / draws.len() as f64;
+    assert!((below - 0.3324).abs() < 0.015, "{below}");
 }

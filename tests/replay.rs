@@ -75,3 +75,92 @@ fn a_fitted_demonstration_replays_at_its_speed() {
         std::fs::remove_file(f).ok();
     }
 }
+
+fn telerun(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_telerun"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap()
+}
+
+fn replay(args: &[&str]) -> serde_json::Value {
+    let out = telerun(&[&["replay"], args].concat());
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// The thesis's own gait (appendix B at table 3.4's Θ0, converted to our convention) hops
+/// forwards, one hop per period, and the report carries table 3.5's Θ0 row beside it.
+#[test]
+fn the_thesis_gait_hops_forwards_beside_table_3_5() {
+    let r = replay(&["thesis"]);
+    assert!(r["v_m_s"].as_f64().unwrap() > 0.1, "{r}");
+    assert!(r["cot"].as_f64().unwrap() > 0.0, "{r}");
+    assert_eq!(r["hops"], 20);
+    assert_eq!(r["theta"]["phi"], 0.195);
+    assert!(
+        (r["theta"]["omega"].as_f64().unwrap() - 2.0 * std::f64::consts::PI * 2.038).abs() < 1e-12
+    );
+    assert_eq!(r["thesis"]["cot"], serde_json::json!([0.2467, 0.0214]));
+    assert_eq!(r["thesis"]["v_m_s"], serde_json::json!([0.6268, 0.0283]));
+    // The ledger closes over the episode.
+    let ledger = &r["ledger"];
+    let work = ledger["motor_work"].as_f64().unwrap();
+    assert!(
+        ledger["residual"].as_f64().unwrap().abs() < 0.01 * work,
+        "{ledger}"
+    );
+    assert_eq!(ledger["spring_input"], r["energy_j"]);
+}
+
+/// `--episodes N` adds the spread of N episodes from varied starts and leaves the nominal
+/// episode as it is; the spread's figures order as they must (min ≤ mean ≤ max, std ≥ 0) and
+/// the starts do vary.
+#[test]
+fn episodes_report_a_spread_and_keep_the_nominal_episode() {
+    let short = ["thesis", "--transient", "2", "--periods", "4"];
+    let nominal = replay(&short);
+    let varied = replay(&[&short[..], &["--episodes", "3", "--seed", "5"]].concat());
+    assert_eq!(varied["v_m_s"], nominal["v_m_s"]);
+    let spread = &varied["spread"];
+    assert_eq!(spread["episodes"], 3);
+    for figure in ["v_m_s", "cot", "clearance_m"] {
+        let s = &spread[figure];
+        let (min, mean, max, std) = (
+            s["min"].as_f64().unwrap(),
+            s["mean"].as_f64().unwrap(),
+            s["max"].as_f64().unwrap(),
+            s["std"].as_f64().unwrap(),
+        );
+        assert!(min <= mean && mean <= max && std >= 0.0, "{figure}: {s}");
+    }
+    assert!(
+        spread["v_m_s"]["max"].as_f64() > spread["v_m_s"]["min"].as_f64(),
+        "{spread}"
+    );
+}
+
+/// `--set KEY=VALUE` changes the robot for one run: a softer foot changes the episode; a key
+/// the file does not have, or a value of another type, is refused by name.
+#[test]
+fn set_changes_the_robot_for_one_run_and_refuses_bad_keys() {
+    let short = ["thesis", "--transient", "2", "--periods", "4"];
+    let stiff = replay(&short);
+    let soft = replay(&[&short[..], &["--set", "contact.stiffness_n_per_m=2000"]].concat());
+    assert_ne!(soft["distance_m"], stiff["distance_m"]);
+    for (set, message) in [
+        ("contact.stiffness=1", "contact.stiffness"),
+        ("contact.friction=true", "is a boolean"),
+        ("contact.friction=-1", "contact.friction"),
+    ] {
+        let out = telerun(&[&["replay"], &short[..], &["--set", set]].concat());
+        assert!(!out.status.success(), "{set} accepted");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(message), "{set}: {stderr}");
+    }
+}

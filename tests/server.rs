@@ -328,7 +328,7 @@ async fn a_target_moves_the_foot() {
         .expect("the target taken within 10 s");
     let after = settled_state(&mut socket, set + 1.0).await;
     // The handle moved towards the target (the foot's force holds it off the pointer a little:
-    // that is the feedback), the commanded foot position K_S times as far (DESIGN §3: x_in =
+    // that is the feedback), the commanded foot position K_S times as far (eq. 3.2: x_in =
     // K_S x_do + x_0, unsaturated here), and the foot itself forwards with it. The foot stands
     // on the ground and the elastic joints deflect under the robot's weight differently as the
     // leg leans, so it follows the command only roughly (seen: 1.4-1.6 times as far).

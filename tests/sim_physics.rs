@@ -9,6 +9,7 @@ use telerun::config::RobotDescription;
 use telerun::device::operator::{Operator as _, Script};
 use telerun::kinematics::{Knee, TwoLink, Vec2};
 use telerun::robot::sim::actuator::{Motor, MotorParams};
+use telerun::robot::sim::contact::Point;
 use telerun::robot::sim::world::{Inertia, PlanarWorld, GRAVITY};
 use telerun::robot::sim::{exercise, BipedSim, HopperSim, HopperStart};
 use telerun::robot::{Robot, RobotCommand, RobotError, RobotState, Side};
@@ -112,7 +113,7 @@ fn single_elastic_joint_oscillates_at_sqrt_k_over_i() {
 /// Standing on the nominal pose (foot 0.22 m below the hip, motors held there), the hopper
 /// sinks onto its springs and settles. Its weight is m g = 0.987 kg × 9.81 m/s² = 9.682 N (the
 /// boom adds inertia, not weight), and in equilibrium the ground carries exactly that.
-/// By hand (DESIGN §5, massless links, motors at their targets): the link angle θ solves
+/// By hand (massless links, motors at their targets): the link angle θ solves
 /// K (θ − 0.411) = l m g sin θ, i.e. θ ≈ 0.649 rad for K = 2.95 and 0.632 rad for K = 3.1.
 #[test]
 fn standing_hopper_settles_and_carries_its_weight() {
@@ -181,7 +182,7 @@ fn dropped_hopper_never_gains_energy() {
 }
 
 /// A 2 Hz leg-length oscillation of 0.15 rad in motor space, near the bounce frequency of
-/// ≈ 2 Hz (DESIGN §5: 200 N/m, 1.29 kg → 12.4 rad/s), makes the hopper leave the ground with
+/// ≈ 2 Hz (by hand: 200 N/m vertical stiffness, 1.29 kg → 12.4 rad/s), makes the hopper leave the ground with
 /// at least 1 cm of foot clearance. Throughout, the rapier joints hold: the foot found from the
 /// link angles by FK sits where the shank's body puts it (within 1 mm).
 #[test]
@@ -408,6 +409,12 @@ fn the_energy_ledger_closes_for_the_hopper_and_the_biped() {
     assert!(walked > 1.0, "the biped walked {walked} m");
     let biped = sim.ledger().unwrap().since(&start);
     for (name, l) in [("hopper", hopper), ("biped", biped)] {
+        eprintln!(
+            "{name}: residual {:.4} J of {:.3} J motor work ({:.2} %)",
+            l.residual(),
+            l.motor_work,
+            100.0 * l.residual() / l.motor_work
+        );
         assert!(l.motor_work > 0.0, "{name}: {l:?}");
         assert!(
             l.residual().abs() < 0.01 * l.motor_work,
@@ -416,4 +423,61 @@ fn the_energy_ledger_closes_for_the_hopper_and_the_biped() {
             l.motor_work
         );
     }
+}
+
+/// The base's acceleration is what an IMU would read less gravity: dropped from 1 m with its
+/// motors holding, the hopper falls as one body whose weight is the robot's 0.987 kg and whose
+/// inertia adds the boom's 0.296 kg, so the base accelerates at −9.81 × 0.987 / 1.283 =
+/// −7.55 m/s² (averaged over the first 0.3 s, while the links settle on their springs).
+#[test]
+fn the_base_acceleration_of_a_falling_hopper_is_weight_over_inertia() {
+    let d = hopper();
+    let start = HopperStart {
+        height: 1.0,
+        ..HopperStart::standing(Vec2::new(0.0, -0.22))
+    };
+    let mut sim = HopperSim::with_start(&d, start).unwrap();
+    let states = run(&mut sim, 0.3, |_| None);
+    let mean: f64 =
+        states.iter().map(|s| s.base.acceleration[1]).sum::<f64>() / states.len() as f64;
+    let expected = -GRAVITY * 0.987 / (0.987 + 0.547 / 1.36_f64.powi(2));
+    assert!(
+        (mean - expected).abs() < 0.03 * expected.abs(),
+        "{mean} m/s², expected {expected}"
+    );
+    // Integrated over the fall it is the velocity's change.
+    let dv: f64 = states.iter().map(|s| s.base.acceleration[1] * 1e-3).sum();
+    assert!((dv - states.last().unwrap().base.velocity[1]).abs() < 1e-12);
+}
+
+/// The foot pad by hand (k = 20 kN/m, c = 20 N s/m, μ = 0.8): 1 mm deep at rest pushes
+/// k p = 20 N and stores ½ k p² = 10 mJ; rising at 2 m/s it would pull (20 − 40 N) and pushes
+/// nothing; pushed sideways it holds at most μ F_n, then slides.
+#[test]
+fn the_foot_pad_pushes_never_pulls_and_slides_at_the_friction_limit() {
+    let c = hopper().contact.compliance();
+    assert_eq!((c.stiffness, c.damping, c.friction), (20_000.0, 20.0, 0.8));
+    let mut pad = Point::default();
+    let at_rest = pad.force(&c, Vec2::new(0.0, -0.001), Vec2::zeros(), 5e-4);
+    assert!((at_rest.force - Vec2::new(0.0, 20.0)).norm() < 1e-9);
+    assert!((at_rest.normal_energy - 0.01).abs() < 1e-12);
+    let rising = pad.force(&c, Vec2::new(0.0, -0.001), Vec2::new(0.0, 2.0), 5e-4);
+    assert_eq!(rising.force, Vec2::zeros());
+    let mut pad = Point::default();
+    pad.force(&c, Vec2::new(0.0, -0.001), Vec2::zeros(), 5e-4);
+    // Sliding at 0.1 m/s: the damper alone would ask 2 N, within μ F_n = 16 N: it sticks...
+    let stuck = pad.force(&c, Vec2::new(0.0, -0.001), Vec2::new(0.1, 0.0), 5e-4);
+    assert!((stuck.force[0] + 20_000.0 * 0.1 * 5e-4 + 20.0 * 0.1).abs() < 1e-9);
+    // ...and after 2 cm of travel the spring would hold 400 N: it slides at 16 N.
+    let mut slid = stuck;
+    for _ in 0..400 {
+        slid = pad.force(&c, Vec2::new(0.0, -0.001), Vec2::new(0.1, 0.0), 5e-4);
+    }
+    assert!((slid.force[0] + 16.0).abs() < 1e-9, "{slid:?}");
+    // Off the ground: nothing, and the stretch is forgotten.
+    assert_eq!(
+        pad.force(&c, Vec2::new(0.0, 0.001), Vec2::zeros(), 5e-4)
+            .force,
+        Vec2::zeros()
+    );
 }

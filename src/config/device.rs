@@ -2,7 +2,8 @@
 //!
 //! A device file describes the hardware (or its virtual stand-in): its workspace in the device
 //! frame Ω (x forward, y lateral, z up, m), the force it may be sent, its nominal rate and how
-//! old its newest sample may get before telerun treats it as lost (DESIGN §4).
+//! old its newest sample may get before telerun treats it as lost (then zero force, the robot
+//! holds).
 
 use nalgebra::Vector3;
 use serde::Deserialize;

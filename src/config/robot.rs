@@ -55,7 +55,7 @@ pub struct LegGeometry {
     pub knee: Knee,
 }
 
-/// `[workspace]`: SAT's limits (DESIGN §3).
+/// `[workspace]`: SAT's limits (eq. 3.2, appendix A `sat_cartesian_to_op_space`).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorkspaceSection {

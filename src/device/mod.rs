@@ -65,7 +65,7 @@ pub enum Guarded {
     Stale,
 }
 
-/// The safety gate between a device and the loop (DESIGN §4).
+/// The safety gate between a device and the loop.
 ///
 /// - A pose with a non-finite value or outside the device's workspace box is rejected and
 ///   counted, never mapped.

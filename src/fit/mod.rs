@@ -1,4 +1,4 @@
-//! Fitting a periodic gait to a demonstration (DESIGN §6, thesis 3.3.3, eq. 3.7):
+//! Fitting a periodic gait to a demonstration (thesis 3.3.3, eq. 3.7):
 //!
 //! 1. the power spectral density of each channel ([`psd`]); its peak seeds
 //! 2. a least-squares sine fit per channel ([`sine`]): ω0 is the mean of the two fitted

@@ -1,4 +1,4 @@
-//! The control loop (DESIGN §1): a clock drives ticks; each tick reads the devices, maps their
+//! The control loop: a clock drives ticks; each tick reads the devices, maps their
 //! poses to joint targets, commands and steps the robot, computes the force feedback, sends it
 //! and hands a sample to the recorder and the viewers.
 //!

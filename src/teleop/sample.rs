@@ -22,7 +22,7 @@ pub struct DeviceTrace {
     pub live: bool,
 }
 
-/// One leg's mapping chain in a sample (DESIGN §3).
+/// One leg's mapping chain in a sample (eq. 3.2–3.4).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LegTrace {
     /// x_in, m in B.
@@ -37,7 +37,7 @@ pub struct LegTrace {
     pub f_ext: Vec2,
 }
 
-/// Everything one tick did (DESIGN §6 lists the recorded signals).
+/// Everything one tick did: the signals a recording holds.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
     /// Loop time, s.

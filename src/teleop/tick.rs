@@ -1,4 +1,4 @@
-//! One control tick as a plain function of the loop's state (DESIGN §1):
+//! One control tick as a plain function of the loop's state:
 //!
 //! ```text
 //! devices.poll → guard → mapping → robot.command, robot.step → feedback → clamp → devices.send → sample

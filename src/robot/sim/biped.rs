@@ -1,4 +1,4 @@
-//! The simulated biped C-Runner (thesis 4.1, 4.2; tables 4.1, 4.2; DESIGN §5).
+//! The simulated biped C-Runner (thesis 4.1, 4.2; tables 4.1, 4.2).
 //!
 //! rapier2d carries a torso free in x and z (pitch γ locked by default) and two legs of thigh,
 //! shank and foot, hinged in series at hip, knee and ankle; both hips sit at the base frame's

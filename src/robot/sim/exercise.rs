@@ -9,7 +9,7 @@ use crate::mapping::Overdrive;
 use crate::robot::{RobotCommand, MAX_JOINTS};
 
 /// Hopping in motor space about the start pose `q0`: a 2 Hz leg-length oscillation of
-/// 0.15 rad along the leg-extension direction of the knee side (DESIGN §5: near the bounce
+/// 0.15 rad along the leg-extension direction of the knee side (near the bounce
 /// frequency, it lifts the foot), plus a leg-angle oscillation of `swing` rad (both motors
 /// together) half a period behind, so that the leg swings back as it lands and the hopper
 /// moves forwards.

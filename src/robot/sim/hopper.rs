@@ -1,4 +1,4 @@
-//! The simulated elastic one-leg hopper (thesis 3.1, 3.2; table 3.1; DESIGN §5).
+//! The simulated elastic one-leg hopper (thesis 3.1, 3.2; table 3.1).
 //!
 //! rapier2d carries the rigid part: a base free in x and z (pitch γ locked or free) with the
 //! boom's effective mass as inertia but not weight, a thigh and a shank hinged at hip and knee,
