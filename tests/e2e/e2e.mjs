@@ -1,5 +1,5 @@
 // End-to-end test of telerun serve's page in headless Chromium, driven by playwright-core.
-// Usage: node e2e.mjs URL [SCREENSHOT.png]. tests/server.rs starts the server, runs this and
+// Usage: node e2e.mjs URL [SCREENSHOT.png]. tests/it/server.rs starts the server, runs this and
 // checks the JSON it prints last; it fails (exit 1) on the first step that does not happen.
 //
 // Steps: load the page; check the canvas is drawn; click record; drag the device handle back

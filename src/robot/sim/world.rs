@@ -8,7 +8,7 @@
 //! telerun reads joint angles from the bodies' rotations.
 //!
 //! Two choices keep the light, lightly damped links honest (both measured on a lone elastic
-//! link, `tests/sim_physics.rs`):
+//! link, `tests/it/sim_physics.rs`):
 //! - impulse joints, not rapier's multibodies: a multibody joint carries a default damping of
 //!   0.1 N m s/rad (it stopped a 13 Hz link oscillation within a second) and, even without it,
 //!   its semi-implicit integration lost 96 % of the amplitude in 10 s;

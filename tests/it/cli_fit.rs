@@ -1,17 +1,9 @@
 //! `telerun fit` on a recorded demonstration, and its refusals.
 
-use std::process::{Command, Output};
+use crate::common::telerun;
 
 use telerun::fit::trajectory::{Trajectory, TrajectoryError};
 use telerun::record::csv::Columns;
-
-fn telerun(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("telerun starts")
-}
 
 fn temp(name: &str) -> std::path::PathBuf {
     std::env::temp_dir().join(format!("telerun-clifit-{}-{name}", std::process::id()))

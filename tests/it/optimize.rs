@@ -2,8 +2,9 @@
 //! follows from its seed whatever the number of threads, and one that ends the same when it
 //! is interrupted and resumed; the CLI writes what it says.
 
+use crate::common::telerun;
 use std::path::PathBuf;
-use std::process::{Command, Output};
+
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use rand::rngs::StdRng;
@@ -212,14 +213,6 @@ fn demo_trajectory(name: &str) -> Trajectory {
         String::from_utf8_lossy(&out.stderr)
     );
     Trajectory::load(&traj).unwrap()
-}
-
-fn telerun(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("telerun starts")
 }
 
 fn temp(name: &str) -> PathBuf {

@@ -1,6 +1,7 @@
 //! Recordings: the format keeps every value, `telerun record` writes what it says, a killed
 //! recorder leaves a readable file, nothing is overwritten without --force.
 
+use crate::common::telerun;
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -82,14 +83,6 @@ fn a_record_read_round_trip_keeps_every_value() {
     assert_eq!(sidecar["columns"][0], "t");
     std::fs::remove_file(&path).ok();
     std::fs::remove_file(path.with_extension("json")).ok();
-}
-
-fn telerun(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
 }
 
 /// `telerun record` on the sim clock: one row per tick, none dropped, the robot's and device's

@@ -242,7 +242,7 @@ fn wrong_types_and_missing_keys_are_refused() {
 
 #[test]
 fn bad_device_files_are_refused_naming_the_key() {
-    let base = include_str!("../devices/omega3.toml");
+    let base = include_str!("../../devices/omega3.toml");
     for (from, to, key) in [
         (
             "rated_force_n = 12.0",

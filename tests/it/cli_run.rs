@@ -1,16 +1,8 @@
 //! `telerun run` as a user runs it, on the simulated clock.
 
-use std::process::{Command, Output};
+use crate::common::telerun;
 
 use serde_json::Value;
-
-fn telerun(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("telerun starts")
-}
 
 /// The figure: the scripted operator on the virtual device makes the simulated hopper
 /// travel forwards at ≥ 0.2 m/s over the last 10 s of a 20 s run (an independent model of this

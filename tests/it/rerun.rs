@@ -4,6 +4,7 @@
 //! `telerun::record::rerun_stream` promise; `--rerun save=PATH` on a loop command does the
 //! same; bad `--rerun` values and existing files are refused with a message that names them.
 
+use crate::common::telerun;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -22,14 +23,6 @@ fn sim_run(seconds: &str, target: &str, json: bool) -> Output {
         args.push("--json");
     }
     telerun(&args)
-}
-
-fn telerun(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("telerun starts")
 }
 
 fn rerun(args: &[&str], file: &Path) -> Output {

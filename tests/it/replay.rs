@@ -1,5 +1,6 @@
 //! The replay metrics against hand-computed values, and a fitted demonstration replayed.
 
+use crate::common::telerun;
 use telerun::replay::{cot_v0, K};
 
 /// Eq. 3.10 by hand: CoT_v0 = CoT · k⁻¹ · max(k, ((v − v0)/(2 v0))²).
@@ -74,14 +75,6 @@ fn a_fitted_demonstration_replays_at_its_speed() {
     for f in [&csv, &csv.with_extension("json"), &traj] {
         std::fs::remove_file(f).ok();
     }
-}
-
-fn telerun(args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
 }
 
 fn replay(args: &[&str]) -> serde_json::Value {

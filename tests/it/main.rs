@@ -1,0 +1,31 @@
+//! telerun's integration tests, as one binary: a module per part of the library, the CLI
+//! commands, the processes around the loop (shared memory, Python, rerun, the browser). One
+//! binary links rerun, iceoryx2 and axum once instead of once per file.
+//!
+//! `cargo test --test it MODULE::` runs one module (e.g. `server::`, `sim_physics::`).
+
+mod common;
+
+mod cli_bench;
+mod cli_demo;
+mod cli_fit;
+mod cli_map;
+mod cli_run;
+mod config;
+mod devices;
+mod feedback;
+mod figure;
+mod fit;
+mod kinematics;
+mod loop_alloc;
+mod loop_safety;
+mod mapping;
+mod optimize;
+mod python_bridge;
+mod record;
+mod replay;
+mod rerun;
+mod server;
+mod shm_processes;
+mod sim_physics;
+mod wire_layout;
