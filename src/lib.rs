@@ -22,11 +22,13 @@
 //! - [`replay`]: a trajectory played on a robot, measured (v, E, CoT, CoT_v0, clearance).
 //! - [`fit`]: a periodic gait fitted to a demonstration (PSD, sine, mean period, Fourier).
 //! - [`server`]: HTTP and WebSocket for the web page, and its protocol.
-//! - [`optimize`]: studies over Θ for the lowest cost of transport (TPE).
+//! - [`optimize`]: studies over Θ for the lowest cost of transport (TPE, CMA-ES).
+//! - [`app`]: the application as a library: typed specs and the composition the commands use.
 //!
 //! The `telerun` command itself (`src/main.rs`, `src/cli/`) is a thin binary over this
 //! library; it alone uses `anyhow`, the library's errors are `thiserror` enums.
 
+pub mod app;
 pub mod config;
 pub mod device;
 pub mod feedback;

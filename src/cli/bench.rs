@@ -26,6 +26,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use serde::Serialize;
+use telerun::app::{ClockKind, OperatorSpec};
 use telerun::config::RobotDescription;
 use telerun::optimize::sampler::Kind;
 use telerun::record::rerun_stream::RerunTarget;
@@ -34,7 +35,10 @@ use telerun::robot::{Robot, RobotCommand};
 use telerun::teleop::clock::monotonic_ns;
 use telerun::teleop::stats::{Histogram, LoopReport, Quantiles};
 
-use super::run::{Args as RunArgs, Plan, Running};
+use telerun::app::teleop::Running;
+use telerun::app::DeviceSpec;
+
+use super::run::{start, Args as RunArgs};
 use super::{fit, optimize, record};
 
 /// Arguments of `telerun bench`.
@@ -146,17 +150,17 @@ struct Report {
 }
 
 /// `telerun run` arguments for the hopper.
-fn run_args(clock: &str, rate: f64, seconds: f64, device: Option<String>) -> RunArgs {
+fn run_args(clock: ClockKind, rate: f64, seconds: f64, device: Option<DeviceSpec>) -> RunArgs {
     RunArgs {
         devices: device.into_iter().collect(),
         rate: Some(rate),
-        ..RunArgs::simulated("hopper", "script", clock, seconds)
+        ..RunArgs::simulated("hopper", OperatorSpec::Script, clock, Some(seconds))
     }
 }
 
 /// Runs a loop to its end, discarding the samples, and returns its statistics.
 fn run_loop(args: &RunArgs) -> anyhow::Result<LoopReport> {
-    let Running { thread, queue } = Plan::new(args)?.start()?;
+    let Running { thread, queue, .. } = start(args.spec()?)?;
     while !thread.is_finished() {
         while queue.pop().is_some() {}
         std::thread::sleep(Duration::from_millis(5));
@@ -174,7 +178,7 @@ fn loop_figures(seconds: f64) -> anyhow::Result<Vec<LoopFigure>> {
     [1000.0, 4000.0]
         .into_iter()
         .map(|rate| {
-            let report = run_loop(&run_args("wall", rate, seconds, None))?;
+            let report = run_loop(&run_args(ClockKind::Wall, rate, seconds, None))?;
             Ok(LoopFigure {
                 rate_hz: rate,
                 seconds,
@@ -205,10 +209,10 @@ fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
             other => anyhow::bail!("device-sim did not start: {other:?}"),
         }
         let report = run_loop(&run_args(
-            clock,
+            clock.parse()?,
             1000.0,
             seconds,
-            Some(format!("shm:{name}")),
+            Some(DeviceSpec::Shm(name.clone())),
         ));
         // SAFETY: kill(2) on the child we spawned, with SIGINT: it prints its report and exits.
         unsafe {
@@ -422,9 +426,9 @@ fn optimize_figures(repeats: usize) -> anyhow::Result<Vec<OptimizeFigure>> {
 fn optimize_in(dir: &Path, repeats: usize) -> anyhow::Result<Vec<OptimizeFigure>> {
     let recorded = record::execute(&record::Args {
         robot: "hopper".into(),
-        operator: "script".into(),
+        operator: OperatorSpec::Script,
         seconds: 30.0,
-        clock: "sim".into(),
+        clock: ClockKind::Sim,
         device_model: None,
         out: Some(dir.join("demo.csv")),
         force: true,

@@ -4,6 +4,7 @@
 
 use std::path::PathBuf;
 
+use telerun::app::{ClockKind, OperatorSpec};
 use telerun::config::RobotDescription;
 use telerun::fit::periods::index_range;
 use telerun::record::csv::Columns;
@@ -37,9 +38,9 @@ const THESIS: (f64, f64, f64, f64) = (0.2467, 0.0214, 0.6268, 0.048);
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let recorded = record::execute(&record::Args {
         robot: "hopper".into(),
-        operator: "script".into(),
+        operator: OperatorSpec::Script,
         seconds: args.seconds,
-        clock: "sim".into(),
+        clock: ClockKind::Sim,
         device_model: None,
         out: args.out.clone(),
         force: args.force,

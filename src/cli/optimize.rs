@@ -19,15 +19,14 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
 use serde_json::json;
-use telerun::config::Setting;
-use telerun::device::shm;
+use telerun::app::{open_robot, RobotBackend};
+use telerun::config::{RobotDescription, Setting};
 use telerun::fit::plot::{bars, chart, Line};
 use telerun::fit::trajectory::{Theta, Trajectory};
 use telerun::optimize::record::{read_trials, StudyFile, TrialWriter, FORMAT};
 use telerun::optimize::sampler::Kind;
 use telerun::optimize::{self, Objective, Outcome, Player, Settings, State, Trial, PARAMETERS};
 use telerun::replay::Episode;
-use telerun::robot::shm::ShmRobot;
 use telerun::robot::sim::HopperSim;
 
 /// Arguments of `telerun optimize`.
@@ -57,7 +56,7 @@ pub struct Args {
     /// `sim`, or `shm:NAME` for a robot served by `telerun robot-sim --name NAME` (trials one
     /// after the other).
     #[arg(long, default_value = "sim")]
-    pub(crate) robot_backend: String,
+    pub(crate) robot_backend: RobotBackend,
     /// Transient periods per episode.
     #[arg(long, default_value_t = 5)]
     pub(crate) transient: u32,
@@ -99,7 +98,7 @@ impl Args {
             sampler: Kind::Tpe,
             seed: 0,
             jobs: 2,
-            robot_backend: "sim".into(),
+            robot_backend: RobotBackend::Sim,
             transient: 5,
             periods: 20,
             v0: None,
@@ -153,25 +152,20 @@ pub(crate) fn execute(
         periods: study.periods,
         ..Episode::thesis(hopper.body.mass_kg, study.v0_m_s)
     };
-    let external = match study.robot_backend.split_once(':') {
-        None if study.robot_backend == "sim" => None,
-        Some(("shm", name)) if !name.is_empty() => Some(name.to_string()),
-        _ => bail!(
-            "--robot-backend `{}`: expected `sim` or `shm:NAME`",
-            study.robot_backend
-        ),
-    };
-    let node = external.as_ref().map(|_| shm::node()).transpose()?;
-    let mut robot: Option<ShmRobot> = match (&external, &node) {
-        (Some(name), Some(node)) => Some(ShmRobot::connect(
-            node,
-            name,
-            1.0 / hopper.control_rate_hz,
-            Duration::from_secs(5),
-            Duration::from_secs(1),
-        )?),
-        _ => None,
-    };
+    let backend: RobotBackend = study.robot_backend.parse()?;
+    let external = backend != RobotBackend::Sim;
+    // One external robot plays every trial in turn; simulated trials get a fresh robot each.
+    let mut robot = external
+        .then(|| {
+            let description = RobotDescription::Hopper(hopper.clone());
+            open_robot(
+                &backend,
+                &description,
+                1.0 / hopper.control_rate_hz,
+                Duration::from_secs(1),
+            )
+        })
+        .transpose()?;
     let simulated = |theta: &Theta| -> Outcome {
         let mut robot = HopperSim::new(&hopper);
         episode
@@ -181,11 +175,11 @@ pub(crate) fn execute(
     let mut external_episode = |theta: &Theta| -> Outcome {
         let robot = robot.as_mut().ok_or("no external robot")?;
         episode
-            .run(robot, &trajectory, theta, |_, _, _| {})
+            .run(robot.as_mut(), &trajectory, theta, |_, _, _| {})
             .map_err(|e| e.to_string())
     };
     let started = Instant::now();
-    let baseline_outcome = if external.is_none() {
+    let baseline_outcome = if !external {
         simulated(&trajectory.theta)
     } else {
         external_episode(&trajectory.theta)
@@ -205,7 +199,7 @@ pub(crate) fn execute(
     for t in &finished {
         writer.write(t)?;
     }
-    let (jobs, player) = if external.is_none() {
+    let (jobs, player) = if !external {
         let jobs = args.jobs.max(1);
         (
             jobs,
@@ -306,7 +300,7 @@ fn open(args: &Args) -> anyhow::Result<(PathBuf, StudyFile, Vec<Trial>)> {
         periods: args.periods,
         v0_m_s: v0,
         bounds: trajectory.bounds,
-        robot_backend: args.robot_backend.clone(),
+        robot_backend: args.robot_backend.to_string(),
         robot: args.robot.clone(),
         set: args.set.iter().map(Setting::to_string).collect(),
     };

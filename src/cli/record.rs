@@ -3,7 +3,6 @@
 //! (or `--out`) with its `.json` sidecar (format in `telerun::record::recorder`).
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{bail, Context};
@@ -12,7 +11,10 @@ use telerun::record::outputs::Outputs;
 use telerun::record::recorder::{utc_now, Metadata};
 use telerun::record::rerun_stream::RerunTarget;
 
-use super::run::{Args as RunArgs, Plan, Running};
+use telerun::app::teleop::Running;
+use telerun::app::{ClockKind, OperatorSpec};
+
+use super::run::{start, stop_on_signals, Args as RunArgs};
 
 /// Arguments of `telerun record`.
 #[derive(Debug, clap::Args)]
@@ -22,13 +24,13 @@ pub struct Args {
     pub(crate) robot: String,
     /// What moves the virtual device(s): `script` or `file:PATH` (see `telerun run`).
     #[arg(long, default_value = "script")]
-    pub(crate) operator: String,
+    pub(crate) operator: OperatorSpec,
     /// Length of the demonstration (loop time), s.
     #[arg(long)]
     pub(crate) seconds: f64,
     /// `sim`: as fast as it computes; `wall`: in real time.
-    #[arg(long, default_value = "sim", value_parser = ["sim", "wall"])]
-    pub(crate) clock: String,
+    #[arg(long, default_value = "sim")]
+    pub(crate) clock: ClockKind,
     /// The device model (omega3, falcon, virtual or a path); the robot's default when not given.
     #[arg(long)]
     pub(crate) device_model: Option<String>,
@@ -120,38 +122,41 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Recorded> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         bail!("--seconds {}: must be positive", args.seconds);
     }
+    if args.clock == ClockKind::Device {
+        bail!("--clock device: a recording runs on the sim or the wall clock");
+    }
     let run_args = RunArgs {
         device_model: args.device_model.clone(),
-        ..RunArgs::simulated(&args.robot, &args.operator, &args.clock, args.seconds)
+        ..RunArgs::simulated(
+            &args.robot,
+            args.operator.clone(),
+            args.clock,
+            Some(args.seconds),
+        )
     };
-    let plan = Plan::new(&run_args)?;
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&plan.stop))
-            .context("installing signal handlers")?;
-    }
+    let mut spec = run_args.spec()?;
+    stop_on_signals(&spec.stop)?;
     let metadata = metadata(
         &args.robot,
-        &plan.robot,
+        &spec.robot,
         args.device_model.as_deref(),
-        plan.rate,
+        spec.rate,
     )?;
     let path = match &args.out {
         Some(path) => path.clone(),
-        None => new_recording_path(Path::new("recordings"), &plan.robot),
+        None => new_recording_path(Path::new("recordings"), &spec.robot),
     };
     let mut outputs = Outputs::open(
-        &plan.robot,
+        &spec.robot,
         Some((&path, &metadata)),
         &args.rerun,
         args.force,
     )?;
     // On the sim clock the loop outruns any writer: size the queue so that nothing drops.
-    let capacity = if args.clock == "sim" {
-        (args.seconds * plan.rate) as usize + 16
-    } else {
-        4096
-    };
-    let Running { thread, queue } = plan.with_queue_capacity(capacity).start()?;
+    if args.clock == ClockKind::Sim {
+        spec.queue = (args.seconds * spec.rate) as usize + 16;
+    }
+    let Running { thread, queue, .. } = start(spec)?;
     loop {
         let finished = thread.is_finished();
         while let Some(sample) = queue.pop() {

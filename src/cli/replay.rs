@@ -11,18 +11,16 @@ use anyhow::{bail, Context};
 use rand::rngs::StdRng;
 use rand::{RngExt as _, SeedableRng as _};
 use serde::Serialize;
+use telerun::app::{open_robot, RobotBackend};
 use telerun::config::robot::HopperDescription;
 use telerun::config::{RobotDescription, Setting};
-use telerun::device::shm;
 use telerun::fit::trajectory::{Theta, Trajectory};
 use telerun::kinematics::Vec2;
 use telerun::record::outputs::Outputs;
 use telerun::record::recorder::Metadata;
 use telerun::record::rerun_stream::RerunTarget;
 use telerun::replay::{Episode, Metrics, Spread};
-use telerun::robot::shm::ShmRobot;
 use telerun::robot::sim::{HopperSim, HopperStart};
-use telerun::robot::Robot;
 use telerun::teleop::sample::Sample;
 
 /// Arguments of `telerun replay`.
@@ -49,7 +47,7 @@ pub struct Args {
     pub(crate) set: Vec<Setting>,
     /// `sim`, or `shm:NAME` for a robot served by `telerun robot-sim --name NAME`.
     #[arg(long, default_value = "sim")]
-    pub(crate) robot_backend: String,
+    pub(crate) robot_backend: RobotBackend,
     /// v0 of eq. 3.10, m/s (the trajectory's source velocity when not given).
     #[arg(long)]
     pub(crate) v0: Option<f64>,
@@ -153,7 +151,7 @@ impl Args {
             periods: 20,
             robot: "hopper".into(),
             set: Vec::new(),
-            robot_backend: "sim".into(),
+            robot_backend: RobotBackend::Sim,
             v0: None,
             episodes: 1,
             seed: 0,
@@ -213,34 +211,23 @@ pub(crate) fn execute(args: &Args) -> anyhow::Result<Report> {
     if args.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let node;
-    let mut robot: Box<dyn Robot> = match args.robot_backend.split_once(':') {
-        None if args.robot_backend == "sim" => Box::new(HopperSim::new(&hopper)),
-        Some(("shm", name)) if !name.is_empty() => {
-            if args.episodes > 1 {
-                bail!("--episodes varies the simulated robot's start; an external robot starts where it is");
-            }
-            node = shm::node()?;
-            let period = 1.0 / hopper.control_rate_hz;
-            Box::new(ShmRobot::connect(
-                &node,
-                name,
-                period,
-                Duration::from_secs(5),
-                Duration::from_secs(1),
-            )?)
-        }
-        _ => bail!(
-            "--robot-backend `{}`: expected `sim` or `shm:NAME`",
-            args.robot_backend
-        ),
-    };
+    if args.episodes > 1 && args.robot_backend != RobotBackend::Sim {
+        bail!(
+            "--episodes varies the simulated robot's start; an external robot starts where it is"
+        );
+    }
+    let description = RobotDescription::Hopper(hopper.clone());
+    let mut robot = open_robot(
+        &args.robot_backend,
+        &description,
+        1.0 / hopper.control_rate_hz,
+        Duration::from_secs(1),
+    )?;
     let episode = Episode {
         transient: args.transient,
         periods: args.periods,
         ..Episode::thesis(hopper.body.mass_kg, v0)
     };
-    let description = RobotDescription::Hopper(hopper.clone());
     let metadata = args.record.as_ref().map(|_| {
         Metadata::new(
             &hopper.name,

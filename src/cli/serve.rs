@@ -35,7 +35,10 @@ use telerun::teleop::stats::LiveStats;
 use tokio::sync::{broadcast, mpsc as async_mpsc};
 
 use super::record::{free_path, metadata, new_recording_path};
-use super::run::{Args as RunArgs, Plan, Running};
+use telerun::app::teleop::{LoopSpec, Running};
+use telerun::app::{ClockKind, DeviceSpec, OperatorSpec};
+
+use super::run::Args as RunArgs;
 use super::{fit, optimize, replay};
 
 /// Arguments of `telerun serve`.
@@ -47,7 +50,7 @@ pub struct Args {
     /// A device: `virtual` (the page's pointer) or `shm:NAME` (a real device's bridge).
     /// Repeat it for the biped; one `virtual` per leg when not given.
     #[arg(long = "device")]
-    devices: Vec<String>,
+    devices: Vec<DeviceSpec>,
     /// The device model (omega3, falcon, virtual or a path); the robot's default when not given.
     #[arg(long)]
     device_model: Option<String>,
@@ -239,9 +242,8 @@ impl HubState {
         RunArgs {
             devices: self.args.devices.clone(),
             device_model: self.args.device_model.clone(),
-            seconds: None,
             rate: self.args.rate,
-            ..RunArgs::simulated(&self.robot, "web", "wall", 0.0)
+            ..RunArgs::simulated(&self.robot, OperatorSpec::Web, ClockKind::Wall, None)
         }
     }
 
@@ -254,9 +256,12 @@ impl HubState {
         let targets: Vec<Arc<WebTarget>> = (0..self.description.legs())
             .map(|_| WebTarget::new())
             .collect();
-        let plan = Plan::new(&self.run_args())?.with_web_targets(targets.clone());
-        let (stop, live) = (Arc::clone(&plan.stop), Arc::clone(&plan.live));
-        let running = plan.start()?;
+        let spec = LoopSpec {
+            web: targets.clone(),
+            ..self.run_args().spec()?
+        };
+        let running = super::run::start(spec)?;
+        let (stop, live) = (Arc::clone(&running.stop), Arc::clone(&running.live));
         self.live_loop = Some(LiveLoop {
             running,
             stop,

@@ -36,31 +36,34 @@ pub struct ShmRobot {
     state: RobotState,
     period: f64,
     step_timeout: Duration,
+    /// The iceoryx2 node the ports belong to (dropped after them).
+    _node: Node<ipc::Service>,
 }
 
 impl ShmRobot {
-    /// Connects to robot `name`, waiting up to `first` for it to answer a query; each later
-    /// step waits up to `step_timeout` for the answer.
-    pub fn connect(
-        node: &Node<ipc::Service>,
+    /// Connects to robot `name` on a node of its own, waiting up to `first` for it to answer a
+    /// query; each later step waits up to `step_timeout` for the answer.
+    pub fn open(
         name: &str,
         period: f64,
         first: Duration,
         step_timeout: Duration,
     ) -> Result<Self, ShmError> {
+        let node = crate::device::shm::node()?;
         let command_service = robot_command_service(name);
         let state_service = robot_state_service(name);
         let mut robot = Self {
-            commands: publisher(node, &command_service)?,
-            command_event: notifier(node, &command_service)?,
-            states: subscriber(node, &state_service)?,
-            state_event: listener(node, &state_service)?,
+            commands: publisher(&node, &command_service)?,
+            command_event: notifier(&node, &command_service)?,
+            states: subscriber(&node, &state_service)?,
+            state_event: listener(&node, &state_service)?,
             seq: 0,
             command: RobotCommand::targets(&[]),
             state: RobotState::default(),
             period,
             // Queries are repeated: one sent before the robot subscribed is lost.
             step_timeout: Duration::from_millis(50),
+            _node: node,
         };
         let started = Instant::now();
         let answer = loop {

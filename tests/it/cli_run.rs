@@ -102,7 +102,7 @@ fn inconsistent_arguments_are_refused_with_a_reason() {
                 "--seconds",
                 "1",
             ],
-            "expected `script` or `file:PATH`",
+            "expected `script`, `file:PATH` or `web`",
         ),
         (
             vec!["run", "--rate", "0", "--clock", "sim", "--seconds", "1"],

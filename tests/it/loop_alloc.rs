@@ -157,8 +157,7 @@ fn the_tick_allocates_nothing_over_shared_memory() {
     };
     let node = node().unwrap();
     let model = DeviceDescription::load("omega3").unwrap();
-    let mut shm_robot = ShmRobot::connect(
-        &node,
+    let mut shm_robot = ShmRobot::open(
         &name,
         0.001,
         Duration::from_secs(10),

@@ -1,0 +1,38 @@
+//! The application as a library: what telerun's commands compose from the parts — typed specs
+//! of what to build ([`spec`]) and the one place each part is opened. The CLI (`src/cli/`)
+//! only parses arguments into these and prints what they return.
+
+pub mod spec;
+pub mod teleop;
+
+use std::time::Duration;
+
+use crate::config::RobotDescription;
+use crate::device::shm::ShmError;
+use crate::robot::shm::ShmRobot;
+use crate::robot::sim::simulate;
+use crate::robot::Robot;
+pub use spec::{ClockKind, DeviceSpec, OperatorSpec, RobotBackend, SpecError};
+
+/// How long an external robot has to answer its first query.
+pub const ROBOT_FIRST_ANSWER: Duration = Duration::from_secs(5);
+
+/// The robot `backend` names, stepping every `period` s: `description`'s simulator, or the
+/// external robot over shared memory, each of whose steps may wait `step_timeout` for its
+/// answer.
+pub fn open_robot(
+    backend: &RobotBackend,
+    description: &RobotDescription,
+    period: f64,
+    step_timeout: Duration,
+) -> Result<Box<dyn Robot>, ShmError> {
+    Ok(match backend {
+        RobotBackend::Sim => simulate(description),
+        RobotBackend::Shm(name) => Box::new(ShmRobot::open(
+            name,
+            period,
+            ROBOT_FIRST_ANSWER,
+            step_timeout,
+        )?),
+    })
+}

@@ -1,0 +1,173 @@
+//! What a command line, a web request or another front end names to build a loop: typed, each
+//! parsed in one place ([`std::str::FromStr`]) and printed back the same way
+//! ([`std::fmt::Display`]), so `shm:NAME` means one thing everywhere.
+//!
+//! | type | text |
+//! |------|------|
+//! | [`ClockKind`] | `wall`, `sim`, `device` |
+//! | [`RobotBackend`] | `sim`, `shm:NAME` |
+//! | [`DeviceSpec`] | `virtual`, `shm:NAME` |
+//! | [`OperatorSpec`] | `script`, `file:PATH`, `web` |
+
+use std::fmt;
+use std::path::PathBuf;
+use std::str::FromStr;
+
+/// Why a spec's text was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{text}`: expected {expected}")]
+pub struct SpecError {
+    /// The text given.
+    pub text: String,
+    /// The forms accepted.
+    pub expected: &'static str,
+}
+
+/// `shm:NAME` with a non-empty NAME.
+fn shm_name(text: &str) -> Option<String> {
+    match text.split_once(':') {
+        Some(("shm", name)) if !name.is_empty() => Some(name.to_string()),
+        _ => None,
+    }
+}
+
+/// What drives the loop's ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClockKind {
+    /// Real time at the loop rate (absolute deadlines).
+    Wall,
+    /// Instant: as fast as the loop computes (scripted runs, tests, studies).
+    Sim,
+    /// One tick per pose the first shared-memory device announces.
+    Device,
+}
+
+impl FromStr for ClockKind {
+    type Err = SpecError;
+
+    fn from_str(text: &str) -> Result<Self, SpecError> {
+        match text {
+            "wall" => Ok(Self::Wall),
+            "sim" => Ok(Self::Sim),
+            "device" => Ok(Self::Device),
+            _ => Err(SpecError {
+                text: text.into(),
+                expected: "`wall`, `sim` or `device`",
+            }),
+        }
+    }
+}
+
+impl fmt::Display for ClockKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Wall => "wall",
+            Self::Sim => "sim",
+            Self::Device => "device",
+        })
+    }
+}
+
+/// Where the robot runs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RobotBackend {
+    /// Simulated in this process.
+    Sim,
+    /// Another process over shared memory (`telerun robot-sim --name NAME`, or a real robot's
+    /// bridge).
+    Shm(String),
+}
+
+impl FromStr for RobotBackend {
+    type Err = SpecError;
+
+    fn from_str(text: &str) -> Result<Self, SpecError> {
+        match (text, shm_name(text)) {
+            ("sim", _) => Ok(Self::Sim),
+            (_, Some(name)) => Ok(Self::Shm(name)),
+            _ => Err(SpecError {
+                text: text.into(),
+                expected: "`sim` or `shm:NAME`",
+            }),
+        }
+    }
+}
+
+impl fmt::Display for RobotBackend {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Sim => f.write_str("sim"),
+            Self::Shm(name) => write!(f, "shm:{name}"),
+        }
+    }
+}
+
+/// One haptic device.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DeviceSpec {
+    /// A simulated handle moved by an operator ([`OperatorSpec`]).
+    Virtual,
+    /// A device bridge over shared memory (services `telerun/device/NAME/…`).
+    Shm(String),
+}
+
+impl FromStr for DeviceSpec {
+    type Err = SpecError;
+
+    fn from_str(text: &str) -> Result<Self, SpecError> {
+        match (text, shm_name(text)) {
+            ("virtual", _) => Ok(Self::Virtual),
+            (_, Some(name)) => Ok(Self::Shm(name)),
+            _ => Err(SpecError {
+                text: text.into(),
+                expected: "`virtual` or `shm:NAME`",
+            }),
+        }
+    }
+}
+
+impl fmt::Display for DeviceSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Virtual => f.write_str("virtual"),
+            Self::Shm(name) => write!(f, "shm:{name}"),
+        }
+    }
+}
+
+/// What moves a virtual device's hand.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum OperatorSpec {
+    /// The robot's periodic preset (`device::operator::Script::preset`).
+    Script,
+    /// The device track of a recording, played back onto the handle.
+    File(PathBuf),
+    /// Targets set from another thread (the web page's pointer).
+    Web,
+}
+
+impl FromStr for OperatorSpec {
+    type Err = SpecError;
+
+    fn from_str(text: &str) -> Result<Self, SpecError> {
+        match text.split_once(':') {
+            None if text == "script" => Ok(Self::Script),
+            None if text == "web" => Ok(Self::Web),
+            Some(("file", path)) if !path.is_empty() => Ok(Self::File(path.into())),
+            _ => Err(SpecError {
+                text: text.into(),
+                expected: "`script`, `file:PATH` or `web`",
+            }),
+        }
+    }
+}
+
+impl fmt::Display for OperatorSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Script => f.write_str("script"),
+            Self::File(path) => write!(f, "file:{}", path.display()),
+            Self::Web => f.write_str("web"),
+        }
+    }
+}

@@ -1,0 +1,329 @@
+//! A teleoperation loop built from typed specs and started on a thread of its own: the one
+//! way `run`, `record`, `serve` and `bench` get a loop.
+//!
+//! [`LoopSpec`] says what to build; [`LoopSpec::start`] checks it, builds the devices, the
+//! robot, the clock and the [`Teleop`] state on the loop thread (iceoryx2 ports stay on the
+//! thread that made them), asks for real-time scheduling on the wall and device clocks, and
+//! returns a [`Running`] loop once it ticks, or the reason it could not start.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Duration;
+
+use iceoryx2::prelude::{ipc, Node};
+
+use super::open_robot;
+use super::spec::{ClockKind, DeviceSpec, OperatorSpec, RobotBackend};
+use crate::config::robot::RobotKind;
+use crate::config::{DeviceDescription, RobotDescription};
+use crate::device::operator::{Operator, Replay, Script, WebTarget};
+use crate::device::shm::{self, PoseEvent, ShmDevice, ShmError};
+use crate::device::virtual_device::{Drive, Hand, VirtualDevice};
+use crate::device::Device;
+use crate::record::csv::ReadError;
+use crate::robot::{Robot, RobotCommand, Side};
+use crate::teleop::clock::{prepare_realtime_thread, Clock, DeviceClock, SimClock, WallClock};
+use crate::teleop::runner::{Loop, RunOutcome};
+use crate::teleop::sample::SampleQueue;
+use crate::teleop::stats::LiveStats;
+use crate::teleop::tick::{SetupError, Teleop};
+
+/// The default capacity of the sample queue (4 s at 1 kHz).
+pub const QUEUE: usize = 4096;
+
+/// Why a loop could not be built or started.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The number of devices is not the robot's number of legs.
+    #[error("the {robot} has {legs} leg(s) and needs one device each, {given} given")]
+    DeviceCount {
+        /// The robot's name.
+        robot: String,
+        /// Its legs.
+        legs: usize,
+        /// Devices given.
+        given: usize,
+    },
+    /// The loop rate is out of range.
+    #[error("loop rate {0} Hz: must lie in (0, 10000] Hz")]
+    Rate(f64),
+    /// The sim clock runs as fast as it computes: it needs an end.
+    #[error("the sim clock needs a duration (it runs as fast as it computes)")]
+    SimClockWithoutEnd,
+    /// The device clock ticks on a shared-memory device's poses.
+    #[error("the device clock needs a first device `shm:NAME`")]
+    DeviceClockWithoutShm,
+    /// `web` operators follow targets only a server gives.
+    #[error("operator `web` needs one web target per device ({given} given for {devices})")]
+    WebTargets {
+        /// Targets given.
+        given: usize,
+        /// Devices.
+        devices: usize,
+    },
+    /// A recorded device track could not be read.
+    #[error("operator `file:{path}`: {source}")]
+    Track {
+        /// The recording.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: ReadError,
+    },
+    /// A shared-memory device, robot or event could not be opened.
+    #[error(transparent)]
+    Shm(#[from] ShmError),
+    /// The mapping or feedback could not be set up for this robot and device.
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    /// The loop thread could not be spawned or ended before it ran.
+    #[error("the loop thread: {0}")]
+    Thread(String),
+}
+
+/// What a loop is made of.
+#[derive(Clone)]
+pub struct LoopSpec {
+    /// The robot.
+    pub robot: RobotDescription,
+    /// The device model every device follows (workspace, rated force, timeout).
+    pub model: DeviceDescription,
+    /// One device per leg, left first.
+    pub devices: Vec<DeviceSpec>,
+    /// What moves the virtual devices.
+    pub operator: OperatorSpec,
+    /// Targets for [`OperatorSpec::Web`], one per device.
+    pub web: Vec<Arc<WebTarget>>,
+    /// Where the robot runs.
+    pub backend: RobotBackend,
+    /// What drives the ticks.
+    pub clock: ClockKind,
+    /// The loop rate, Hz.
+    pub rate: f64,
+    /// Loop time to run for, s (none: until stopped).
+    pub duration: Option<f64>,
+    /// Samples the queue holds before it drops (a recording on the sim clock sizes it for the
+    /// whole run).
+    pub queue: usize,
+    /// Set to stop the loop after its current tick (give signal handlers this before the
+    /// start).
+    pub stop: Arc<AtomicBool>,
+}
+
+/// A loop running on its own thread.
+pub struct Running {
+    /// The loop thread; it ends with the run's outcome.
+    pub thread: std::thread::JoinHandle<Result<RunOutcome, StartError>>,
+    /// The samples it hands out.
+    pub queue: Arc<SampleQueue>,
+    /// Set to stop it after the current tick.
+    pub stop: Arc<AtomicBool>,
+    /// Its statistics, live.
+    pub live: Arc<LiveStats>,
+}
+
+impl LoopSpec {
+    /// A loop of `robot` on one virtual device per leg of its default model, moved by the
+    /// robot's scripted operator, simulated in process, at its control rate.
+    pub fn simulated(robot: RobotDescription, model: DeviceDescription, clock: ClockKind) -> Self {
+        let legs = robot.legs();
+        let rate = robot.control_rate_hz();
+        Self {
+            robot,
+            model,
+            devices: vec![DeviceSpec::Virtual; legs],
+            operator: OperatorSpec::Script,
+            web: Vec::new(),
+            backend: RobotBackend::Sim,
+            clock,
+            rate,
+            duration: None,
+            queue: QUEUE,
+            stop: Arc::new(AtomicBool::new(false)),
+        }
+    }
+
+    /// The checks that need nothing opened.
+    pub fn check(&self) -> Result<(), StartError> {
+        let legs = self.robot.legs();
+        if self.devices.len() != legs {
+            return Err(StartError::DeviceCount {
+                robot: self.robot.name().to_string(),
+                legs,
+                given: self.devices.len(),
+            });
+        }
+        if !(self.rate.is_finite() && self.rate > 0.0 && self.rate <= 10_000.0) {
+            return Err(StartError::Rate(self.rate));
+        }
+        if self.clock == ClockKind::Sim && self.duration.is_none() {
+            return Err(StartError::SimClockWithoutEnd);
+        }
+        if self.clock == ClockKind::Device
+            && !matches!(self.devices.first(), Some(DeviceSpec::Shm(_)))
+        {
+            return Err(StartError::DeviceClockWithoutShm);
+        }
+        let virtuals = self
+            .devices
+            .iter()
+            .filter(|d| **d == DeviceSpec::Virtual)
+            .count();
+        if self.operator == OperatorSpec::Web && virtuals > 0 && self.web.len() < self.devices.len()
+        {
+            return Err(StartError::WebTargets {
+                given: self.web.len(),
+                devices: self.devices.len(),
+            });
+        }
+        Ok(())
+    }
+
+    fn needs_shm(&self) -> bool {
+        self.devices.iter().any(|d| matches!(d, DeviceSpec::Shm(_)))
+            || self.clock == ClockKind::Device
+    }
+
+    /// Starts the loop on its own thread and returns once it runs; `announce` is called on
+    /// the loop thread with whether real-time scheduling was granted, just before the first
+    /// tick.
+    pub fn start(
+        self,
+        announce: impl FnOnce(bool) + Send + 'static,
+    ) -> Result<Running, StartError> {
+        self.check()?;
+        let queue = Arc::new(SampleQueue::new(self.queue));
+        let stop = Arc::clone(&self.stop);
+        let live = Arc::new(LiveStats::default());
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), String>>();
+        let parts = (Arc::clone(&queue), Arc::clone(&stop), Arc::clone(&live));
+        let thread = std::thread::Builder::new()
+            .name("telerun-loop".into())
+            .spawn(move || -> Result<RunOutcome, StartError> {
+                // The clocks that wait get the real-time scheduler; the sim clock never waits.
+                let realtime_wanted = self.clock != ClockKind::Sim;
+                let built = self
+                    .needs_shm()
+                    .then(shm::node)
+                    .transpose()
+                    .map_err(StartError::from)
+                    .and_then(|node| self.build(node.as_ref(), parts));
+                match built {
+                    Ok(l) => {
+                        announce(realtime_wanted && prepare_realtime_thread());
+                        let _ = ready_tx.send(Ok(()));
+                        Ok(l.run())
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e.to_string()));
+                        Err(e)
+                    }
+                }
+            })
+            .map_err(|e| StartError::Thread(e.to_string()))?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => Ok(Running {
+                thread,
+                queue,
+                stop,
+                live,
+            }),
+            // The thread returns the typed error; its message came first.
+            Ok(Err(message)) => Err(match thread.join() {
+                Ok(Err(e)) => e,
+                _ => StartError::Thread(message),
+            }),
+            Err(_) => Err(StartError::Thread("it ended before it started".into())),
+        }
+    }
+
+    /// Builds the loop (on the loop thread).
+    fn build(
+        self,
+        node: Option<&Node<ipc::Service>>,
+        (queue, stop, live): (Arc<SampleQueue>, Arc<AtomicBool>, Arc<LiveStats>),
+    ) -> Result<Loop, StartError> {
+        let node = || node.ok_or_else(|| StartError::Thread("no iceoryx2 node".into()));
+        let period = 1.0 / self.rate;
+        let mut devices: Vec<Box<dyn Device>> = Vec::new();
+        for (i, spec) in self.devices.iter().enumerate() {
+            devices.push(match spec {
+                DeviceSpec::Virtual => {
+                    let (operator, drive) = self.operator(i)?;
+                    Box::new(VirtualDevice::new(&self.model, operator, drive, period))
+                }
+                DeviceSpec::Shm(name) => Box::new(ShmDevice::open(node()?, name)?),
+            });
+        }
+        // Lockstep on the sim clock may wait long; in real time a tick waits one period.
+        let step_timeout = match self.clock {
+            ClockKind::Sim => Duration::from_secs(1),
+            _ => Duration::from_secs_f64(period),
+        };
+        let robot: Box<dyn Robot> = open_robot(&self.backend, &self.robot, period, step_timeout)?;
+        let clock: Box<dyn Clock> = match (self.clock, self.devices.first()) {
+            (ClockKind::Sim, _) => Box::new(SimClock::new(self.rate)),
+            (ClockKind::Device, Some(DeviceSpec::Shm(name))) => Box::new(DeviceClock::new(
+                PoseEvent::open(node()?, name)?,
+                self.rate,
+                Duration::from_secs_f64(self.model.stale_timeout_s),
+            )),
+            (ClockKind::Device, _) => return Err(StartError::DeviceClockWithoutShm),
+            (ClockKind::Wall, _) => Box::new(WallClock::new(self.rate)),
+        };
+        let models = vec![self.model.clone(); self.devices.len()];
+        // The loop starts by holding the robot where it stands: motor positions for the
+        // hopper (it commands its motors), link positions for the biped.
+        let start = match self.robot {
+            RobotDescription::Hopper(_) => RobotCommand {
+                q_d: robot.state().q_a,
+                enabled: true,
+            },
+            RobotDescription::Biped(_) => RobotCommand::targets(&robot.state().q_u),
+        };
+        let teleop = Teleop::new(&self.robot, &models, start)?;
+        Ok(Loop {
+            teleop,
+            devices,
+            robot,
+            clock,
+            queue: Some(queue),
+            stop,
+            live,
+            duration: self.duration,
+        })
+    }
+
+    /// Device `index`'s operator and how it drives the handle: a script or the page through
+    /// the hand, a recorded track played back as it was.
+    fn operator(&self, index: usize) -> Result<(Box<dyn Operator>, Drive), StartError> {
+        let side = if index == 0 { Side::Left } else { Side::Right };
+        let kind = match self.robot {
+            RobotDescription::Hopper(_) => RobotKind::Hopper,
+            RobotDescription::Biped(_) => RobotKind::Biped,
+        };
+        Ok(match &self.operator {
+            OperatorSpec::Script => (
+                Box::new(Script::preset(kind, side)),
+                Drive::Hand(Hand::default()),
+            ),
+            OperatorSpec::Web => {
+                let target = self.web.get(index).ok_or(StartError::WebTargets {
+                    given: self.web.len(),
+                    devices: self.devices.len(),
+                })?;
+                (Box::new(Arc::clone(target)), Drive::Hand(Hand::default()))
+            }
+            OperatorSpec::File(path) => (
+                Box::new(Replay::from_recording(path, index).map_err(|source| {
+                    StartError::Track {
+                        path: path.clone(),
+                        source,
+                    }
+                })?),
+                Drive::Playback,
+            ),
+        })
+    }
+}
