@@ -35,11 +35,12 @@ use telerun::robot::{Robot, RobotCommand};
 use telerun::teleop::clock::monotonic_ns;
 use telerun::teleop::stats::{Histogram, LoopReport, Quantiles};
 
+use telerun::app::fit::{fit_recording, FitRequest};
 use telerun::app::teleop::Running;
 use telerun::app::DeviceSpec;
 
 use super::run::{start, Args as RunArgs};
-use super::{fit, optimize, record};
+use super::{optimize, record};
 
 /// Arguments of `telerun bench`.
 #[derive(Debug, clap::Args)]
@@ -434,7 +435,10 @@ fn optimize_in(dir: &Path, repeats: usize) -> anyhow::Result<Vec<OptimizeFigure>
         force: true,
         rerun: RerunTarget::Off,
     })?;
-    let fitted = fit::execute(&fit::Args::defaults(recorded.path, None, true))?;
+    let fitted = fit_recording(&FitRequest {
+        force: true,
+        ..FitRequest::new(recorded.path)
+    })?;
     let stop = AtomicBool::new(false);
     let mut figures = Vec::new();
     for sampler in [Kind::Tpe, Kind::Cmaes] {

@@ -4,6 +4,8 @@
 
 use std::path::PathBuf;
 
+use telerun::app::fit::{fit_recording, FitRequest};
+use telerun::app::replay::ReplayRequest;
 use telerun::app::{ClockKind, OperatorSpec};
 use telerun::config::RobotDescription;
 use telerun::fit::periods::index_range;
@@ -11,7 +13,7 @@ use telerun::record::csv::Columns;
 use telerun::record::rerun_stream::RerunTarget;
 use telerun::replay::cost_of_transport;
 
-use super::{fit, record, replay};
+use super::{record, replay};
 
 /// Arguments of `telerun demo`.
 #[derive(Debug, clap::Args)]
@@ -46,17 +48,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         force: args.force,
         rerun: args.rerun.clone(),
     })?;
-    let fitted = fit::execute(&fit::Args::defaults(
-        recorded.path.clone(),
-        None,
-        args.force,
-    ))?;
+    let fitted = fit_recording(&FitRequest {
+        force: args.force,
+        ..FitRequest::new(recorded.path.clone())
+    })?;
     // A live viewer sees the replay too; a saved file holds the demonstration only.
     let replay_rerun = match &args.rerun {
         RerunTarget::Save(_) => RerunTarget::Off,
         live => live.clone(),
     };
-    let replayed = replay::execute(&replay::Args::simulated(fitted.out.clone(), replay_rerun))?;
+    let replayed = replay::execute(&ReplayRequest {
+        rerun: replay_rerun,
+        ..ReplayRequest::new(fitted.out.clone())
+    })?;
     // The demonstration's own v and CoT over the fit window, from the recording (the robot's
     // eq. 3.11 energy counter).
     let c = Columns::read(&recorded.path, &["t", "base_x", "energy"])?.columns;

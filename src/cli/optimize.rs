@@ -146,7 +146,7 @@ pub(crate) fn execute(
         .iter()
         .map(|s| s.parse::<Setting>().map_err(anyhow::Error::msg))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let (hopper, _) = super::replay::hopper(&study.robot, &settings)?;
+    let (hopper, _) = telerun::app::replay::hopper(&study.robot, &settings)?;
     let episode = Episode {
         transient: study.transient,
         periods: study.periods,
@@ -305,7 +305,7 @@ fn open(args: &Args) -> anyhow::Result<(PathBuf, StudyFile, Vec<Trial>)> {
         set: args.set.iter().map(Setting::to_string).collect(),
     };
     // The robot and its changed keys are checked before anything is written.
-    super::replay::hopper(&study.robot, &args.set)?;
+    telerun::app::replay::hopper(&study.robot, &args.set)?;
     study.save(&dir)?;
     Ok((dir, study, Vec::new()))
 }

@@ -35,11 +35,13 @@ use telerun::teleop::stats::LiveStats;
 use tokio::sync::{broadcast, mpsc as async_mpsc};
 
 use super::record::{free_path, metadata, new_recording_path};
+use telerun::app::fit::{fit_recording, FitRequest};
+use telerun::app::replay::{replay, ReplayRequest};
 use telerun::app::teleop::{LoopSpec, Running};
 use telerun::app::{ClockKind, DeviceSpec, OperatorSpec};
 
+use super::optimize;
 use super::run::Args as RunArgs;
-use super::{fit, optimize, replay};
 
 /// Arguments of `telerun serve`.
 #[derive(Debug, Clone, clap::Args)]
@@ -681,7 +683,10 @@ impl HubState {
                 let stem = stem(&name);
                 let out = free_path(&out_dir, &stem, "json", &[]);
                 self.spawn_job(client, "fit", move || {
-                    let fitted = fit::execute(&fit::Args::defaults(source, Some(out), false))?;
+                    let fitted = fit_recording(&FitRequest {
+                        out: Some(out),
+                        ..FitRequest::new(source)
+                    })?;
                     let f = &fitted.fit;
                     Ok(json!({
                         "recording": name,
@@ -699,11 +704,12 @@ impl HubState {
             ClientMessage::Replay { trajectory, theta } => {
                 self.may_act(client)?;
                 let (name, path) = self.chosen_trajectory(trajectory)?;
-                let theta: Vec<String> = theta.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                let theta: Vec<(String, f64)> =
+                    theta.iter().map(|(k, v)| (k.clone(), *v)).collect();
                 self.spawn_job(client, "replay", move || {
-                    let report = replay::execute(&replay::Args {
+                    let report = replay(&ReplayRequest {
                         theta,
-                        ..replay::Args::simulated(path, RerunTarget::Off)
+                        ..ReplayRequest::new(path)
                     })?;
                     Ok(json!({"trajectory": name, "metrics": serde_json::to_value(&report)?}))
                 })?;

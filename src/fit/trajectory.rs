@@ -127,6 +127,22 @@ impl Bounds {
 }
 
 impl Theta {
+    /// Sets the parameter called `name` (A1, A2, d1, d2, omega, phi) to `value`; `None` for a
+    /// name Θ does not have.
+    pub fn set(&mut self, name: &str, value: f64) -> Option<()> {
+        let slot = match name {
+            "A1" => &mut self.A1,
+            "A2" => &mut self.A2,
+            "d1" => &mut self.d1,
+            "d2" => &mut self.d2,
+            "omega" => &mut self.omega,
+            "phi" => &mut self.phi,
+            _ => return None,
+        };
+        *slot = value;
+        Some(())
+    }
+
     /// Θ as (name, value) in its order.
     pub fn named(&self) -> [(&'static str, f64); 6] {
         [

@@ -1,0 +1,388 @@
+//! Fitting a recording: read it, fit the gait (`fit::fit`), write the trajectory file, and the
+//! thesis's figures 3.8–3.12 if asked. `telerun fit`, `demo` and `serve` do it this way.
+
+use std::path::{Path, PathBuf};
+
+use crate::fit::periods::index_range;
+use crate::fit::plot::{chart, Band, Line};
+use crate::fit::trajectory::Trajectory;
+use crate::fit::{fit, Fit, FitError};
+use crate::kinematics::{TwoLink, Vec2};
+use crate::record::csv::{Columns, ReadError};
+
+/// What to fit and where to write it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitRequest {
+    /// The recording (CSV with `t` and the channels).
+    pub recording: PathBuf,
+    /// Joint 1's channel, then joint 2's.
+    pub channels: [String; 2],
+    /// The window, s (clipped to the recording); found automatically when `None`.
+    pub window: Option<(f64, f64)>,
+    /// The order of the Fourier series, 1–12.
+    pub order: usize,
+    /// The trajectory file (default: `<recording stem>-traj.json` beside the recording).
+    pub out: Option<PathBuf>,
+    /// Overwrite existing files.
+    pub force: bool,
+    /// Write the figures into this folder.
+    pub plots: Option<PathBuf>,
+    /// The leg whose foot path the figures draw.
+    pub leg: Option<TwoLink>,
+}
+
+impl FitRequest {
+    /// The defaults: `q_da_1`, `q_da_2`, the automatic window, order 4, the file beside the
+    /// recording, no figures.
+    pub fn new(recording: PathBuf) -> Self {
+        Self {
+            recording,
+            channels: ["q_da_1".into(), "q_da_2".into()],
+            window: None,
+            order: 4,
+            out: None,
+            force: false,
+            plots: None,
+            leg: None,
+        }
+    }
+}
+
+/// What a fit wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fitted {
+    /// The fit.
+    pub fit: Fit,
+    /// The trajectory written.
+    pub trajectory: Trajectory,
+    /// Where.
+    pub out: PathBuf,
+    /// What the user should know (a cut last row dropped, a window clipped).
+    pub notes: Vec<String>,
+}
+
+/// Why a recording could not be fitted.
+#[derive(Debug, thiserror::Error)]
+pub enum FitRecordingError {
+    /// The order is out of range.
+    #[error("order {0}: must lie in 1..=12")]
+    Order(usize),
+    /// The recording could not be read.
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// The fit failed.
+    #[error("fitting {recording}: {source}")]
+    Fit {
+        /// The recording.
+        recording: PathBuf,
+        /// Why.
+        #[source]
+        source: FitError,
+    },
+    /// A file would be overwritten.
+    #[error("{}: exists", .0.display())]
+    Exists(PathBuf),
+    /// A file could not be written.
+    #[error("writing {}: {error}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+}
+
+/// Fits `request.recording` and writes the trajectory (with v0, the demonstration's speed
+/// over the fitted window, when the recording has `base_x`).
+pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> {
+    if !(1..=12).contains(&request.order) {
+        return Err(FitRecordingError::Order(request.order));
+    }
+    let [first, second] = [&request.channels[0], &request.channels[1]];
+    let read = Columns::read(&request.recording, &["t", first, second])?;
+    let mut notes = Vec::new();
+    if read.truncated {
+        notes.push(format!(
+            "{}: the last row was cut short and is left out",
+            request.recording.display()
+        ));
+    }
+    let [t, q1, q2] = [&read.columns[0], &read.columns[1], &read.columns[2]];
+    if let (Some((from, to)), Some(start), Some(end)) = (request.window, t.first(), t.last()) {
+        if from < *start || to > *end {
+            notes.push(format!(
+                "window [{from}, {to}] s reaches past the recording [{start}, {end}] s: clipped to it"
+            ));
+        }
+    }
+    let f = fit(
+        t,
+        [(first, q1), (second, q2)],
+        request.window,
+        request.order,
+    )
+    .map_err(|source| FitRecordingError::Fit {
+        recording: request.recording.clone(),
+        source,
+    })?;
+    let out = request.out.clone().unwrap_or_else(|| {
+        let stem = request
+            .recording
+            .file_stem()
+            .map_or("recording".into(), |s| s.to_string_lossy());
+        request
+            .recording
+            .with_file_name(format!("{stem}-traj.json"))
+    });
+    if out.exists() && !request.force {
+        return Err(FitRecordingError::Exists(out));
+    }
+    let v0 = Columns::read(&request.recording, &["t", "base_x"])
+        .ok()
+        .and_then(|c| {
+            let (t, x) = (&c.columns[0], &c.columns[1]);
+            let rows = index_range(t, f.window.0, f.window.1);
+            let (from, to) = (rows.start, rows.end.checked_sub(1)?);
+            (to > from).then(|| (x[to] - x[from]) / (t[to] - t[from]))
+        });
+    let trajectory = Trajectory::from_fit(&f, &request.recording.display().to_string(), v0);
+    let json = serde_json::to_string_pretty(&trajectory).map_err(|e| FitRecordingError::Write {
+        path: out.clone(),
+        error: std::io::Error::other(e),
+    })?;
+    std::fs::write(&out, json + "\n").map_err(|error| FitRecordingError::Write {
+        path: out.clone(),
+        error,
+    })?;
+    if let Some(dir) = &request.plots {
+        write_plots(dir, &f, t, [q1, q2], request.leg, request.force)?;
+    }
+    Ok(Fitted {
+        fit: f,
+        trajectory,
+        out,
+        notes,
+    })
+}
+
+/// Thesis figures 3.8–3.12 as SVG files in `dir`: the PSD, each channel's mean period with
+/// its spread, the series against the mean and against the recording, and the foot path the
+/// series commands on `leg` (forward kinematics of the two angles as absolute link angles:
+/// motor targets equal link angles for unloaded springs).
+pub fn write_plots(
+    dir: &Path,
+    f: &Fit,
+    t: &[f64],
+    q: [&[f64]; 2],
+    leg: Option<TwoLink>,
+    force: bool,
+) -> Result<(), FitRecordingError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |error| FitRecordingError::Write { path, error }
+    };
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let period = 2.0 * std::f64::consts::PI / f.omega0;
+    let phases = f.channels[0].mean.len();
+    let tau = |m: usize| period * m as f64 / phases as f64;
+    let shift = |k: usize| if k == 0 { 0.0 } else { f.phi0 };
+    let colours = ["#1f77b4", "#d62728"];
+    let mut figures: Vec<(&str, String)> = Vec::new();
+    let psd: Vec<(f64, f64)> = f
+        .psd
+        .iter()
+        .copied()
+        .filter(|(hz, _)| *hz <= 10.0)
+        .collect();
+    figures.push((
+        "psd",
+        chart(
+            &format!(
+                "PSD of {} (peak {:.3} Hz)",
+                f.channels[0].name,
+                f.omega0 / (2.0 * std::f64::consts::PI)
+            ),
+            "frequency [Hz]",
+            "power [rad²/Hz]",
+            &[Line {
+                name: &f.channels[0].name,
+                points: &psd,
+                colour: colours[0],
+                dashed: false,
+            }],
+            None,
+            false,
+        ),
+    ));
+    let means: Vec<Vec<(f64, f64)>> = f
+        .channels
+        .iter()
+        .map(|c| {
+            c.mean
+                .iter()
+                .enumerate()
+                .map(|(m, v)| (tau(m), *v))
+                .collect()
+        })
+        .collect();
+    let series: Vec<Vec<(f64, f64)>> = f
+        .channels
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            (0..phases)
+                .map(|m| {
+                    (
+                        tau(m),
+                        c.series.eval(f.window.0 + tau(m), f.omega0, shift(k)),
+                    )
+                })
+                .collect()
+        })
+        .collect();
+    for (k, c) in f.channels.iter().enumerate() {
+        let band: Vec<(f64, f64, f64)> = c
+            .mean
+            .iter()
+            .zip(&c.spread)
+            .enumerate()
+            .map(|(m, (v, s))| (tau(m), v - s, v + s))
+            .collect();
+        let name = if k == 0 { "mean_1" } else { "mean_2" };
+        figures.push((
+            name,
+            chart(
+                &format!(
+                    "{}: mean of {} periods ± one standard deviation",
+                    c.name, f.periods
+                ),
+                "time in period [s]",
+                "rad",
+                &[Line {
+                    name: "mean",
+                    points: &means[k],
+                    colour: colours[k],
+                    dashed: false,
+                }],
+                Some(&Band {
+                    points: &band,
+                    colour: colours[k],
+                }),
+                false,
+            ),
+        ));
+    }
+    let lines: Vec<Line> = (0..2)
+        .flat_map(|k| {
+            [
+                Line {
+                    name: &f.channels[k].name,
+                    points: &means[k],
+                    colour: colours[k],
+                    dashed: false,
+                },
+                Line {
+                    name: "Fourier series",
+                    points: &series[k],
+                    colour: colours[k],
+                    dashed: true,
+                },
+            ]
+        })
+        .collect();
+    figures.push((
+        "fit_vs_mean",
+        chart(
+            "Fourier series against the mean period",
+            "time in period [s]",
+            "rad",
+            &lines,
+            None,
+            false,
+        ),
+    ));
+    let from = t.partition_point(|ti| *ti < f.window.1 - 3.0 * period);
+    let recorded: Vec<Vec<(f64, f64)>> = (0..2)
+        .map(|k| {
+            t[from..]
+                .iter()
+                .zip(&q[k][from..])
+                .map(|(a, b)| (*a, *b))
+                .collect()
+        })
+        .collect();
+    let modelled: Vec<Vec<(f64, f64)>> = (0..2)
+        .map(|k| {
+            t[from..]
+                .iter()
+                .map(|ti| (*ti, f.channels[k].series.eval(*ti, f.omega0, shift(k))))
+                .collect()
+        })
+        .collect();
+    let lines: Vec<Line> = (0..2)
+        .flat_map(|k| {
+            [
+                Line {
+                    name: &f.channels[k].name,
+                    points: &recorded[k],
+                    colour: colours[k],
+                    dashed: false,
+                },
+                Line {
+                    name: "Fourier series at θ0",
+                    points: &modelled[k],
+                    colour: colours[k],
+                    dashed: true,
+                },
+            ]
+        })
+        .collect();
+    figures.push((
+        "fit_vs_recording",
+        chart(
+            "Fourier series against the recording (last 3 periods)",
+            "t [s]",
+            "rad",
+            &lines,
+            None,
+            false,
+        ),
+    ));
+    if let Some(leg) = leg {
+        let path: Vec<(f64, f64)> = (0..=phases)
+            .map(|m| {
+                let tm = f.window.0 + tau(m);
+                let q = Vec2::new(
+                    f.channels[0].series.eval(tm, f.omega0, 0.0),
+                    f.channels[1].series.eval(tm, f.omega0, f.phi0),
+                );
+                let x = leg.foot(q);
+                (x[0], x[1])
+            })
+            .collect();
+        figures.push((
+            "foot_path",
+            chart(
+                "Foot path commanded over one period, base frame",
+                "x_B [m]",
+                "z_B [m]",
+                &[Line {
+                    name: "foot",
+                    points: &path,
+                    colour: colours[0],
+                    dashed: false,
+                }],
+                None,
+                true,
+            ),
+        ));
+    }
+    for (name, svg) in figures {
+        let file = dir.join(format!("{name}.svg"));
+        if file.exists() && !force {
+            return Err(FitRecordingError::Exists(file));
+        }
+        std::fs::write(&file, svg).map_err(io(&file))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,328 @@
+//! Replaying a trajectory: the robot it plays on (simulated or external), the episode
+//! (`replay::Episode`), the recording of it if asked, the spread over varied starts and, for
+//! the thesis's own gait, table 3.5's row beside it. `telerun replay`, `demo` and `serve` do it
+//! this way.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use rand::rngs::StdRng;
+use rand::{RngExt as _, SeedableRng as _};
+use serde::Serialize;
+
+use super::{open_robot, RobotBackend};
+use crate::config::robot::HopperDescription;
+use crate::config::{LoadError, RobotDescription, Setting, Source};
+use crate::device::shm::ShmError;
+use crate::fit::trajectory::{Theta, Trajectory, TrajectoryError};
+use crate::kinematics::{SolveError, Vec2};
+use crate::record::outputs::{OutputError, Outputs};
+use crate::record::recorder::Metadata;
+use crate::record::rerun_stream::RerunTarget;
+use crate::replay::{Episode, Metrics, Spread};
+use crate::robot::sim::{HopperSim, HopperStart};
+use crate::robot::RobotError;
+use crate::teleop::sample::Sample;
+
+/// What to replay, on what, and how.
+#[derive(Debug, Clone)]
+pub struct ReplayRequest {
+    /// A trajectory file, or `thesis`.
+    pub trajectory: PathBuf,
+    /// Parameters of Θ to play instead of the file's: (name, value), names A1, A2, d1, d2,
+    /// omega, phi.
+    pub theta: Vec<(String, f64)>,
+    /// n0, transient periods.
+    pub transient: u32,
+    /// n, measured periods.
+    pub periods: u32,
+    /// The robot description (a hopper).
+    pub robot: String,
+    /// Keys of the robot file changed for this replay.
+    pub set: Vec<Setting>,
+    /// Where the robot runs.
+    pub backend: RobotBackend,
+    /// v0 of eq. 3.10 (the trajectory's demonstration's when `None`).
+    pub v0: Option<f64>,
+    /// Episodes from varied starts besides the nominal one (simulation only); 1: none.
+    pub episodes: u32,
+    /// Their seed.
+    pub seed: u64,
+    /// Record the nominal episode to this CSV.
+    pub record: Option<PathBuf>,
+    /// Overwrite an existing recording.
+    pub force: bool,
+    /// A live rerun stream of it.
+    pub rerun: RerunTarget,
+}
+
+impl ReplayRequest {
+    /// The thesis's episode of `trajectory` on the simulated hopper, Θ from the file, no
+    /// recording.
+    pub fn new(trajectory: PathBuf) -> Self {
+        Self {
+            trajectory,
+            theta: Vec::new(),
+            transient: 5,
+            periods: 20,
+            robot: "hopper".into(),
+            set: Vec::new(),
+            backend: RobotBackend::Sim,
+            v0: None,
+            episodes: 1,
+            seed: 0,
+            record: None,
+            force: false,
+            rerun: RerunTarget::Off,
+        }
+    }
+}
+
+/// What a replay measured, and with which Θ.
+#[derive(Debug, Serialize)]
+pub struct ReplayReport {
+    /// The nominal episode.
+    #[serde(flatten)]
+    pub metrics: Metrics,
+    /// Θ played.
+    pub theta: Theta,
+    /// With more than one episode: the varied ones.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spread: Option<Episodes>,
+    /// For the built-in `thesis` trajectory: table 3.5's row.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thesis: Option<TableRow>,
+    /// The recording written, if asked.
+    #[serde(skip)]
+    pub recorded: Option<PathBuf>,
+}
+
+/// The spread of v, CoT and clearance over varied episodes.
+#[derive(Debug, Serialize)]
+pub struct Episodes {
+    /// How many.
+    pub episodes: u32,
+    /// Their seed.
+    pub seed: u64,
+    /// v, m/s.
+    pub v_m_s: Spread,
+    /// CoT.
+    pub cot: Spread,
+    /// Foot clearance, m.
+    pub clearance_m: Spread,
+}
+
+/// A row of table 3.5 (hardware, five episodes; ± half the range).
+#[derive(Debug, Serialize)]
+pub struct TableRow {
+    /// Which row.
+    pub row: &'static str,
+    /// CoT, ±.
+    pub cot: [f64; 2],
+    /// v, ±, m/s.
+    pub v_m_s: [f64; 2],
+    /// Foot clearance, m.
+    pub clearance_m: f64,
+}
+
+/// Table 3.5, Θ0 with the old foot tip (the demonstration's).
+pub const TABLE_3_5_THETA0: TableRow = TableRow {
+    row: "table 3.5, Θ0, old foot tip (hardware)",
+    cot: [0.2467, 0.0214],
+    v_m_s: [0.6268, 0.0283],
+    clearance_m: 0.048,
+};
+
+/// Why a replay could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// The trajectory could not be read.
+    #[error(transparent)]
+    Trajectory(#[from] TrajectoryError),
+    /// The robot description could not be loaded.
+    #[error(transparent)]
+    Robot(#[from] LoadError),
+    /// Replays play two-joint trajectories on a hopper.
+    #[error("robot `{0}`: replay plays two-joint trajectories on a hopper")]
+    NotAHopper(String),
+    /// A parameter of Θ to play is unknown or out of range.
+    #[error("Θ: {0}")]
+    Theta(String),
+    /// No v0 given and the trajectory's recording had none.
+    #[error("no v0: the trajectory's recording had no base_x")]
+    NoV0,
+    /// A v0 that eq. 3.10 cannot divide by.
+    #[error("v0 = {0}: must be finite and non-zero")]
+    BadV0(f64),
+    /// No measured periods, or no episodes.
+    #[error("{0} must be at least 1")]
+    Zero(&'static str),
+    /// Varied starts need the simulated robot.
+    #[error(
+        "varied episodes vary the simulated robot's start; an external robot starts where it is"
+    )]
+    VariedExternal,
+    /// The external robot could not be reached.
+    #[error(transparent)]
+    Shm(#[from] ShmError),
+    /// The recording or the rerun stream failed.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// The episode failed (divergence, an unresponsive robot).
+    #[error(transparent)]
+    Episode(#[from] RobotError),
+    /// A varied start could not be built or played.
+    #[error("varied episode {episode}: {message}")]
+    Varied {
+        /// Which.
+        episode: u32,
+        /// Why.
+        message: String,
+    },
+}
+
+/// The hopper `name` describes, with `settings` applied, and its source.
+pub fn hopper(
+    name: &str,
+    settings: &[Setting],
+) -> Result<(HopperDescription, Source), ReplayError> {
+    let source = RobotDescription::source(name, settings)?;
+    match RobotDescription::from_source(&source)? {
+        RobotDescription::Hopper(d) => Ok((d, source)),
+        RobotDescription::Biped(_) => Err(ReplayError::NotAHopper(name.into())),
+    }
+}
+
+/// Plays and measures what `request` asks.
+pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
+    let trajectory = Trajectory::open(&request.trajectory)?;
+    let mut theta = trajectory.theta;
+    for (name, value) in &request.theta {
+        if !value.is_finite() {
+            return Err(ReplayError::Theta(format!(
+                "{name} = {value} is not finite"
+            )));
+        }
+        theta.set(name, *value).ok_or_else(|| {
+            ReplayError::Theta(format!(
+                "unknown parameter `{name}` (A1, A2, d1, d2, omega, phi)"
+            ))
+        })?;
+    }
+    if theta.omega <= 0.0 {
+        return Err(ReplayError::Theta("omega must be positive".into()));
+    }
+    let (hopper, source) = hopper(&request.robot, &request.set)?;
+    let v0 = request
+        .v0
+        .or(trajectory.source.v0_m_s)
+        .ok_or(ReplayError::NoV0)?;
+    if !(v0.is_finite() && v0 != 0.0) {
+        return Err(ReplayError::BadV0(v0));
+    }
+    if request.periods == 0 {
+        return Err(ReplayError::Zero("periods"));
+    }
+    if request.episodes == 0 {
+        return Err(ReplayError::Zero("episodes"));
+    }
+    if request.episodes > 1 && request.backend != RobotBackend::Sim {
+        return Err(ReplayError::VariedExternal);
+    }
+    let description = RobotDescription::Hopper(hopper.clone());
+    let mut robot = open_robot(
+        &request.backend,
+        &description,
+        1.0 / hopper.control_rate_hz,
+        Duration::from_secs(1),
+    )?;
+    let episode = Episode {
+        transient: request.transient,
+        periods: request.periods,
+        ..Episode::thesis(hopper.body.mass_kg, v0)
+    };
+    let metadata = request.record.as_ref().map(|_| {
+        Metadata::new(
+            &hopper.name,
+            source.clone(),
+            Vec::new(),
+            hopper.control_rate_hz,
+            description.joints(),
+            description.legs(),
+        )
+    });
+    let recording = request.record.as_deref().zip(metadata.as_ref());
+    let mut outputs = Outputs::open(&description, recording, &request.rerun, request.force)?;
+    let mut write_error = None;
+    let metrics = episode.run(robot.as_mut(), &trajectory, &theta, |t, q, state| {
+        if write_error.is_none() {
+            let mut sample = Sample {
+                t,
+                devices: 1,
+                robot: *state,
+                ..Sample::default()
+            };
+            sample.q_da[..2].copy_from_slice(q);
+            write_error = outputs.write(&sample).err();
+        }
+    })?;
+    if let Some(e) = write_error {
+        return Err(e.into());
+    }
+    let recorded = outputs.finish()?.map(|written| written.csv);
+    let spread = (request.episodes > 1)
+        .then(|| spread(request, &hopper, &episode, &trajectory, &theta))
+        .transpose()?;
+    let thesis = (trajectory == Trajectory::thesis()).then_some(TABLE_3_5_THETA0);
+    Ok(ReplayReport {
+        metrics,
+        theta,
+        spread,
+        thesis,
+        recorded,
+    })
+}
+
+/// The start of a varied episode: dropped from up to 1 cm, pushed by up to ±0.05 m/s
+/// forwards or backwards, the trajectory entered at any phase.
+fn varied(rng: &mut StdRng, d: &HopperDescription) -> (HopperStart, f64) {
+    let start = HopperStart {
+        height: rng.random_range(0.0..0.01),
+        velocity: Vec2::new(rng.random_range(-0.05..0.05), 0.0),
+        ..HopperStart::standing(Vec2::from(d.mapping.x0_m))
+    };
+    (start, rng.random_range(0.0..1.0))
+}
+
+/// The varied episodes, on fresh simulated hoppers.
+fn spread(
+    request: &ReplayRequest,
+    hopper: &HopperDescription,
+    episode: &Episode,
+    trajectory: &Trajectory,
+    theta: &Theta,
+) -> Result<Episodes, ReplayError> {
+    let mut rng = StdRng::seed_from_u64(request.seed);
+    let mut runs = Vec::new();
+    for k in 0..request.episodes {
+        let (start, phase) = varied(&mut rng, hopper);
+        let failed = |message: String| ReplayError::Varied {
+            episode: k,
+            message: format!("{message} (start {start:?}, phase {phase})"),
+        };
+        let mut robot =
+            HopperSim::with_start(hopper, start).map_err(|e: SolveError| failed(e.to_string()))?;
+        let m = Episode { phase, ..*episode }
+            .run(&mut robot, trajectory, theta, |_, _, _| {})
+            .map_err(|e| failed(e.to_string()))?;
+        runs.push(m);
+    }
+    let of = |f: fn(&Metrics) -> f64| Spread::of(&runs.iter().map(f).collect::<Vec<_>>());
+    Ok(Episodes {
+        episodes: request.episodes,
+        seed: request.seed,
+        v_m_s: of(|m| m.v_m_s),
+        cot: of(|m| m.cot),
+        clearance_m: of(|m| m.clearance_m),
+    })
+}
