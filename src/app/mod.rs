@@ -5,6 +5,7 @@
 pub mod fit;
 pub mod replay;
 pub mod spec;
+pub mod study;
 pub mod teleop;
 
 use std::time::Duration;

@@ -36,11 +36,12 @@ use telerun::teleop::clock::monotonic_ns;
 use telerun::teleop::stats::{Histogram, LoopReport, Quantiles};
 
 use telerun::app::fit::{fit_recording, FitRequest};
+use telerun::app::study::{run_study, NewStudy, StudyPlan, JOBS, TRIALS};
 use telerun::app::teleop::Running;
 use telerun::app::DeviceSpec;
 
+use super::record;
 use super::run::{start, Args as RunArgs};
-use super::{optimize, record};
 
 /// Arguments of `telerun bench`.
 #[derive(Debug, clap::Args)]
@@ -442,28 +443,29 @@ fn optimize_in(dir: &Path, repeats: usize) -> anyhow::Result<Vec<OptimizeFigure>
     let stop = AtomicBool::new(false);
     let mut figures = Vec::new();
     for sampler in [Kind::Tpe, Kind::Cmaes] {
-        let study = |i: usize| optimize::Args {
-            sampler,
-            ..optimize::Args::new(
-                fitted.out.clone(),
-                dir.join(format!("{sampler:?}-{i}")),
-                optimize::TRIALS,
-            )
+        let study = |i: usize| {
+            StudyPlan::New(NewStudy {
+                sampler,
+                ..NewStudy::new(
+                    fitted.out.clone(),
+                    Some(dir.join(format!("{sampler:?}-{i}"))),
+                )
+            })
         };
         let mut wall = Vec::new();
         let (mut baseline, mut best) = (f64::NAN, f64::NAN);
         for i in 0..repeats {
-            let report = optimize::execute(&study(i), &stop, &mut |_, _, _| {})?;
-            wall.push(report["wall_s"].as_f64().context("the study's wall time")?);
-            baseline = report["baseline"]["cost"].as_f64().unwrap_or(f64::NAN);
-            best = report["best"]["cost"].as_f64().unwrap_or(f64::NAN);
+            let report = run_study(&study(i), JOBS, &stop, &mut |_, _, _| {})?;
+            wall.push(report.wall_s);
+            baseline = report.baseline.cost.unwrap_or(f64::NAN);
+            best = report.best.and_then(|b| b.cost).unwrap_or(f64::NAN);
         }
-        let args = study(0);
+        let episode = NewStudy::new(fitted.out.clone(), None);
         figures.push(OptimizeFigure {
             sampler,
-            trials: optimize::TRIALS,
-            periods: args.transient + args.periods,
-            jobs: args.jobs,
+            trials: TRIALS,
+            periods: episode.transient + episode.periods,
+            jobs: JOBS,
             wall_seconds_median: median(&wall),
             wall_seconds: wall,
             baseline_cost: baseline,

@@ -50,6 +50,42 @@ enum Command {
     DeviceSim(device_sim::Args),
 }
 
+/// What the user can do about `error`, as a suffix to its message: the library's errors do
+/// not know the command line's flags.
+pub fn hint(error: &anyhow::Error) -> &'static str {
+    use telerun::record::outputs::OutputError;
+    use telerun::record::recorder::RecordError;
+    use telerun::record::rerun_stream::RerunError;
+    // An `OutputError` is transparent: its message and source are the inner error's.
+    fn rerun_error<'a>(e: &'a (dyn std::error::Error + 'static)) -> Option<&'a RerunError> {
+        match e.downcast_ref::<OutputError>() {
+            Some(OutputError::Rerun(r)) => Some(r),
+            _ => e.downcast_ref::<RerunError>(),
+        }
+    }
+    fn record_error<'a>(e: &'a (dyn std::error::Error + 'static)) -> Option<&'a RecordError> {
+        match e.downcast_ref::<OutputError>() {
+            Some(OutputError::Record(r)) => Some(r),
+            _ => e.downcast_ref::<RecordError>(),
+        }
+    }
+    let exists = error.chain().any(|e| {
+        matches!(record_error(e), Some(RecordError::Exists(_)))
+            || matches!(rerun_error(e), Some(RerunError::Exists(_)))
+    });
+    let rerun = error.chain().any(|e| {
+        matches!(
+            rerun_error(e),
+            Some(RerunError::BadTarget(_) | RerunError::BadAddress { .. })
+        )
+    });
+    match (exists, rerun) {
+        (true, _) => " (use --force to overwrite)",
+        (_, true) => " (see --rerun)",
+        _ => "",
+    }
+}
+
 /// Parses the command line and runs the chosen subcommand.
 pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {

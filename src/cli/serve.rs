@@ -37,10 +37,10 @@ use tokio::sync::{broadcast, mpsc as async_mpsc};
 use super::record::{free_path, metadata, new_recording_path};
 use telerun::app::fit::{fit_recording, FitRequest};
 use telerun::app::replay::{replay, ReplayRequest};
+use telerun::app::study::{run_study, NewStudy, StudyPlan, JOBS};
 use telerun::app::teleop::{LoopSpec, Running};
 use telerun::app::{ClockKind, DeviceSpec, OperatorSpec};
 
-use super::optimize;
 use super::run::Args as RunArgs;
 
 /// Arguments of `telerun serve`.
@@ -737,8 +737,13 @@ impl HubState {
                 );
                 self.spawn_job(client, "optimize", move || {
                     let mut best_cost = f64::INFINITY;
-                    let report = optimize::execute(
-                        &optimize::Args::new(path, out.clone(), trials),
+                    let plan = StudyPlan::New(NewStudy {
+                        trials,
+                        ..NewStudy::new(path, Some(out.clone()))
+                    });
+                    let report = run_study(
+                        &plan,
+                        JOBS,
                         &stop,
                         &mut |t, _, total| {
                             if let Some(c) = t.cost {

@@ -46,7 +46,7 @@ pub enum RecordError {
         message: String,
     },
     /// The folder holds a study already.
-    #[error("{0}: holds a study already (use --resume to continue it, or --force to start over)")]
+    #[error("{0}: holds a study already")]
     Exists(String),
 }
 

@@ -30,7 +30,7 @@ pub const FLUSH: Duration = Duration::from_millis(100);
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     /// The file exists and overwriting was not asked for.
-    #[error("{0}: exists (use --force to overwrite)")]
+    #[error("{0}: exists")]
     Exists(String),
     /// The file could not be created or written.
     #[error("{path}: {error}")]

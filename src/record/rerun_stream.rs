@@ -68,11 +68,11 @@ pub enum RerunTarget {
 /// Why a rerun stream could not be opened or written.
 #[derive(Debug, thiserror::Error)]
 pub enum RerunError {
-    /// The `--rerun` text is none of the accepted forms.
-    #[error("--rerun `{0}`: expected spawn, connect[=ADDR], save=PATH or off")]
+    /// The target's text is none of the accepted forms.
+    #[error("`{0}`: expected spawn, connect[=ADDR], save=PATH or off")]
     BadTarget(String),
     /// The address is not a rerun gRPC proxy address.
-    #[error("--rerun connect={address}: {message}")]
+    #[error("connect={address}: {message}")]
     BadAddress {
         /// The address given.
         address: String,
@@ -80,7 +80,7 @@ pub enum RerunError {
         message: String,
     },
     /// The file exists and overwriting was not asked for.
-    #[error("{0}: exists (use --force to overwrite)")]
+    #[error("{0}: exists")]
     Exists(String),
     /// The `.rrd` file could not be created.
     #[error("{path}: {message}")]

@@ -1,0 +1,472 @@
+//! A study over Θ as the library runs it (`telerun optimize`, `serve`, `bench`): open a new
+//! study or resume one, play Θ0 as the baseline, run the sampler's rounds on simulated hoppers
+//! (in parallel) or on one external robot (in turn), and write `study.json`, `study.csv`,
+//! `best.json` (the trajectory with the best Θ), `history.svg` (thesis figure 3.22),
+//! `parameters.svg` (figure 3.21: the best Θ against Θ0) and `importance.svg` (see
+//! `optimize::importance` for the estimate).
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use super::replay::{hopper, ReplayError};
+use super::{open_robot, RobotBackend, SpecError};
+use crate::config::{RobotDescription, Setting};
+use crate::device::shm::ShmError;
+use crate::fit::plot::{bars, chart, Line};
+use crate::fit::trajectory::{Bounds, Theta, Trajectory, TrajectoryError};
+use crate::optimize::record::{read_trials, RecordError, StudyFile, TrialWriter, FORMAT};
+use crate::optimize::sampler::Kind;
+use crate::optimize::{
+    self, Objective, OptimizeError, Outcome, Player, Settings, State, Trial, PARAMETERS,
+};
+use crate::replay::{Episode, Metrics};
+use crate::robot::sim::HopperSim;
+
+/// The thesis's number of trials (3.4.3).
+pub const TRIALS: usize = 50;
+
+/// Episode threads of a simulated study by default (the two cores telerun is developed on;
+/// the study is the same for any number).
+pub const JOBS: usize = 2;
+
+/// A new study.
+#[derive(Debug, Clone)]
+pub struct NewStudy {
+    /// The trajectory optimised (a file or `thesis`); its bounds bound the search.
+    pub trajectory: PathBuf,
+    /// What is minimised.
+    pub objective: Objective,
+    /// Trials in all.
+    pub trials: usize,
+    /// Random start-up trials (TPE).
+    pub startup: usize,
+    /// The sampler.
+    pub sampler: Kind,
+    /// The seed the study follows from.
+    pub seed: u64,
+    /// Where the episodes run.
+    pub backend: RobotBackend,
+    /// Transient periods per episode.
+    pub transient: u32,
+    /// Measured periods per episode.
+    pub periods: u32,
+    /// v0 of eq. 3.10 (the trajectory's demonstration's when `None`).
+    pub v0: Option<f64>,
+    /// The output folder (default: `studies/<trajectory stem>`).
+    pub out: Option<PathBuf>,
+    /// Start over in a folder that holds a study.
+    pub force: bool,
+    /// The robot description (a hopper).
+    pub robot: String,
+    /// Keys of the robot file changed for the study.
+    pub set: Vec<Setting>,
+}
+
+impl NewStudy {
+    /// The thesis's study of `trajectory` (CoT_v0, 50 trials, TPE after 5 start-up trials,
+    /// seed 0) on the simulated hopper into `out`.
+    pub fn new(trajectory: PathBuf, out: Option<PathBuf>) -> Self {
+        Self {
+            trajectory,
+            objective: Objective::CotV0,
+            trials: TRIALS,
+            startup: 5,
+            sampler: Kind::Tpe,
+            seed: 0,
+            backend: RobotBackend::Sim,
+            transient: 5,
+            periods: 20,
+            v0: None,
+            out,
+            force: false,
+            robot: "hopper".into(),
+            set: Vec::new(),
+        }
+    }
+}
+
+/// Which study to run.
+#[derive(Debug, Clone)]
+pub enum StudyPlan {
+    /// A new one.
+    New(NewStudy),
+    /// The one in `dir`, continued (to `trials` in all, when given).
+    Resume {
+        /// The study's folder.
+        dir: PathBuf,
+        /// The new total.
+        trials: Option<usize>,
+    },
+}
+
+/// A trial in the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrialSummary {
+    /// Its number (the baseline: none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trial: Option<usize>,
+    /// Θ played.
+    pub theta: Theta,
+    /// The objective's value.
+    pub cost: Option<f64>,
+    /// What the episode measured.
+    pub metrics: Option<Metrics>,
+    /// Why it failed (the baseline).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<Option<String>>,
+}
+
+/// What a study did.
+#[derive(Debug, Clone, Serialize)]
+pub struct StudyReport {
+    /// What was minimised.
+    pub objective: Objective,
+    /// The sampler.
+    pub sampler: Kind,
+    /// The seed.
+    pub seed: u64,
+    /// Trials recorded in all.
+    pub trials: usize,
+    /// Of them complete.
+    pub complete: usize,
+    /// Whether a stop ended it early.
+    pub interrupted: bool,
+    /// Episode threads used.
+    pub jobs: usize,
+    /// Wall time of this run, s.
+    pub wall_s: f64,
+    /// Θ0.
+    pub baseline: TrialSummary,
+    /// The best trial.
+    pub best: Option<TrialSummary>,
+    /// (baseline − best) / baseline.
+    pub improvement: Option<f64>,
+    /// The study's folder.
+    pub out: PathBuf,
+}
+
+/// Why a study could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// The trajectory could not be read.
+    #[error(transparent)]
+    Trajectory(#[from] TrajectoryError),
+    /// The robot could not be loaded or is no hopper.
+    #[error(transparent)]
+    Robot(#[from] ReplayError),
+    /// No v0 given and the trajectory's recording had none.
+    #[error("no v0: the trajectory's recording had no base_x")]
+    NoV0,
+    /// A v0 that eq. 3.10 cannot divide by.
+    #[error("v0 = {0}: must be finite and non-zero")]
+    BadV0(f64),
+    /// No measured periods.
+    #[error("periods must be at least 1")]
+    NoPeriods,
+    /// A study's record exists there.
+    #[error("{}: holds a study", .0.display())]
+    Exists(PathBuf),
+    /// A file or folder could not be written.
+    #[error("writing {}: {error}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// The study's record could not be read or written.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// The study itself failed (bounds, a record of another study).
+    #[error(transparent)]
+    Optimize(#[from] OptimizeError),
+    /// The recorded robot backend or setting is not one telerun reads.
+    #[error("study.json: {0}")]
+    Recorded(String),
+    /// The external robot could not be reached.
+    #[error(transparent)]
+    Shm(#[from] ShmError),
+}
+
+impl From<SpecError> for StudyError {
+    fn from(e: SpecError) -> Self {
+        Self::Recorded(e.to_string())
+    }
+}
+
+/// Runs the study `plan` names until it ends or `stop` is set, simulated episodes on `jobs`
+/// threads; `on_trial` sees each new trial with the number finished before this run and the
+/// total.
+pub fn run_study(
+    plan: &StudyPlan,
+    jobs: usize,
+    stop: &AtomicBool,
+    on_trial: &mut dyn FnMut(&Trial, usize, usize),
+) -> Result<StudyReport, StudyError> {
+    let (dir, study, finished) = open(plan)?;
+    let trajectory = Trajectory::open(&study.trajectory)?;
+    let settings = study
+        .set
+        .iter()
+        .map(|s| s.parse::<Setting>().map_err(StudyError::Recorded))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (hopper, _) = hopper(&study.robot, &settings)?;
+    let episode = Episode {
+        transient: study.transient,
+        periods: study.periods,
+        ..Episode::thesis(hopper.body.mass_kg, study.v0_m_s)
+    };
+    let backend: RobotBackend = study.robot_backend.parse()?;
+    let external = backend != RobotBackend::Sim;
+    // One external robot plays every trial in turn; simulated trials get a fresh robot each.
+    let mut robot = external
+        .then(|| {
+            let description = RobotDescription::Hopper(hopper.clone());
+            open_robot(
+                &backend,
+                &description,
+                1.0 / hopper.control_rate_hz,
+                Duration::from_secs(1),
+            )
+        })
+        .transpose()?;
+    let simulated = |theta: &Theta| -> Outcome {
+        let mut robot = HopperSim::new(&hopper);
+        episode
+            .run(&mut robot, &trajectory, theta, |_, _, _| {})
+            .map_err(|e| e.to_string())
+    };
+    let mut external_episode = |theta: &Theta| -> Outcome {
+        let robot = robot.as_mut().ok_or("no external robot")?;
+        episode
+            .run(robot.as_mut(), &trajectory, theta, |_, _, _| {})
+            .map_err(|e| e.to_string())
+    };
+    let started = Instant::now();
+    let baseline_outcome = if external {
+        external_episode(&trajectory.theta)
+    } else {
+        simulated(&trajectory.theta)
+    };
+    let baseline = Trial::scored(0, trajectory.theta, study.objective, baseline_outcome);
+    let settings = Settings {
+        objective: study.objective,
+        trials: study.trials,
+        startup: study.startup,
+        sampler: study.sampler,
+        seed: study.seed,
+        bounds: study.bounds,
+        theta0: trajectory.theta,
+    };
+    // The record is rewritten from what was read (a row cut by a kill goes), then appended to.
+    let mut writer = TrialWriter::open(&dir, false)?;
+    for t in &finished {
+        writer.write(t)?;
+    }
+    let (jobs, player) = if external {
+        (1, Player::Sequential(&mut external_episode))
+    } else {
+        let jobs = jobs.max(1);
+        (
+            jobs,
+            Player::Parallel {
+                jobs,
+                play: &simulated,
+            },
+        )
+    };
+    let (done, total) = (finished.len(), study.trials);
+    let trials = optimize::run(&settings, &finished, player, stop, &mut |t| {
+        writer.write(t)?;
+        on_trial(t, done, total);
+        Ok(())
+    })?;
+    let wall = started.elapsed().as_secs_f64();
+    let best = optimize::best(&trials);
+    if let Some(b) = best {
+        let mut out = trajectory.clone();
+        out.theta = b.theta;
+        let path = dir.join("best.json");
+        let text = serde_json::to_string_pretty(&out).map_err(|e| StudyError::Write {
+            path: path.clone(),
+            error: std::io::Error::other(e),
+        })?;
+        std::fs::write(&path, text + "\n").map_err(|error| StudyError::Write { path, error })?;
+    }
+    plots(&dir, &trials, &trajectory.theta, best, study.bounds)?;
+    let improvement = match (baseline.cost, best.and_then(|b| b.cost)) {
+        (Some(b0), Some(b)) if b0 > 0.0 => Some((b0 - b) / b0),
+        _ => None,
+    };
+    Ok(StudyReport {
+        objective: study.objective,
+        sampler: study.sampler,
+        seed: study.seed,
+        trials: trials.len(),
+        complete: trials.iter().filter(|t| t.state == State::Complete).count(),
+        interrupted: trials.len() < study.trials,
+        jobs,
+        wall_s: wall,
+        baseline: TrialSummary {
+            trial: None,
+            theta: trajectory.theta,
+            cost: baseline.cost,
+            metrics: baseline.metrics,
+            error: Some(baseline.error),
+        },
+        best: best.map(|b| TrialSummary {
+            trial: Some(b.number),
+            theta: b.theta,
+            cost: b.cost,
+            metrics: b.metrics,
+            error: None,
+        }),
+        improvement,
+        out: dir,
+    })
+}
+
+/// The output folder, the study's settings and the trials already finished.
+fn open(plan: &StudyPlan) -> Result<(PathBuf, StudyFile, Vec<Trial>), StudyError> {
+    let new = match plan {
+        StudyPlan::Resume { dir, trials } => {
+            let mut study = StudyFile::load(dir)?;
+            if let Some(trials) = trials {
+                study.trials = *trials;
+            }
+            let finished = read_trials(dir, study.v0_m_s)?;
+            study.save(dir)?;
+            return Ok((dir.clone(), study, finished));
+        }
+        StudyPlan::New(new) => new,
+    };
+    let trajectory = Trajectory::open(&new.trajectory)?;
+    let v0 = new
+        .v0
+        .or(trajectory.source.v0_m_s)
+        .ok_or(StudyError::NoV0)?;
+    if !(v0.is_finite() && v0 != 0.0) {
+        return Err(StudyError::BadV0(v0));
+    }
+    if new.periods == 0 {
+        return Err(StudyError::NoPeriods);
+    }
+    let dir = new.out.clone().unwrap_or_else(|| {
+        let stem = new
+            .trajectory
+            .file_stem()
+            .map_or_else(|| "study".into(), |s| s.to_string_lossy().into_owned());
+        Path::new("studies").join(stem)
+    });
+    if dir.join("study.csv").exists() && !new.force {
+        return Err(StudyError::Exists(dir));
+    }
+    // The robot and its changed keys are checked before anything is written.
+    hopper(&new.robot, &new.set)?;
+    std::fs::create_dir_all(&dir).map_err(|error| StudyError::Write {
+        path: dir.clone(),
+        error,
+    })?;
+    let study = StudyFile {
+        format: FORMAT.into(),
+        trajectory: new.trajectory.clone(),
+        objective: new.objective,
+        sampler: new.sampler,
+        seed: new.seed,
+        startup: new.startup,
+        trials: new.trials,
+        transient: new.transient,
+        periods: new.periods,
+        v0_m_s: v0,
+        bounds: trajectory.bounds,
+        robot_backend: new.backend.to_string(),
+        robot: new.robot.clone(),
+        set: new.set.iter().map(Setting::to_string).collect(),
+    };
+    study.save(&dir)?;
+    Ok((dir, study, Vec::new()))
+}
+
+/// The study's figures (see the module docs).
+fn plots(
+    dir: &Path,
+    trials: &[Trial],
+    theta0: &Theta,
+    best: Option<&Trial>,
+    bounds: Bounds,
+) -> Result<(), StudyError> {
+    // On a log scale: one failed-looking trial (a robot hopping backwards costs ×100) would
+    // flatten everything else.
+    let costs: Vec<(f64, f64)> = trials
+        .iter()
+        .filter_map(|t| t.cost.map(|c| (t.number as f64, c.max(1e-9).log10())))
+        .collect();
+    let mut low = f64::INFINITY;
+    let best_so_far: Vec<(f64, f64)> = costs
+        .iter()
+        .map(|&(n, c)| {
+            low = low.min(c);
+            (n, low)
+        })
+        .collect();
+    let history = chart(
+        "Study history (thesis figure 3.22)",
+        "trial",
+        "log10 cost",
+        &[
+            Line {
+                name: "trial",
+                points: &costs,
+                colour: "#9aa1ad",
+                dashed: true,
+            },
+            Line {
+                name: "best so far",
+                points: &best_so_far,
+                colour: "#2a62c9",
+                dashed: false,
+            },
+        ],
+        None,
+        false,
+    );
+    let b = optimize::bounds_array(&bounds);
+    let change: Vec<(&str, f64)> = match best {
+        Some(best) => {
+            let (x0, x) = (optimize::to_array(theta0), optimize::to_array(&best.theta));
+            PARAMETERS
+                .iter()
+                .enumerate()
+                .map(|(p, name)| (*name, 100.0 * (x[p] - x0[p]) / (b[p][1] - b[p][0])))
+                .collect()
+        }
+        None => Vec::new(),
+    };
+    let parameters = bars(
+        "Best Θ against Θ0, % of each bound's width (thesis figure 3.21)",
+        "change [%]",
+        &change,
+    );
+    let importance: Vec<(&str, f64)> = PARAMETERS
+        .iter()
+        .zip(optimize::importance(trials))
+        .map(|(n, v)| (*n, v))
+        .collect();
+    let importance = bars(
+        "Parameter importance (share of the cost's variance its quartile explains)",
+        "importance",
+        &importance,
+    );
+    for (name, svg) in [
+        ("history.svg", history),
+        ("parameters.svg", parameters),
+        ("importance.svg", importance),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, svg).map_err(|error| StudyError::Write { path, error })?;
+    }
+    Ok(())
+}
