@@ -3,6 +3,8 @@
 //! only parses arguments into these and prints what they return.
 
 pub mod fit;
+pub mod hub;
+pub mod record;
 pub mod replay;
 pub mod spec;
 pub mod study;

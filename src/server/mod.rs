@@ -272,12 +272,22 @@ async fn connection(socket: WebSocket, client: u64, hub: Hub, mut stopping: watc
                     }
                     None
                 }
-                Err(e) => Some(protocol::error(None, &format!("malformed frame: {e}"))),
+                Err(e) => Some(
+                    protocol::ServerMessage::Error {
+                        re: None,
+                        message: format!("malformed frame: {e}"),
+                    }
+                    .frame(),
+                ),
             },
-            Message::Binary(_) => Some(protocol::error(
-                None,
-                "binary frames are not part of the protocol (JSON text frames only)",
-            )),
+            Message::Binary(_) => Some(
+                protocol::ServerMessage::Error {
+                    re: None,
+                    message: "binary frames are not part of the protocol (JSON text frames only)"
+                        .into(),
+                }
+                .frame(),
+            ),
             Message::Close(_) => break,
             Message::Ping(_) | Message::Pong(_) => None,
         };

@@ -52,7 +52,7 @@
 
 use std::collections::BTreeMap;
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// The protocol's name and version, sent in `hello`.
 pub const PROTOCOL: &str = "telerun.ws/1";
@@ -158,9 +158,278 @@ impl ClientMessage {
     }
 }
 
-/// An `error` frame.
-pub fn error(re: Option<&str>, message: &str) -> String {
-    serde_json::json!({"type": "error", "re": re, "message": message}).to_string()
+/// A message to clients (the module doc lists their fields). Serialised as one JSON object
+/// with its `type`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum ServerMessage {
+    /// On connect and after a robot switch.
+    Hello(Box<Hello>),
+    /// The robot and the loop now, at [`STATE_HZ`].
+    State(Box<State>),
+    /// The answer to a request, to the client that sent it.
+    Reply {
+        /// The request's type.
+        re: &'static str,
+        /// What the answer carries besides.
+        #[serde(flatten)]
+        detail: ReplyDetail,
+    },
+    /// A request refused or failed, or an event that went wrong (`re` null).
+    Error {
+        /// The request's type, if it was one.
+        re: Option<&'static str>,
+        /// What happened.
+        message: String,
+    },
+    /// A recording started or stopped.
+    Recording(RecordingStatus),
+    /// A fit finished.
+    Fitted(Fitted),
+    /// A replay finished: `metrics` is `telerun replay`'s JSON.
+    Replayed {
+        /// The trajectory's file name.
+        trajectory: String,
+        /// What it measured.
+        metrics: serde_json::Value,
+    },
+    /// The recordings and trajectories, newest last.
+    Lists {
+        /// `recordings/*.csv`.
+        recordings: Vec<String>,
+        /// `trajectories/*.json`.
+        trajectories: Vec<String>,
+    },
+    /// Who controls now.
+    Control {
+        /// The client in control, if any.
+        controller: Option<u64>,
+    },
+    /// A study's progress after each trial (or its start, trial 0).
+    Optimizing(StudyProgress),
+    /// A study ended: `report` is `telerun optimize`'s JSON.
+    Optimized {
+        /// The trajectory optimised.
+        trajectory: String,
+        /// The best trajectory's file name in `trajectories/`.
+        best: String,
+        /// The study's report.
+        report: serde_json::Value,
+        /// Always true.
+        done: bool,
+    },
+}
+
+impl ServerMessage {
+    /// The JSON text frame.
+    pub fn frame(&self) -> String {
+        // Every field is a number, string, array or map with string keys: this cannot fail.
+        serde_json::to_string(self).unwrap_or_default()
+    }
+}
+
+/// What a reply carries besides `re`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum ReplyDetail {
+    /// Nothing.
+    Done {},
+    /// The client now in control.
+    Controller {
+        /// Its id.
+        controller: u64,
+    },
+    /// The recording started.
+    File {
+        /// Its file name.
+        file: String,
+    },
+    /// The robot now running.
+    Robot {
+        /// Its name.
+        robot: String,
+    },
+    /// A job started on a worker; its result comes as an event.
+    Started {
+        /// Always true.
+        started: bool,
+    },
+}
+
+/// `hello`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Hello {
+    /// [`PROTOCOL`].
+    pub protocol: &'static str,
+    /// The client's id.
+    pub client: u64,
+    /// The robot's name.
+    pub robot: String,
+    /// `hopper` or `biped`.
+    pub kind: &'static str,
+    /// The loop rate, Hz.
+    pub rate_hz: f64,
+    /// Legs, one device each.
+    pub legs: usize,
+    /// The mapping's gain, offset and workspace.
+    pub mapping: MappingInfo,
+    /// The device model.
+    pub device: DeviceInfo,
+    /// The client in control, if any.
+    pub controller: Option<u64>,
+}
+
+/// The mapping in `hello`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MappingInfo {
+    /// K_S [x, z].
+    pub k_s: [f64; 2],
+    /// x_0 [x, z], m.
+    pub x0: [f64; 2],
+    /// r_min, m.
+    pub r_min: f64,
+    /// r_max, m.
+    pub r_max: f64,
+}
+
+/// The device model in `hello`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeviceInfo {
+    /// Its name.
+    pub name: String,
+    /// Workspace box, Ω, m.
+    pub workspace_min: [f64; 3],
+    /// Workspace box, Ω, m.
+    pub workspace_max: [f64; 3],
+    /// Rated force, N.
+    pub rated_force_n: f64,
+}
+
+/// `state`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct State {
+    /// Loop time, s.
+    pub t: f64,
+    /// When the tick woke, CLOCK_MONOTONIC ns.
+    pub tick_ns: u64,
+    /// x, z, γ of the base in W.
+    pub base: [f64; 3],
+    /// Each foot in W.
+    pub feet: Vec<[f64; 2]>,
+    /// Each foot's contact.
+    pub contacts: Vec<bool>,
+    /// Each device.
+    pub devices: Vec<DeviceState>,
+    /// The robot drawn as line strips in W.
+    pub strips: Vec<Vec<[f64; 2]>>,
+    /// q_da.
+    pub q_da: Vec<f64>,
+    /// q_a.
+    pub q_a: Vec<f64>,
+    /// τ_j.
+    pub tau_j: Vec<f64>,
+    /// v over the last [`LIVE_WINDOW_S`], m/s.
+    pub v: f64,
+    /// CoT over it, when the robot moved at least 1 cm.
+    pub cot: Option<f64>,
+    /// The recording.
+    pub recording: RecordingStatus,
+    /// The loop's counters.
+    #[serde(rename = "loop")]
+    pub loop_: LoopStatus,
+    /// The client in control, if any.
+    pub controller: Option<u64>,
+    /// The job running, if any.
+    pub busy: Option<&'static str>,
+    /// The newest study's progress or result.
+    pub study: Option<serde_json::Value>,
+}
+
+/// One device in `state`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeviceState {
+    /// Its position, Ω, m.
+    pub pos: [f64; 3],
+    /// The force sent, N.
+    pub force: [f64; 3],
+    /// The page's target, Ω, m.
+    pub target: [f64; 3],
+    /// Whether its poses are fresh.
+    pub live: bool,
+    /// x_sat in W: where it commands the foot.
+    pub foot_target: [f64; 2],
+}
+
+/// A recording's status.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RecordingStatus {
+    /// Whether one runs.
+    pub active: bool,
+    /// Its file name.
+    pub file: Option<String>,
+    /// Rows written.
+    pub rows: u64,
+}
+
+/// The loop's counters in `state`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LoopStatus {
+    /// Ticks so far.
+    pub ticks: u64,
+    /// Deadlines missed.
+    pub overruns: u64,
+    /// Stale device samples.
+    pub stale: u64,
+    /// Rejected poses.
+    pub rejected: u64,
+    /// Samples dropped by the queue.
+    pub dropped: u64,
+    /// The last tick period, µs.
+    pub period_us: f64,
+    /// The last tick's compute time, µs.
+    pub compute_us: f64,
+    /// Why the loop stopped, if it did.
+    pub error: Option<String>,
+}
+
+/// `fitted`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Fitted {
+    /// The recording's file name.
+    pub recording: String,
+    /// The trajectory's file name.
+    pub trajectory: String,
+    /// ω0, rad/s.
+    pub omega0: f64,
+    /// φ0, s.
+    pub phi0: f64,
+    /// The window, s.
+    pub window: [f64; 2],
+    /// Whole periods in it.
+    pub periods: usize,
+    /// RMS against the mean period, per channel, rad.
+    pub rmse_mean: Vec<f64>,
+    /// RMS against the recording, per channel, rad.
+    pub rmse_raw: Vec<f64>,
+}
+
+/// `optimizing`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StudyProgress {
+    /// The trajectory optimised.
+    pub trajectory: String,
+    /// Trials done.
+    pub trial: usize,
+    /// Trials in all.
+    pub total: usize,
+    /// The last trial's cost.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cost: Option<Option<f64>>,
+    /// The best cost so far.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub best_cost: Option<Option<f64>>,
+    /// Always false.
+    pub done: bool,
 }
 
 #[cfg(test)]

@@ -16,6 +16,7 @@ mod devices;
 mod feedback;
 mod figure;
 mod fit;
+mod hub;
 mod kinematics;
 mod loop_alloc;
 mod loop_safety;

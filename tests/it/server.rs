@@ -235,38 +235,6 @@ async fn random_and_malformed_frames_leave_the_server_running_and_serving() {
     assert!(state["t"].as_f64().unwrap() > 0.0);
 }
 
-/// One client controls at a time: a second one is refused control and targets until the
-/// first releases it.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_second_client_cannot_take_control_while_the_first_holds_it() {
-    let server = Server::start("control", &[]);
-    let mut a = connect(&server.url("")).await;
-    let mut b = connect(&server.url("")).await;
-    let id_a = next_of(&mut a, "hello").await["client"].clone();
-    next_of(&mut b, "hello").await;
-    send(&mut a, json!({"type": "take_control"})).await;
-    assert_eq!(next_of(&mut a, "reply").await["controller"], id_a);
-    send(&mut b, json!({"type": "take_control"})).await;
-    let refused = next_of(&mut b, "error").await;
-    assert_eq!(refused["re"], "take_control");
-    assert!(refused["message"]
-        .as_str()
-        .unwrap()
-        .contains("holds control"));
-    send(
-        &mut b,
-        json!({"type": "target", "device": 0, "pos": [0.0, 0.0, 0.0]}),
-    )
-    .await;
-    assert_eq!(next_of(&mut b, "error").await["re"], "target");
-    send(&mut b, json!({"type": "reset"})).await;
-    assert_eq!(next_of(&mut b, "error").await["re"], "reset");
-    send(&mut a, json!({"type": "release_control"})).await;
-    next_of(&mut a, "reply").await;
-    send(&mut b, json!({"type": "take_control"})).await;
-    assert_eq!(next_of(&mut b, "reply").await["re"], "take_control");
-}
-
 /// The first state at loop time ≥ `from` whose sample no resume blend touches: none since the
 /// first state seen and no overrun for RESUME_S (+ 50 ms) before it. The guard blends the
 /// mapped position over RESUME_S at the first pose and after a loop that woke later than the

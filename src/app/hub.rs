@@ -1,0 +1,1007 @@
+//! `telerun serve`'s hub as a state machine: it owns the wall-clock loop (whose virtual
+//! devices follow the page's pointers through lock-free targets), writes the live rerun stream
+//! and recordings, runs fits, replays and studies on worker threads, and answers the clients.
+//!
+//! Transport-free: [`Hub::handle`] takes a request and [`Hub::poll`] the passing of time (the
+//! loop's samples, finished jobs, the `state` due at [`STATE_HZ`]); both return the messages
+//! to send and to whom ([`Outgoing`]). The server's async edge (`telerun::server`) delivers
+//! them; tests drive the hub directly. Files go to `DIR/recordings/`, `DIR/trajectories/` and
+//! `DIR/studies/`.
+
+use std::collections::{BTreeSet, VecDeque};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
+
+use nalgebra::Vector3;
+
+use super::fit::{fit_recording, FitRequest};
+use super::record::{free_path, metadata, new_recording_path};
+use super::replay::{replay, ReplayRequest};
+use super::study::{run_study, NewStudy, StudyPlan, JOBS, TRIALS};
+use super::teleop::{LoopSpec, Running, StartError};
+use super::{ClockKind, DeviceSpec, OperatorSpec};
+use crate::config::{DeviceDescription, LoadError, RobotDescription};
+use crate::device::operator::WebTarget;
+use crate::record::outputs::{OutputError, Outputs};
+use crate::record::rerun_stream::RerunTarget;
+use crate::replay::cost_of_transport;
+use crate::robot::figure::Figure;
+use crate::robot::sim::rotate;
+use crate::server::protocol::{
+    ClientMessage, DeviceInfo, DeviceState, Fitted, Hello, LoopStatus, MappingInfo,
+    RecordingStatus, ReplyDetail, ServerMessage, State, StudyProgress, LIVE_WINDOW_S, PROTOCOL,
+    STATE_HZ,
+};
+use crate::teleop::sample::{Sample, SampleQueue};
+
+/// What the hub serves.
+#[derive(Debug, Clone)]
+pub struct HubConfig {
+    /// The robot to start with (a name or a description path).
+    pub robot: String,
+    /// One device per leg (`virtual`: the page's pointer).
+    pub devices: Vec<DeviceSpec>,
+    /// The device model (the robot's default when `None`).
+    pub device_model: Option<String>,
+    /// The loop rate (the robot's control rate when `None`), Hz.
+    pub rate: Option<f64>,
+    /// A live rerun stream of the loop.
+    pub rerun: RerunTarget,
+    /// The folder of `recordings/`, `trajectories/` and `studies/`.
+    pub dir: PathBuf,
+}
+
+/// Who gets a message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Recipient {
+    /// One client.
+    Client(u64),
+    /// Every client.
+    Everyone,
+}
+
+/// A message and its recipient.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outgoing {
+    /// Who.
+    pub to: Recipient,
+    /// What.
+    pub message: ServerMessage,
+}
+
+/// What a client did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// It connected.
+    Connect(u64),
+    /// It left.
+    Disconnect(u64),
+    /// It sent a well-formed message.
+    Message(u64, ClientMessage),
+}
+
+/// Why the hub could not start, or a request was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum HubError {
+    /// The request is not allowed now (control, a job running, nothing to fit).
+    #[error("{0}")]
+    Refused(String),
+    /// A description could not be loaded.
+    #[error(transparent)]
+    Load(#[from] LoadError),
+    /// The loop could not start.
+    #[error(transparent)]
+    Start(#[from] StartError),
+    /// The rerun stream or a recording could not be opened or finished.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// A folder could not be made or a file copied.
+    #[error("{}: {error}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// A worker thread could not be started.
+    #[error("starting a worker thread: {0}")]
+    Worker(std::io::Error),
+}
+
+fn refused(message: impl Into<String>) -> HubError {
+    HubError::Refused(message.into())
+}
+
+/// The loop the hub runs now.
+struct LiveLoop {
+    running: Running,
+    targets: Vec<Arc<WebTarget>>,
+}
+
+/// A recording in progress.
+struct Recording {
+    outputs: Outputs,
+    file: String,
+}
+
+/// A finished fit, replay or study, from its worker.
+struct JobDone {
+    client: u64,
+    kind: &'static str,
+    result: Result<ServerMessage, String>,
+}
+
+/// Live v and CoT over the last [`LIVE_WINDOW_S`].
+#[derive(Default)]
+struct LiveMetrics {
+    /// (t, base x, the robot's eq. 3.11 energy).
+    window: VecDeque<(f64, f64, f64)>,
+}
+
+impl LiveMetrics {
+    fn mark(&mut self, s: &Sample) {
+        self.window
+            .push_back((s.t, s.robot.base.position[0], s.robot.energy));
+        while self
+            .window
+            .front()
+            .is_some_and(|(t, _, _)| s.t - t > LIVE_WINDOW_S)
+        {
+            self.window.pop_front();
+        }
+    }
+
+    /// (v, CoT by eq. 2.1 when the robot moved at least 1 cm).
+    fn values(&self, mass_kg: f64) -> (f64, Option<f64>) {
+        match (self.window.front(), self.window.back()) {
+            (Some(a), Some(b)) if b.0 > a.0 => {
+                let distance = b.1 - a.1;
+                let cot = (distance.abs() >= 0.01)
+                    .then(|| cost_of_transport(b.2 - a.2, mass_kg, distance));
+                (distance / (b.0 - a.0), cot)
+            }
+            _ => (0.0, None),
+        }
+    }
+}
+
+/// The hub.
+pub struct Hub {
+    config: HubConfig,
+    description: RobotDescription,
+    model: DeviceDescription,
+    figure: Figure,
+    live_loop: Option<LiveLoop>,
+    loop_error: Option<String>,
+    clients: BTreeSet<u64>,
+    controller: Option<u64>,
+    live_out: Option<Outputs>,
+    recording: Option<Recording>,
+    busy: Option<&'static str>,
+    jobs: (mpsc::Sender<JobDone>, mpsc::Receiver<JobDone>),
+    /// Set on shutdown: a running study ends after its running episodes.
+    jobs_stop: Arc<AtomicBool>,
+    latest: Option<Sample>,
+    metrics: LiveMetrics,
+    /// The newest study's progress or result, for pages that connect later.
+    study: Option<serde_json::Value>,
+    study_progress: (mpsc::Sender<StudyProgress>, mpsc::Receiver<StudyProgress>),
+    next_state: Option<Instant>,
+}
+
+impl Hub {
+    /// Loads the robot and device, opens the live rerun stream and starts the loop.
+    pub fn new(config: HubConfig) -> Result<Self, HubError> {
+        let (description, model) = load(&config, &config.robot)?;
+        let live_out = Outputs::open(&description, None, &config.rerun, false)?;
+        let mut hub = Self {
+            figure: Figure::new(&description),
+            description,
+            model,
+            config,
+            live_loop: None,
+            loop_error: None,
+            clients: BTreeSet::new(),
+            controller: None,
+            live_out: Some(live_out),
+            recording: None,
+            busy: None,
+            jobs: mpsc::channel(),
+            jobs_stop: Arc::new(AtomicBool::new(false)),
+            latest: None,
+            metrics: LiveMetrics::default(),
+            study: None,
+            study_progress: mpsc::channel(),
+            next_state: None,
+        };
+        hub.start_loop()?;
+        Ok(hub)
+    }
+
+    /// The loop rate, Hz.
+    pub fn rate(&self) -> f64 {
+        self.config
+            .rate
+            .unwrap_or(self.description.control_rate_hz())
+    }
+
+    /// A client's event; returns what to send.
+    pub fn handle(&mut self, event: Event) -> Vec<Outgoing> {
+        let mut out = Vec::new();
+        match event {
+            Event::Connect(client) => {
+                self.clients.insert(client);
+                out.push(to(client, self.hello(client)));
+                out.push(to(client, self.lists()));
+            }
+            Event::Disconnect(client) => {
+                self.clients.remove(&client);
+                if self.controller == Some(client) {
+                    out.push(self.release());
+                }
+            }
+            Event::Message(client, message) => {
+                let kind = message.kind();
+                if let Err(e) = self.answer(client, message, &mut out) {
+                    out.push(to(
+                        client,
+                        ServerMessage::Error {
+                            re: Some(kind),
+                            message: e.to_string(),
+                        },
+                    ));
+                }
+            }
+        }
+        out
+    }
+
+    /// Time passed: the loop's samples into the outputs, finished jobs and study progress as
+    /// events, and `state` when it is due at `now`.
+    pub fn poll(&mut self, now: Instant) -> Vec<Outgoing> {
+        let mut out = Vec::new();
+        if let Some(queue) = self
+            .live_loop
+            .as_ref()
+            .map(|l| Arc::clone(&l.running.queue))
+        {
+            self.drain(&queue, &mut out);
+        }
+        self.idle(&mut out);
+        if self
+            .live_loop
+            .as_ref()
+            .is_some_and(|l| l.running.thread.is_finished())
+        {
+            self.loop_ended(&mut out);
+        }
+        self.progress(&mut out);
+        while let Ok(done) = self.jobs.1.try_recv() {
+            self.job_done(done, &mut out);
+        }
+        let period = Duration::from_secs_f64(1.0 / STATE_HZ);
+        let due = *self.next_state.get_or_insert(now);
+        if now >= due {
+            if let Some(state) = self.state() {
+                out.push(everyone(state));
+            }
+            let next = due + period;
+            self.next_state = Some(if next < now { now + period } else { next });
+        }
+        out
+    }
+
+    /// When the next `state` is due.
+    pub fn next_state(&self) -> Option<Instant> {
+        self.next_state
+    }
+
+    /// Stops the jobs, the loop and the recording, and closes the live stream.
+    pub fn shutdown(mut self) -> Result<Vec<Outgoing>, HubError> {
+        let mut out = Vec::new();
+        self.jobs_stop.store(true, Ordering::Relaxed);
+        self.stop_loop(&mut out);
+        self.finish_recording(&mut out);
+        if let Some(live) = self.live_out.take() {
+            live.finish()?;
+        }
+        Ok(out)
+    }
+
+    fn start_loop(&mut self) -> Result<(), HubError> {
+        let targets: Vec<Arc<WebTarget>> = (0..self.description.legs())
+            .map(|_| WebTarget::new())
+            .collect();
+        let devices = if self.config.devices.is_empty() {
+            vec![DeviceSpec::Virtual; self.description.legs()]
+        } else {
+            self.config.devices.clone()
+        };
+        let spec = LoopSpec {
+            devices,
+            operator: OperatorSpec::Web,
+            web: targets.clone(),
+            rate: self.rate(),
+            ..LoopSpec::simulated(
+                self.description.clone(),
+                self.model.clone(),
+                ClockKind::Wall,
+            )
+        };
+        let running = spec.start(|_| {})?;
+        self.live_loop = Some(LiveLoop { running, targets });
+        self.loop_error = None;
+        self.latest = None;
+        self.metrics = LiveMetrics::default();
+        Ok(())
+    }
+
+    fn stop_loop(&mut self, out: &mut Vec<Outgoing>) {
+        if let Some(l) = self.live_loop.take() {
+            l.running.stop.store(true, Ordering::Relaxed);
+            let queue = Arc::clone(&l.running.queue);
+            let outcome = l.running.thread.join();
+            self.drain(&queue, out);
+            if let Ok(Err(e)) = outcome {
+                self.loop_error = Some(e.to_string());
+            }
+        }
+    }
+
+    fn drain(&mut self, queue: &SampleQueue, out: &mut Vec<Outgoing>) {
+        while let Some(sample) = queue.pop() {
+            let mut failed = None;
+            if let Some(live) = self.live_out.as_mut() {
+                if let Err(e) = live.write(&sample) {
+                    failed = Some(format!("the live rerun stream stopped: {e}"));
+                    self.live_out = None;
+                }
+            }
+            if let Some(rec) = self.recording.as_mut() {
+                if let Err(e) = rec.outputs.write(&sample) {
+                    failed = Some(format!("recording {} stopped: {e}", rec.file));
+                    self.recording = None;
+                }
+            }
+            if let Some(message) = failed {
+                out.push(everyone(ServerMessage::Error { re: None, message }));
+            }
+            self.latest = Some(sample);
+        }
+    }
+
+    fn idle(&mut self, out: &mut Vec<Outgoing>) {
+        if let Some(rec) = self.recording.as_mut() {
+            if let Err(e) = rec.outputs.idle() {
+                let message = format!("recording {} stopped: {e}", rec.file);
+                self.recording = None;
+                out.push(everyone(ServerMessage::Error { re: None, message }));
+            }
+        }
+    }
+
+    fn loop_ended(&mut self, out: &mut Vec<Outgoing>) {
+        let Some(l) = self.live_loop.take() else {
+            return;
+        };
+        let queue = Arc::clone(&l.running.queue);
+        let message = match l.running.thread.join() {
+            Ok(Ok(outcome)) => outcome
+                .error
+                .map_or_else(|| "the loop ended".to_string(), |e| e.to_string()),
+            Ok(Err(e)) => e.to_string(),
+            Err(_) => "the loop thread panicked".to_string(),
+        };
+        self.drain(&queue, out);
+        self.finish_recording(out);
+        let message = format!("{message}; send reset to restart");
+        out.push(everyone(ServerMessage::Error {
+            re: None,
+            message: message.clone(),
+        }));
+        self.loop_error = Some(message);
+    }
+
+    fn hello(&self, client: u64) -> ServerMessage {
+        let mapping = self.description.leg_mapping();
+        ServerMessage::Hello(Box::new(Hello {
+            protocol: PROTOCOL,
+            client,
+            robot: self.description.name().to_string(),
+            kind: match self.figure {
+                Figure::Hopper { .. } => "hopper",
+                Figure::Biped { .. } => "biped",
+            },
+            rate_hz: self.rate(),
+            legs: self.description.legs(),
+            mapping: MappingInfo {
+                k_s: [mapping.k_s[0], mapping.k_s[1]],
+                x0: [mapping.x0[0], mapping.x0[1]],
+                r_min: mapping.workspace.r_min,
+                r_max: mapping.workspace.r_max,
+            },
+            device: DeviceInfo {
+                name: self.model.name.clone(),
+                workspace_min: self.model.workspace_min_m,
+                workspace_max: self.model.workspace_max_m,
+                rated_force_n: self.model.rated_force_n,
+            },
+            controller: self.controller,
+        }))
+    }
+
+    fn state(&mut self) -> Option<ServerMessage> {
+        let s = self.latest?;
+        self.metrics.mark(&s);
+        let (v, cot) = self.metrics.values(self.description.mass_kg());
+        let r = &s.robot;
+        let strips = self
+            .figure
+            .draw(r)
+            .strips()
+            .iter()
+            .map(|strip| strip.points().iter().map(|p| [p[0], p[1]]).collect())
+            .collect();
+        let targets = self
+            .live_loop
+            .as_ref()
+            .map(|l| l.targets.clone())
+            .unwrap_or_default();
+        let devices = (0..s.devices)
+            .map(|i| {
+                let d = &s.device[i];
+                let target = targets.get(i).map_or(Vector3::zeros(), |t| t.get());
+                let x_sat = r.base.position + rotate(s.leg[i].x_sat, r.base.gamma);
+                DeviceState {
+                    pos: d.position.into(),
+                    force: d.force.into(),
+                    target: target.into(),
+                    live: d.live,
+                    foot_target: [x_sat[0], x_sat[1]],
+                }
+            })
+            .collect();
+        let live = self.live_loop.as_ref().map(|l| Arc::clone(&l.running.live));
+        let load =
+            |f: fn(&crate::teleop::stats::LiveStats) -> u64| live.as_ref().map_or(0, |l| f(l));
+        Some(ServerMessage::State(Box::new(State {
+            t: s.t,
+            tick_ns: s.woke_ns,
+            base: [r.base.position[0], r.base.position[1], r.base.gamma],
+            feet: (0..r.feet)
+                .map(|i| [r.foot[i].in_world[0], r.foot[i].in_world[1]])
+                .collect(),
+            contacts: (0..r.feet).map(|i| r.foot[i].contact).collect(),
+            devices,
+            strips,
+            q_da: s.q_da[..r.joints].to_vec(),
+            q_a: r.q_a[..r.joints].to_vec(),
+            tau_j: r.tau_j[..r.joints].to_vec(),
+            v,
+            cot,
+            recording: self.recording_status(),
+            loop_: LoopStatus {
+                ticks: load(|l| l.ticks.load(Ordering::Relaxed)),
+                overruns: load(|l| l.overruns.load(Ordering::Relaxed)),
+                stale: load(|l| l.stale.load(Ordering::Relaxed)),
+                rejected: load(|l| l.rejected.load(Ordering::Relaxed)),
+                dropped: self
+                    .live_loop
+                    .as_ref()
+                    .map_or(0, |l| l.running.queue.dropped()),
+                period_us: load(|l| l.last_period_ns.load(Ordering::Relaxed)) as f64 / 1e3,
+                compute_us: load(|l| l.last_compute_ns.load(Ordering::Relaxed)) as f64 / 1e3,
+                error: self.loop_error.clone(),
+            },
+            controller: self.controller,
+            busy: self.busy,
+            study: self.study.clone(),
+        })))
+    }
+
+    fn recording_status(&self) -> RecordingStatus {
+        match &self.recording {
+            Some(r) => RecordingStatus {
+                active: true,
+                file: Some(r.file.clone()),
+                rows: r.outputs.rows(),
+            },
+            None => RecordingStatus {
+                active: false,
+                file: None,
+                rows: 0,
+            },
+        }
+    }
+
+    /// Whether `client` may change what the robot does: it holds control, or nobody does.
+    fn may_act(&self, client: u64) -> Result<(), HubError> {
+        match self.controller {
+            Some(holder) if holder != client => Err(refused(format!(
+                "client {holder} holds control; watch, or wait until it releases it"
+            ))),
+            _ => Ok(()),
+        }
+    }
+
+    fn release(&mut self) -> Outgoing {
+        self.controller = None;
+        // Nobody holds the handle: it returns to the device's zero (the nominal stance).
+        if let Some(l) = &self.live_loop {
+            l.targets.iter().for_each(|t| t.set(Vector3::zeros()));
+        }
+        everyone(ServerMessage::Control { controller: None })
+    }
+
+    fn answer(
+        &mut self,
+        client: u64,
+        message: ClientMessage,
+        out: &mut Vec<Outgoing>,
+    ) -> Result<(), HubError> {
+        let reply =
+            |re: &'static str, detail: ReplyDetail| to(client, ServerMessage::Reply { re, detail });
+        let started = |re| reply(re, ReplyDetail::Started { started: true });
+        match message {
+            ClientMessage::Target { device, pos } => {
+                if self.controller != Some(client) {
+                    return Err(refused("take control before moving the device"));
+                }
+                let l = self
+                    .live_loop
+                    .as_ref()
+                    .ok_or_else(|| refused("the loop is not running"))?;
+                let target = l.targets.get(device).ok_or_else(|| {
+                    refused(format!(
+                        "device {device}: the {} has {}",
+                        self.description.name(),
+                        l.targets.len()
+                    ))
+                })?;
+                target.set(Vector3::from(pos));
+            }
+            ClientMessage::TakeControl {} => {
+                self.may_act(client)?;
+                self.controller = Some(client);
+                out.push(everyone(ServerMessage::Control {
+                    controller: Some(client),
+                }));
+                out.push(reply(
+                    "take_control",
+                    ReplyDetail::Controller { controller: client },
+                ));
+            }
+            ClientMessage::ReleaseControl {} => {
+                if self.controller == Some(client) {
+                    out.push(self.release());
+                }
+                out.push(reply("release_control", ReplyDetail::Done {}));
+            }
+            ClientMessage::Reset {} => {
+                self.may_act(client)?;
+                self.finish_recording(out);
+                self.stop_loop(out);
+                self.start_loop()?;
+                out.push(reply("reset", ReplyDetail::Done {}));
+            }
+            ClientMessage::SwitchRobot { robot } => {
+                self.may_act(client)?;
+                self.switch_robot(&robot, out)?;
+                let clients: Vec<u64> = self.clients.iter().copied().collect();
+                for id in clients {
+                    out.push(to(id, self.hello(id)));
+                }
+                out.push(reply(
+                    "switch_robot",
+                    ReplyDetail::Robot {
+                        robot: self.description.name().to_string(),
+                    },
+                ));
+            }
+            ClientMessage::Record {} => {
+                self.may_act(client)?;
+                if self.recording.is_some() {
+                    return Err(refused("already recording"));
+                }
+                let path =
+                    new_recording_path(&self.config.dir.join("recordings"), &self.description);
+                let meta = metadata(
+                    &self.config.robot,
+                    &self.description,
+                    self.config.device_model.as_deref(),
+                    self.rate(),
+                )?;
+                let outputs = Outputs::open(
+                    &self.description,
+                    Some((&path, &meta)),
+                    &RerunTarget::Off,
+                    false,
+                )?;
+                let file = file_name(&path);
+                self.recording = Some(Recording {
+                    outputs,
+                    file: file.clone(),
+                });
+                out.push(everyone(ServerMessage::Recording(RecordingStatus {
+                    active: true,
+                    file: Some(file.clone()),
+                    rows: 0,
+                })));
+                out.push(reply("record", ReplyDetail::File { file }));
+            }
+            ClientMessage::Stop {} => {
+                self.may_act(client)?;
+                if self.recording.is_none() {
+                    return Err(refused("not recording"));
+                }
+                self.finish_recording(out);
+                out.push(reply("stop", ReplyDetail::Done {}));
+            }
+            ClientMessage::Fit { recording } => {
+                self.may_act(client)?;
+                self.free()?;
+                let (name, source) = self.chosen(
+                    "recordings",
+                    "csv",
+                    recording,
+                    "no recording yet: record one first",
+                )?;
+                let dir = self.folder("trajectories")?;
+                let trajectory = free_path(&dir, &stem(&name), "json", &[]);
+                self.spawn_job(client, "fit", move || {
+                    let fitted = fit_recording(&FitRequest {
+                        out: Some(trajectory),
+                        ..FitRequest::new(source)
+                    })
+                    .map_err(|e| e.to_string())?;
+                    let f = &fitted.fit;
+                    Ok(ServerMessage::Fitted(Fitted {
+                        recording: name,
+                        trajectory: file_name(&fitted.out),
+                        omega0: f.omega0,
+                        phi0: f.phi0,
+                        window: [f.window.0, f.window.1],
+                        periods: f.periods,
+                        rmse_mean: f.channels.iter().map(|c| c.rmse_mean).collect(),
+                        rmse_raw: f.channels.iter().map(|c| c.rmse_raw).collect(),
+                    }))
+                })?;
+                out.push(started("fit"));
+            }
+            ClientMessage::Replay { trajectory, theta } => {
+                self.may_act(client)?;
+                self.free()?;
+                let (name, path) = self.chosen_trajectory(trajectory)?;
+                self.spawn_job(client, "replay", move || {
+                    let report = replay(&ReplayRequest {
+                        theta: theta.into_iter().collect(),
+                        ..ReplayRequest::new(path)
+                    })
+                    .map_err(|e| e.to_string())?;
+                    Ok(ServerMessage::Replayed {
+                        trajectory: name,
+                        metrics: serde_json::to_value(&report).map_err(|e| e.to_string())?,
+                    })
+                })?;
+                out.push(started("replay"));
+            }
+            ClientMessage::Optimize { trajectory, trials } => {
+                self.may_act(client)?;
+                self.free()?;
+                self.optimize(client, trajectory, trials.unwrap_or(TRIALS))?;
+                out.push(started("optimize"));
+            }
+            ClientMessage::List {} => out.push(to(client, self.lists())),
+        }
+        Ok(())
+    }
+
+    fn switch_robot(&mut self, robot: &str, out: &mut Vec<Outgoing>) -> Result<(), HubError> {
+        let (description, model) = load(&self.config, robot)?;
+        self.finish_recording(out);
+        self.stop_loop(out);
+        let previous = std::mem::replace(&mut self.config.robot, robot.to_string());
+        let old = (
+            std::mem::replace(&mut self.description, description),
+            std::mem::replace(&mut self.model, model),
+        );
+        self.figure = Figure::new(&self.description);
+        if let Err(e) = self.start_loop() {
+            self.config.robot = previous;
+            (self.description, self.model) = old;
+            self.figure = Figure::new(&self.description);
+            self.start_loop()?;
+            return Err(e);
+        }
+        if let Some(live) = self.live_out.take() {
+            live.finish()?;
+            self.live_out = Some(Outputs::open(
+                &self.description,
+                None,
+                &self.config.rerun,
+                true,
+            )?);
+        }
+        Ok(())
+    }
+
+    fn optimize(
+        &mut self,
+        client: u64,
+        trajectory: Option<String>,
+        trials: usize,
+    ) -> Result<(), HubError> {
+        let (name, path) = self.chosen_trajectory(trajectory)?;
+        let stem = stem(&name);
+        let studies = self.folder("studies")?;
+        let out = free_path(&studies, &stem, "", &[]);
+        let best = free_path(
+            &self.config.dir.join("trajectories"),
+            &format!("{stem}-best"),
+            "json",
+            &[],
+        );
+        let progress = self.study_progress.0.clone();
+        let stop = Arc::clone(&self.jobs_stop);
+        self.study = serde_json::to_value(ServerMessage::Optimizing(StudyProgress {
+            trajectory: name.clone(),
+            trial: 0,
+            total: trials,
+            cost: None,
+            best_cost: None,
+            done: false,
+        }))
+        .ok();
+        self.spawn_job(client, "optimize", move || {
+            let mut best_cost = f64::INFINITY;
+            let plan = StudyPlan::New(NewStudy {
+                trials,
+                ..NewStudy::new(path, Some(out.clone()))
+            });
+            let report = run_study(&plan, JOBS, &stop, &mut |t, _, total| {
+                if let Some(c) = t.cost {
+                    best_cost = best_cost.min(c);
+                }
+                let _ = progress.send(StudyProgress {
+                    trajectory: name.clone(),
+                    trial: t.number + 1,
+                    total,
+                    cost: Some(t.cost),
+                    best_cost: Some(best_cost.is_finite().then_some(best_cost)),
+                    done: false,
+                });
+            })
+            .map_err(|e| e.to_string())?;
+            std::fs::copy(out.join("best.json"), &best)
+                .map_err(|e| format!("copying the best trajectory to {}: {e}", best.display()))?;
+            Ok(ServerMessage::Optimized {
+                trajectory: name,
+                best: file_name(&best),
+                report: serde_json::to_value(&report).map_err(|e| e.to_string())?,
+                done: true,
+            })
+        })
+    }
+
+    /// `DIR/name`, made if missing.
+    fn folder(&self, name: &str) -> Result<PathBuf, HubError> {
+        let dir = self.config.dir.join(name);
+        std::fs::create_dir_all(&dir).map_err(|error| HubError::Io {
+            path: dir.clone(),
+            error,
+        })?;
+        Ok(dir)
+    }
+
+    /// The file a request names in `DIR/folder` (checked to be a plain `*.ext` there), or the
+    /// newest one; `missing` says what to do when there is none.
+    fn chosen(
+        &self,
+        folder: &str,
+        ext: &str,
+        name: Option<String>,
+        missing: &'static str,
+    ) -> Result<(String, PathBuf), HubError> {
+        let dir = self.config.dir.join(folder);
+        let name = match name {
+            Some(name) => name,
+            None => newest(&dir, ext).ok_or_else(|| refused(missing))?,
+        };
+        let path = within(&dir, &name, ext)?;
+        Ok((name, path))
+    }
+
+    /// The trajectory named, or the newest one.
+    fn chosen_trajectory(&self, name: Option<String>) -> Result<(String, PathBuf), HubError> {
+        self.chosen(
+            "trajectories",
+            "json",
+            name,
+            "no trajectory yet: fit a recording first",
+        )
+    }
+
+    /// Refuses a job while another runs.
+    fn free(&self) -> Result<(), HubError> {
+        match self.busy {
+            Some(busy) => Err(refused(format!("a {busy} is running; wait for it"))),
+            None => Ok(()),
+        }
+    }
+
+    fn spawn_job(
+        &mut self,
+        client: u64,
+        kind: &'static str,
+        job: impl FnOnce() -> Result<ServerMessage, String> + Send + 'static,
+    ) -> Result<(), HubError> {
+        let done = self.jobs.0.clone();
+        std::thread::Builder::new()
+            .name(format!("telerun-{kind}"))
+            .spawn(move || {
+                let _ = done.send(JobDone {
+                    client,
+                    kind,
+                    result: job(),
+                });
+            })
+            .map_err(HubError::Worker)?;
+        self.busy = Some(kind);
+        Ok(())
+    }
+
+    /// A study's progress from its worker, to everyone, kept for later pages.
+    fn progress(&mut self, out: &mut Vec<Outgoing>) {
+        while let Ok(progress) = self.study_progress.1.try_recv() {
+            let message = ServerMessage::Optimizing(progress);
+            self.study = serde_json::to_value(&message).ok();
+            out.push(everyone(message));
+        }
+    }
+
+    fn job_done(&mut self, done: JobDone, out: &mut Vec<Outgoing>) {
+        self.busy = None;
+        // The study's last progress may still wait in its channel: pass it on first, so that
+        // it cannot come after (and overwrite) the result.
+        self.progress(out);
+        match done.result {
+            Ok(message) => {
+                if done.kind == "optimize" {
+                    self.study = serde_json::to_value(&message).ok();
+                }
+                out.push(everyone(message));
+                if done.kind != "replay" {
+                    out.push(everyone(self.lists()));
+                }
+            }
+            Err(message) => {
+                if done.kind == "optimize" {
+                    self.study = None;
+                }
+                out.push(to(
+                    done.client,
+                    ServerMessage::Error {
+                        re: Some(done.kind),
+                        message,
+                    },
+                ));
+            }
+        }
+    }
+
+    fn finish_recording(&mut self, out: &mut Vec<Outgoing>) {
+        if let Some(rec) = self.recording.take() {
+            let file = rec.file.clone();
+            match rec.outputs.finish() {
+                Ok(written) => out.push(everyone(ServerMessage::Recording(RecordingStatus {
+                    active: false,
+                    file: Some(file),
+                    rows: written.map_or(0, |w| w.rows),
+                }))),
+                Err(e) => out.push(everyone(ServerMessage::Error {
+                    re: Some("stop"),
+                    message: format!("recording {file}: {e}"),
+                })),
+            }
+            out.push(everyone(self.lists()));
+        }
+    }
+
+    fn lists(&self) -> ServerMessage {
+        let list = |folder: &str, ext: &str| {
+            let mut files = listing(&self.config.dir.join(folder), ext);
+            files.sort_by(|a, b| a.1.cmp(&b.1).then_with(|| a.0.cmp(&b.0)));
+            files.into_iter().map(|(name, _)| name).collect::<Vec<_>>()
+        };
+        ServerMessage::Lists {
+            recordings: list("recordings", "csv"),
+            trajectories: list("trajectories", "json"),
+        }
+    }
+}
+
+fn to(client: u64, message: ServerMessage) -> Outgoing {
+    Outgoing {
+        to: Recipient::Client(client),
+        message,
+    }
+}
+
+fn everyone(message: ServerMessage) -> Outgoing {
+    Outgoing {
+        to: Recipient::Everyone,
+        message,
+    }
+}
+
+/// The robot `robot` and the device model `config` names for it.
+fn load(
+    config: &HubConfig,
+    robot: &str,
+) -> Result<(RobotDescription, DeviceDescription), HubError> {
+    let description = RobotDescription::load(robot)?;
+    let model = DeviceDescription::load(
+        config
+            .device_model
+            .as_deref()
+            .unwrap_or(description.default_device()),
+    )?;
+    Ok((description, model))
+}
+
+/// A listed file's name without its extension (names are checked plain file names).
+fn stem(name: &str) -> String {
+    Path::new(name)
+        .file_stem()
+        .map_or_else(|| name.to_string(), |s| s.to_string_lossy().into_owned())
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+}
+
+/// Files `*.ext` in `dir` with their modification times.
+fn listing(dir: &Path, ext: &str) -> Vec<(String, std::time::SystemTime)> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    entries
+        .filter_map(Result::ok)
+        .filter(|e| e.path().extension().is_some_and(|x| x == ext))
+        .filter_map(|e| {
+            let modified = e.metadata().and_then(|m| m.modified()).ok()?;
+            Some((e.file_name().to_string_lossy().into_owned(), modified))
+        })
+        .collect()
+}
+
+/// The newest `*.ext` in `dir`, if any.
+fn newest(dir: &Path, ext: &str) -> Option<String> {
+    listing(dir, ext)
+        .into_iter()
+        .max_by(|a, b| a.1.cmp(&b.1).then_with(|| a.0.cmp(&b.0)))
+        .map(|(name, _)| name)
+}
+
+/// `dir/name`, refusing names that are not a plain `*.ext` file name in `dir`.
+fn within(dir: &Path, name: &str, ext: &str) -> Result<PathBuf, HubError> {
+    let plain = Path::new(name)
+        .file_name()
+        .is_some_and(|n| n == std::ffi::OsStr::new(name));
+    if !plain || !name.ends_with(&format!(".{ext}")) {
+        return Err(refused(format!(
+            "`{name}`: give a .{ext} file name from the list"
+        )));
+    }
+    let path = dir.join(name);
+    if !path.is_file() {
+        return Err(refused(format!(
+            "`{name}`: no such file in {}",
+            dir.display()
+        )));
+    }
+    Ok(path)
+}

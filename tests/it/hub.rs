@@ -1,0 +1,287 @@
+//! `telerun serve`'s hub in process (`telerun::app::hub`), without the WebSocket: control,
+//! recording, fitting and replaying as the hub decides them, every answer read from what
+//! `handle` and `poll` return.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use telerun::app::hub::{Event, Hub, HubConfig, Outgoing, Recipient};
+use telerun::record::csv::Columns;
+use telerun::record::rerun_stream::RerunTarget;
+use telerun::server::protocol::{ClientMessage, ReplyDetail, ServerMessage};
+
+use crate::common::telerun;
+
+fn dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("telerun-hub-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn hub(dir: &std::path::Path) -> Hub {
+    Hub::new(HubConfig {
+        robot: "hopper".into(),
+        devices: Vec::new(),
+        device_model: None,
+        rate: None,
+        rerun: RerunTarget::Off,
+        dir: dir.to_path_buf(),
+    })
+    .unwrap()
+}
+
+fn say(hub: &mut Hub, client: u64, message: ClientMessage) -> Vec<Outgoing> {
+    hub.handle(Event::Message(client, message))
+}
+
+/// The error `out` sends `client`, if any.
+fn error_to(out: &[Outgoing], client: u64) -> Option<(Option<&'static str>, String)> {
+    out.iter().find_map(|o| match (&o.to, &o.message) {
+        (Recipient::Client(c), ServerMessage::Error { re, message }) if *c == client => {
+            Some((*re, message.clone()))
+        }
+        _ => None,
+    })
+}
+
+/// Polls until a message for everyone matches `wanted`, within 90 s.
+fn until(hub: &mut Hub, wanted: impl Fn(&ServerMessage) -> bool) -> ServerMessage {
+    let deadline = Instant::now() + Duration::from_secs(90);
+    loop {
+        for o in hub.poll(Instant::now()) {
+            if o.to == Recipient::Everyone && wanted(&o.message) {
+                return o.message;
+            }
+        }
+        assert!(Instant::now() < deadline, "no such message within 90 s");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// One client controls at a time: the second is refused control, targets and resets until the
+/// first leaves; everyone hears who controls.
+#[test]
+fn one_client_controls_at_a_time() {
+    let dir = dir("control");
+    let mut hub = hub(&dir);
+    for client in [1, 2] {
+        let out = hub.handle(Event::Connect(client));
+        match &out[0].message {
+            ServerMessage::Hello(h) => {
+                assert_eq!((h.client, h.protocol, h.legs), (client, "telerun.ws/1", 1));
+                assert_eq!(h.mapping.x0, [0.0, -0.22]);
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(matches!(out[1].message, ServerMessage::Lists { .. }));
+    }
+    let out = say(&mut hub, 1, ClientMessage::TakeControl {});
+    assert!(out.contains(&Outgoing {
+        to: Recipient::Everyone,
+        message: ServerMessage::Control {
+            controller: Some(1)
+        }
+    }));
+    assert!(out.iter().any(|o| o.message
+        == ServerMessage::Reply {
+            re: "take_control",
+            detail: ReplyDetail::Controller { controller: 1 }
+        }));
+    for (message, re) in [
+        (ClientMessage::TakeControl {}, "take_control"),
+        (
+            ClientMessage::Target {
+                device: 0,
+                pos: [0.01, 0.0, 0.0],
+            },
+            "target",
+        ),
+        (ClientMessage::Reset {}, "reset"),
+        (ClientMessage::Record {}, "record"),
+    ] {
+        let out = say(&mut hub, 2, message);
+        let (got, text) = error_to(&out, 2).expect("refused");
+        assert_eq!(got, Some(re));
+        assert!(
+            text.contains("holds control") || text.contains("take control"),
+            "{text}"
+        );
+    }
+    // The controller's own target is taken; a device the hopper does not have is refused.
+    assert!(say(
+        &mut hub,
+        1,
+        ClientMessage::Target {
+            device: 0,
+            pos: [0.01, 0.0, 0.0]
+        }
+    )
+    .is_empty());
+    let out = say(
+        &mut hub,
+        1,
+        ClientMessage::Target {
+            device: 1,
+            pos: [0.0; 3],
+        },
+    );
+    assert!(error_to(&out, 1)
+        .unwrap()
+        .1
+        .contains("device 1: the hopper has 1"));
+    // The controller leaves: control is free, and the other client takes it.
+    let out = hub.handle(Event::Disconnect(1));
+    assert_eq!(out[0].message, ServerMessage::Control { controller: None });
+    let out = say(&mut hub, 2, ClientMessage::TakeControl {});
+    assert!(error_to(&out, 2).is_none());
+    hub.shutdown().unwrap();
+}
+
+/// A recording starts and stops on request; its rows are the rows in its file; stopping what
+/// does not run and starting twice are refused; the file is listed when it ends.
+#[test]
+fn a_recording_holds_what_the_hub_reports() {
+    let dir = dir("record");
+    let mut hub = hub(&dir);
+    hub.handle(Event::Connect(1));
+    let out = say(&mut hub, 1, ClientMessage::Stop {});
+    assert_eq!(error_to(&out, 1).unwrap().1, "not recording");
+    let out = say(&mut hub, 1, ClientMessage::Record {});
+    let file = out
+        .iter()
+        .find_map(|o| match &o.message {
+            ServerMessage::Reply {
+                re: "record",
+                detail: ReplyDetail::File { file },
+            } => Some(file.clone()),
+            _ => None,
+        })
+        .expect("the recording's file");
+    let out = say(&mut hub, 1, ClientMessage::Record {});
+    assert_eq!(error_to(&out, 1).unwrap().1, "already recording");
+    let until_rows = Instant::now() + Duration::from_millis(500);
+    while Instant::now() < until_rows {
+        hub.poll(Instant::now());
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let out = say(&mut hub, 1, ClientMessage::Stop {});
+    let rows = out
+        .iter()
+        .find_map(|o| match &o.message {
+            ServerMessage::Recording(r) if !r.active => Some(r.rows),
+            _ => None,
+        })
+        .expect("the recording ended");
+    assert!(rows > 100, "{rows} rows in 0.5 s at 1 kHz");
+    let csv = dir.join("recordings").join(&file);
+    let read = Columns::read(&csv, &["t"]).unwrap();
+    assert_eq!(read.columns[0].len() as u64, rows);
+    assert!(out.iter().any(|o| matches!(&o.message,
+        ServerMessage::Lists { recordings, .. } if recordings == &vec![file.clone()])));
+    hub.shutdown().unwrap();
+}
+
+/// Fit and replay run on workers: one job at a time, names checked against the folder, and
+/// their results come as events: the demonstration's 2 Hz found, the fitted gait hopping.
+#[test]
+fn fit_and_replay_run_on_workers_one_at_a_time() {
+    let dir = dir("jobs");
+    let mut hub = hub(&dir);
+    hub.handle(Event::Connect(1));
+    let out = say(&mut hub, 1, ClientMessage::Fit { recording: None });
+    assert!(error_to(&out, 1).unwrap().1.contains("no recording yet"));
+    let out = say(
+        &mut hub,
+        1,
+        ClientMessage::Replay {
+            trajectory: None,
+            theta: Default::default(),
+        },
+    );
+    assert!(error_to(&out, 1).unwrap().1.contains("no trajectory yet"));
+    let out = say(
+        &mut hub,
+        1,
+        ClientMessage::Fit {
+            recording: Some("../secrets.csv".into()),
+        },
+    );
+    assert!(error_to(&out, 1)
+        .unwrap()
+        .1
+        .contains("give a .csv file name"));
+    let csv = dir.join("recordings").join("demo.csv");
+    let recorded = telerun(&["record", "--seconds", "12", "--out", csv.to_str().unwrap()]);
+    assert!(recorded.status.success());
+    let out = say(&mut hub, 1, ClientMessage::Fit { recording: None });
+    assert!(out.iter().any(|o| o.message
+        == ServerMessage::Reply {
+            re: "fit",
+            detail: ReplyDetail::Started { started: true }
+        }));
+    let out = say(
+        &mut hub,
+        1,
+        ClientMessage::Replay {
+            trajectory: None,
+            theta: Default::default(),
+        },
+    );
+    assert!(error_to(&out, 1).unwrap().1.contains("a fit is running"));
+    let fitted = until(&mut hub, |m| matches!(m, ServerMessage::Fitted(_)));
+    let ServerMessage::Fitted(f) = fitted else {
+        unreachable!()
+    };
+    assert_eq!(
+        (f.recording.as_str(), f.trajectory.as_str()),
+        ("demo.csv", "demo.json")
+    );
+    assert!(
+        (f.omega0 / (2.0 * std::f64::consts::PI) - 2.0).abs() < 0.04,
+        "{f:?}"
+    );
+    say(
+        &mut hub,
+        1,
+        ClientMessage::Replay {
+            trajectory: None,
+            theta: Default::default(),
+        },
+    );
+    let replayed = until(&mut hub, |m| matches!(m, ServerMessage::Replayed { .. }));
+    let ServerMessage::Replayed {
+        trajectory,
+        metrics,
+    } = replayed
+    else {
+        unreachable!()
+    };
+    assert_eq!(trajectory, "demo.json");
+    assert!(metrics["v_m_s"].as_f64().unwrap() > 0.2, "{metrics}");
+    assert_eq!(metrics["hops"], 20);
+    hub.shutdown().unwrap();
+}
+
+/// `state` goes out when due, at 60 Hz: once now, not again within the period, again after it.
+#[test]
+fn state_goes_out_at_sixty_hertz() {
+    let dir = dir("state");
+    let mut hub = hub(&dir);
+    let states = |out: Vec<Outgoing>| {
+        out.iter()
+            .filter(|o| matches!(o.message, ServerMessage::State(_)))
+            .count()
+    };
+    // The first state needs a sample from the loop.
+    let start = Instant::now();
+    let mut now = start;
+    while states(hub.poll(now)) == 0 {
+        std::thread::sleep(Duration::from_millis(2));
+        now = Instant::now();
+        assert!(now - start < Duration::from_secs(10), "no state");
+    }
+    assert_eq!(states(hub.poll(now + Duration::from_millis(10))), 0);
+    assert_eq!(states(hub.poll(now + Duration::from_millis(17))), 1);
+    hub.shutdown().unwrap();
+}
