@@ -9,8 +9,8 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Vector3;
 use telerun::config::{DeviceDescription, RobotDescription};
 use telerun::feedback::{BipedSignals, DeviceMotion, HopperSignals};
+use telerun::kinematics::Side;
 use telerun::kinematics::Vec2;
-use telerun::robot::Side;
 
 fn hopper_tick(c: &mut Criterion) {
     let RobotDescription::Hopper(robot) = RobotDescription::load("hopper").unwrap() else {

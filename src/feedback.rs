@@ -13,8 +13,8 @@
 
 use nalgebra::Vector3;
 
+use crate::kinematics::Side;
 use crate::kinematics::{Mat2, TwoLink, Vec2};
-use crate::robot::Side;
 
 /// A force in Ω (x, y, z), N.
 pub type Force = Vector3<f64>;

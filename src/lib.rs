@@ -16,9 +16,11 @@
 //! - [`feedback`]: robot state to device force (eq. 3.5/3.6, 4.7–4.9) and the force clamp.
 //! - [`config`]: robot and device description files.
 //! - [`robot`]: the robot interface and the simulated robots.
-//! - [`device`]: the device interface, its safety guard, virtual and shared-memory devices.
+//! - [`device`]: the device interface, its safety guard, the virtual device and its operators.
+//! - [`shm`]: the shared-memory transport for devices and robots, and its wire format.
 //! - [`teleop`]: the control loop: clocks, the tick, statistics.
-//! - [`record`]: the recorder, the rerun stream and the reader of recordings.
+//! - [`record`]: the recorder and the rerun stream; [`table`]: the reader of recordings.
+//! - [`time`]: the monotonic clock and histograms of durations.
 //! - [`replay`]: a trajectory played on a robot, measured (v, E, CoT, CoT_v0, clearance).
 //! - [`fit`]: a periodic gait fitted to a demonstration (PSD, sine, mean period, Fourier).
 //! - [`server`]: HTTP and WebSocket for the web page, and its protocol.
@@ -40,4 +42,7 @@ pub mod record;
 pub mod replay;
 pub mod robot;
 pub mod server;
+pub mod shm;
+pub mod table;
 pub mod teleop;
+pub mod time;

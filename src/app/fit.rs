@@ -8,7 +8,7 @@ use crate::fit::plot::{chart, Band, Line};
 use crate::fit::trajectory::Trajectory;
 use crate::fit::{fit, Fit, FitError};
 use crate::kinematics::{TwoLink, Vec2};
-use crate::record::csv::{Columns, ReadError};
+use crate::table::{Columns, ReadError};
 
 /// What to fit and where to write it.
 #[derive(Debug, Clone, PartialEq)]

@@ -13,10 +13,10 @@ pub mod teleop;
 use std::time::Duration;
 
 use crate::config::RobotDescription;
-use crate::device::shm::ShmError;
-use crate::robot::shm::ShmRobot;
 use crate::robot::sim::simulate;
 use crate::robot::Robot;
+use crate::shm::robot::ShmRobot;
+use crate::shm::ShmError;
 pub use spec::{ClockKind, DeviceSpec, OperatorSpec, RobotBackend, SpecError};
 
 /// How long an external robot has to answer its first query.

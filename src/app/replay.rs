@@ -13,7 +13,6 @@ use serde::Serialize;
 use super::{open_robot, RobotBackend};
 use crate::config::robot::HopperDescription;
 use crate::config::{LoadError, RobotDescription, Setting, Source};
-use crate::device::shm::ShmError;
 use crate::fit::trajectory::{Theta, Trajectory, TrajectoryError};
 use crate::kinematics::{SolveError, Vec2};
 use crate::record::outputs::{OutputError, Outputs};
@@ -22,6 +21,7 @@ use crate::record::rerun_stream::RerunTarget;
 use crate::replay::{Episode, Metrics, Spread};
 use crate::robot::sim::{HopperSim, HopperStart};
 use crate::robot::RobotError;
+use crate::shm::ShmError;
 use crate::teleop::sample::Sample;
 
 /// What to replay, on what, and how.

@@ -14,7 +14,6 @@ use serde::Serialize;
 use super::replay::{hopper, ReplayError};
 use super::{open_robot, RobotBackend, SpecError};
 use crate::config::{RobotDescription, Setting};
-use crate::device::shm::ShmError;
 use crate::fit::plot::{bars, chart, Line};
 use crate::fit::trajectory::{Bounds, Theta, Trajectory, TrajectoryError};
 use crate::optimize::record::{read_trials, RecordError, StudyFile, TrialWriter, FORMAT};
@@ -24,6 +23,7 @@ use crate::optimize::{
 };
 use crate::replay::{Episode, Metrics};
 use crate::robot::sim::HopperSim;
+use crate::shm::ShmError;
 
 /// The thesis's number of trials (3.4.3).
 pub const TRIALS: usize = 50;

@@ -32,8 +32,9 @@ use telerun::optimize::sampler::Kind;
 use telerun::record::rerun_stream::RerunTarget;
 use telerun::robot::sim::{exercise, BipedSim, HopperSim};
 use telerun::robot::{Robot, RobotCommand};
-use telerun::teleop::clock::monotonic_ns;
-use telerun::teleop::stats::{Histogram, LoopReport, Quantiles};
+use telerun::teleop::stats::LoopReport;
+use telerun::time::monotonic_ns;
+use telerun::time::{Histogram, Quantiles};
 
 use telerun::app::fit::{fit_recording, FitRequest};
 use telerun::app::study::{run_study, NewStudy, StudyPlan, JOBS, TRIALS};

@@ -9,9 +9,9 @@ use telerun::app::replay::ReplayRequest;
 use telerun::app::{ClockKind, OperatorSpec};
 use telerun::config::RobotDescription;
 use telerun::fit::periods::index_range;
-use telerun::record::csv::Columns;
 use telerun::record::rerun_stream::RerunTarget;
 use telerun::replay::cost_of_transport;
+use telerun::table::Columns;
 
 use super::{record, replay};
 

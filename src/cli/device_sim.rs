@@ -1,5 +1,5 @@
 //! `telerun device-sim`: a shm device bridge emulator as a separate process (see
-//! `telerun::device::emulator`). Prints `ready NAME` once its services exist, and at the end
+//! `telerun::shm::emulator`). Prints `ready NAME` once its services exist, and at the end
 //! one JSON object: poses, forces, answered, disabled, max_force_n, all_finite and the
 //! round trip pose → force in µs (p50, p99, max).
 
@@ -8,8 +8,8 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use anyhow::Context;
-use telerun::device::emulator::{self, Pattern};
-use telerun::device::shm;
+use telerun::shm;
+use telerun::shm::emulator::{self, Pattern};
 
 /// Arguments of `telerun device-sim`.
 #[derive(Debug, clap::Args)]

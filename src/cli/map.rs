@@ -17,8 +17,8 @@ use anyhow::{bail, Context};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use telerun::config::{DeviceDescription, RobotDescription};
+use telerun::kinematics::Side;
 use telerun::mapping::{LegMapping, MapError};
-use telerun::robot::Side;
 
 /// Arguments of `telerun map`.
 #[derive(Debug, clap::Args)]

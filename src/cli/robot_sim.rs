@@ -1,6 +1,6 @@
 //! `telerun robot-sim`: a simulated robot as a separate process, served over iceoryx2 as
 //! external robot NAME (services `telerun/robot/NAME/command` and `…/state`, see
-//! `telerun::device::wire`). Prints `ready NAME` on stdout once the services exist; runs until
+//! `telerun::shm::wire`). Prints `ready NAME` on stdout once the services exist; runs until
 //! SIGINT or SIGTERM.
 
 use std::io::Write;
@@ -9,9 +9,9 @@ use std::sync::Arc;
 
 use anyhow::Context;
 use telerun::config::RobotDescription;
-use telerun::device::shm;
-use telerun::robot::shm::serve;
 use telerun::robot::sim::simulate;
+use telerun::shm;
+use telerun::shm::robot::serve;
 
 /// Arguments of `telerun robot-sim`.
 #[derive(Debug, clap::Args)]

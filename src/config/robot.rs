@@ -13,7 +13,6 @@ use super::{locate, parse, Checker, LoadError, Setting, Source};
 use crate::feedback::{BipedFeedback, HopperFeedback, JacobianDamping, LateralLock};
 use crate::kinematics::{Knee, TwoLink, Vec2};
 use crate::mapping::{Joints, LegMapping, Overdrive, Workspace};
-use crate::robot::sim::contact::Compliance;
 
 /// The format tag every robot file carries.
 pub const FORMAT: &str = "telerun.robot/1";
@@ -120,17 +119,6 @@ pub struct ContactSection {
     pub stiffness_n_per_m: f64,
     /// c, the pad's damping per contact point, N s/m.
     pub damping_n_s_per_m: f64,
-}
-
-impl ContactSection {
-    /// The pads' compliance.
-    pub fn compliance(&self) -> Compliance {
-        Compliance {
-            stiffness: self.stiffness_n_per_m,
-            damping: self.damping_n_s_per_m,
-            friction: self.friction,
-        }
-    }
 }
 
 /// `[body]` of the hopper: masses and the base.

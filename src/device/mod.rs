@@ -1,13 +1,10 @@
 //! Haptic devices: the [`Device`] trait the control loop reads poses from and sends forces to,
-//! the safety [`Guard`] every device's samples pass through, and the device kinds:
-//! [`virtual_device`] (a simulated handle pulled by an [`operator`]) and [`shm`] (a real
-//! device's bridge in another process, over the protocol of [`wire`]).
+//! the safety [`Guard`] every device's samples pass through, and the simulated kind,
+//! [`virtual_device`] (a handle pulled by an [`operator`]). A real device's bridge in another
+//! process is `crate::shm::ShmDevice`.
 
-pub mod emulator;
 pub mod operator;
-pub mod shm;
 pub mod virtual_device;
-pub mod wire;
 
 use nalgebra::Vector3;
 
@@ -45,6 +42,11 @@ pub trait Device {
     fn poll(&mut self) -> Option<DeviceSample>;
     /// Sends this tick's force.
     fn send(&mut self, command: &ForceCommand);
+    /// Transport errors so far (a pose that could not be received, a force that could not be
+    /// sent): counted, never fatal, since the guard judges silence; the loop reports them.
+    fn transport_errors(&self) -> u64 {
+        0
+    }
 }
 
 /// What the guard makes of a device in one tick.

@@ -13,8 +13,8 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 
 use crate::config::robot::RobotKind;
-use crate::record::csv::{Columns, ReadError};
-use crate::robot::Side;
+use crate::kinematics::Side;
+use crate::table::{Columns, ReadError};
 
 /// A source of hand targets in Ω, m.
 pub trait Operator: Send {

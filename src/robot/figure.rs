@@ -47,7 +47,7 @@ pub struct Drawing {
 }
 
 impl Drawing {
-    /// The strips: the base, then the legs in [`crate::robot::Side`] order.
+    /// The strips: the base, then the legs in [`crate::kinematics::Side`] order.
     pub fn strips(&self) -> &[Strip] {
         &self.strips[..self.len]
     }

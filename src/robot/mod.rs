@@ -9,40 +9,15 @@
 //! robots' step).
 
 pub mod figure;
-pub mod shm;
 pub mod sim;
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use crate::feedback::{BipedSignals, HopperSignals};
 use crate::kinematics::Vec2;
 
 /// The most joints any robot has (the biped's six).
 pub const MAX_JOINTS: usize = 6;
-
-/// A leg of the biped, and the haptic device that drives it (thesis 4.1: joints 1–3 are the
-/// left leg, 4–6 the right).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Side {
-    /// The left leg (joints 1, 2, 3) and device 0.
-    Left,
-    /// The right leg (joints 4, 5, 6) and device 1.
-    Right,
-}
-
-impl Side {
-    /// Both sides in device order.
-    pub const BOTH: [Side; 2] = [Side::Left, Side::Right];
-
-    /// 0 for the left side, 1 for the right: the index into per-foot arrays.
-    pub fn index(self) -> usize {
-        match self {
-            Side::Left => 0,
-            Side::Right => 1,
-        }
-    }
-}
 
 /// Targets for the robot's joints, in its joint coordinates (rad): the hopper's two coupled
 /// motor positions q_da, or the biped's six serial link-side positions q_d,u (hip, knee, ankle

@@ -14,21 +14,8 @@
 
 use std::time::Duration;
 
-use crate::device::shm::PoseEvent;
-
-/// CLOCK_MONOTONIC now, ns: the time base of the wire protocol's stamps.
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists
-    // on Linux, so it cannot fail.
-    unsafe {
-        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
-    }
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
+use crate::shm::PoseEvent;
+use crate::time::monotonic_ns;
 
 /// One tick as a clock hands it out.
 #[derive(Debug, Clone, Copy, PartialEq)]

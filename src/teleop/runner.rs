@@ -6,12 +6,14 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use super::clock::{monotonic_ns, Clock};
+use super::clock::Clock;
 use super::sample::{Sample, SampleQueue};
-use super::stats::{Histogram, LiveStats, LoopReport};
+use super::stats::{LiveStats, LoopReport};
 use super::tick::{release, Teleop};
 use crate::device::Device;
 use crate::robot::{Robot, RobotError};
+use crate::time::monotonic_ns;
+use crate::time::Histogram;
 
 /// Histogram range for periods and compute times, µs (longer ones count as overflow).
 const HISTOGRAM_US: usize = 20_000;
@@ -124,6 +126,7 @@ impl Loop {
                 rejected_samples: rejected,
                 dropped_samples: dropped,
                 robot_timeouts,
+                device_errors: self.devices.iter().map(|d| d.transport_errors()).sum(),
             },
             error,
         }

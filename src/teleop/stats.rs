@@ -5,65 +5,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use serde::Serialize;
 
-/// A histogram of durations with 1 µs buckets up to a limit and exact maximum; allocated once,
-/// recording allocates nothing.
-#[derive(Debug, Clone)]
-pub struct Histogram {
-    buckets: Box<[u64]>,
-    overflow: u64,
-    count: u64,
-    max_ns: u64,
-}
-
-impl Histogram {
-    /// 1 µs buckets up to `limit_us`; longer durations are counted above it.
-    pub fn new(limit_us: usize) -> Self {
-        Self {
-            buckets: vec![0; limit_us].into_boxed_slice(),
-            overflow: 0,
-            count: 0,
-            max_ns: 0,
-        }
-    }
-
-    /// Records one duration, ns.
-    pub fn record(&mut self, ns: u64) {
-        let us = (ns / 1000) as usize;
-        match self.buckets.get_mut(us) {
-            Some(b) => *b += 1,
-            None => self.overflow += 1,
-        }
-        self.count += 1;
-        self.max_ns = self.max_ns.max(ns);
-    }
-
-    /// Number of durations recorded.
-    pub fn count(&self) -> u64 {
-        self.count
-    }
-
-    /// The `p`-quantile (0…1), µs: the upper edge of its bucket; the maximum if it lies above
-    /// the buckets.
-    pub fn quantile_us(&self, p: f64) -> f64 {
-        if self.count == 0 {
-            return 0.0;
-        }
-        let rank = ((p * self.count as f64).ceil() as u64).max(1);
-        let mut seen = 0;
-        for (us, n) in self.buckets.iter().enumerate() {
-            seen += n;
-            if seen >= rank {
-                return (us + 1) as f64;
-            }
-        }
-        self.max_ns as f64 / 1000.0
-    }
-
-    /// The longest duration recorded, µs.
-    pub fn max_us(&self) -> f64 {
-        self.max_ns as f64 / 1000.0
-    }
-}
+use crate::time::Quantiles;
 
 /// Counters the loop updates every tick and any thread may read.
 #[derive(Debug, Default)]
@@ -88,27 +30,6 @@ impl LiveStats {
     pub(crate) fn add(counter: &AtomicU64, n: u64) {
         if n > 0 {
             counter.fetch_add(n, Ordering::Relaxed);
-        }
-    }
-}
-
-/// Quantiles of one histogram, µs.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Quantiles {
-    /// Median.
-    pub p50: f64,
-    /// 99th percentile.
-    pub p99: f64,
-    /// Maximum.
-    pub max: f64,
-}
-
-impl From<&Histogram> for Quantiles {
-    fn from(h: &Histogram) -> Self {
-        Self {
-            p50: h.quantile_us(0.5),
-            p99: h.quantile_us(0.99),
-            max: h.max_us(),
         }
     }
 }
@@ -140,6 +61,8 @@ pub struct LoopReport {
     pub dropped_samples: u64,
     /// Ticks an external robot did not answer in time.
     pub robot_timeouts: u64,
+    /// The devices' transport errors (poses not received, forces not sent).
+    pub device_errors: u64,
 }
 
 impl std::fmt::Display for LoopReport {
@@ -165,12 +88,13 @@ impl std::fmt::Display for LoopReport {
         )?;
         write!(
             f,
-            "  overruns {}  stale samples {}  rejected samples {}  dropped samples {}  robot timeouts {}",
+            "  overruns {}  stale samples {}  rejected samples {}  dropped samples {}  robot timeouts {}  device errors {}",
             self.overruns,
             self.stale_samples,
             self.rejected_samples,
             self.dropped_samples,
-            self.robot_timeouts
+            self.robot_timeouts,
+            self.device_errors
         )
     }
 }

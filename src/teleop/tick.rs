@@ -13,9 +13,10 @@ use nalgebra::Vector3;
 use crate::config::{DeviceDescription, RobotDescription};
 use crate::device::{Device, ForceCommand, Guard, Guarded};
 use crate::feedback::{BipedFeedback, DeviceMotion, Force, ForceLimit, HopperFeedback};
+use crate::kinematics::Side;
 use crate::kinematics::{TwoLink, Vec2};
 use crate::mapping::LegMapping;
-use crate::robot::{Robot, RobotCommand, RobotError, RobotState, Side};
+use crate::robot::{Robot, RobotCommand, RobotError, RobotState};
 use crate::teleop::sample::Sample;
 
 /// The feedback law of the robot being driven.

@@ -4,7 +4,7 @@ use std::process::Command;
 
 use telerun::fit::periods::index_range;
 use telerun::fit::trajectory::Trajectory;
-use telerun::record::csv::Columns;
+use telerun::table::Columns;
 
 /// The numbers of the report's row `label`: demonstration, replay (and the thesis's).
 fn row(report: &str, label: &str) -> Vec<f64> {

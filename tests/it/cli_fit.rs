@@ -3,7 +3,7 @@
 use crate::common::telerun;
 
 use telerun::fit::trajectory::{Trajectory, TrajectoryError};
-use telerun::record::csv::Columns;
+use telerun::table::Columns;
 
 fn temp(name: &str) -> std::path::PathBuf {
     std::env::temp_dir().join(format!("telerun-clifit-{}-{name}", std::process::id()))

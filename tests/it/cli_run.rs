@@ -134,7 +134,7 @@ fn a_recorded_device_track_replays_as_the_operator() {
         "{}",
         String::from_utf8_lossy(&recorded.stderr)
     );
-    let track = telerun::record::csv::Columns::read(&csv, &["base_x"]).unwrap();
+    let track = telerun::table::Columns::read(&csv, &["base_x"]).unwrap();
     let demonstrated = track.columns[0].last().unwrap() - track.columns[0][0];
     let operator = format!("file:{}", csv.display());
     let out = telerun(&[

@@ -9,8 +9,8 @@ use telerun::config::DeviceDescription;
 use telerun::device::operator::{Operator, Replay, Script, WebTarget};
 use telerun::device::virtual_device::{Drive, Hand, VirtualDevice};
 use telerun::device::{Device, ForceCommand};
-use telerun::record::csv::{Columns, ReadError};
-use telerun::robot::Side;
+use telerun::kinematics::Side;
+use telerun::table::{Columns, ReadError};
 
 /// An operator holding still at the device's zero.
 struct Still;

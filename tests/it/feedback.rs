@@ -8,8 +8,8 @@ use telerun::feedback::{
     support_distance, BipedFeedback, BipedSignals, DeviceMotion, FeedbackError, Force, ForceLimit,
     HopperFeedback, HopperSignals, JacobianDamping,
 };
+use telerun::kinematics::Side;
 use telerun::kinematics::{Mat2, TwoLink, Vec2};
-use telerun::robot::Side;
 
 const G: f64 = 9.81;
 

@@ -229,7 +229,7 @@ fn fitting_a_simulated_demonstration() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let read = telerun::record::csv::Columns::read(&path, &["t", "q_da_1", "q_da_2"]).unwrap();
+    let read = telerun::table::Columns::read(&path, &["t", "q_da_1", "q_da_2"]).unwrap();
     let [t, q1, q2] = [&read.columns[0], &read.columns[1], &read.columns[2]];
     let f = fit(t, [("q_da_1", q1), ("q_da_2", q2)], None, 4).unwrap();
     assert!(

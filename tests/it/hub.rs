@@ -6,9 +6,9 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use telerun::app::hub::{Event, Hub, HubConfig, Outgoing, Recipient};
-use telerun::record::csv::Columns;
 use telerun::record::rerun_stream::RerunTarget;
 use telerun::server::protocol::{ClientMessage, ReplyDetail, ServerMessage};
+use telerun::table::Columns;
 
 use crate::common::telerun;
 

@@ -15,12 +15,14 @@ use std::time::Duration;
 
 use telerun::config::{DeviceDescription, RobotDescription};
 use telerun::device::operator::Script;
-use telerun::device::shm::{node, ShmDevice};
 use telerun::device::virtual_device::{Drive, Hand, VirtualDevice};
-use telerun::device::{emulator, Device};
-use telerun::robot::shm::{serve, ShmRobot};
+use telerun::device::Device;
+use telerun::kinematics::Side;
 use telerun::robot::sim::{simulate, HopperSim};
-use telerun::robot::{Robot, RobotCommand, RobotError, RobotState, Side};
+use telerun::robot::{Robot, RobotCommand, RobotError, RobotState};
+use telerun::shm::emulator;
+use telerun::shm::robot::{serve, ShmRobot};
+use telerun::shm::{node, ShmDevice};
 use telerun::teleop::tick::Teleop;
 
 struct Counting;

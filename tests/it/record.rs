@@ -6,8 +6,8 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use telerun::record::csv::Columns;
 use telerun::record::recorder::{columns, Metadata, Recorder};
+use telerun::table::Columns;
 use telerun::teleop::sample::Sample;
 
 fn temp(name: &str) -> std::path::PathBuf {

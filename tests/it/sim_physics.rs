@@ -7,12 +7,13 @@ use telerun::config::robot::RobotKind;
 use telerun::config::robot::{BipedDescription, HopperDescription};
 use telerun::config::RobotDescription;
 use telerun::device::operator::{Operator as _, Script};
+use telerun::kinematics::Side;
 use telerun::kinematics::{Knee, TwoLink, Vec2};
 use telerun::robot::sim::actuator::{Motor, MotorParams};
-use telerun::robot::sim::contact::Point;
+use telerun::robot::sim::contact::{Compliance, Point};
 use telerun::robot::sim::world::{Inertia, PlanarWorld, GRAVITY};
 use telerun::robot::sim::{exercise, BipedSim, HopperSim, HopperStart};
-use telerun::robot::{Robot, RobotCommand, RobotError, RobotState, Side};
+use telerun::robot::{Robot, RobotCommand, RobotError, RobotState};
 
 fn hopper() -> HopperDescription {
     match RobotDescription::load("hopper").unwrap() {
@@ -455,7 +456,7 @@ fn the_base_acceleration_of_a_falling_hopper_is_weight_over_inertia() {
 /// nothing; pushed sideways it holds at most μ F_n, then slides.
 #[test]
 fn the_foot_pad_pushes_never_pulls_and_slides_at_the_friction_limit() {
-    let c = hopper().contact.compliance();
+    let c = Compliance::from(&hopper().contact);
     assert_eq!((c.stiffness, c.damping, c.friction), (20_000.0, 20.0, 0.8));
     let mut pad = Point::default();
     let at_rest = pad.force(&c, Vec2::new(0.0, -0.001), Vec2::zeros(), 5e-4);

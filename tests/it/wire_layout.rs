@@ -5,7 +5,7 @@
 use std::mem::{offset_of, size_of};
 use std::process::Command;
 
-use telerun::device::wire::{DeviceForce, DevicePose, RobotCommandMsg, RobotStateMsg};
+use telerun::shm::wire::{DeviceForce, DevicePose, RobotCommandMsg, RobotStateMsg};
 
 const PROGRAM: &str = r#"
 #include <stddef.h>

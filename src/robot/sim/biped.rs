@@ -26,9 +26,10 @@ use super::contact::{Compliance, Point};
 use super::world::{to_glam, Inertia, PlanarWorld};
 use super::{fill_joints, rotate, Diverge};
 use crate::config::robot::BipedDescription;
+use crate::kinematics::Side;
 use crate::kinematics::{coupled_to_serial, wrap_angle, Vec2};
 use crate::mapping::ankle_parallel;
-use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState, Side, MAX_JOINTS};
+use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState, MAX_JOINTS};
 
 /// Corner frequency of the filter that differentiates u_u, Hz.
 const DIFFERENTIATOR_HZ: f64 = 20.0;
@@ -200,7 +201,7 @@ impl BipedSim {
             esp,
             corners: [-1.0, 1.0]
                 .map(|side| foot_center + Vec2::new(side * half_length, -half_height)),
-            compliance: d.contact.compliance(),
+            compliance: Compliance::from(&d.contact),
             u: [0.0; MAX_JOINTS],
             command: RobotCommand::targets(&start),
             physics_steps: (d.simulation.physics_rate_hz / d.control_rate_hz).round() as usize,

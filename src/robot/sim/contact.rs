@@ -21,6 +21,7 @@
 //! mass m behind a foot point (the hopper's shank turning about the knee: m/3 ≈ 16 g, where the
 //! robot file's values give 0.31 and 0.63 at 2 kHz).
 
+use crate::config::robot::ContactSection;
 use crate::kinematics::Vec2;
 
 /// A foot pad's compliance on the ground.
@@ -32,6 +33,17 @@ pub struct Compliance {
     pub damping: f64,
     /// μ, the Coulomb friction coefficient.
     pub friction: f64,
+}
+
+impl From<&ContactSection> for Compliance {
+    /// The robot file's `[contact]` section.
+    fn from(c: &ContactSection) -> Self {
+        Self {
+            stiffness: c.stiffness_n_per_m,
+            damping: c.damping_n_s_per_m,
+            friction: c.friction,
+        }
+    }
 }
 
 /// One contact point of a foot: the tangential spring's stretch, if it touches.

@@ -128,7 +128,7 @@ impl HopperSim {
             thigh,
             shank,
             pad: Point::default(),
-            compliance: d.contact.compliance(),
+            compliance: Compliance::from(&d.contact),
             inertia: [base_inertia, thigh_inertia, shank_inertia],
             leg,
             foot_radius: b.foot_radius_m,

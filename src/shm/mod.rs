@@ -1,6 +1,11 @@
-//! Shared-memory endpoints over iceoryx2: the device a bridge process serves
-//! ([`ShmDevice`]), and the iceoryx2 node and error type the external robot shares.
-//! The wire format is in [`super::wire`].
+//! The shared-memory transport over iceoryx2, for devices and robots alike: the protocol's
+//! payloads ([`wire`]), the iceoryx2 node, ports and error type, the device a bridge process
+//! serves ([`ShmDevice`], [`PoseEvent`]), the external robot ([`robot`]) and a bridge emulator
+//! ([`emulator`]).
+
+pub mod emulator;
+pub mod robot;
+pub mod wire;
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -12,9 +17,9 @@ use iceoryx2::prelude::{
 use iceoryx2::service::port_factory::event::PortFactory as Event;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PublishSubscribe;
 
-use super::wire::{device_force_service, device_pose_service, DeviceForce, DevicePose};
-use super::{Device, DeviceSample, ForceCommand};
-use crate::teleop::clock::monotonic_ns;
+use crate::device::{Device, DeviceSample, ForceCommand};
+use crate::time::monotonic_ns;
+use wire::{device_force_service, device_pose_service, DeviceForce, DevicePose};
 
 /// Why a shared-memory endpoint could not be set up.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -141,7 +146,7 @@ pub struct ShmDevice {
     forces: Publisher<ipc::Service, DeviceForce, ()>,
     seq: u64,
     /// Transport errors on receive or send (counted, never fatal: the guard sees staleness).
-    pub errors: u64,
+    errors: u64,
 }
 
 impl ShmDevice {
@@ -198,6 +203,10 @@ impl Device for ShmDevice {
         if self.forces.send_copy(payload).is_err() {
             self.errors += 1;
         }
+    }
+
+    fn transport_errors(&self) -> u64 {
+        self.errors
     }
 }
 

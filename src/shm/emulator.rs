@@ -9,10 +9,10 @@ use std::time::Duration;
 use iceoryx2::prelude::{ipc, Node};
 use serde::Serialize;
 
-use super::shm::{notifier, publisher, subscriber, ShmError};
 use super::wire::{device_force_service, device_pose_service, DeviceForce, DevicePose};
-use crate::teleop::clock::monotonic_ns;
-use crate::teleop::stats::{Histogram, Quantiles};
+use super::{notifier, publisher, subscriber, ShmError};
+use crate::time::monotonic_ns;
+use crate::time::{Histogram, Quantiles};
 
 /// What the emulated hand does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

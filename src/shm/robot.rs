@@ -1,4 +1,4 @@
-//! External robots over iceoryx2 (wire format in [`crate::device::wire`]): [`ShmRobot`] is the
+//! External robots over iceoryx2 (wire format in [`crate::shm::wire`]): [`ShmRobot`] is the
 //! loop's side, behind the same [`Robot`] trait as the simulators; [`serve`] is the robot's
 //! side, which `telerun robot-sim` runs around a simulator (a real robot's bridge would do the
 //! same around its hardware).
@@ -16,11 +16,11 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{ipc, Node};
 
-use super::{Robot, RobotCommand, RobotError, RobotState};
-use crate::device::shm::{listener, notifier, publisher, subscriber, ShmError};
-use crate::device::wire::{
+use crate::robot::{Robot, RobotCommand, RobotError, RobotState};
+use crate::shm::wire::{
     robot_command_service, robot_state_service, RobotCommandMsg, RobotStateMsg,
 };
+use crate::shm::{listener, notifier, publisher, subscriber, ShmError};
 
 /// Waits shorter than this poll for the answer rather than block on the event.
 const SPIN_BELOW: Duration = Duration::from_millis(5);
@@ -49,7 +49,7 @@ impl ShmRobot {
         first: Duration,
         step_timeout: Duration,
     ) -> Result<Self, ShmError> {
-        let node = crate::device::shm::node()?;
+        let node = crate::shm::node()?;
         let command_service = robot_command_service(name);
         let state_service = robot_state_service(name);
         let mut robot = Self {
