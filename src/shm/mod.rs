@@ -7,44 +7,104 @@ pub mod emulator;
 pub mod robot;
 pub mod wire;
 
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::node::NodeCreationFailure;
+use iceoryx2::port::listener::{Listener, ListenerCreateError};
+use iceoryx2::port::notifier::{Notifier, NotifierCreateError};
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
 use iceoryx2::prelude::{
     ipc, set_log_level, LogLevel, Node, NodeBuilder, ServiceName, SignalHandlingMode, ZeroCopySend,
 };
+use iceoryx2::service::builder::event::EventOpenOrCreateError;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
 use iceoryx2::service::port_factory::event::PortFactory as Event;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PublishSubscribe;
+use iceoryx2::service::service_name::ServiceNameError;
 
 use crate::device::{Device, DeviceSample, ForceCommand};
 use crate::time::monotonic_ns;
 use wire::{device_force_service, device_pose_service, DeviceForce, DevicePose};
 
-/// Why a shared-memory endpoint could not be set up.
+/// Why a shared-memory endpoint could not be set up. iceoryx2's own error is kept as the
+/// source, so `{:#}` or an error report prints both.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ShmError {
     /// The iceoryx2 node could not be created.
-    #[error("iceoryx2 node: {0}")]
-    Node(String),
-    /// A service could not be opened or created (a peer with incompatible settings or
-    /// payload type, or a bad name).
-    #[error("service `{service}`: {message}")]
-    Service {
+    #[error("cannot create the iceoryx2 node")]
+    Node(#[source] NodeCreationFailure),
+    /// The service name is not one iceoryx2 accepts (empty, too long, reserved prefix).
+    #[error("`{service}` is not a valid service name")]
+    Name {
         /// The service name.
         service: String,
         /// iceoryx2's reason.
-        message: String,
+        #[source]
+        source: ServiceNameError,
     },
-    /// A publisher, subscriber, notifier or listener could not be created.
-    #[error("service `{service}`: cannot create its {port}: {message}")]
-    Port {
+    /// A publish-subscribe service could not be opened or created (a peer with another
+    /// payload type or incompatible settings).
+    #[error("cannot open or create the service `{service}`")]
+    PublishSubscribe {
         /// The service name.
         service: String,
-        /// Which port.
-        port: &'static str,
         /// iceoryx2's reason.
-        message: String,
+        #[source]
+        source: PublishSubscribeOpenOrCreateError,
+    },
+    /// An event service could not be opened or created.
+    #[error("cannot open or create the event service `{service}`")]
+    Event {
+        /// The service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: EventOpenOrCreateError,
+    },
+    /// A subscriber could not be created (the service's subscriber limit, or memory).
+    #[error("service `{service}`: cannot create a subscriber")]
+    Subscriber {
+        /// The service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: SubscriberCreateError,
+    },
+    /// A publisher could not be created (the service's publisher limit, or memory).
+    #[error("service `{service}`: cannot create a publisher")]
+    Publisher {
+        /// The service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: PublisherCreateError,
+    },
+    /// A listener could not be created.
+    #[error("event service `{service}`: cannot create a listener")]
+    Listener {
+        /// The service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: ListenerCreateError,
+    },
+    /// A notifier could not be created.
+    #[error("event service `{service}`: cannot create a notifier")]
+    Notifier {
+        /// The service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: NotifierCreateError,
+    },
+    /// An external robot's services exist but nobody answered the first query.
+    #[error(
+        "robot `{name}` did not answer within {timeout:?} (is its simulator or bridge running?)"
+    )]
+    NoAnswer {
+        /// The robot's name.
+        name: String,
+        /// How long telerun waited.
+        timeout: std::time::Duration,
     },
 }
 
@@ -55,26 +115,14 @@ pub fn node() -> Result<Node<ipc::Service>, ShmError> {
     NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
-        .map_err(|e| ShmError::Node(format!("{e:?}")))
-}
-
-fn service_error(service: &str, error: impl std::fmt::Debug) -> ShmError {
-    ShmError::Service {
-        service: service.to_string(),
-        message: format!("{error:?}"),
-    }
-}
-
-fn port_error(service: &str, port: &'static str, error: impl std::fmt::Debug) -> ShmError {
-    ShmError::Port {
-        service: service.to_string(),
-        port,
-        message: format!("{error:?}"),
-    }
+        .map_err(ShmError::Node)
 }
 
 fn service_name(service: &str) -> Result<ServiceName, ShmError> {
-    ServiceName::new(service).map_err(|e| service_error(service, e))
+    ServiceName::new(service).map_err(|source| ShmError::Name {
+        service: service.to_string(),
+        source,
+    })
 }
 
 /// The publish-subscribe service `service` for payload `T`, with iceoryx2's default settings.
@@ -85,7 +133,10 @@ fn publish_subscribe<T: ZeroCopySend + std::fmt::Debug + 'static>(
     node.service_builder(&service_name(service)?)
         .publish_subscribe::<T>()
         .open_or_create()
-        .map_err(|e| service_error(service, e))
+        .map_err(|source| ShmError::PublishSubscribe {
+            service: service.to_string(),
+            source,
+        })
 }
 
 /// The event service `service`, with iceoryx2's default settings.
@@ -93,7 +144,10 @@ fn event(node: &Node<ipc::Service>, service: &str) -> Result<Event<ipc::Service>
     node.service_builder(&service_name(service)?)
         .event()
         .open_or_create()
-        .map_err(|e| service_error(service, e))
+        .map_err(|source| ShmError::Event {
+            service: service.to_string(),
+            source,
+        })
 }
 
 /// A subscriber on `service`.
@@ -104,7 +158,10 @@ pub fn subscriber<T: ZeroCopySend + std::fmt::Debug + 'static>(
     publish_subscribe::<T>(node, service)?
         .subscriber_builder()
         .create()
-        .map_err(|e| port_error(service, "subscriber", e))
+        .map_err(|source| ShmError::Subscriber {
+            service: service.to_string(),
+            source,
+        })
 }
 
 /// A publisher on `service`.
@@ -115,7 +172,10 @@ pub fn publisher<T: ZeroCopySend + std::fmt::Debug + 'static>(
     publish_subscribe::<T>(node, service)?
         .publisher_builder()
         .create()
-        .map_err(|e| port_error(service, "publisher", e))
+        .map_err(|source| ShmError::Publisher {
+            service: service.to_string(),
+            source,
+        })
 }
 
 /// A listener on the event service `service`.
@@ -126,7 +186,10 @@ pub fn listener(
     event(node, service)?
         .listener_builder()
         .create()
-        .map_err(|e| port_error(service, "listener", e))
+        .map_err(|source| ShmError::Listener {
+            service: service.to_string(),
+            source,
+        })
 }
 
 /// A notifier on the event service `service`.
@@ -137,7 +200,10 @@ pub fn notifier(
     event(node, service)?
         .notifier_builder()
         .create()
-        .map_err(|e| port_error(service, "notifier", e))
+        .map_err(|source| ShmError::Notifier {
+            service: service.to_string(),
+            source,
+        })
 }
 
 /// A device served by a bridge process: poses in, forces out.

@@ -80,9 +80,9 @@ impl ShmRobot {
                 robot.command = RobotCommand::targets(&robot.state.q_a[..robot.state.joints]);
                 Ok(robot)
             }
-            None => Err(ShmError::Service {
-                service: state_service,
-                message: format!("robot `{name}` did not answer within {first:?}"),
+            None => Err(ShmError::NoAnswer {
+                name: name.to_string(),
+                timeout: first,
             }),
         }
     }

@@ -238,3 +238,66 @@ fn a_rejected_pose_does_not_reach_the_feedback() {
     assert_eq!(run.rejected, 1);
     assert!(run.forces[10].enable, "the last valid pose is still fresh");
 }
+
+/// A device whose forces fail to send from the 41st on, as a transport that broke would: the
+/// loop runs on and its report counts each failure.
+struct Lossy {
+    pose: Vector3<f64>,
+    sent: u64,
+    errors: u64,
+}
+
+impl Device for Lossy {
+    fn poll(&mut self) -> Option<DeviceSample> {
+        Some(DeviceSample {
+            seq: self.sent,
+            position: self.pose,
+            ..DeviceSample::default()
+        })
+    }
+
+    fn send(&mut self, _command: &ForceCommand) {
+        self.sent += 1;
+        if self.sent > 40 {
+            self.errors += 1;
+        }
+    }
+
+    fn transport_errors(&self) -> u64 {
+        self.errors
+    }
+}
+
+#[test]
+fn a_devices_transport_errors_reach_the_loop_report() {
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    use telerun::teleop::clock::SimClock;
+    use telerun::teleop::runner::Loop;
+    use telerun::teleop::stats::LiveStats;
+    let robot = RobotDescription::load("hopper").unwrap();
+    let model = DeviceDescription::load("omega3").unwrap();
+    let sim = simulate(&robot);
+    let start = RobotCommand::targets(&sim.state().q_a[..2]);
+    let teleop = Teleop::new(&robot, std::slice::from_ref(&model), start).unwrap();
+    let outcome = Loop {
+        teleop,
+        devices: vec![Box::new(Lossy {
+            pose: Vector3::zeros(),
+            sent: 0,
+            errors: 0,
+        })],
+        robot: sim,
+        clock: Box::new(SimClock::new(1000.0)),
+        queue: None,
+        stop: Arc::new(AtomicBool::new(false)),
+        live: Arc::new(LiveStats::default()),
+        duration: Some(0.1),
+    }
+    .run();
+    assert!(outcome.error.is_none());
+    let ticks = outcome.report.ticks;
+    assert_eq!(ticks, 100);
+    // Every tick sends one force and the release at the end one more: 101 sends, 61 failed.
+    assert_eq!(outcome.report.device_errors, 61);
+}

@@ -356,3 +356,33 @@ fn a_study_on_an_external_robot_stops_cleanly_on_sigint() {
     assert_eq!(rows as u64, trials, "every finished trial is in the CSV");
     assert!(study.join("best.json").is_file());
 }
+
+#[test]
+fn an_absent_robot_and_a_bad_service_name_are_errors_with_iceoryx2_causes() {
+    use std::error::Error;
+    use telerun::shm::{robot::ShmRobot, ShmError};
+    let _guard = serial();
+    let wait = Duration::from_millis(200);
+    let absent = name("absent");
+    match ShmRobot::open(&absent, 1e-3, wait, wait) {
+        Err(ShmError::NoAnswer { name, timeout }) => {
+            assert_eq!(name, absent);
+            assert_eq!(timeout, wait);
+        }
+        Err(other) => panic!("expected no answer, got {other}"),
+        Ok(_) => panic!("nobody serves `{absent}`, yet it answered"),
+    }
+    // iceoryx2 refuses service names longer than its maximum (255 bytes).
+    let long = "x".repeat(300);
+    match ShmRobot::open(&long, 1e-3, wait, wait) {
+        Err(e @ ShmError::Name { .. }) => {
+            let cause = e.source().expect("iceoryx2's error is the source");
+            assert!(
+                cause.to_string().contains("ExceedsMaximumLength"),
+                "{cause}"
+            );
+        }
+        Err(other) => panic!("expected a bad service name, got {other}"),
+        Ok(_) => panic!("a 300-character service name was accepted"),
+    }
+}
