@@ -59,6 +59,47 @@ pub struct Fitted {
     pub out: PathBuf,
     /// What the user should know (a cut last row dropped, a window clipped).
     pub notes: Vec<String>,
+    /// The demonstration over the fitted window, when the recording has the base's track.
+    pub demonstration: Option<Demonstration>,
+}
+
+/// A demonstration measured over the fitted window from its recording's first row in the
+/// window to its last.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Demonstration {
+    /// The base's travel, m.
+    pub distance_m: f64,
+    /// The time it took, s.
+    pub seconds: f64,
+    /// The robot's motor energy counter's increase (eq. 3.11), J, when the recording has it.
+    pub energy_j: Option<f64>,
+}
+
+impl Demonstration {
+    /// Its speed, m/s: v0 of eq. 3.10.
+    pub fn v_m_s(&self) -> f64 {
+        self.distance_m / self.seconds
+    }
+
+    /// Measures `recording` over `window`; `None` without a `base_x` column or with fewer
+    /// than two rows in the window.
+    pub fn measure(recording: &Path, window: (f64, f64)) -> Option<Self> {
+        let c = Columns::read(recording, &["t", "base_x"]).ok()?.columns;
+        let (t, x) = (&c[0], &c[1]);
+        let rows = index_range(t, window.0, window.1);
+        let (from, to) = (rows.start, rows.end.checked_sub(1)?);
+        if to <= from {
+            return None;
+        }
+        let energy = Columns::read(recording, &["energy"])
+            .ok()
+            .and_then(|e| Some(e.columns[0].get(to)? - e.columns[0].get(from)?));
+        Some(Self {
+            distance_m: x[to] - x[from],
+            seconds: t[to] - t[from],
+            energy_j: energy,
+        })
+    }
 }
 
 /// Why a recording could not be fitted.
@@ -137,15 +178,12 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
     if out.exists() && !request.force {
         return Err(FitRecordingError::Exists(out));
     }
-    let v0 = Columns::read(&request.recording, &["t", "base_x"])
-        .ok()
-        .and_then(|c| {
-            let (t, x) = (&c.columns[0], &c.columns[1]);
-            let rows = index_range(t, f.window.0, f.window.1);
-            let (from, to) = (rows.start, rows.end.checked_sub(1)?);
-            (to > from).then(|| (x[to] - x[from]) / (t[to] - t[from]))
-        });
-    let trajectory = Trajectory::from_fit(&f, &request.recording.display().to_string(), v0);
+    let demonstration = Demonstration::measure(&request.recording, f.window);
+    let trajectory = Trajectory::from_fit(
+        &f,
+        &request.recording.display().to_string(),
+        demonstration.map(|d| d.v_m_s()),
+    );
     let json = serde_json::to_string_pretty(&trajectory).map_err(|e| FitRecordingError::Write {
         path: out.clone(),
         error: std::io::Error::other(e),
@@ -162,6 +200,7 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
         trajectory,
         out,
         notes,
+        demonstration,
     })
 }
 

@@ -2,8 +2,10 @@
 //! of what to build ([`spec`]) and the one place each part is opened. The CLI (`src/cli/`)
 //! only parses arguments into these and prints what they return.
 
+pub mod bench;
 pub mod fit;
 pub mod hub;
+pub mod map;
 pub mod record;
 pub mod replay;
 pub mod spec;

@@ -1,10 +1,169 @@
-//! Where recordings go and what their sidecar says: the one way `record`, `serve` and
-//! `replay --record` name and describe a recording.
+//! Recordings: where they go and what their sidecar says (the one way `record`, `serve` and
+//! `replay --record` name and describe one), and a demonstration recorded headless
+//! ([`record`]).
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
+use super::spec::{ClockKind, OperatorSpec};
+use super::teleop::{DrainError, LoopSpec, StartError, Started};
 use crate::config::{device, locate, robot, LoadError, RobotDescription};
+use crate::record::outputs::{OutputError, Outputs};
 use crate::record::recorder::{utc_now, Metadata};
+use crate::record::rerun_stream::RerunTarget;
+use crate::robot::RobotError;
+use crate::teleop::stats::LoopReport;
+
+/// A demonstration to record: the operator drives the virtual device(s) of a simulated robot.
+#[derive(Debug, Clone)]
+pub struct RecordRequest {
+    /// The robot: a name in robots/ or a path.
+    pub robot: String,
+    /// What moves the virtual device(s).
+    pub operator: OperatorSpec,
+    /// Length (loop time), s.
+    pub seconds: f64,
+    /// `Sim` (as fast as it computes) or `Wall` (real time).
+    pub clock: ClockKind,
+    /// The device model; the robot's default when `None`.
+    pub device_model: Option<String>,
+    /// The CSV file; a new one in `dir` when `None`.
+    pub out: Option<PathBuf>,
+    /// Where a new recording goes when `out` is `None`.
+    pub dir: PathBuf,
+    /// Overwrite existing files.
+    pub force: bool,
+    /// A live rerun stream besides the recording's own .rrd.
+    pub rerun: RerunTarget,
+    /// Set to end the recording early (what was recorded is kept).
+    pub stop: Arc<AtomicBool>,
+}
+
+impl RecordRequest {
+    /// `seconds` of `robot` driven by its scripted operator on the sim clock, into
+    /// `recordings/`.
+    pub fn scripted(robot: &str, seconds: f64) -> Self {
+        Self {
+            robot: robot.into(),
+            operator: OperatorSpec::Script,
+            seconds,
+            clock: ClockKind::Sim,
+            device_model: None,
+            out: None,
+            dir: PathBuf::from("recordings"),
+            force: false,
+            rerun: RerunTarget::Off,
+            stop: Arc::new(AtomicBool::new(false)),
+        }
+    }
+}
+
+/// What a recording run wrote.
+#[derive(Debug)]
+pub struct Recorded {
+    /// The CSV file (its sidecar `.json` and `.rrd` beside it).
+    pub path: PathBuf,
+    /// Rows written.
+    pub rows: u64,
+    /// The loop's statistics.
+    pub report: LoopReport,
+}
+
+/// Why a demonstration could not be recorded.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// The length is not a positive number of seconds.
+    #[error("recording length {0} s: must be positive")]
+    Seconds(f64),
+    /// The device clock ticks on a real device's poses; a recording drives virtual ones.
+    #[error("a recording runs on the sim or the wall clock, not the device clock")]
+    DeviceClock,
+    /// A description file could not be loaded.
+    #[error(transparent)]
+    Load(#[from] LoadError),
+    /// The loop could not start.
+    #[error(transparent)]
+    Start(#[from] StartError),
+    /// The recording or the rerun stream could not be written.
+    #[error("writing the recording")]
+    Output(#[source] OutputError),
+    /// The loop thread panicked.
+    #[error("the loop thread panicked")]
+    Panicked,
+    /// The robot failed and ended the loop (what was recorded up to then is kept).
+    #[error("the loop stopped")]
+    Robot(#[source] RobotError),
+}
+
+impl From<DrainError<OutputError>> for RecordingError {
+    fn from(e: DrainError<OutputError>) -> Self {
+        match e {
+            DrainError::Sink(e) => Self::Output(e),
+            DrainError::Panicked => Self::Panicked,
+            DrainError::Start(e) => Self::Start(e),
+        }
+    }
+}
+
+/// Records the demonstration `request` describes: every sample to the CSV, its sidecar and
+/// `.rrd`, and to the live stream if any. On the sim clock the sample queue holds the whole
+/// run, so that nothing drops however slow the writer.
+/// `announce` is called as the loop starts.
+pub fn record(
+    request: &RecordRequest,
+    announce: impl FnOnce(Started) + Send + 'static,
+) -> Result<Recorded, RecordingError> {
+    if !(request.seconds.is_finite() && request.seconds > 0.0) {
+        return Err(RecordingError::Seconds(request.seconds));
+    }
+    if request.clock == ClockKind::Device {
+        return Err(RecordingError::DeviceClock);
+    }
+    let mut spec = LoopSpec::load(
+        &request.robot,
+        request.device_model.as_deref(),
+        request.clock,
+    )?;
+    spec.operator = request.operator.clone();
+    spec.duration = Some(request.seconds);
+    spec.stop = Arc::clone(&request.stop);
+    if request.clock == ClockKind::Sim {
+        spec.queue = (request.seconds * spec.rate) as usize + 16;
+    }
+    let metadata = metadata(
+        &request.robot,
+        &spec.robot,
+        request.device_model.as_deref(),
+        spec.rate,
+    )?;
+    let path = match &request.out {
+        Some(path) => path.clone(),
+        None => new_recording_path(&request.dir, &spec.robot),
+    };
+    let mut outputs = Outputs::open(
+        &spec.robot,
+        Some((&path, &metadata)),
+        &request.rerun,
+        request.force,
+    )
+    .map_err(RecordingError::Output)?;
+    let outcome = spec.start(announce)?.drain(|samples| {
+        for sample in samples {
+            outputs.write(&sample)?;
+        }
+        outputs.idle()
+    })?;
+    let written = outputs.finish().map_err(RecordingError::Output)?;
+    if let Some(e) = outcome.error {
+        return Err(RecordingError::Robot(e));
+    }
+    Ok(Recorded {
+        rows: written.map_or(0, |w| w.rows),
+        path,
+        report: outcome.report,
+    })
+}
 
 /// The sidecar of a new recording of `robot` (as named on the command line, loaded as
 /// `description`) with the device model `model` (the robot's default when `None`) at `rate`.

@@ -7,7 +7,7 @@
 //! returns a [`Running`] loop once it ticks, or the reason it could not start.
 
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -16,7 +16,7 @@ use iceoryx2::prelude::{ipc, Node};
 use super::open_robot;
 use super::spec::{ClockKind, DeviceSpec, OperatorSpec, RobotBackend};
 use crate::config::robot::RobotKind;
-use crate::config::{DeviceDescription, RobotDescription};
+use crate::config::{DeviceDescription, LoadError, RobotDescription};
 use crate::device::operator::{Operator, Replay, Script, WebTarget};
 use crate::device::virtual_device::{Drive, Hand, VirtualDevice};
 use crate::device::Device;
@@ -26,7 +26,7 @@ use crate::shm::{self, PoseEvent, ShmDevice, ShmError};
 use crate::table::ReadError;
 use crate::teleop::clock::{prepare_realtime_thread, Clock, DeviceClock, SimClock, WallClock};
 use crate::teleop::runner::{Loop, RunOutcome};
-use crate::teleop::sample::SampleQueue;
+use crate::teleop::sample::{Sample, SampleQueue};
 use crate::teleop::stats::LiveStats;
 use crate::teleop::tick::{SetupError, Teleop};
 
@@ -124,6 +124,62 @@ pub struct Running {
     pub live: Arc<LiveStats>,
 }
 
+/// A loop about to tick, as [`LoopSpec::start`] announces it.
+#[derive(Debug, Clone, Copy)]
+pub struct Started {
+    /// Its rate, Hz.
+    pub rate: f64,
+    /// Its clock.
+    pub clock: ClockKind,
+    /// Whether the thread got real-time scheduling (SCHED_FIFO).
+    pub realtime: bool,
+}
+
+/// How draining a running loop ended other than with the loop's own outcome.
+#[derive(Debug, thiserror::Error)]
+pub enum DrainError<E: std::error::Error + 'static> {
+    /// Whoever took the samples failed; the loop was stopped and joined.
+    #[error(transparent)]
+    Sink(E),
+    /// The loop thread panicked.
+    #[error("the loop thread panicked")]
+    Panicked,
+    /// The loop thread ended with an error of its own.
+    #[error(transparent)]
+    Start(#[from] StartError),
+}
+
+/// How often [`Running::drain`] looks at the queue.
+const DRAIN_POLL: Duration = Duration::from_millis(2);
+
+impl Running {
+    /// Hands the samples to `batch`, a batch each time the queue is looked at, until the loop
+    /// ends; then joins it. If `batch` fails the loop is stopped (its devices released) and
+    /// joined, and the failure returned.
+    pub fn drain<E: std::error::Error + 'static>(
+        self,
+        mut batch: impl FnMut(&mut dyn Iterator<Item = Sample>) -> Result<(), E>,
+    ) -> Result<RunOutcome, DrainError<E>> {
+        let failed = loop {
+            let finished = self.thread.is_finished();
+            let mut samples = std::iter::from_fn(|| self.queue.pop());
+            if let Err(e) = batch(&mut samples) {
+                self.stop.store(true, Ordering::Relaxed);
+                break Some(e);
+            }
+            if finished {
+                break None;
+            }
+            std::thread::sleep(DRAIN_POLL);
+        };
+        let outcome = self.thread.join().map_err(|_| DrainError::Panicked)?;
+        match failed {
+            Some(e) => Err(DrainError::Sink(e)),
+            None => Ok(outcome?),
+        }
+    }
+}
+
 impl LoopSpec {
     /// A loop of `robot` on one virtual device per leg of its default model, moved by the
     /// robot's scripted operator, simulated in process, at its control rate.
@@ -143,6 +199,14 @@ impl LoopSpec {
             queue: QUEUE,
             stop: Arc::new(AtomicBool::new(false)),
         }
+    }
+
+    /// [`LoopSpec::simulated`] for the robot and device model given by name or path (the
+    /// robot's default device when `model` is `None`).
+    pub fn load(robot: &str, model: Option<&str>, clock: ClockKind) -> Result<Self, LoadError> {
+        let robot = RobotDescription::load(robot)?;
+        let model = DeviceDescription::load(model.unwrap_or(robot.default_device()))?;
+        Ok(Self::simulated(robot, model, clock))
     }
 
     /// The checks that need nothing opened.
@@ -187,11 +251,10 @@ impl LoopSpec {
     }
 
     /// Starts the loop on its own thread and returns once it runs; `announce` is called on
-    /// the loop thread with whether real-time scheduling was granted, just before the first
-    /// tick.
+    /// the loop thread just before the first tick.
     pub fn start(
         self,
-        announce: impl FnOnce(bool) + Send + 'static,
+        announce: impl FnOnce(Started) + Send + 'static,
     ) -> Result<Running, StartError> {
         self.check()?;
         let queue = Arc::new(SampleQueue::new(self.queue));
@@ -203,7 +266,8 @@ impl LoopSpec {
             .name("telerun-loop".into())
             .spawn(move || -> Result<RunOutcome, StartError> {
                 // The clocks that wait get the real-time scheduler; the sim clock never waits.
-                let realtime_wanted = self.clock != ClockKind::Sim;
+                let (rate, clock) = (self.rate, self.clock);
+                let realtime_wanted = clock != ClockKind::Sim;
                 let built = self
                     .needs_shm()
                     .then(shm::node)
@@ -212,7 +276,11 @@ impl LoopSpec {
                     .and_then(|node| self.build(node.as_ref(), parts));
                 match built {
                     Ok(l) => {
-                        announce(realtime_wanted && prepare_realtime_thread());
+                        announce(Started {
+                            rate,
+                            clock,
+                            realtime: realtime_wanted && prepare_realtime_thread(),
+                        });
                         let _ = ready_tx.send(Ok(()));
                         Ok(l.run())
                     }
@@ -326,5 +394,39 @@ impl LoopSpec {
                 Drive::Playback,
             ),
         })
+    }
+}
+
+/// The base's travel over a run, sample by sample: what `run` reports as distance and speed.
+#[derive(Debug, Clone, Default)]
+pub struct Track {
+    points: Vec<(f64, f64)>,
+}
+
+impl Track {
+    /// Adds a sample's loop time and base x.
+    pub fn push(&mut self, sample: &Sample) {
+        self.points.push((sample.t, sample.robot.base.position[0]));
+    }
+
+    /// The base's x at the last sample minus at the first, m (0 without samples).
+    pub fn distance(&self) -> f64 {
+        match (self.points.first(), self.points.last()) {
+            (Some(a), Some(b)) => b.1 - a.1,
+            _ => 0.0,
+        }
+    }
+
+    /// The mean velocity from the first sample at or after half the last sample's time to the
+    /// last, m/s (0 when that span is empty).
+    pub fn mean_velocity_last_half(&self) -> f64 {
+        let Some(&(t_end, x_end)) = self.points.last() else {
+            return 0.0;
+        };
+        self.points
+            .iter()
+            .find(|(t, _)| *t >= t_end / 2.0)
+            .filter(|(t, _)| t_end > *t)
+            .map_or(0.0, |(t, x)| (x_end - x) / (t_end - t))
     }
 }

@@ -19,30 +19,15 @@
 //!   TPE and with CMA-ES, each `--repeats` times: the study's wall time (target ≤ 15 s).
 
 use std::io::{BufRead, BufReader};
-use std::path::Path;
 use std::process::{Command, Stdio};
-use std::sync::atomic::AtomicBool;
-use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use serde::Serialize;
-use telerun::app::{ClockKind, OperatorSpec};
-use telerun::config::RobotDescription;
-use telerun::optimize::sampler::Kind;
-use telerun::record::rerun_stream::RerunTarget;
-use telerun::robot::sim::{exercise, BipedSim, HopperSim};
-use telerun::robot::{Robot, RobotCommand};
-use telerun::teleop::stats::LoopReport;
-use telerun::time::monotonic_ns;
-use telerun::time::{Histogram, Quantiles};
-
-use telerun::app::fit::{fit_recording, FitRequest};
-use telerun::app::study::{run_study, NewStudy, StudyPlan, JOBS, TRIALS};
-use telerun::app::teleop::Running;
+use telerun::app::bench::{
+    hopper_loop, loop_figures, optimize_figures, run_loop, sim_figures, web_states, LoopFigure,
+    OptimizeFigure, SimFigure, WebFigure,
+};
 use telerun::app::DeviceSpec;
-
-use super::record;
-use super::run::{start, Args as RunArgs};
 
 /// Arguments of `telerun bench`.
 #[derive(Debug, clap::Args)]
@@ -83,40 +68,6 @@ enum Section {
 }
 
 #[derive(Debug, Serialize)]
-struct OptimizeFigure {
-    sampler: Kind,
-    trials: usize,
-    periods: u32,
-    jobs: usize,
-    wall_seconds: Vec<f64>,
-    wall_seconds_median: f64,
-    /// Θ0's cost and the study's best (the same in every repeat: one seed).
-    baseline_cost: f64,
-    best_cost: f64,
-}
-
-#[derive(Debug, Serialize)]
-struct WebFigure {
-    seconds: f64,
-    states: u64,
-    rate_hz: f64,
-    /// From the loop tick's wake to the client's receipt, µs.
-    latency_us: Quantiles,
-}
-
-#[derive(Debug, Serialize)]
-struct LoopFigure {
-    rate_hz: f64,
-    seconds: f64,
-    period_us: Quantiles,
-    /// p99 of the period minus the nominal period, µs (target: ≤ 100).
-    p99_minus_period_us: f64,
-    overruns: u64,
-    achieved_rate_hz: f64,
-    compute_us: Quantiles,
-}
-
-#[derive(Debug, Serialize)]
 struct RoundTripFigure {
     clock: &'static str,
     rate_hz: f64,
@@ -124,18 +75,6 @@ struct RoundTripFigure {
     poses: u64,
     answered: u64,
     round_trip_us: serde_json::Value,
-}
-
-#[derive(Debug, Serialize)]
-struct SimFigure {
-    robot: String,
-    workload: &'static str,
-    control_rate_hz: f64,
-    physics_rate_hz: f64,
-    motor_rate_hz: Option<f64>,
-    sim_seconds: f64,
-    wall_seconds: Vec<f64>,
-    real_time_factor_median: f64,
 }
 
 #[derive(Debug, Serialize, Default)]
@@ -150,49 +89,6 @@ struct Report {
     web: Option<WebFigure>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     optimize: Vec<OptimizeFigure>,
-}
-
-/// `telerun run` arguments for the hopper.
-fn run_args(clock: ClockKind, rate: f64, seconds: f64, device: Option<DeviceSpec>) -> RunArgs {
-    RunArgs {
-        devices: device.into_iter().collect(),
-        rate: Some(rate),
-        ..RunArgs::simulated("hopper", OperatorSpec::Script, clock, Some(seconds))
-    }
-}
-
-/// Runs a loop to its end, discarding the samples, and returns its statistics.
-fn run_loop(args: &RunArgs) -> anyhow::Result<LoopReport> {
-    let Running { thread, queue, .. } = start(args.spec()?)?;
-    while !thread.is_finished() {
-        while queue.pop().is_some() {}
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let outcome = thread
-        .join()
-        .map_err(|_| anyhow::anyhow!("the loop thread panicked"))??;
-    if let Some(e) = outcome.error {
-        anyhow::bail!("the loop stopped: {e}");
-    }
-    Ok(outcome.report)
-}
-
-fn loop_figures(seconds: f64) -> anyhow::Result<Vec<LoopFigure>> {
-    [1000.0, 4000.0]
-        .into_iter()
-        .map(|rate| {
-            let report = run_loop(&run_args(ClockKind::Wall, rate, seconds, None))?;
-            Ok(LoopFigure {
-                rate_hz: rate,
-                seconds,
-                p99_minus_period_us: report.period_us.p99 - 1e6 / rate,
-                period_us: report.period_us,
-                overruns: report.overruns,
-                achieved_rate_hz: report.achieved_rate_hz,
-                compute_us: report.compute_us,
-            })
-        })
-        .collect()
 }
 
 fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
@@ -211,12 +107,14 @@ fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
             Some(Ok(line)) if line.starts_with("ready") => {}
             other => anyhow::bail!("device-sim did not start: {other:?}"),
         }
-        let report = run_loop(&run_args(
+        let report = hopper_loop(
             clock.parse()?,
             1000.0,
             seconds,
             Some(DeviceSpec::Shm(name.clone())),
-        ));
+        )
+        .map_err(anyhow::Error::from)
+        .and_then(|spec| Ok(run_loop(spec)?));
         // SAFETY: kill(2) on the child we spawned, with SIGINT: it prints its report and exits.
         unsafe {
             libc::kill(emulator.id() as libc::pid_t, libc::SIGINT);
@@ -257,7 +155,7 @@ fn web_figure(seconds: f64) -> anyhow::Result<WebFigure> {
         _ => None,
     };
     let measured = match url {
-        Some(url) => measure_states(&url, seconds),
+        Some(url) => web_states(&url, seconds).map_err(anyhow::Error::from),
         None => Err(anyhow::anyhow!("telerun serve did not start")),
     };
     // SAFETY: kill(2) on the child we spawned, with SIGINT: it stops its loop and exits.
@@ -267,73 +165,6 @@ fn web_figure(seconds: f64) -> anyhow::Result<WebFigure> {
     server.wait().context("waiting for telerun serve")?;
     let _ = std::fs::remove_dir_all(&dir);
     measured
-}
-
-fn measure_states(url: &str, seconds: f64) -> anyhow::Result<WebFigure> {
-    use futures_util::StreamExt;
-    use tokio_tungstenite::tungstenite::Message;
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .context("starting the async runtime")?;
-    runtime.block_on(async {
-        // The client side without Nagle too, as a browser does.
-        let (mut socket, _) = tokio_tungstenite::connect_async_with_config(url, None, true)
-            .await
-            .with_context(|| format!("connecting to {url}"))?;
-        let mut latency = Histogram::new(100_000);
-        let mut states = 0u64;
-        let start = Instant::now();
-        let end = start + Duration::from_secs_f64(seconds);
-        while let Ok(Some(frame)) = tokio::time::timeout_at(end.into(), socket.next()).await {
-            let Message::Text(text) = frame.context("reading a frame")? else {
-                continue;
-            };
-            let received = monotonic_ns();
-            let v: serde_json::Value = serde_json::from_str(text.as_str())?;
-            if v["type"] == "state" {
-                if let Some(tick) = v["tick_ns"].as_u64() {
-                    latency.record(received.saturating_sub(tick));
-                    states += 1;
-                }
-            }
-        }
-        let elapsed = start.elapsed().as_secs_f64();
-        Ok(WebFigure {
-            seconds: elapsed,
-            states,
-            rate_hz: states as f64 / elapsed,
-            latency_us: (&latency).into(),
-        })
-    })
-}
-
-/// Wall time of `seconds` of sim time, s.
-fn time_run(
-    robot: &mut dyn Robot,
-    seconds: f64,
-    mut command: impl FnMut(f64) -> RobotCommand,
-) -> anyhow::Result<f64> {
-    let ticks = (seconds / robot.period()).round() as u64;
-    let start = Instant::now();
-    for _ in 0..ticks {
-        robot.command(&command(robot.state().t));
-        robot
-            .step()
-            .context("the benchmark's simulation diverged")?;
-    }
-    Ok(start.elapsed().as_secs_f64())
-}
-
-fn median(values: &[f64]) -> f64 {
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let n = sorted.len();
-    if n % 2 == 1 {
-        sorted[n / 2]
-    } else {
-        (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0
-    }
 }
 
 /// Runs `telerun bench`.
@@ -348,7 +179,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     let mut report = Report::default();
     if args.sections.contains(&Section::Sim) {
-        report.sim = sim_figures(args)?;
+        report.sim = sim_figures(args.seconds, args.repeats)?;
     }
     if args.sections.contains(&Section::Loop) {
         report.loop_ = loop_figures(args.loop_seconds)?;
@@ -360,118 +191,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         report.web = Some(web_figure(args.web_seconds)?);
     }
     if args.sections.contains(&Section::Optimize) {
-        report.optimize = optimize_figures(args.repeats)?;
+        let dir = std::env::temp_dir().join(format!("telerun-bench-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let figures = optimize_figures(&dir, args.repeats);
+        // Best effort: the figures stand whether or not the scratch files go.
+        let _ = std::fs::remove_dir_all(&dir);
+        report.optimize = figures?;
     }
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
-}
-
-fn sim_figures(args: &Args) -> anyhow::Result<Vec<SimFigure>> {
-    let mut sim = Vec::new();
-    for name in ["hopper", "biped"] {
-        let robot = RobotDescription::load(name)?;
-        let mut wall = Vec::new();
-        for _ in 0..args.repeats {
-            wall.push(match &robot {
-                RobotDescription::Hopper(d) => {
-                    let mut r = HopperSim::new(d);
-                    let q = r.state().q_a;
-                    time_run(
-                        &mut r,
-                        args.seconds,
-                        exercise::hop([q[0], q[1]], d.leg.knee, 0.1),
-                    )?
-                }
-                RobotDescription::Biped(d) => {
-                    let mut r = BipedSim::new(d);
-                    let q0 = r.state().q_u;
-                    time_run(&mut r, args.seconds, exercise::sway(q0, 0.1))?
-                }
-            });
-        }
-        let (control, physics, motor, workload) = match &robot {
-            RobotDescription::Hopper(d) => (
-                d.control_rate_hz,
-                d.simulation.physics_rate_hz,
-                Some(d.actuators.motor_controller_rate_hz),
-                "2 Hz hopping, leg swing 0.1 rad",
-            ),
-            RobotDescription::Biped(d) => (
-                d.control_rate_hz,
-                d.simulation.physics_rate_hz,
-                None,
-                "standing, hips swaying 0.1 rad at 1 Hz",
-            ),
-        };
-        sim.push(SimFigure {
-            robot: name.to_string(),
-            workload,
-            control_rate_hz: control,
-            physics_rate_hz: physics,
-            motor_rate_hz: motor,
-            sim_seconds: args.seconds,
-            real_time_factor_median: args.seconds / median(&wall),
-            wall_seconds: wall,
-        });
-    }
-    Ok(sim)
-}
-
-fn optimize_figures(repeats: usize) -> anyhow::Result<Vec<OptimizeFigure>> {
-    let dir = std::env::temp_dir().join(format!("telerun-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let figures = optimize_in(&dir, repeats);
-    // Best effort: the figures stand whether or not the scratch files go.
-    let _ = std::fs::remove_dir_all(&dir);
-    figures
-}
-
-fn optimize_in(dir: &Path, repeats: usize) -> anyhow::Result<Vec<OptimizeFigure>> {
-    let recorded = record::execute(&record::Args {
-        robot: "hopper".into(),
-        operator: OperatorSpec::Script,
-        seconds: 30.0,
-        clock: ClockKind::Sim,
-        device_model: None,
-        out: Some(dir.join("demo.csv")),
-        force: true,
-        rerun: RerunTarget::Off,
-    })?;
-    let fitted = fit_recording(&FitRequest {
-        force: true,
-        ..FitRequest::new(recorded.path)
-    })?;
-    let stop = AtomicBool::new(false);
-    let mut figures = Vec::new();
-    for sampler in [Kind::Tpe, Kind::Cmaes] {
-        let study = |i: usize| {
-            StudyPlan::New(NewStudy {
-                sampler,
-                ..NewStudy::new(
-                    fitted.out.clone(),
-                    Some(dir.join(format!("{sampler:?}-{i}"))),
-                )
-            })
-        };
-        let mut wall = Vec::new();
-        let (mut baseline, mut best) = (f64::NAN, f64::NAN);
-        for i in 0..repeats {
-            let report = run_study(&study(i), JOBS, &stop, &mut |_, _, _| {})?;
-            wall.push(report.wall_s);
-            baseline = report.baseline.cost.unwrap_or(f64::NAN);
-            best = report.best.and_then(|b| b.cost).unwrap_or(f64::NAN);
-        }
-        let episode = NewStudy::new(fitted.out.clone(), None);
-        figures.push(OptimizeFigure {
-            sampler,
-            trials: TRIALS,
-            periods: episode.transient + episode.periods,
-            jobs: JOBS,
-            wall_seconds_median: median(&wall),
-            wall_seconds: wall,
-            baseline_cost: baseline,
-            best_cost: best,
-        });
-    }
-    Ok(figures)
 }

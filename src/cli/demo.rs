@@ -4,16 +4,15 @@
 
 use std::path::PathBuf;
 
+use anyhow::Context;
 use telerun::app::fit::{fit_recording, FitRequest};
-use telerun::app::replay::ReplayRequest;
-use telerun::app::{ClockKind, OperatorSpec};
-use telerun::config::RobotDescription;
-use telerun::fit::periods::index_range;
+use telerun::app::record::{record, RecordRequest};
+use telerun::app::replay::{hopper, ReplayRequest, TABLE_3_5_THETA0};
 use telerun::record::rerun_stream::RerunTarget;
 use telerun::replay::cost_of_transport;
-use telerun::table::Columns;
 
-use super::{record, replay};
+use super::replay;
+use super::run::announce;
 
 /// Arguments of `telerun demo`.
 #[derive(Debug, clap::Args)]
@@ -33,21 +32,15 @@ pub struct Args {
     rerun: RerunTarget,
 }
 
-/// Table 3.5, Θ0 on the hardware: CoT, its uncertainty, v (m/s), foot clearance (m).
-const THESIS: (f64, f64, f64, f64) = (0.2467, 0.0214, 0.6268, 0.048);
-
 /// Runs `telerun demo`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let recorded = record::execute(&record::Args {
-        robot: "hopper".into(),
-        operator: OperatorSpec::Script,
-        seconds: args.seconds,
-        clock: ClockKind::Sim,
-        device_model: None,
+    let request = RecordRequest {
         out: args.out.clone(),
         force: args.force,
         rerun: args.rerun.clone(),
-    })?;
+        ..RecordRequest::scripted("hopper", args.seconds)
+    };
+    let recorded = record(&request, announce)?;
     let fitted = fit_recording(&FitRequest {
         force: args.force,
         ..FitRequest::new(recorded.path.clone())
@@ -63,17 +56,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     })?;
     // The demonstration's own v and CoT over the fit window, from the recording (the robot's
     // eq. 3.11 energy counter).
-    let c = Columns::read(&recorded.path, &["t", "base_x", "energy"])?.columns;
-    let rows = index_range(&c[0], fitted.fit.window.0, fitted.fit.window.1);
-    let (from, to) = (rows.start, rows.end - 1);
-    let (t, x, e) = (&c[0], &c[1], &c[2]);
-    let distance = x[to] - x[from];
-    let v_demo = distance / (t[to] - t[from]);
-    let mass = match RobotDescription::load("hopper")? {
-        RobotDescription::Hopper(d) => d.body.mass_kg,
-        RobotDescription::Biped(_) => unreachable!("hopper.toml is a hopper"),
-    };
-    let cot_demo = cost_of_transport(e[to] - e[from], mass, distance);
+    let demo = fitted
+        .demonstration
+        .context("the recording has no base track over the fitted window")?;
+    let mass = hopper("hopper", &[])?.0.body.mass_kg;
+    let energy = demo
+        .energy_j
+        .context("the recording has no energy column")?;
+    let cot_demo = cost_of_transport(energy, mass, demo.distance_m);
+    let v_demo = demo.v_m_s();
+    let thesis = TABLE_3_5_THETA0;
     let f = &fitted.fit;
     let m = &replayed.metrics;
     println!(
@@ -91,18 +83,18 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     );
     println!(
         "{:<16}{:>15.3}{:>15.3}{:>26.4}",
-        "v [m/s]", v_demo, m.v_m_s, THESIS.2
+        "v [m/s]", v_demo, m.v_m_s, thesis.v_m_s[0]
     );
     println!(
         "{:<16}{:>15.3}{:>15.3}{:>26}",
         "CoT",
         cot_demo,
         m.cot,
-        format!("{:.4} ± {:.4}", THESIS.0, THESIS.1)
+        format!("{:.4} ± {:.4}", thesis.cot[0], thesis.cot[1])
     );
     println!(
         "{:<16}{:>15}{:>15.3}{:>26.3}",
-        "clearance [m]", "", m.clearance_m, THESIS.3
+        "clearance [m]", "", m.clearance_m, thesis.clearance_m
     );
     println!("{:<16}{:>15}{:>15.3}", "CoT_v0", "", m.cot_v0);
     println!(

@@ -11,28 +11,28 @@ use telerun::config::RobotDescription;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The recording (CSV with `t` and the channels).
-    pub(crate) recording: PathBuf,
+    recording: PathBuf,
     /// Joint 1's channel, then joint 2's.
     #[arg(long, value_delimiter = ',', default_value = "q_da_1,q_da_2")]
-    pub(crate) channels: Vec<String>,
+    channels: Vec<String>,
     /// Start of the window, s (clipped to the recording; with --to).
     #[arg(long, requires = "to")]
-    pub(crate) from: Option<f64>,
+    from: Option<f64>,
     /// End of the window, s (with --from).
     #[arg(long, requires = "from")]
-    pub(crate) to: Option<f64>,
+    to: Option<f64>,
     /// Order of the Fourier series.
     #[arg(long, default_value_t = 4)]
-    pub(crate) order: usize,
+    order: usize,
     /// The trajectory file (default: RECORDING-traj.json).
     #[arg(long)]
-    pub(crate) out: Option<PathBuf>,
+    out: Option<PathBuf>,
     /// Overwrite existing files.
     #[arg(long)]
-    pub(crate) force: bool,
+    force: bool,
     /// Write figures like the thesis's 3.8–3.12 (SVG) into this folder.
     #[arg(long)]
-    pub(crate) plots: Option<PathBuf>,
+    plots: Option<PathBuf>,
 }
 
 /// Runs `telerun fit`.
@@ -58,7 +58,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 }
 
 /// Fits the recording `args` name; notes go to stderr.
-pub(crate) fn execute(args: &Args) -> anyhow::Result<Fitted> {
+fn execute(args: &Args) -> anyhow::Result<Fitted> {
     let [first, second] = args.channels.as_slice() else {
         bail!(
             "--channels: give two channels, joint 1 then joint 2 (got {:?})",

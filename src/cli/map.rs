@@ -13,12 +13,11 @@
 
 use std::io::{BufRead, Write};
 
-use anyhow::{bail, Context};
-use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
+use anyhow::Context;
+use serde::Deserialize;
+use telerun::app::map::Mapper;
 use telerun::config::{DeviceDescription, RobotDescription};
 use telerun::kinematics::Side;
-use telerun::mapping::{LegMapping, MapError};
 
 /// Arguments of `telerun map`.
 #[derive(Debug, clap::Args)]
@@ -61,73 +60,13 @@ struct Request {
     gamma: Option<f64>,
 }
 
-/// One answer line.
-#[derive(Debug, Serialize)]
-struct Answer<'a> {
-    joints: &'a [String],
-    x_do: [f64; 3],
-    in_device_workspace: bool,
-    x_in: [f64; 2],
-    x_sat: [f64; 2],
-    saturated: bool,
-    r_o: f64,
-    delta: f64,
-    q_sat: [f64; 2],
-    q_da: Vec<f64>,
-    foot: [f64; 2],
-}
-
-struct Mapper {
-    mapping: LegMapping,
-    device: DeviceDescription,
-    joints: Vec<String>,
-}
-
-impl Mapper {
-    fn answer(&self, pos: [f64; 3], gamma: f64) -> Result<Answer<'_>, MapError> {
-        let x_do = Vector3::from(pos);
-        let t = self.mapping.map(x_do, gamma)?;
-        let mut q_da = vec![t.q_da[0], t.q_da[1]];
-        q_da.extend(t.ankle);
-        Ok(Answer {
-            joints: &self.joints,
-            x_do: pos,
-            in_device_workspace: self.device.contains(x_do),
-            x_in: t.x_in.into(),
-            x_sat: t.x_sat.into(),
-            saturated: t.saturated,
-            r_o: t.r_o,
-            delta: t.delta,
-            q_sat: t.q_sat.into(),
-            q_da,
-            foot: t.foot.into(),
-        })
-    }
-}
-
 /// Runs `telerun map`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let robot = RobotDescription::load(&args.robot)?;
-    let first_joint = match (&robot, args.leg) {
-        (RobotDescription::Hopper(_), Some(_)) => bail!(
-            "--leg: the robot `{}` has one leg; --leg is for the biped",
-            robot.name()
-        ),
-        (RobotDescription::Hopper(_), None) => 1,
-        (RobotDescription::Biped(_), leg) => 1 + 3 * leg.unwrap_or(Side::Left).index(),
-    };
     let device_name = args.device.as_deref().unwrap_or(robot.default_device());
     let device = DeviceDescription::load(device_name)?;
-    // Every leg of a robot maps alike; the leg only decides which joints the targets are for.
-    let mapping = robot.leg_mapping();
-    let count = if mapping.has_ankle() { 3 } else { 2 };
-    let mapper = Mapper {
-        mapping,
-        device,
-        joints: (first_joint..first_joint + count)
-            .map(|j| format!("q_da_{j}"))
-            .collect(),
-    };
+    let mapper = Mapper::new(&robot, device, args.leg)
+        .map_err(|e| anyhow::anyhow!("--leg: {e}; --leg is for the biped"))?;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     if let Some(pos) = args.pos {

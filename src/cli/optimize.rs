@@ -28,54 +28,54 @@ use telerun::optimize::{Objective, Trial};
 pub struct Args {
     /// The trajectory to optimise (telerun.trajectory/1, or `thesis`); its bounds bound the
     /// search. Not needed with --resume.
-    pub(crate) trajectory: Option<PathBuf>,
+    trajectory: Option<PathBuf>,
     /// What to minimise.
     #[arg(long, value_enum, default_value = "cot-v0")]
-    pub(crate) objective: Objective,
+    objective: Objective,
     /// Trials in all (with --resume: the new total).
     #[arg(long)]
-    pub(crate) trials: Option<usize>,
+    trials: Option<usize>,
     /// Random start-up trials before TPE.
     #[arg(long, default_value_t = 5)]
-    pub(crate) startup: usize,
+    startup: usize,
     /// The sampler (`tpe`, `cmaes` or `random`).
     #[arg(long, value_enum, default_value = "tpe")]
-    pub(crate) sampler: Kind,
+    sampler: Kind,
     /// The seed the whole study follows from.
     #[arg(long, default_value_t = 0)]
-    pub(crate) seed: u64,
+    seed: u64,
     /// Threads for the episodes in simulation (the study is the same for any number).
     #[arg(long, default_value_t = JOBS)]
-    pub(crate) jobs: usize,
+    jobs: usize,
     /// `sim`, or `shm:NAME` for a robot served by `telerun robot-sim --name NAME` (trials one
     /// after the other).
     #[arg(long, default_value = "sim")]
-    pub(crate) robot_backend: RobotBackend,
+    robot_backend: RobotBackend,
     /// Transient periods per episode.
     #[arg(long, default_value_t = 5)]
-    pub(crate) transient: u32,
+    transient: u32,
     /// Measured periods per episode.
     #[arg(long, default_value_t = 20)]
-    pub(crate) periods: u32,
+    periods: u32,
     /// v0 of eq. 3.10, m/s (the trajectory's source velocity when not given).
     #[arg(long)]
-    pub(crate) v0: Option<f64>,
+    v0: Option<f64>,
     /// The output folder (default: studies/<trajectory stem>).
     #[arg(long)]
-    pub(crate) out: Option<PathBuf>,
+    out: Option<PathBuf>,
     /// Continue the study in this folder.
     #[arg(long, conflicts_with_all = ["trajectory", "out"])]
-    pub(crate) resume: Option<PathBuf>,
+    resume: Option<PathBuf>,
     /// Start over in a folder that holds a study.
     #[arg(long)]
-    pub(crate) force: bool,
+    force: bool,
     /// The robot (a hopper description).
     #[arg(long, default_value = "hopper")]
-    pub(crate) robot: String,
+    robot: String,
     /// Change a key of the robot file for the study, KEY=VALUE (repeatable), e.g.
     /// `--set contact.stiffness_n_per_m=5000` (recorded in study.json).
     #[arg(long = "set")]
-    pub(crate) set: Vec<Setting>,
+    set: Vec<Setting>,
 }
 
 impl Args {
@@ -129,7 +129,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 }
 
 /// Runs the study; refusals name the flag.
-pub(crate) fn execute(
+fn execute(
     plan: &StudyPlan,
     jobs: usize,
     stop: &AtomicBool,

@@ -17,48 +17,48 @@ use telerun::record::rerun_stream::RerunTarget;
 pub struct Args {
     /// The trajectory file (telerun.trajectory/1), or `thesis` for the thesis's own gait
     /// (appendix B at table 3.4's Θ0).
-    pub(crate) trajectory: PathBuf,
+    trajectory: PathBuf,
     /// Θ to play instead of the file's, as NAME=VALUE pairs: A1, A2, d1, d2, omega, phi.
     #[arg(long, value_delimiter = ',')]
-    pub(crate) theta: Vec<String>,
+    theta: Vec<String>,
     /// Transient periods before measuring.
     #[arg(long, default_value_t = 5)]
-    pub(crate) transient: u32,
+    transient: u32,
     /// Periods measured.
     #[arg(long, default_value_t = 20)]
-    pub(crate) periods: u32,
+    periods: u32,
     /// The robot (a hopper description).
     #[arg(long, default_value = "hopper")]
-    pub(crate) robot: String,
+    robot: String,
     /// Change a key of the robot file for this run, KEY=VALUE (repeatable), e.g.
     /// `--set contact.stiffness_n_per_m=5000`.
     #[arg(long = "set")]
-    pub(crate) set: Vec<Setting>,
+    set: Vec<Setting>,
     /// `sim`, or `shm:NAME` for a robot served by `telerun robot-sim --name NAME`.
     #[arg(long, default_value = "sim")]
-    pub(crate) robot_backend: RobotBackend,
+    robot_backend: RobotBackend,
     /// v0 of eq. 3.10, m/s (the trajectory's source velocity when not given).
     #[arg(long)]
-    pub(crate) v0: Option<f64>,
+    v0: Option<f64>,
     /// Also play N episodes from varied starts (simulation) and report their spread.
     #[arg(long, default_value_t = 1)]
-    pub(crate) episodes: u32,
+    episodes: u32,
     /// The seed of the varied starts.
     #[arg(long, default_value_t = 0)]
-    pub(crate) seed: u64,
+    seed: u64,
     /// Record the replay to this CSV (with its .json sidecar), as `telerun record` does.
     #[arg(long)]
-    pub(crate) record: Option<PathBuf>,
+    record: Option<PathBuf>,
     /// Overwrite an existing recording.
     #[arg(long)]
-    pub(crate) force: bool,
+    force: bool,
     /// Live rerun stream: `spawn`, `connect[=HOST:PORT]`, `save=PATH` or `off`.
     #[arg(long, default_value = "off")]
-    pub(crate) rerun: RerunTarget,
+    rerun: RerunTarget,
 }
 
 /// `--theta NAME=VALUE,…` as (name, value) pairs.
-pub(crate) fn parse_theta(pairs: &[String]) -> anyhow::Result<Vec<(String, f64)>> {
+fn parse_theta(pairs: &[String]) -> anyhow::Result<Vec<(String, f64)>> {
     pairs
         .iter()
         .map(|pair| {

@@ -7,7 +7,9 @@
 //! answers the clients' requests and broadcasts `state` at 60 Hz; a worker thread per fit,
 //! replay or study; and tokio (`telerun::server`) for HTTP and the WebSocket. The loop never
 //! waits on any of them. Files go to `DIR/recordings/`, `DIR/trajectories/` and
-//! `DIR/studies/` (`--dir`, default `.`).
+//! `DIR/studies/`: `--dir`, by default the platform's data directory for telerun
+//! (`$XDG_DATA_HOME/telerun`, usually `~/.local/share/telerun`), never the working directory,
+//! so that a server started in a checkout does not fill it.
 //!
 //! Readiness: once it listens, serve prints `telerun: serving http://ADDR/` on stdout (tests
 //! and scripts wait for that line).
@@ -51,9 +53,10 @@ pub struct Args {
     /// Live rerun stream: `spawn`, `connect[=HOST:PORT]`, `save=PATH` or `off`.
     #[arg(long, default_value = "off")]
     rerun: RerunTarget,
-    /// Folder for recordings/ and trajectories/.
-    #[arg(long, default_value = ".")]
-    dir: PathBuf,
+    /// Folder for recordings/, trajectories/ and studies/ (default: telerun's data directory,
+    /// e.g. ~/.local/share/telerun).
+    #[arg(long)]
+    dir: Option<PathBuf>,
 }
 
 /// Runs `telerun serve`.
@@ -62,11 +65,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         bind: args.bind,
         token: args.token.clone(),
     };
+    let dir = match &args.dir {
+        Some(dir) => dir.clone(),
+        None => directories::ProjectDirs::from("", "", "telerun")
+            .context("no home directory for telerun's data: give --dir")?
+            .data_dir()
+            .to_path_buf(),
+    };
     let stop = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&stop))
-            .context("installing signal handlers")?;
-    }
+    super::run::stop_on_signals(&stop)?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -87,7 +94,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         device_model: args.device_model.clone(),
         rate: args.rate,
         rerun: args.rerun.clone(),
-        dir: args.dir.clone(),
+        dir: dir.clone(),
     })?;
     let hub_stop = Arc::clone(&stop);
     let hub_thread = std::thread::Builder::new()
@@ -100,6 +107,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .map(|t| format!("?token={t}"))
         .unwrap_or_default();
     println!("telerun: serving http://{addr}/{query}");
+    eprintln!("telerun: files in {}", dir.display());
     use std::io::Write as _;
     let _ = std::io::stdout().flush();
     let shutdown_stop = Arc::clone(&stop);

@@ -1,0 +1,375 @@
+//! Speed figures (`telerun bench`): each simulated robot's real-time factor, the wall-clock
+//! loop's jitter, the default study's wall time, and what a WebSocket client of `telerun
+//! serve` receives (the binary starts the server and device processes these need). Figures are medians over repeats, as the shared machines are
+//! noisy; none of them is asserted in a test.
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::fit::{fit_recording, FitRecordingError, FitRequest};
+use super::record::{record, RecordRequest, RecordingError};
+use super::spec::{ClockKind, DeviceSpec};
+use super::study::{run_study, NewStudy, StudyError, StudyPlan, JOBS, TRIALS};
+use super::teleop::{DrainError, LoopSpec, StartError};
+use crate::config::{LoadError, RobotDescription};
+use crate::optimize::sampler::Kind;
+use crate::robot::sim::{exercise, BipedSim, HopperSim};
+use crate::robot::{Robot, RobotCommand, RobotError};
+use crate::teleop::stats::LoopReport;
+use crate::time::{monotonic_ns, Histogram, Quantiles};
+
+/// Why a figure could not be measured.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// A description file could not be loaded.
+    #[error(transparent)]
+    Load(#[from] LoadError),
+    /// The loop could not start.
+    #[error(transparent)]
+    Start(#[from] StartError),
+    /// The loop thread panicked.
+    #[error("the loop thread panicked")]
+    Panicked,
+    /// The robot failed during a run.
+    #[error("the robot failed during the benchmark")]
+    Robot(#[source] RobotError),
+    /// The study's demonstration could not be recorded.
+    #[error(transparent)]
+    Record(#[from] RecordingError),
+    /// The study's demonstration could not be fitted.
+    #[error(transparent)]
+    Fit(#[from] FitRecordingError),
+    /// The study failed.
+    #[error(transparent)]
+    Study(#[from] StudyError),
+}
+
+impl From<DrainError<std::convert::Infallible>> for BenchError {
+    fn from(e: DrainError<std::convert::Infallible>) -> Self {
+        match e {
+            DrainError::Sink(never) => match never {},
+            DrainError::Panicked => Self::Panicked,
+            DrainError::Start(e) => Self::Start(e),
+        }
+    }
+}
+
+/// A simulated robot's speed.
+#[derive(Debug, Serialize)]
+pub struct SimFigure {
+    /// The robot.
+    pub robot: String,
+    /// What it did while timed.
+    pub workload: &'static str,
+    /// Its control rate, Hz.
+    pub control_rate_hz: f64,
+    /// Its physics rate, Hz.
+    pub physics_rate_hz: f64,
+    /// Its motor controller's rate, Hz (the hopper's).
+    pub motor_rate_hz: Option<f64>,
+    /// Sim time per run, s.
+    pub sim_seconds: f64,
+    /// Wall time of each run, s.
+    pub wall_seconds: Vec<f64>,
+    /// Sim time over the median wall time.
+    pub real_time_factor_median: f64,
+}
+
+/// The wall-clock loop's timing at one rate.
+#[derive(Debug, Serialize)]
+pub struct LoopFigure {
+    /// The loop rate, Hz.
+    pub rate_hz: f64,
+    /// Loop time, s.
+    pub seconds: f64,
+    /// Tick-to-tick wake periods, µs.
+    pub period_us: Quantiles,
+    /// p99 of the period minus the nominal period, µs (target: ≤ 100).
+    pub p99_minus_period_us: f64,
+    /// Ticks that woke after their deadline.
+    pub overruns: u64,
+    /// Ticks per wall second.
+    pub achieved_rate_hz: f64,
+    /// Time spent computing a tick, µs.
+    pub compute_us: Quantiles,
+}
+
+/// A study's wall time.
+#[derive(Debug, Serialize)]
+pub struct OptimizeFigure {
+    /// The sampler.
+    pub sampler: Kind,
+    /// Trials per study.
+    pub trials: usize,
+    /// Periods per episode (transient + measured).
+    pub periods: u32,
+    /// Worker threads.
+    pub jobs: usize,
+    /// Wall time of each study, s.
+    pub wall_seconds: Vec<f64>,
+    /// Their median, s.
+    pub wall_seconds_median: f64,
+    /// Θ0's cost (the same in every repeat: one seed).
+    pub baseline_cost: f64,
+    /// The study's best cost.
+    pub best_cost: f64,
+}
+
+/// The median of `values` (NaN when empty).
+pub fn median(values: &[f64]) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    match sorted.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => sorted[n / 2],
+        n => (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0,
+    }
+}
+
+/// The hopper on its scripted virtual device at `rate` on `clock` for `seconds`, or on the
+/// shared-memory device `device`.
+pub fn hopper_loop(
+    clock: ClockKind,
+    rate: f64,
+    seconds: f64,
+    device: Option<DeviceSpec>,
+) -> Result<LoopSpec, LoadError> {
+    let mut spec = LoopSpec::load("hopper", None, clock)?;
+    if let Some(device) = device {
+        spec.devices = vec![device];
+    }
+    spec.rate = rate;
+    spec.duration = Some(seconds);
+    Ok(spec)
+}
+
+/// Runs `spec` to its end, discarding the samples, and returns its statistics.
+pub fn run_loop(spec: LoopSpec) -> Result<LoopReport, BenchError> {
+    let outcome = spec.start(|_| {})?.drain(|samples| {
+        samples.for_each(drop);
+        Ok(())
+    })?;
+    match outcome.error {
+        Some(e) => Err(BenchError::Robot(e)),
+        None => Ok(outcome.report),
+    }
+}
+
+/// The wall-clock loop at 1 kHz and 4 kHz for `seconds` each.
+pub fn loop_figures(seconds: f64) -> Result<Vec<LoopFigure>, BenchError> {
+    [1000.0, 4000.0]
+        .into_iter()
+        .map(|rate| {
+            let report = run_loop(hopper_loop(ClockKind::Wall, rate, seconds, None)?)?;
+            Ok(LoopFigure {
+                rate_hz: rate,
+                seconds,
+                p99_minus_period_us: report.period_us.p99 - 1e6 / rate,
+                period_us: report.period_us,
+                overruns: report.overruns,
+                achieved_rate_hz: report.achieved_rate_hz,
+                compute_us: report.compute_us,
+            })
+        })
+        .collect()
+}
+
+/// Wall time of `seconds` of sim time, s.
+fn time_run(
+    robot: &mut dyn Robot,
+    seconds: f64,
+    mut command: impl FnMut(f64) -> RobotCommand,
+) -> Result<f64, BenchError> {
+    let ticks = (seconds / robot.period()).round() as u64;
+    let start = Instant::now();
+    for _ in 0..ticks {
+        robot.command(&command(robot.state().t));
+        robot.step().map_err(BenchError::Robot)?;
+    }
+    Ok(start.elapsed().as_secs_f64())
+}
+
+/// Each simulated robot at its control rate with all its substeps, `repeats` runs of
+/// `seconds` sim time: the hopper hops (`exercise::hop`), the biped sways (`exercise::sway`),
+/// so contacts open and close as in use.
+pub fn sim_figures(seconds: f64, repeats: usize) -> Result<Vec<SimFigure>, BenchError> {
+    let mut sim = Vec::new();
+    for name in ["hopper", "biped"] {
+        let robot = RobotDescription::load(name)?;
+        let mut wall = Vec::new();
+        for _ in 0..repeats {
+            wall.push(match &robot {
+                RobotDescription::Hopper(d) => {
+                    let mut r = HopperSim::new(d);
+                    let q = r.state().q_a;
+                    time_run(
+                        &mut r,
+                        seconds,
+                        exercise::hop([q[0], q[1]], d.leg.knee, 0.1),
+                    )?
+                }
+                RobotDescription::Biped(d) => {
+                    let mut r = BipedSim::new(d);
+                    let q0 = r.state().q_u;
+                    time_run(&mut r, seconds, exercise::sway(q0, 0.1))?
+                }
+            });
+        }
+        let (control, physics, motor, workload) = match &robot {
+            RobotDescription::Hopper(d) => (
+                d.control_rate_hz,
+                d.simulation.physics_rate_hz,
+                Some(d.actuators.motor_controller_rate_hz),
+                "2 Hz hopping, leg swing 0.1 rad",
+            ),
+            RobotDescription::Biped(d) => (
+                d.control_rate_hz,
+                d.simulation.physics_rate_hz,
+                None,
+                "standing, hips swaying 0.1 rad at 1 Hz",
+            ),
+        };
+        sim.push(SimFigure {
+            robot: name.to_string(),
+            workload,
+            control_rate_hz: control,
+            physics_rate_hz: physics,
+            motor_rate_hz: motor,
+            sim_seconds: seconds,
+            real_time_factor_median: seconds / median(&wall),
+            wall_seconds: wall,
+        });
+    }
+    Ok(sim)
+}
+
+/// The default study (TRIALS trials on JOBS threads) of the trajectory fitted to a 30 s
+/// scripted demonstration, with TPE and with CMA-ES, `repeats` times each; its files go to
+/// `dir`.
+pub fn optimize_figures(dir: &Path, repeats: usize) -> Result<Vec<OptimizeFigure>, BenchError> {
+    let recorded = record(
+        &RecordRequest {
+            out: Some(dir.join("demo.csv")),
+            force: true,
+            ..RecordRequest::scripted("hopper", 30.0)
+        },
+        |_| {},
+    )?;
+    let fitted = fit_recording(&FitRequest {
+        force: true,
+        ..FitRequest::new(recorded.path)
+    })?;
+    let stop = AtomicBool::new(false);
+    let mut figures = Vec::new();
+    for sampler in [Kind::Tpe, Kind::Cmaes] {
+        let mut wall = Vec::new();
+        let (mut baseline, mut best) = (f64::NAN, f64::NAN);
+        for i in 0..repeats {
+            let plan = StudyPlan::New(NewStudy {
+                sampler,
+                ..NewStudy::new(
+                    fitted.out.clone(),
+                    Some(dir.join(format!("{sampler:?}-{i}"))),
+                )
+            });
+            let report = run_study(&plan, JOBS, &stop, &mut |_, _, _| {})?;
+            wall.push(report.wall_s);
+            baseline = report.baseline.cost.unwrap_or(f64::NAN);
+            best = report.best.and_then(|b| b.cost).unwrap_or(f64::NAN);
+        }
+        let episode = NewStudy::new(fitted.out.clone(), None);
+        figures.push(OptimizeFigure {
+            sampler,
+            trials: TRIALS,
+            periods: episode.transient + episode.periods,
+            jobs: JOBS,
+            wall_seconds_median: median(&wall),
+            wall_seconds: wall,
+            baseline_cost: baseline,
+            best_cost: best,
+        });
+    }
+    Ok(figures)
+}
+
+/// What one WebSocket client of `telerun serve` received.
+#[derive(Debug, Serialize)]
+pub struct WebFigure {
+    /// How long it listened, s.
+    pub seconds: f64,
+    /// `state` messages received.
+    pub states: u64,
+    /// Their rate, Hz.
+    pub rate_hz: f64,
+    /// From the loop tick's wake (`tick_ns`, CLOCK_MONOTONIC) to the client's receipt, µs:
+    /// meaningful only for a server on this machine.
+    pub latency_us: Quantiles,
+}
+
+/// Why the web figure could not be measured.
+#[derive(Debug, thiserror::Error)]
+pub enum WebBenchError {
+    /// The async runtime could not start.
+    #[error("starting the async runtime")]
+    Runtime(#[source] std::io::Error),
+    /// The WebSocket could not be opened or read.
+    #[error("the WebSocket at {url}")]
+    Socket {
+        /// Its URL.
+        url: String,
+        /// Why.
+        #[source]
+        source: tokio_tungstenite::tungstenite::Error,
+    },
+    /// A text frame was not JSON.
+    #[error("a frame that is not JSON")]
+    Frame(#[source] serde_json::Error),
+}
+
+/// Listens on the server's WebSocket `url` for `seconds` as one client, without Nagle as a
+/// browser, and measures the `state` messages.
+pub fn web_states(url: &str, seconds: f64) -> Result<WebFigure, WebBenchError> {
+    use futures_util::StreamExt;
+    use tokio_tungstenite::tungstenite::Message;
+    let socket_error = |source| WebBenchError::Socket {
+        url: url.to_string(),
+        source,
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(WebBenchError::Runtime)?;
+    runtime.block_on(async {
+        let (mut socket, _) = tokio_tungstenite::connect_async_with_config(url, None, true)
+            .await
+            .map_err(socket_error)?;
+        let mut latency = Histogram::new(100_000);
+        let mut states = 0u64;
+        let start = Instant::now();
+        let end = start + std::time::Duration::from_secs_f64(seconds);
+        while let Ok(Some(frame)) = tokio::time::timeout_at(end.into(), socket.next()).await {
+            let Message::Text(text) = frame.map_err(socket_error)? else {
+                continue;
+            };
+            let received = monotonic_ns();
+            let v: serde_json::Value =
+                serde_json::from_str(text.as_str()).map_err(WebBenchError::Frame)?;
+            if v["type"] == "state" {
+                if let Some(tick) = v["tick_ns"].as_u64() {
+                    latency.record(received.saturating_sub(tick));
+                    states += 1;
+                }
+            }
+        }
+        let elapsed = start.elapsed().as_secs_f64();
+        Ok(WebFigure {
+            seconds: elapsed,
+            states,
+            rate_hz: states as f64 / elapsed,
+            latency_us: (&latency).into(),
+        })
+    })
+}
