@@ -1,7 +1,5 @@
 //! `telerun demo`: the headless pipeline end to end, judged by what it measured.
 
-use std::process::Command;
-
 use telerun::fit::periods::index_range;
 use telerun::fit::trajectory::Trajectory;
 use telerun::table::Columns;
@@ -27,16 +25,7 @@ fn row(report: &str, label: &str) -> Vec<f64> {
 #[test]
 fn the_demo_records_fits_replays_and_reports() {
     let csv = std::env::temp_dir().join(format!("telerun-demo-{}.csv", std::process::id()));
-    let out = Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args(["demo", "--out", csv.to_str().unwrap(), "--force"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = crate::common::telerun_ok(&["demo", "--out", csv.to_str().unwrap(), "--force"]);
     let report = String::from_utf8_lossy(&out.stdout).to_string();
     let traj = csv.with_file_name(format!(
         "{}-traj.json",

@@ -1,6 +1,6 @@
 //! `telerun fit` on a recorded demonstration, and its refusals.
 
-use crate::common::telerun;
+use crate::common::{telerun, telerun_ok};
 
 use telerun::fit::trajectory::{Trajectory, TrajectoryError};
 use telerun::table::Columns;
@@ -14,7 +14,7 @@ fn temp(name: &str) -> std::path::PathBuf {
 fn a_fitted_trajectory_reproduces_its_recording() {
     let csv = temp("demo.csv");
     let traj = temp("demo-traj.json");
-    let recorded = telerun(&[
+    telerun_ok(&[
         "record",
         "--seconds",
         "20",
@@ -22,23 +22,13 @@ fn a_fitted_trajectory_reproduces_its_recording() {
         "--out",
         csv.to_str().unwrap(),
     ]);
-    assert!(
-        recorded.status.success(),
-        "{}",
-        String::from_utf8_lossy(&recorded.stderr)
-    );
-    let fitted = telerun(&[
+    let fitted = telerun_ok(&[
         "fit",
         csv.to_str().unwrap(),
         "--out",
         traj.to_str().unwrap(),
         "--force",
     ]);
-    assert!(
-        fitted.status.success(),
-        "{}",
-        String::from_utf8_lossy(&fitted.stderr)
-    );
     let summary = String::from_utf8_lossy(&fitted.stdout);
     assert!(
         summary.contains("omega0") && summary.contains("whole periods"),

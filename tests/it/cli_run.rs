@@ -1,6 +1,6 @@
 //! `telerun run` as a user runs it, on the simulated clock.
 
-use crate::common::telerun;
+use crate::common::{telerun, telerun_ok};
 
 use serde_json::Value;
 
@@ -9,7 +9,7 @@ use serde_json::Value;
 /// hopper gave 0.25–0.3 m/s open loop from a leg-length plus leg-angle oscillation).
 #[test]
 fn the_scripted_operator_makes_the_hopper_hop_forwards() {
-    let out = telerun(&[
+    let out = telerun_ok(&[
         "run",
         "--robot",
         "hopper",
@@ -23,11 +23,6 @@ fn the_scripted_operator_makes_the_hopper_hop_forwards() {
         "20",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
     let v = summary["mean_velocity_last_half_m_s"].as_f64().unwrap();
     assert!(v >= 0.2, "{v} m/s: {summary}");
@@ -40,7 +35,7 @@ fn the_scripted_operator_makes_the_hopper_hop_forwards() {
 /// The biped's stepping preset walks it forwards (γ locked).
 #[test]
 fn the_biped_walks_with_two_stepping_devices() {
-    let out = telerun(&[
+    let out = telerun_ok(&[
         "run",
         "--robot",
         "biped",
@@ -50,11 +45,6 @@ fn the_biped_walks_with_two_stepping_devices() {
         "5",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(summary["error"].is_null(), "{summary}");
     assert_eq!(summary["stats"]["ticks"], 5000);
@@ -121,7 +111,7 @@ fn inconsistent_arguments_are_refused_with_a_reason() {
 #[test]
 fn a_recorded_device_track_replays_as_the_operator() {
     let csv = std::env::temp_dir().join(format!("telerun-track-{}.csv", std::process::id()));
-    let recorded = telerun(&[
+    telerun_ok(&[
         "record",
         "--seconds",
         "6",
@@ -129,15 +119,10 @@ fn a_recorded_device_track_replays_as_the_operator() {
         "--out",
         csv.to_str().unwrap(),
     ]);
-    assert!(
-        recorded.status.success(),
-        "{}",
-        String::from_utf8_lossy(&recorded.stderr)
-    );
     let track = telerun::table::Columns::read(&csv, &["base_x"]).unwrap();
     let demonstrated = track.columns[0].last().unwrap() - track.columns[0][0];
     let operator = format!("file:{}", csv.display());
-    let out = telerun(&[
+    let out = telerun_ok(&[
         "run",
         "--operator",
         &operator,
@@ -147,11 +132,6 @@ fn a_recorded_device_track_replays_as_the_operator() {
         "6",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
     let replayed = summary["distance_m"].as_f64().unwrap();
     assert!(
@@ -173,7 +153,7 @@ fn a_recorded_device_track_replays_as_the_operator() {
 #[test]
 fn seconds_are_loop_time_on_a_silent_device_clock() {
     let device = format!("shm:silent-{}", std::process::id());
-    let out = telerun(&[
+    let out = telerun_ok(&[
         "run",
         "--device",
         &device,
@@ -183,11 +163,6 @@ fn seconds_are_loop_time_on_a_silent_device_clock() {
         "2",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
     let stats = &summary["stats"];
     let loop_seconds = stats["loop_seconds"].as_f64().unwrap();

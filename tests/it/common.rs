@@ -11,3 +11,15 @@ pub fn telerun(args: &[&str]) -> Output {
         .output()
         .expect("telerun starts")
 }
+
+/// [`telerun`], asserted to succeed (its stderr in the failure).
+pub fn telerun_ok(args: &[&str]) -> Output {
+    let out = telerun(args);
+    assert!(
+        out.status.success(),
+        "telerun {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}

@@ -212,23 +212,14 @@ fn phi_shifts_joint_2_by_exactly_its_change() {
 #[test]
 fn fitting_a_simulated_demonstration() {
     let path = std::env::temp_dir().join(format!("telerun-fit-{}.csv", std::process::id()));
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args([
-            "record",
-            "--seconds",
-            "20",
-            "--force",
-            "--out",
-            path.to_str().unwrap(),
-        ])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::common::telerun_ok(&[
+        "record",
+        "--seconds",
+        "20",
+        "--force",
+        "--out",
+        path.to_str().unwrap(),
+    ]);
     let read = telerun::table::Columns::read(&path, &["t", "q_da_1", "q_da_2"]).unwrap();
     let [t, q1, q2] = [&read.columns[0], &read.columns[1], &read.columns[2]];
     let f = fit(t, [("q_da_1", q1), ("q_da_2", q2)], None, 4).unwrap();

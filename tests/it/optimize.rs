@@ -2,7 +2,7 @@
 //! follows from its seed whatever the number of threads, and one that ends the same when it
 //! is interrupted and resumed; the CLI writes what it says.
 
-use crate::common::telerun;
+use crate::common::{telerun, telerun_ok};
 use std::path::PathBuf;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -193,25 +193,15 @@ fn hopper_episode(name: &str) -> (Trajectory, impl Fn(&Theta) -> Outcome + Sync)
 fn demo_trajectory(name: &str) -> Trajectory {
     let dir = temp(&format!("traj-{name}"));
     let csv = dir.join("demo.csv");
-    let out = telerun(&["record", "--seconds", "12", "--out", csv.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    telerun_ok(&["record", "--seconds", "12", "--out", csv.to_str().unwrap()]);
     // Not demo.json: that is the recording's sidecar.
     let traj = dir.join("demo-traj.json");
-    let out = telerun(&[
+    telerun_ok(&[
         "fit",
         csv.to_str().unwrap(),
         "--out",
         traj.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     Trajectory::load(&traj).unwrap()
 }
 
@@ -372,18 +362,13 @@ fn the_cli_writes_the_study_and_resumes_it() {
     let again = run(args("6"));
     assert!(!again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
-    let resumed = telerun(&[
+    telerun_ok(&[
         "optimize",
         "--resume",
         out_dir.to_str().unwrap(),
         "--trials",
         "8",
     ]);
-    assert!(
-        resumed.status.success(),
-        "{}",
-        String::from_utf8_lossy(&resumed.stderr)
-    );
     assert_eq!(read_trials(&out_dir, 0.35).unwrap().len(), 8);
 }
 

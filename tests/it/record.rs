@@ -1,7 +1,7 @@
 //! Recordings: the format keeps every value, `telerun record` writes what it says, a killed
 //! recorder leaves a readable file, nothing is overwritten without --force.
 
-use crate::common::telerun;
+use crate::common::{telerun, telerun_ok};
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -91,7 +91,7 @@ fn a_record_read_round_trip_keeps_every_value() {
 fn telerun_record_writes_every_tick_and_refuses_to_overwrite() {
     let path = temp("demo.csv");
     let out = path.to_str().unwrap();
-    let first = telerun(&[
+    telerun_ok(&[
         "record",
         "--robot",
         "hopper",
@@ -100,11 +100,6 @@ fn telerun_record_writes_every_tick_and_refuses_to_overwrite() {
         "--out",
         out,
     ]);
-    assert!(
-        first.status.success(),
-        "{}",
-        String::from_utf8_lossy(&first.stderr)
-    );
     let read = Columns::read(&path, &["t", "dev0_x", "q_da_1", "base_x"]).unwrap();
     assert_eq!(read.columns[0].len(), 2000);
     assert_eq!(read.columns[0][0], 0.0);
