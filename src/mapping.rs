@@ -212,6 +212,17 @@ pub struct LegTargets {
 }
 
 impl LegMapping {
+    /// Eq. 3.2: x_in = K_S (x, z) + x_0 in B for a device position in Ω (y dropped).
+    pub fn scale(&self, x_do: Vector3<f64>) -> Vec2 {
+        self.k_s.component_mul(&Vec2::new(x_do[0], x_do[2])) + self.x0
+    }
+
+    /// The device displacement (x, z in Ω) that moves x_in by `d` in B: eq. 3.2 inverted for
+    /// a step, d / K_S.
+    pub fn unscale_step(&self, d: Vec2) -> Vec2 {
+        d.component_div(&self.k_s)
+    }
+
     /// Whether the targets include an ankle (eq. 4.1/4.2).
     pub fn has_ankle(&self) -> bool {
         matches!(self.joints, Joints::SerialWithAnkle)
@@ -228,7 +239,7 @@ impl LegMapping {
             return Err(MapError::NonFinite { quantity: "gamma" });
         }
         let planar = Vec2::new(x_do[0], x_do[2]);
-        let x_in = self.k_s.component_mul(&planar) + self.x0;
+        let x_in = self.scale(x_do);
         if !(x_in[0].is_finite() && x_in[1].is_finite()) {
             return Err(MapError::Overflow {
                 x: planar[0],

@@ -24,6 +24,7 @@ use super::teleop::{LoopSpec, Running, StartError};
 use super::{ClockKind, DeviceSpec, OperatorSpec};
 use crate::config::{DeviceDescription, LoadError, RobotDescription};
 use crate::device::operator::WebTarget;
+use crate::kinematics::Vec2;
 use crate::record::outputs::{OutputError, Outputs};
 use crate::record::rerun_stream::RerunTarget;
 use crate::replay::cost_of_transport;
@@ -432,6 +433,24 @@ impl Hub {
         }))
     }
 
+    /// Virtual device `device`'s target, for the client in control.
+    fn target(&self, client: u64, device: usize) -> Result<&Arc<WebTarget>, HubError> {
+        if self.controller != Some(client) {
+            return Err(refused("take control before moving the device"));
+        }
+        let l = self
+            .live_loop
+            .as_ref()
+            .ok_or_else(|| refused("the loop is not running"))?;
+        l.targets.get(device).ok_or_else(|| {
+            refused(format!(
+                "device {device}: the {} has {}",
+                self.description.name(),
+                l.targets.len()
+            ))
+        })
+    }
+
     fn state(&mut self) -> Option<ServerMessage> {
         let s = self.latest?;
         self.metrics.mark(&s);
@@ -449,17 +468,25 @@ impl Hub {
             .as_ref()
             .map(|l| l.targets.clone())
             .unwrap_or_default();
+        // Every leg maps alike (`Mapper`'s note): one mapping serves each device.
+        let mapping = self.description.leg_mapping();
         let devices = (0..s.devices)
             .map(|i| {
                 let d = &s.device[i];
                 let target = targets.get(i).map_or(Vector3::zeros(), |t| t.get());
-                let x_sat = r.base.position + rotate(s.leg[i].x_sat, r.base.gamma);
+                let world = |p_b: Vec2| {
+                    let w = r.base.position + rotate(p_b, r.base.gamma);
+                    [w[0], w[1]]
+                };
                 DeviceState {
                     pos: d.position.into(),
                     force: d.force.into(),
                     target: target.into(),
                     live: d.live,
-                    foot_target: [x_sat[0], x_sat[1]],
+                    foot_target: world(s.leg[i].x_sat),
+                    handle_w: world(mapping.scale(d.position)),
+                    target_w: world(mapping.scale(target)),
+                    force_w: rotate(Vec2::new(d.force[0], d.force[2]), r.base.gamma).into(),
                 }
             })
             .collect();
@@ -546,21 +573,16 @@ impl Hub {
         let started = |re| reply(re, ReplyDetail::Started { started: true });
         match message {
             ClientMessage::Target { device, pos } => {
-                if self.controller != Some(client) {
-                    return Err(refused("take control before moving the device"));
-                }
-                let l = self
-                    .live_loop
-                    .as_ref()
-                    .ok_or_else(|| refused("the loop is not running"))?;
-                let target = l.targets.get(device).ok_or_else(|| {
-                    refused(format!(
-                        "device {device}: the {} has {}",
-                        self.description.name(),
-                        l.targets.len()
-                    ))
-                })?;
-                target.set(Vector3::from(pos));
+                self.target(client, device)?.set(Vector3::from(pos));
+            }
+            ClientMessage::Drag { device, delta } => {
+                let target = self.target(client, device)?;
+                let step = self
+                    .description
+                    .leg_mapping()
+                    .unscale_step(Vec2::from(delta));
+                let moved = target.get() + Vector3::new(step[0], 0.0, step[1]);
+                target.set(self.model.clamp(moved));
             }
             ClientMessage::TakeControl {} => {
                 self.may_act(client)?;

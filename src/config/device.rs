@@ -99,6 +99,11 @@ impl DeviceDescription {
         }
     }
 
+    /// The nearest position inside the device's workspace box, Ω.
+    pub fn clamp(&self, x: Vector3<f64>) -> Vector3<f64> {
+        Vector3::from_fn(|i, _| x[i].clamp(self.workspace_min_m[i], self.workspace_max_m[i]))
+    }
+
     /// Whether a position in Ω lies inside the device's workspace box.
     pub fn contains(&self, x: Vector3<f64>) -> bool {
         (0..3).all(|i| (self.workspace_min_m[i]..=self.workspace_max_m[i]).contains(&x[i]))

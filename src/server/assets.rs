@@ -10,29 +10,30 @@ pub struct Asset {
     pub body: &'static str,
 }
 
+const HTML: &str = "text/html; charset=utf-8";
+const JS: &str = "text/javascript; charset=utf-8";
+const CSS: &str = "text/css; charset=utf-8";
+
+/// The page and its ES modules (`app.js` imports the others by these paths).
 const ASSETS: &[(&str, Asset)] = &[
+    ("/", asset(HTML, include_str!("../../web/index.html"))),
+    ("/app.js", asset(JS, include_str!("../../web/app.js"))),
     (
-        "/",
-        Asset {
-            content_type: "text/html; charset=utf-8",
-            body: include_str!("../../web/index.html"),
-        },
+        "/protocol.js",
+        asset(JS, include_str!("../../web/protocol.js")),
     ),
-    (
-        "/app.js",
-        Asset {
-            content_type: "text/javascript; charset=utf-8",
-            body: include_str!("../../web/app.js"),
-        },
-    ),
+    ("/view.js", asset(JS, include_str!("../../web/view.js"))),
+    ("/panels.js", asset(JS, include_str!("../../web/panels.js"))),
+    ("/input.js", asset(JS, include_str!("../../web/input.js"))),
     (
         "/style.css",
-        Asset {
-            content_type: "text/css; charset=utf-8",
-            body: include_str!("../../web/style.css"),
-        },
+        asset(CSS, include_str!("../../web/style.css")),
     ),
 ];
+
+const fn asset(content_type: &'static str, body: &'static str) -> Asset {
+    Asset { content_type, body }
+}
 
 /// The file served at `path` (exact match; `/index.html` is `/`).
 pub fn find(path: &str) -> Option<Asset> {

@@ -8,6 +8,10 @@
 //! Client → server ([`ClientMessage`]; unknown types or fields are refused):
 //! - `{"type": "target", "device": i, "pos": [x, y, z]}`: where the pointer holds virtual
 //!   device `i`'s hand, in Ω. Only the client in control may send it.
+//! - `{"type": "drag", "device": i, "delta": [dx, dz]}`: move virtual device `i`'s hand by a
+//!   pointer displacement seen in the view (W's axes, m): by `delta / K_S` in Ω, clamped to the
+//!   device's workspace as a handle is by its stops. The page sends this, so that it needs no
+//!   mapping of its own. Only the client in control may send it.
 //! - `{"type": "take_control"}`, `{"type": "release_control"}`: one client controls at a
 //!   time; the others watch. Taking control while another client holds it is refused.
 //! - `{"type": "reset"}`: restart the robot and the loop. `{"type": "switch_robot", "robot":
@@ -30,13 +34,17 @@
 //!   "workspace_min": [x, y, z], "workspace_max": [x, y, z], "rated_force_n"}}`.
 //! - `state` at [`STATE_HZ`]: `{"type": "state", "t", "tick_ns", "base": [x, z, γ], "feet":
 //!   [[x, z], …], "contacts": [bool, …], "devices": [{"pos": [x, y, z], "force": [fx, fy, fz],
-//!   "target": [x, y, z], "live": bool, "foot_target": [x, z]}, …], "strips": [[[x, z], …], …], "q_da": […], "q_a":
+//!   "target": [x, y, z], "live": bool, "foot_target": [x, z], "handle_w": [x, z], "target_w":
+//!   [x, z], "force_w": [fx, fz]}, …], "strips": [[[x, z], …], …], "q_da": […], "q_a":
 //!   […], "tau_j": […], "v": m/s, "cot": number | null, "recording": {"active", "file",
 //!   "rows"}, "loop": {"ticks", "overruns", "stale", "rejected", "dropped", "period_us",
 //!   "compute_us"}, "controller": id | null, "busy": job | null, "study": progress | null}`: `study` is the
 //!   newest progress of a study (running or ended; a page loaded later sees it). `tick_ns` is the
 //!   CLOCK_MONOTONIC time at which the loop tick woke (a client on the same machine measures
 //!   latency with it); `foot_target` is x_sat, the foot position the device commands, in W;
+//!   `handle_w` and `target_w` are the handle and the pointer's target mapped into W (x_in
+//!   of eq. 3.2 placed at the base), `force_w` the force on the handle in W's axes, N: what the
+//!   page draws, so that it repeats none of the mapping;
 //!   `strips` is the robot drawing (`telerun::robot::figure`); v and CoT
 //!   are over the last [`LIVE_WINDOW_S`].
 //! - `reply`: `{"type": "reply", "re": request type, …}` to the client that asked;
@@ -78,6 +86,13 @@ pub enum ClientMessage {
         device: usize,
         /// x, y, z in Ω, m.
         pos: [f64; 3],
+    },
+    /// A pointer displacement in the view for virtual device `device`.
+    Drag {
+        /// Device index.
+        device: usize,
+        /// dx, dz in W's axes, m.
+        delta: [f64; 2],
     },
     /// Ask for control.
     TakeControl {},
@@ -132,10 +147,14 @@ impl ClientMessage {
             ));
         }
         let message: Self = serde_json::from_str(frame).map_err(|e| e.to_string())?;
-        if let Self::Target { pos, .. } = &message {
-            if !pos.iter().all(|v| v.is_finite()) {
+        match &message {
+            Self::Target { pos, .. } if !pos.iter().all(|v| v.is_finite()) => {
                 return Err("target: pos must be finite".into());
             }
+            Self::Drag { delta, .. } if !delta.iter().all(|v| v.is_finite()) => {
+                return Err("drag: delta must be finite".into());
+            }
+            _ => {}
         }
         Ok(message)
     }
@@ -144,6 +163,7 @@ impl ClientMessage {
     pub fn kind(&self) -> &'static str {
         match self {
             Self::Target { .. } => "target",
+            Self::Drag { .. } => "drag",
             Self::TakeControl {} => "take_control",
             Self::ReleaseControl {} => "release_control",
             Self::Reset {} => "reset",
@@ -358,6 +378,12 @@ pub struct DeviceState {
     pub live: bool,
     /// x_sat in W: where it commands the foot.
     pub foot_target: [f64; 2],
+    /// The handle mapped into W (eq. 3.2's x_in at the base), m.
+    pub handle_w: [f64; 2],
+    /// The pointer's target mapped into W, m.
+    pub target_w: [f64; 2],
+    /// The force on the handle in W's axes, N.
+    pub force_w: [f64; 2],
 }
 
 /// A recording's status.

@@ -64,24 +64,18 @@ try {
     .waitForFunction(() => window.telerun.state.recording.active, null, { timeout: 5000 })
     .catch(() => fail("record", "the recording did not start"));
 
-  // A point in device coordinates (Ω, m) as a position in the page (CSS px).
-  const clientFor = (x, z) =>
-    page.evaluate(([x, z]) => {
-      const [cx, cy] = toCanvas(deviceToWorld([x, 0, z], window.telerun.state.base));
-      const r = document.getElementById("view").getBoundingClientRect();
-      return [r.left + (cx / view.width) * r.width, r.top + (cy / view.height) * r.height];
-    }, [x, z]);
+  // The page draws in W and the server maps: a pointer displacement d in the view moves the
+  // hand by d / K_S in Ω. So a hand path (x, z) in Ω, from where the hand is, is the pointer
+  // path K_S (x, z) in the view's metres from the handle, at the view's scale (CSS px per m).
+  const [origin, perMetre, kS] = await page.evaluate(() => {
+    const t = window.telerun;
+    const c = document.getElementById("view");
+    const cssPerCanvas = c.getBoundingClientRect().width / c.width;
+    return [t.view.toClient(t.state.devices[0].handle_w), t.view.scale() * cssPerCanvas, t.hello.mapping.k_s];
+  });
   const footInBase = () =>
     page.evaluate(() => window.telerun.state.feet[0][0] - window.telerun.state.base[0]);
-
-  // The view follows the base, so device → page is (nearly) affine: measure it once, then
-  // only move the mouse (one round trip per step: ~100 steps a second, a clean 2 Hz path).
-  const origin = await clientFor(0, 0);
-  const ex = await clientFor(0.05, 0), ez = await clientFor(0, 0.05);
-  const toPage = (x, z) => [
-    origin[0] + ((ex[0] - origin[0]) * x + (ez[0] - origin[0]) * z) / 0.05,
-    origin[1] + ((ex[1] - origin[1]) * x + (ez[1] - origin[1]) * z) / 0.05,
-  ];
+  const toPage = (x, z) => [origin[0] + perMetre * kS[0] * x, origin[1] - perMetre * kS[1] * z];
   await page.mouse.move(origin[0], origin[1]);
   await page.mouse.down();
   let lo = Infinity, hi = -Infinity, steps = 0;

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use telerun::app::hub::{Event, Hub, HubConfig, Outgoing, Recipient};
 use telerun::record::rerun_stream::RerunTarget;
-use telerun::server::protocol::{ClientMessage, ReplyDetail, ServerMessage};
+use telerun::server::protocol::{ClientMessage, ReplyDetail, ServerMessage, State};
 use telerun::table::Columns;
 
 use crate::common::telerun;
@@ -19,16 +19,19 @@ fn dir(name: &str) -> PathBuf {
     dir
 }
 
-fn hub(dir: &std::path::Path) -> Hub {
-    Hub::new(HubConfig {
+fn hub_config(dir: &std::path::Path) -> HubConfig {
+    HubConfig {
         robot: "hopper".into(),
         devices: Vec::new(),
         device_model: None,
         rate: None,
         rerun: RerunTarget::Off,
         dir: dir.to_path_buf(),
-    })
-    .unwrap()
+    }
+}
+
+fn hub(dir: &std::path::Path) -> Hub {
+    Hub::new(hub_config(dir)).unwrap()
 }
 
 fn say(hub: &mut Hub, client: u64, message: ClientMessage) -> Vec<Outgoing> {
@@ -284,4 +287,62 @@ fn state_goes_out_at_sixty_hertz() {
     assert_eq!(states(hub.poll(now + Duration::from_millis(10))), 0);
     assert_eq!(states(hub.poll(now + Duration::from_millis(17))), 1);
     hub.shutdown().unwrap();
+}
+
+/// The first `state` that satisfies `wanted`.
+fn state_where(hub: &mut Hub, wanted: impl Fn(&State) -> bool) -> State {
+    match until(hub, |m| matches!(m, ServerMessage::State(s) if wanted(s))) {
+        ServerMessage::State(s) => *s,
+        _ => unreachable!("until returns what matched"),
+    }
+}
+
+/// The page's drag: a displacement seen in the view moves the biped's hands by it over K_S
+/// (5 in biped.toml: 5 cm in the view is 1 cm on the Falcon), as far as the Falcon's stops
+/// (±50.8 mm); the state draws the hand and the target in W, 5× their distance in Ω apart.
+#[test]
+fn a_drag_moves_the_hand_by_the_view_displacement_over_k_s_up_to_its_stops() {
+    let dir = dir("drag");
+    let mut hub = Hub::new(HubConfig {
+        robot: "biped".into(),
+        ..hub_config(&dir)
+    })
+    .unwrap();
+    hub.handle(Event::Connect(1));
+    say(&mut hub, 1, ClientMessage::TakeControl {});
+    let drag = |hub: &mut Hub, device, delta| {
+        let out = say(hub, 1, ClientMessage::Drag { device, delta });
+        assert!(error_to(&out, 1).is_none(), "{out:?}");
+    };
+    drag(&mut hub, 0, [0.05, -0.025]);
+    drag(&mut hub, 0, [0.01, 0.0]);
+    let s = state_where(&mut hub, |s| s.devices[0].target != [0.0; 3]);
+    let t = s.devices[0].target;
+    assert!((t[0] - 0.012).abs() < 1e-12 && t[1] == 0.0, "{t:?}");
+    assert!((t[2] + 0.005).abs() < 1e-12, "{t:?}");
+    assert_eq!(s.devices[1].target, [0.0; 3]);
+    for d in &s.devices {
+        let apart = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+        let in_omega = (d.target[0] - d.pos[0]).hypot(d.target[2] - d.pos[2]);
+        let in_w = apart(d.target_w, d.handle_w);
+        assert!(
+            (in_w - 5.0 * in_omega).abs() < 1e-9,
+            "{in_w} vs 5 × {in_omega}"
+        );
+    }
+    drag(&mut hub, 1, [-10.0, 10.0]);
+    let s = state_where(&mut hub, |s| s.devices[1].target != [0.0; 3]);
+    assert_eq!(s.devices[1].target, [-0.0508, 0.0, 0.0508]);
+    let out = say(
+        &mut hub,
+        1,
+        ClientMessage::Drag {
+            device: 2,
+            delta: [0.0; 2],
+        },
+    );
+    assert!(error_to(&out, 1)
+        .unwrap()
+        .1
+        .contains("device 2: the biped has 2"));
 }

@@ -374,7 +374,16 @@ async fn tokens_and_origins_are_checked() {
 #[test]
 fn paths_outside_web_get_404() {
     let server = Server::start("paths", &[]);
-    for path in ["/", "/index.html", "/app.js", "/style.css"] {
+    for path in [
+        "/",
+        "/index.html",
+        "/app.js",
+        "/protocol.js",
+        "/view.js",
+        "/panels.js",
+        "/input.js",
+        "/style.css",
+    ] {
         assert!(status_of(&server.addr, path).contains(" 200 "), "{path}");
     }
     for path in [
