@@ -37,12 +37,14 @@ enum Command {
     Fit(fit::Args),
     /// Play a trajectory on the hopper and measure it (v, energy, CoT, CoT_v0, clearance).
     Replay(replay::Args),
-    /// Search Θ for the lowest CoT or CoT_v0 (TPE), in simulation or on an external robot.
+    /// Search Θ for the lowest CoT or CoT_v0 (TPE, CMA-ES or random), in simulation or on an
+    /// external robot.
     Optimize(optimize::Args),
     /// Map device positions through the whole chain (K_S, x_0, SAT, SOLVE, overdrive) and print
     /// every stage as JSON.
     Map(map::Args),
-    /// Print speed figures as JSON: simulation real-time factors, loop jitter, round trips.
+    /// Print speed figures as JSON: simulation real-time factors, loop jitter, device round
+    /// trips, WebSocket latency, study wall times.
     Bench(bench::Args),
     /// Run a simulated robot as a separate process, served over shared memory.
     RobotSim(robot_sim::Args),
@@ -79,9 +81,14 @@ pub fn hint(error: &anyhow::Error) -> &'static str {
             Some(RerunError::BadTarget(_) | RerunError::BadAddress { .. })
         )
     });
-    match (exists, rerun) {
-        (true, _) => " (use --force to overwrite)",
-        (_, true) => " (see --rerun)",
+    let serve = error
+        .chain()
+        .find_map(|e| e.downcast_ref::<telerun::server::ServeError>());
+    match (exists, rerun, serve) {
+        (true, _, _) => " (use --force to overwrite)",
+        (_, true, _) => " (see --rerun)",
+        (_, _, Some(telerun::server::ServeError::NeedsToken(_))) => " (give --token)",
+        (_, _, Some(telerun::server::ServeError::Bind { .. })) => " (see --bind)",
         _ => "",
     }
 }

@@ -32,10 +32,10 @@ pub struct Args {
     /// What to minimise.
     #[arg(long, value_enum, default_value = "cot-v0")]
     objective: Objective,
-    /// Trials in all (with --resume: the new total).
+    /// Trials in all (50 by default; with --resume: the new total).
     #[arg(long)]
     trials: Option<usize>,
-    /// Random start-up trials before TPE.
+    /// Random start-up trials before TPE (CMA-ES starts from Θ0 without them).
     #[arg(long, default_value_t = 5)]
     startup: usize,
     /// The sampler (`tpe`, `cmaes` or `random`).

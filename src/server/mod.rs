@@ -32,14 +32,15 @@ use protocol::ClientMessage;
 #[derive(Debug, thiserror::Error)]
 pub enum ServeError {
     /// A non-loopback address was asked for without a token.
-    #[error("--bind {0}: not a loopback address; give --token to serve other hosts")]
+    #[error("{0} is not a loopback address: serving other hosts needs a token")]
     NeedsToken(SocketAddr),
     /// The address could not be bound.
-    #[error("--bind {addr}: {error}")]
+    #[error("cannot listen on {addr}")]
     Bind {
         /// The address.
         addr: SocketAddr,
         /// The error.
+        #[source]
         error: std::io::Error,
     },
     /// The server failed while running.
