@@ -212,7 +212,8 @@ pub struct LegTargets {
 }
 
 impl LegMapping {
-    /// Eq. 3.2: x_in = K_S (x, z) + x_0 in B for a device position in Ω (y dropped).
+    /// Eq. 3.2's argument of SAT: x_in = K_S (x, z) + x_0 in B for a device position in Ω
+    /// (y dropped).
     pub fn scale(&self, x_do: Vector3<f64>) -> Vec2 {
         self.k_s.component_mul(&Vec2::new(x_do[0], x_do[2])) + self.x0
     }

@@ -17,7 +17,7 @@ function log(text, isError) {
   while ($("log").children.length > 50) $("log").lastChild.remove();
 }
 
-export function showControl() {
+function showControl() {
   const c = telerun.controller;
   $("control").textContent = isMine() ? "release control" : "take control";
   status(c === null ? "nobody controls" : isMine() ? "you control" : `client ${c} controls`);

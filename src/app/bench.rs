@@ -1,7 +1,8 @@
 //! Speed figures (`telerun bench`): each simulated robot's real-time factor, the wall-clock
 //! loop's jitter, the default study's wall time, and what a WebSocket client of `telerun
-//! serve` receives (the binary starts the server and device processes these need). Figures are medians over repeats, as the shared machines are
-//! noisy; none of them is asserted in a test.
+//! serve` receives (the binary starts the server and device processes these need). Repeated
+//! figures are quoted as medians (the machines are shared and noisy); none of them is
+//! asserted in a test.
 
 use std::path::Path;
 use std::sync::atomic::AtomicBool;

@@ -112,7 +112,7 @@ pub enum FitRecordingError {
     #[error(transparent)]
     Read(#[from] ReadError),
     /// The fit failed.
-    #[error("fitting {recording}: {source}")]
+    #[error("fitting {}", recording.display())]
     Fit {
         /// The recording.
         recording: PathBuf,

@@ -20,8 +20,8 @@ use super::fit::{fit_recording, FitRequest};
 use super::record::{free_path, metadata, new_recording_path};
 use super::replay::{replay, ReplayRequest};
 use super::study::{run_study, NewStudy, StudyPlan, JOBS, TRIALS};
-use super::teleop::{LoopSpec, Running, StartError};
-use super::{ClockKind, DeviceSpec, OperatorSpec};
+use super::teleop::{LoopSpec, Running, StartError, Started};
+use super::{describe, ClockKind, DeviceSpec, OperatorSpec};
 use crate::config::{DeviceDescription, LoadError, RobotDescription};
 use crate::device::operator::WebTarget;
 use crate::kinematics::Vec2;
@@ -52,6 +52,9 @@ pub struct HubConfig {
     pub rerun: RerunTarget,
     /// The folder of `recordings/`, `trajectories/` and `studies/`.
     pub dir: PathBuf,
+    /// Called on the loop thread as each loop (the first, and after a reset or a switch)
+    /// starts to tick.
+    pub announce: fn(Started),
 }
 
 /// Who gets a message.
@@ -96,7 +99,7 @@ pub enum HubError {
     #[error(transparent)]
     Start(#[from] StartError),
     /// The rerun stream or a recording could not be opened or finished.
-    #[error(transparent)]
+    #[error("the recording or the rerun stream")]
     Output(#[from] OutputError),
     /// A folder could not be made or a file copied.
     #[error("{}: {error}", path.display())]
@@ -250,7 +253,7 @@ impl Hub {
                         client,
                         ServerMessage::Error {
                             re: Some(kind),
-                            message: e.to_string(),
+                            message: describe(&e),
                         },
                     ));
                 }
@@ -331,7 +334,7 @@ impl Hub {
                 ClockKind::Wall,
             )
         };
-        let running = spec.start(|_| {})?;
+        let running = spec.start(self.config.announce)?;
         self.live_loop = Some(LiveLoop { running, targets });
         self.loop_error = None;
         self.latest = None;
@@ -346,7 +349,7 @@ impl Hub {
             let outcome = l.running.thread.join();
             self.drain(&queue, out);
             if let Ok(Err(e)) = outcome {
-                self.loop_error = Some(e.to_string());
+                self.loop_error = Some(describe(&e));
             }
         }
     }
@@ -391,8 +394,8 @@ impl Hub {
         let message = match l.running.thread.join() {
             Ok(Ok(outcome)) => outcome
                 .error
-                .map_or_else(|| "the loop ended".to_string(), |e| e.to_string()),
-            Ok(Err(e)) => e.to_string(),
+                .map_or_else(|| "the loop ended".to_string(), |e| describe(&e)),
+            Ok(Err(e)) => describe(&e),
             Err(_) => "the loop thread panicked".to_string(),
         };
         self.drain(&queue, out);
@@ -577,10 +580,12 @@ impl Hub {
             }
             ClientMessage::Drag { device, delta } => {
                 let target = self.target(client, device)?;
+                // The view shows Ω through the base's pitch (`handle_w`): undo it, then K_S.
+                let gamma = self.latest.map_or(0.0, |s| s.robot.base.gamma);
                 let step = self
                     .description
                     .leg_mapping()
-                    .unscale_step(Vec2::from(delta));
+                    .unscale_step(rotate(Vec2::from(delta), -gamma));
                 let moved = target.get() + Vector3::new(step[0], 0.0, step[1]);
                 target.set(self.model.clamp(moved));
             }
@@ -677,7 +682,7 @@ impl Hub {
                         out: Some(trajectory),
                         ..FitRequest::new(source)
                     })
-                    .map_err(|e| e.to_string())?;
+                    .map_err(|e| describe(&e))?;
                     let f = &fitted.fit;
                     Ok(ServerMessage::Fitted(Fitted {
                         recording: name,
@@ -701,7 +706,7 @@ impl Hub {
                         theta: theta.into_iter().collect(),
                         ..ReplayRequest::new(path)
                     })
-                    .map_err(|e| e.to_string())?;
+                    .map_err(|e| describe(&e))?;
                     Ok(ServerMessage::Replayed {
                         trajectory: name,
                         metrics: serde_json::to_value(&report).map_err(|e| e.to_string())?,
@@ -795,7 +800,7 @@ impl Hub {
                     done: false,
                 });
             })
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| describe(&e))?;
             std::fs::copy(out.join("best.json"), &best)
                 .map_err(|e| format!("copying the best trajectory to {}: {e}", best.display()))?;
             Ok(ServerMessage::Optimized {

@@ -25,17 +25,17 @@ pub struct MapAnswer<'a> {
     pub x_do: [f64; 3],
     /// Whether it lies in the device's workspace.
     pub in_device_workspace: bool,
-    /// Scaled and offset into B (eq. 3.2).
+    /// K_S x_do + x_0: scaled and offset into B (the argument of SAT in eq. 3.2).
     pub x_in: [f64; 2],
-    /// Saturated into the reachable set (eq. 3.3).
+    /// SAT of it, into the reachable set (eq. 3.2).
     pub x_sat: [f64; 2],
     /// Whether SAT moved it.
     pub saturated: bool,
-    /// Its distance to the hip, m.
+    /// r_o = |x_in| − |x_sat|, the signed radial excess that drives the overdrive, m.
     pub r_o: f64,
-    /// The overdrive's knee closing, rad.
+    /// δ, the overdrive's knee closing (eq. 3.4), rad.
     pub delta: f64,
-    /// The leg's joint angles for `x_sat` (SOLVE, eq. 3.4).
+    /// The leg's joint angles for `x_sat` (SOLVE, eq. 3.3).
     pub q_sat: [f64; 2],
     /// The joint targets (the hopper's two motors; the biped's hip, knee and ankle).
     pub q_da: Vec<f64>,

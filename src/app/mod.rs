@@ -21,6 +21,19 @@ use crate::shm::robot::ShmRobot;
 use crate::shm::ShmError;
 pub use spec::{ClockKind, DeviceSpec, OperatorSpec, RobotBackend, SpecError};
 
+/// `error` and its causes, joined by ": " as the binary prints them: for clients that only
+/// get text (the page), so that a reason kept as a source is not lost.
+pub fn describe(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut cause = error.source();
+    while let Some(e) = cause {
+        text.push_str(": ");
+        text.push_str(&e.to_string());
+        cause = e.source();
+    }
+    text
+}
+
 /// How long an external robot has to answer its first query.
 pub const ROBOT_FIRST_ANSWER: Duration = Duration::from_secs(5);
 

@@ -85,8 +85,8 @@ pub enum RecordingError {
     /// The loop could not start.
     #[error(transparent)]
     Start(#[from] StartError),
-    /// The recording or the rerun stream could not be written.
-    #[error("writing the recording")]
+    /// The recording or the rerun stream could not be opened or written.
+    #[error("the recording or the rerun stream")]
     Output(#[source] OutputError),
     /// The loop thread panicked.
     #[error("the loop thread panicked")]
@@ -129,7 +129,7 @@ pub fn record(
     spec.duration = Some(request.seconds);
     spec.stop = Arc::clone(&request.stop);
     if request.clock == ClockKind::Sim {
-        spec.queue = (request.seconds * spec.rate) as usize + 16;
+        spec.queue = ((request.seconds * spec.rate) as usize).saturating_add(16);
     }
     let metadata = metadata(
         &request.robot,

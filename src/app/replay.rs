@@ -166,7 +166,7 @@ pub enum ReplayError {
     #[error(transparent)]
     Shm(#[from] ShmError),
     /// The recording or the rerun stream failed.
-    #[error(transparent)]
+    #[error("recording the replay")]
     Output(#[from] OutputError),
     /// The episode failed (divergence, an unresponsive robot).
     #[error(transparent)]

@@ -64,7 +64,7 @@ pub enum StartError {
         devices: usize,
     },
     /// A recorded device track could not be read.
-    #[error("operator `file:{path}`: {source}")]
+    #[error("operator `file:{}`", path.display())]
     Track {
         /// The recording.
         path: PathBuf,
@@ -181,8 +181,8 @@ impl Running {
 }
 
 impl LoopSpec {
-    /// A loop of `robot` on one virtual device per leg of its default model, moved by the
-    /// robot's scripted operator, simulated in process, at its control rate.
+    /// A loop of `robot` on one virtual device of `model` per leg, moved by the robot's
+    /// scripted operator, simulated in process, at its control rate.
     pub fn simulated(robot: RobotDescription, model: DeviceDescription, clock: ClockKind) -> Self {
         let legs = robot.legs();
         let rate = robot.control_rate_hz();

@@ -12,7 +12,7 @@ use telerun::record::rerun_stream::RerunTarget;
 use telerun::replay::cost_of_transport;
 
 use super::replay;
-use super::run::announce;
+use super::run::{announce, stop_on_signals};
 
 /// Arguments of `telerun demo`.
 #[derive(Debug, clap::Args)]
@@ -40,6 +40,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         rerun: args.rerun.clone(),
         ..RecordRequest::scripted("hopper", args.seconds)
     };
+    stop_on_signals(&request.stop)?;
     let recorded = record(&request, announce)?;
     let fitted = fit_recording(&FitRequest {
         force: args.force,

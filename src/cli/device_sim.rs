@@ -7,7 +7,6 @@ use std::io::Write;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-use anyhow::Context;
 use telerun::shm;
 use telerun::shm::emulator::{self, Pattern};
 
@@ -35,10 +34,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "--rate must lie in (0, 20000] Hz"
     );
     let stop = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&stop))
-            .context("installing signal handlers")?;
-    }
+    super::run::stop_on_signals(&stop)?;
     let node = shm::node()?;
     let report = emulator::run(
         &node,

@@ -65,9 +65,15 @@ fn execute(args: &Args) -> anyhow::Result<Fitted> {
             args.channels
         );
     };
-    let leg = match RobotDescription::load("hopper")? {
-        RobotDescription::Hopper(d) => Some(d.leg.two_link()),
-        RobotDescription::Biped(_) => None,
+    // The foot path of the plots is drawn with the hopper's leg.
+    let leg = match args
+        .plots
+        .as_ref()
+        .map(|_| RobotDescription::load("hopper"))
+        .transpose()?
+    {
+        Some(RobotDescription::Hopper(d)) => Some(d.leg.two_link()),
+        _ => None,
     };
     let request = FitRequest {
         channels: [first.clone(), second.clone()],
@@ -80,9 +86,6 @@ fn execute(args: &Args) -> anyhow::Result<Fitted> {
         ..FitRequest::new(args.recording.clone())
     };
     let fitted = fit_recording(&request).map_err(|e| match e {
-        FitRecordingError::Exists(path) => {
-            anyhow::anyhow!("{}: exists (use --force to overwrite)", path.display())
-        }
         FitRecordingError::Order(order) => anyhow::anyhow!("--order {order}: must lie in 1..=12"),
         other => other.into(),
     })?;

@@ -74,6 +74,10 @@ pub fn hint(error: &anyhow::Error) -> &'static str {
     let exists = error.chain().any(|e| {
         matches!(record_error(e), Some(RecordError::Exists(_)))
             || matches!(rerun_error(e), Some(RerunError::Exists(_)))
+            || matches!(
+                e.downcast_ref::<telerun::app::fit::FitRecordingError>(),
+                Some(telerun::app::fit::FitRecordingError::Exists(_))
+            )
     });
     let rerun = error.chain().any(|e| {
         matches!(

@@ -7,7 +7,6 @@ use std::io::Write;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-use anyhow::Context;
 use telerun::config::RobotDescription;
 use telerun::robot::sim::simulate;
 use telerun::shm;
@@ -33,10 +32,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| description.name().to_string());
     let stop = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&stop))
-            .context("installing signal handlers")?;
-    }
+    super::run::stop_on_signals(&stop)?;
     let node = shm::node()?;
     let mut robot = simulate(&description);
     let steps = serve(&node, &name, robot.as_mut(), &stop, || {

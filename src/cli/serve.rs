@@ -1,5 +1,5 @@
 //! `telerun serve`: the web page as a virtual haptic device, the robot live, and the controls
-//! (record, fit, replay) behind one page.
+//! (record, fit, replay, optimise) behind one page.
 //!
 //! Threads: the loop (wall clock, its own OS thread, its virtual devices following the page's
 //! pointer through lock-free targets); the hub (`telerun::app::hub`, driven by a plain thread
@@ -22,10 +22,10 @@ use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use telerun::app::hub::{Event, Hub as State, HubConfig, Outgoing, Recipient};
+use telerun::app::hub::{Event, Hub, HubConfig, HubError, Outgoing, Recipient};
 use telerun::app::DeviceSpec;
 use telerun::record::rerun_stream::RerunTarget;
-use telerun::server::{self as web, Hub, Options, Request};
+use telerun::server::{self as web, HubChannels, Options, Request};
 use tokio::sync::{broadcast, mpsc as async_mpsc};
 
 /// Arguments of `telerun serve`.
@@ -84,22 +84,27 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let addr = listener.local_addr().context("the listening address")?;
     let (requests_tx, requests_rx) = mpsc::channel();
     let (broadcast_tx, _) = broadcast::channel(64);
-    let hub = Hub {
+    let channels = HubChannels {
         requests: requests_tx,
         broadcast: broadcast_tx.clone(),
     };
-    let state = State::new(HubConfig {
+    let hub = Hub::new(HubConfig {
         robot: args.robot.clone(),
         devices: args.devices.clone(),
         device_model: args.device_model.clone(),
         rate: args.rate,
         rerun: args.rerun.clone(),
         dir: dir.clone(),
+        announce: super::run::announce,
+    })
+    .map_err(|e| match e {
+        HubError::Start(e) => super::run::start_error(e),
+        other => other.into(),
     })?;
     let hub_stop = Arc::clone(&stop);
     let hub_thread = std::thread::Builder::new()
         .name("telerun-hub".into())
-        .spawn(move || drive(state, &requests_rx, &broadcast_tx, &hub_stop))
+        .spawn(move || drive(hub, &requests_rx, &broadcast_tx, &hub_stop))
         .context("starting the hub thread")?;
     let query = args
         .token
@@ -116,7 +121,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
     };
-    let served = runtime.block_on(web::serve(listener, &options, hub, shutdown));
+    let served = runtime.block_on(web::serve(listener, &options, channels, shutdown));
     stop.store(true, Ordering::Relaxed);
     let hub_result = hub_thread
         .join()
@@ -127,7 +132,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 
 /// The hub's thread: requests in, messages out to one client or all, `state` when due.
 fn drive(
-    mut state: State,
+    mut hub: Hub,
     requests: &mpsc::Receiver<Request>,
     broadcast: &broadcast::Sender<Arc<str>>,
     stop: &AtomicBool,
@@ -152,7 +157,7 @@ fn drive(
     };
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
-        let wait = state
+        let wait = hub
             .next_state()
             .map_or(Duration::ZERO, |due| due.saturating_duration_since(now))
             .min(Duration::from_millis(2));
@@ -175,10 +180,10 @@ fn drive(
                 }
                 Request::Message { client, message } => Event::Message(client, message),
             };
-            send(&clients, state.handle(event));
+            send(&clients, hub.handle(event));
         }
-        send(&clients, state.poll(Instant::now()));
+        send(&clients, hub.poll(Instant::now()));
     }
-    send(&clients, state.shutdown()?);
+    send(&clients, hub.shutdown()?);
     Ok(())
 }

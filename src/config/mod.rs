@@ -123,7 +123,10 @@ impl Source {
         };
         for setting in settings {
             let slot = lookup_mut(&mut table, &setting.key).ok_or_else(|| {
-                invalid(&setting.key, "--set: not a key of this file".to_string())
+                invalid(
+                    &setting.key,
+                    "a setting for a key this file does not have".to_string(),
+                )
             })?;
             let value = match (&*slot, &setting.value) {
                 (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(*i as f64),
@@ -134,7 +137,7 @@ impl Source {
                     return Err(invalid(
                         &setting.key,
                         format!(
-                            "--set: `{new}` is a {}, the file has a {}",
+                            "the setting `{new}` is a {}, the file has a {}",
                             new.type_str(),
                             old.type_str()
                         ),

@@ -45,9 +45,6 @@ pub enum RecordError {
         /// What is wrong, with the line.
         message: String,
     },
-    /// The folder holds a study already.
-    #[error("{0}: holds a study already")]
-    Exists(String),
 }
 
 /// `study.json`.

@@ -3,7 +3,7 @@
 //!
 //! What is logged, on the duration timeline `time` (loop time, s):
 //! - `signals/<column>`: `Scalars`, one entity per CSV column of
-//!   [`columns`](super::recorder::columns) (the same names and values as the CSV), at the loop
+//!   [`columns`] (the same names and values as the CSV), at the loop
 //!   rate. They are sent in column batches of [`BATCH`] samples, which costs far less than one
 //!   log call per value.
 //! - `world/robot`: `LineStrips2D`, the robot drawn in W (x forwards, z up, m) by
@@ -326,7 +326,7 @@ fn grpc(address: &str) -> Result<GrpcSink, RerunError> {
         .any(|a| std::net::TcpStream::connect_timeout(&a, VIEWER_PROBE).is_ok());
     if !reachable {
         return Err(bad(format!(
-            "no rerun viewer listens at {authority} (start one with `rerun`, or use --rerun spawn)"
+            "no rerun viewer listens at {authority} (start one with `rerun`, or spawn one)"
         )));
     }
     Ok(GrpcSink::new(uri))

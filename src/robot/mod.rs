@@ -3,7 +3,7 @@
 //! A robot takes a [`RobotCommand`] (motor-position targets q_da for the hopper, link-side
 //! targets for the biped), advances one control period per [`Robot::step`] and reports a
 //! [`RobotState`]: every signal the mapping and feedback code and the recorder read. The
-//! simulated robots live in [`sim`]; an external robot over shared memory ([`shm`])
+//! simulated robots live in [`sim`]; an external robot over shared memory (`crate::shm::robot`)
 //! implements the same trait. Commands and states are fixed-size and `Copy`, so handing them
 //! over allocates nothing (rapier2d does allocate a few small blocks inside the simulated
 //! robots' step).
@@ -163,7 +163,7 @@ pub struct RobotState {
     pub base: BaseState,
     /// Number of valid feet (1 or 2).
     pub feet: usize,
-    /// Per foot, indexed like [`Side`] (the hopper's one foot is index 0).
+    /// Per foot, indexed like [`crate::kinematics::Side`] (the hopper's one foot is index 0).
     pub foot: [FootState; 2],
     /// The robot's centre of mass in W, m.
     pub com: Vec2,

@@ -72,9 +72,9 @@ pub enum Request {
     },
 }
 
-/// The hub's ends of the channels, as the connections see them.
+/// The channels between the connections and the hub, as the connections see them.
 #[derive(Debug, Clone)]
-pub struct Hub {
+pub struct HubChannels {
     /// Requests to the hub.
     pub requests: mpsc::Sender<Request>,
     /// Frames for every client (state, events).
@@ -101,7 +101,7 @@ pub fn check_bind(options: &Options) -> Result<(), ServeError> {
 
 #[derive(Clone)]
 struct App {
-    hub: Hub,
+    hub: HubChannels,
     token: Option<Arc<str>>,
     next_client: Arc<AtomicU64>,
     /// Turns true when the server stops: open WebSockets close, so that the graceful
@@ -124,7 +124,7 @@ pub async fn bind(options: &Options) -> Result<tokio::net::TcpListener, ServeErr
 pub async fn serve(
     listener: tokio::net::TcpListener,
     options: &Options,
-    hub: Hub,
+    hub: HubChannels,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> Result<(), ServeError> {
     let (stop_tx, stopping) = watch::channel(false);
@@ -220,7 +220,12 @@ async fn websocket(
         .on_upgrade(move |socket| connection(socket, client, app.hub, app.stopping))
 }
 
-async fn connection(socket: WebSocket, client: u64, hub: Hub, mut stopping: watch::Receiver<bool>) {
+async fn connection(
+    socket: WebSocket,
+    client: u64,
+    hub: HubChannels,
+    mut stopping: watch::Receiver<bool>,
+) {
     let (mut sink, mut stream) = socket.split();
     let (out_tx, mut out_rx) = async_mpsc::unbounded_channel::<String>();
     let mut broadcast = hub.broadcast.subscribe();

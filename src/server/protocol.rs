@@ -23,7 +23,8 @@
 //! - `{"type": "replay", "trajectory": name?, "theta": {"A1": …, …}?}`: replay a trajectory
 //!   (the newest when not given) on a simulated hopper and measure it.
 //! - `{"type": "optimize", "trajectory": name?, "trials": n?}`: a study over Θ for the lowest
-//!   CoT_v0 (`telerun optimize`, 50 trials by default) into `studies/<stem>/`; the best
+//!   CoT_v0 (`telerun optimize`, 50 trials by default, at most [`MAX_TRIALS`]) into
+//!   `studies/<stem>/`; the best
 //!   trajectory is copied to `trajectories/<stem>-best.json`.
 //! - `{"type": "list"}`: the recordings and trajectories.
 //!
@@ -31,15 +32,17 @@
 //! - `hello` (on connect and after a robot switch): `{"type": "hello", "protocol":
 //!   "telerun.ws/1", "client": id, "robot": name, "kind": "hopper" | "biped", "rate_hz",
 //!   "legs", "mapping": {"k_s": [x, z], "x0": [x, z], "r_min", "r_max"}, "device": {"name",
-//!   "workspace_min": [x, y, z], "workspace_max": [x, y, z], "rated_force_n"}}`.
+//!   "workspace_min": [x, y, z], "workspace_max": [x, y, z], "rated_force_n"}, "controller":
+//!   id | null}`.
 //! - `state` at [`STATE_HZ`]: `{"type": "state", "t", "tick_ns", "base": [x, z, γ], "feet":
 //!   [[x, z], …], "contacts": [bool, …], "devices": [{"pos": [x, y, z], "force": [fx, fy, fz],
 //!   "target": [x, y, z], "live": bool, "foot_target": [x, z], "handle_w": [x, z], "target_w":
 //!   [x, z], "force_w": [fx, fz]}, …], "strips": [[[x, z], …], …], "q_da": […], "q_a":
 //!   […], "tau_j": […], "v": m/s, "cot": number | null, "recording": {"active", "file",
 //!   "rows"}, "loop": {"ticks", "overruns", "stale", "rejected", "dropped", "period_us",
-//!   "compute_us"}, "controller": id | null, "busy": job | null, "study": progress | null}`: `study` is the
-//!   newest progress of a study (running or ended; a page loaded later sees it). `tick_ns` is the
+//!   "compute_us", "error"}, "controller": id | null, "busy": job | null, "study": progress |
+//!   null}`: `study` is the newest progress of a study (running or ended; a page loaded later
+//!   sees it); `loop.error` says why the loop stopped, if it did. `tick_ns` is the
 //!   CLOCK_MONOTONIC time at which the loop tick woke (a client on the same machine measures
 //!   latency with it); `foot_target` is x_sat, the foot position the device commands, in W;
 //!   `handle_w` and `target_w` are the handle and the pointer's target mapped into W (x_in
@@ -51,7 +54,8 @@
 //!   `error`: `{"type": "error", "re": request type | null, "message"}` (a malformed frame
 //!   gets one and the connection stays up).
 //! - events to everyone: `recording` (`{"active", "file", "rows"}`), `fitted` (`{"recording",
-//!   "trajectory", "omega0", "phi0", "periods", "rmse_mean": […], "rmse_raw": […]}`),
+//!   "trajectory", "omega0", "phi0", "window": [from, to], "periods", "rmse_mean": […],
+//!   "rmse_raw": […]}`),
 //!   `replayed` (`{"trajectory", "metrics": {…telerun replay's JSON…}}`), `lists`
 //!   (`{"recordings": […], "trajectories": […]}`, newest last), `control` (`{"controller"}`),
 //!   `optimizing` (after each trial: `{"trajectory", "trial", "total", "cost", "best_cost",
@@ -70,6 +74,10 @@ pub const STATE_HZ: f64 = 60.0;
 
 /// Window of the live v and CoT in `state`, s.
 pub const LIVE_WINDOW_S: f64 = 3.0;
+
+/// Most trials a client may ask a study for (a study from the page cannot be stopped but by
+/// the server's own stop).
+pub const MAX_TRIALS: usize = 1000;
 
 /// Longest text frame a client may send, bytes.
 pub const MAX_FRAME: usize = 16 * 1024;
@@ -153,6 +161,11 @@ impl ClientMessage {
             }
             Self::Drag { delta, .. } if !delta.iter().all(|v| v.is_finite()) => {
                 return Err("drag: delta must be finite".into());
+            }
+            Self::Optimize {
+                trials: Some(n), ..
+            } if !(1..=MAX_TRIALS).contains(n) => {
+                return Err(format!("optimize: trials {n} must lie in 1..={MAX_TRIALS}"));
             }
             _ => {}
         }

@@ -6,7 +6,7 @@
 //! - [`tick`]: one tick as a plain function of the loop's state.
 //! - [`runner`]: ticks in a loop, statistics, the clean stop.
 //! - [`sample`]: the per-tick record and its bounded lock-free queue.
-//! - [`stats`]: live counters and histograms.
+//! - [`stats`]: live counters and the report of a run.
 
 pub mod clock;
 pub mod runner;

@@ -1,6 +1,6 @@
 //! The loop itself: a clock, the devices, the robot and the [`Teleop`] state, run tick after
-//! tick on the calling thread (the CLI gives it an OS thread of its own) until a stop is
-//! requested, its loop time is up or the robot fails. Statistics are kept live in
+//! tick on the calling thread (`app::teleop::LoopSpec::start` gives it an OS thread of its
+//! own) until a stop is requested, its loop time is up or the robot fails. Statistics are kept live in
 //! [`LiveStats`]; the run ends with a [`LoopReport`] and zero force on every device.
 
 use std::sync::atomic::{AtomicBool, Ordering};

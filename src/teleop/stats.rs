@@ -1,5 +1,6 @@
 //! Loop statistics: counters kept live in atomics (readable from any thread while the loop
-//! runs) and histograms of the tick period and compute time, owned by the loop thread.
+//! runs) and the report of a run (the quantiles of `crate::time::Histogram`s of the tick
+//! period and compute time, which the loop thread owns).
 
 use std::sync::atomic::{AtomicU64, Ordering};
 

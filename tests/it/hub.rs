@@ -27,6 +27,7 @@ fn hub_config(dir: &std::path::Path) -> HubConfig {
         rate: None,
         rerun: RerunTarget::Off,
         dir: dir.to_path_buf(),
+        announce: |_| {},
     }
 }
 
@@ -297,9 +298,10 @@ fn state_where(hub: &mut Hub, wanted: impl Fn(&State) -> bool) -> State {
     }
 }
 
-/// The page's drag: a displacement seen in the view moves the biped's hands by it over K_S
-/// (5 in biped.toml: 5 cm in the view is 1 cm on the Falcon), as far as the Falcon's stops
-/// (±50.8 mm); the state draws the hand and the target in W, 5× their distance in Ω apart.
+/// The page's drag: a displacement seen in the view moves the biped's hands by it, turned back
+/// through the base's pitch γ, over K_S (5 in biped.toml: 5 cm in the view is 1 cm on the
+/// Falcon), as far as the Falcon's stops (±50.8 mm); the state draws the hand and the target
+/// in W, 5× their distance in Ω apart.
 #[test]
 fn a_drag_moves_the_hand_by_the_view_displacement_over_k_s_up_to_its_stops() {
     let dir = dir("drag");
@@ -314,12 +316,20 @@ fn a_drag_moves_the_hand_by_the_view_displacement_over_k_s_up_to_its_stops() {
         let out = say(hub, 1, ClientMessage::Drag { device, delta });
         assert!(error_to(&out, 1).is_none(), "{out:?}");
     };
+    // The hub maps a drag through the pitch of the state it last sent: undo it, then K_S.
+    let gamma = state_where(&mut hub, |_| true).base[2];
     drag(&mut hub, 0, [0.05, -0.025]);
     drag(&mut hub, 0, [0.01, 0.0]);
+    let (dx, dz) = (0.06, -0.025);
+    let (c, s) = (gamma.cos(), gamma.sin());
+    let expected = [(c * dx + s * dz) / 5.0, (-s * dx + c * dz) / 5.0];
     let s = state_where(&mut hub, |s| s.devices[0].target != [0.0; 3]);
     let t = s.devices[0].target;
-    assert!((t[0] - 0.012).abs() < 1e-12 && t[1] == 0.0, "{t:?}");
-    assert!((t[2] + 0.005).abs() < 1e-12, "{t:?}");
+    assert!(
+        (t[0] - expected[0]).abs() < 1e-12 && t[1] == 0.0,
+        "{t:?} vs {expected:?}"
+    );
+    assert!((t[2] - expected[1]).abs() < 1e-12, "{t:?} vs {expected:?}");
     assert_eq!(s.devices[1].target, [0.0; 3]);
     for d in &s.devices {
         let apart = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
@@ -345,4 +355,28 @@ fn a_drag_moves_the_hand_by_the_view_displacement_over_k_s_up_to_its_stops() {
         .unwrap()
         .1
         .contains("device 2: the biped has 2"));
+}
+
+/// Values a client may not send: a drag that is not finite, a study of no or too many trials.
+#[test]
+fn drags_and_studies_out_of_range_are_refused_at_parse() {
+    for (frame, wanted) in [
+        // JSON has no infinity: the number itself is out of range.
+        (
+            r#"{"type":"drag","device":0,"delta":[1e999,0]}"#,
+            "number out of range",
+        ),
+        (r#"{"type":"optimize","trials":0}"#, "1..=1000"),
+        (r#"{"type":"optimize","trials":1001}"#, "1..=1000"),
+    ] {
+        let error = ClientMessage::parse(frame).unwrap_err();
+        assert!(error.contains(wanted), "{frame}: {error}");
+    }
+    assert_eq!(
+        ClientMessage::parse(r#"{"type":"optimize","trials":1000}"#),
+        Ok(ClientMessage::Optimize {
+            trajectory: None,
+            trials: Some(1000)
+        })
+    );
 }

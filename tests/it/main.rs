@@ -29,4 +29,5 @@ mod rerun;
 mod server;
 mod shm_processes;
 mod sim_physics;
+mod spec;
 mod wire_layout;

@@ -157,3 +157,29 @@ fn set_changes_the_robot_for_one_run_and_refuses_bad_keys() {
         assert!(stderr.contains(message), "{set}: {stderr}");
     }
 }
+
+/// A replay's recording is never overwritten without --force, and the refusal says how
+/// (regression: the hint was lost when the replay's error wrapped the recorder's).
+#[test]
+fn a_replay_recording_is_not_overwritten_and_the_refusal_names_force() {
+    let csv = std::env::temp_dir().join(format!("telerun-replay-rec-{}.csv", std::process::id()));
+    let args = [
+        "replay",
+        "thesis",
+        "--periods",
+        "1",
+        "--transient",
+        "1",
+        "--record",
+        csv.to_str().unwrap(),
+    ];
+    crate::common::telerun_ok(&args);
+    let again = telerun(&args);
+    assert!(!again.status.success());
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(stderr.contains("(use --force to overwrite)"), "{stderr}");
+    crate::common::telerun_ok(&[&args[..], &["--force"]].concat());
+    for ext in ["csv", "json", "rrd"] {
+        std::fs::remove_file(csv.with_extension(ext)).ok();
+    }
+}
