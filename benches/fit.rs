@@ -23,7 +23,15 @@ fn sixty_seconds(c: &mut Criterion) {
     let mut group = c.benchmark_group("fit");
     group.sample_size(20);
     group.bench_function("60 s, 1 kHz, 2 channels", |b| {
-        b.iter(|| fit(black_box(&t), [("q_da_1", &q1), ("q_da_2", &q2)], None, 4).unwrap())
+        b.iter(|| {
+            fit(
+                black_box(&t),
+                &[("q_da_1", &q1[..]), ("q_da_2", &q2[..])],
+                None,
+                4,
+            )
+            .unwrap()
+        })
     });
     group.finish();
 }

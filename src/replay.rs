@@ -8,10 +8,18 @@
 //! - cost of transport, eq. 2.1: CoT = E / (m g d), m the robot's mass;
 //! - eq. 3.10: CoT_v0 = CoT · k⁻¹ · max(k, ((v − v0) / (2 v0))²), k = 0.01, where a negative
 //!   CoT (hopping backwards, harmful to the springs) is first punished by the factor −10;
-//! - mean foot clearance: the highest foot clearance of each flight phase, averaged; hops: the
-//!   flight phases counted, those of at least [`MIN_FLIGHT_S`] (shorter ones are the foot
-//!   chattering on touchdown, not hops);
+//! - per foot, its stances (ground contact) and swings (flight phases of at least
+//!   [`MIN_FLIGHT_S`] rising at least [`MIN_CLEARANCE_M`]; shorter or lower ones are the foot
+//!   chattering on touchdown or a sole rocking, not steps): the mean
+//!   clearance (each swing's highest foot clearance), hops or steps (the swings counted, every
+//!   foot's), step length (distance over steps), cadence (steps per minute), the share of the
+//!   time both feet of a biped stand (double support), and the slip (each stance's travel of
+//!   the ankle along the ground, |x at lift-off − x at touchdown|, averaged);
 //! - for a simulated robot, the energy ledger over the measured periods ([`Ledger`]).
+//!
+//! A trajectory drives the joints its channels name ([`Targets`]); a biped's ankles that no
+//! channel drives keep the feet parallel to the ground (eq. 4.1/4.2, with the base's pitch),
+//! as in teleoperation.
 //!
 //! Every episode first holds the trajectory's first targets for [`HOLD_S`]. Time, distance and
 //! energy all come from the robot's own state, so an episode on a robot that has run before
@@ -20,15 +28,22 @@
 
 use serde::Serialize;
 
+use crate::config::RobotDescription;
 use crate::fit::trajectory::{Theta, Trajectory};
+use crate::kinematics::Vec2;
+use crate::mapping::ankle_parallel;
 use crate::robot::sim::world::GRAVITY;
-use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState};
+use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState, MAX_JOINTS};
 
 /// The saturation k of eq. 3.10.
 pub const K: f64 = 0.01;
 
-/// The shortest flight phase counted as a hop, s.
+/// The shortest flight phase counted as a hop or step, s.
 pub const MIN_FLIGHT_S: f64 = 0.02;
+
+/// The least clearance of a flight phase counted as a hop or step, m: a biped's sole rocking
+/// off one of its pads for 20–60 ms rises a few millimetres; its steps rise ~2 cm.
+pub const MIN_CLEARANCE_M: f64 = 0.005;
 
 /// What an episode measured.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -47,10 +62,18 @@ pub struct Metrics {
     pub cot_v0: f64,
     /// v0, m/s.
     pub v0_m_s: f64,
-    /// Mean of each flight phase's highest foot clearance, m.
+    /// Mean of each swing's highest foot clearance, m.
     pub clearance_m: f64,
-    /// Flight phases.
+    /// Swings (flight phases) of all feet: hops of a hopper, steps of a biped.
     pub hops: u32,
+    /// Distance per step (per hop), m.
+    pub step_length_m: f64,
+    /// Steps (hops) per minute.
+    pub cadence_per_min: f64,
+    /// The share of the measured time both feet stand (0 for one foot).
+    pub double_support: f64,
+    /// Mean travel of a standing foot along the ground per stance, m.
+    pub slip_m: f64,
     /// Where the energy went over the measured periods (simulated robots), J.
     pub ledger: Option<Balance>,
 }
@@ -75,6 +98,103 @@ pub fn cot_v0(cot: f64, v: f64, v0: f64) -> f64 {
     let cot = if cot < 0.0 { -10.0 * cot } else { cot };
     let deviation = ((v - v0) / (2.0 * v0)).powi(2);
     cot / K * deviation.max(K)
+}
+
+/// A trajectory at Θ played on a robot: every joint's target at a time.
+#[derive(Debug, Clone, Copy)]
+pub struct Targets<'a> {
+    trajectory: &'a Trajectory,
+    theta: &'a Theta,
+    /// Per leg (hip, knee, ankle) whose ankle follows eq. 4.1/4.2.
+    parallel: [Option<[usize; 3]>; 2],
+}
+
+/// A joint of the robot that a trajectory leaves without a target.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TargetsError {
+    /// No channel drives it, and nothing else sets it.
+    #[error("joint {joint} of the {robot} has no channel in the trajectory (it drives joints {driven:?}){hint}")]
+    Undriven {
+        /// The joint, from 1.
+        joint: usize,
+        /// The robot.
+        robot: String,
+        /// The joints the trajectory drives, from 1.
+        driven: Vec<usize>,
+        /// What would fix it.
+        hint: &'static str,
+    },
+    /// A channel drives a joint the robot does not have.
+    #[error("the trajectory drives joint {joint}; the {robot} has {joints}")]
+    NoSuchJoint {
+        /// The joint, from 1.
+        joint: usize,
+        /// The robot.
+        robot: String,
+        /// Its joints.
+        joints: usize,
+    },
+}
+
+impl<'a> Targets<'a> {
+    /// `trajectory` at `theta` on the robot `description` stands for: every joint driven by a
+    /// channel, but a biped's ankle, which follows eq. 4.1/4.2 when no channel drives it.
+    pub fn new(
+        trajectory: &'a Trajectory,
+        theta: &'a Theta,
+        description: &RobotDescription,
+    ) -> Result<Self, TargetsError> {
+        let joints = description.joints();
+        let robot = description.name().to_string();
+        let driven: Vec<usize> = trajectory.joints().collect();
+        if let Some(&j) = driven.iter().find(|&&j| j >= joints) {
+            return Err(TargetsError::NoSuchJoint {
+                joint: j + 1,
+                robot,
+                joints,
+            });
+        }
+        let biped = matches!(description, RobotDescription::Biped(_));
+        let mut parallel = [None; 2];
+        for j in (0..joints).filter(|j| !driven.contains(j)) {
+            let leg = [3 * (j / 3), 3 * (j / 3) + 1, 3 * (j / 3) + 2];
+            let ankle_of_driven_leg =
+                biped && j % 3 == 2 && leg[..2].iter().all(|k| driven.contains(k));
+            if !ankle_of_driven_leg {
+                return Err(TargetsError::Undriven {
+                    joint: j + 1,
+                    robot,
+                    driven: driven.iter().map(|j| j + 1).collect(),
+                    hint: if biped {
+                        " (a biped's hips and knees need channels; its ankles follow eq. 4.1/4.2)"
+                    } else {
+                        ""
+                    },
+                });
+            }
+            parallel[j / 3] = Some(leg);
+        }
+        Ok(Self {
+            trajectory,
+            theta,
+            parallel,
+        })
+    }
+
+    /// Θ played.
+    pub fn theta(&self) -> &Theta {
+        self.theta
+    }
+
+    /// The targets at trajectory time `t` with the base pitched by `gamma`.
+    pub fn at(&self, t: f64, gamma: f64) -> [f64; MAX_JOINTS] {
+        let mut q = [0.0; MAX_JOINTS];
+        self.trajectory.targets(t, self.theta, &mut q);
+        for [hip, knee, ankle] in self.parallel.iter().flatten().copied() {
+            q[ankle] = ankle_parallel(Vec2::new(q[hip], q[knee]), gamma);
+        }
+        q
+    }
 }
 
 /// How an episode is run and scored.
@@ -115,42 +235,41 @@ impl Episode {
         }
     }
 
-    /// Plays `trajectory` at `theta` on `robot` as motor targets (both joints) for the
-    /// transient periods, then measures the others; `observe` sees every tick (episode time,
-    /// targets, state).
+    /// Plays `targets` on `robot` for the transient periods, then measures the others;
+    /// `observe` sees every tick (episode time, targets, state).
     pub fn run(
         &self,
         robot: &mut dyn Robot,
-        trajectory: &Trajectory,
-        theta: &Theta,
-        mut observe: impl FnMut(f64, &[f64; 2], &RobotState),
+        targets: &Targets,
+        mut observe: impl FnMut(f64, &[f64; MAX_JOINTS], &RobotState),
     ) -> Result<Metrics, RobotError> {
-        let period = 2.0 * std::f64::consts::PI / theta.omega;
+        let joints = robot.joints();
+        let period = 2.0 * std::f64::consts::PI / targets.theta.omega;
         let offset = self.phase * period;
         let start = f64::from(self.transient) * period;
         let end = f64::from(self.transient + self.periods) * period;
         let ticks = (end / robot.period()).ceil() as u64;
-        let first_targets = RobotCommand::targets(&trajectory.eval(offset, theta));
         for _ in 0..(self.hold_s / robot.period()).round() as u64 {
-            robot.command(&first_targets);
+            let q = targets.at(offset, robot.state().base.gamma);
+            robot.command(&RobotCommand::targets(&q[..joints]));
             robot.step()?;
         }
         // The robot's clock: the episode's time is its time since the episode began.
         let t0 = robot.state().t;
         let mut first: Option<(RobotState, Option<Ledger>)> = None;
-        let mut flights = Flights::default();
+        let mut gait = Gait::default();
         let mut last = *robot.state();
         for _ in 0..ticks {
             let t = last.t - t0;
-            let q = trajectory.eval(t + offset, theta);
-            robot.command(&RobotCommand::targets(&q));
+            let q = targets.at(t + offset, last.base.gamma);
+            robot.command(&RobotCommand::targets(&q[..joints]));
             let s = *robot.step()?;
             observe(t, &q, &s);
             if s.t - t0 >= start {
                 if first.is_none() {
                     first = Some((s, robot.ledger()));
                 }
-                flights.add(&s);
+                gait.add(&s, robot.period());
             }
             last = s;
         }
@@ -175,44 +294,127 @@ impl Episode {
             cot,
             cot_v0: cot_v0(cot, v, self.v0),
             v0_m_s: self.v0,
-            clearance_m: flights.mean_clearance(),
-            hops: flights.hops,
+            clearance_m: gait.mean_clearance(),
+            hops: gait.swings,
+            step_length_m: if gait.swings > 0 {
+                distance / f64::from(gait.swings)
+            } else {
+                0.0
+            },
+            cadence_per_min: if time > 0.0 {
+                60.0 * f64::from(gait.swings) / time
+            } else {
+                0.0
+            },
+            double_support: if gait.time > 0.0 {
+                gait.double / gait.time
+            } else {
+                0.0
+            },
+            slip_m: gait.mean_slip(),
             ledger,
         })
     }
 }
 
-/// The flight phases of foot 0 and their highest clearance.
-#[derive(Debug, Default)]
-struct Flights {
-    hops: u32,
-    clearance_sum: f64,
-    /// The current flight's take-off time and highest clearance so far.
-    current: Option<(f64, f64)>,
+/// One foot's phase: a swing since it took off (its highest clearance so far, and the ankle's
+/// x at the touchdown and lift-off of the stance before it), or a stance since it touched down
+/// (the ankle's x there). A swing shorter than [`MIN_FLIGHT_S`] or lower than
+/// [`MIN_CLEARANCE_M`] is chatter: the stance goes on.
+#[derive(Debug, Clone, Copy)]
+enum Phase {
+    Swing {
+        took_off: f64,
+        peak: f64,
+        stance: Option<[f64; 2]>,
+    },
+    Stance {
+        down: f64,
+    },
 }
 
-impl Flights {
-    fn add(&mut self, s: &RobotState) {
-        let foot = &s.foot[0];
-        match (foot.contact, self.current) {
-            (false, None) => self.current = Some((s.t, foot.clearance)),
-            (false, Some((took_off, peak))) => {
-                self.current = Some((took_off, peak.max(foot.clearance)));
-            }
-            (true, Some((took_off, peak))) => {
-                if s.t - took_off >= MIN_FLIGHT_S {
-                    self.hops += 1;
-                    self.clearance_sum += peak;
+/// Every foot's swings and stances over the measured periods.
+#[derive(Debug, Default)]
+struct Gait {
+    phases: [Option<Phase>; 2],
+    swings: u32,
+    clearance_sum: f64,
+    stances: u32,
+    slip_sum: f64,
+    /// Time measured, and with both feet on the ground, s.
+    time: f64,
+    double: f64,
+}
+
+impl Gait {
+    fn add(&mut self, s: &RobotState, dt: f64) {
+        let feet = s.feet.min(2);
+        self.time += dt;
+        if feet == 2 && s.foot[0].contact && s.foot[1].contact {
+            self.double += dt;
+        }
+        for (k, foot) in s.foot[..feet].iter().enumerate() {
+            let x = foot.in_world[0];
+            self.phases[k] = Some(match (foot.contact, self.phases[k]) {
+                (
+                    false,
+                    Some(Phase::Swing {
+                        took_off,
+                        peak,
+                        stance,
+                    }),
+                ) => Phase::Swing {
+                    took_off,
+                    peak: peak.max(foot.clearance),
+                    stance,
+                },
+                (false, stance) => Phase::Swing {
+                    took_off: s.t,
+                    peak: foot.clearance,
+                    stance: match stance {
+                        Some(Phase::Stance { down }) => Some([down, x]),
+                        _ => None,
+                    },
+                },
+                (
+                    true,
+                    Some(Phase::Swing {
+                        took_off,
+                        peak,
+                        stance,
+                    }),
+                ) => {
+                    if s.t - took_off >= MIN_FLIGHT_S && peak >= MIN_CLEARANCE_M {
+                        self.swings += 1;
+                        self.clearance_sum += peak;
+                        if let Some([down, up]) = stance {
+                            self.stances += 1;
+                            self.slip_sum += (up - down).abs();
+                        }
+                        Phase::Stance { down: x }
+                    } else {
+                        Phase::Stance {
+                            down: stance.map_or(x, |[down, _]| down),
+                        }
+                    }
                 }
-                self.current = None;
-            }
-            (true, None) => {}
+                (true, Some(stance)) => stance,
+                (true, None) => Phase::Stance { down: x },
+            });
         }
     }
 
     fn mean_clearance(&self) -> f64 {
-        if self.hops > 0 {
-            self.clearance_sum / f64::from(self.hops)
+        if self.swings > 0 {
+            self.clearance_sum / f64::from(self.swings)
+        } else {
+            0.0
+        }
+    }
+
+    fn mean_slip(&self) -> f64 {
+        if self.stances > 0 {
+            self.slip_sum / f64::from(self.stances)
         } else {
             0.0
         }

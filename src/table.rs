@@ -55,6 +55,24 @@ pub struct Columns {
 }
 
 impl Columns {
+    /// The column names of the CSV file at `path` (its first line).
+    pub fn header(path: &Path) -> Result<Vec<String>, ReadError> {
+        use std::io::BufRead as _;
+        let io = |error| ReadError::Io {
+            path: path.display().to_string(),
+            error,
+        };
+        let mut line = String::new();
+        std::io::BufReader::new(std::fs::File::open(path).map_err(io)?)
+            .read_line(&mut line)
+            .map_err(io)?;
+        Ok(line
+            .trim_end()
+            .split(',')
+            .map(|c| c.trim().to_string())
+            .collect())
+    }
+
     /// Reads the columns `wanted` of the CSV file at `path`.
     pub fn read(path: &Path, wanted: &[&str]) -> Result<Self, ReadError> {
         let name = path.display().to_string();

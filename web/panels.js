@@ -93,7 +93,9 @@ on("fitted", (m) => {
   showList("trajectories");
   $("fit-summary").textContent =
     `${m.recording} → ${m.trajectory}\n` +
-    `ω0 ${m.omega0.toFixed(4)} rad/s (${(m.omega0 / 2 / Math.PI).toFixed(4)} Hz), φ0 ${m.phi0.toFixed(4)} s\n` +
+    `${m.channels.join(", ")}\n` +
+    `ω0 ${m.omega0.toFixed(4)} rad/s (${(m.omega0 / 2 / Math.PI).toFixed(4)} Hz), ` +
+    `phases ${m.phases.map((v) => v.toFixed(4)).join(", ")} s\n` +
     `window ${m.window[0].toFixed(2)}–${m.window[1].toFixed(2)} s, ${m.periods} periods\n` +
     `RMSE vs mean ${m.rmse_mean.map((v) => v.toFixed(4)).join(", ")} rad\n` +
     `RMSE vs recording ${m.rmse_raw.map((v) => v.toFixed(4)).join(", ")} rad`;
@@ -105,7 +107,9 @@ on("replayed", (m) => {
     `${m.trajectory}\n` +
     `v ${r.v_m_s.toFixed(3)} m/s over ${r.distance_m.toFixed(2)} m in ${r.time_s.toFixed(2)} s\n` +
     `E ${r.energy_j.toFixed(2)} J, CoT ${r.cot.toFixed(3)}, CoT_v0 ${r.cot_v0.toFixed(3)} (v0 ${r.v0_m_s.toFixed(3)})\n` +
-    `clearance ${(r.clearance_m * 100).toFixed(1)} cm, ${r.hops} hops`;
+    `clearance ${(r.clearance_m * 100).toFixed(1)} cm, ${r.hops} steps or hops, ` +
+    `step ${r.step_length_m.toFixed(3)} m, cadence ${r.cadence_per_min.toFixed(0)} /min, ` +
+    `double support ${(r.double_support * 100).toFixed(0)} %, slip ${(r.slip_m * 100).toFixed(1)} cm`;
   log(`replayed ${m.trajectory}`);
 });
 on("reply", (m) => {

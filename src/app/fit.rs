@@ -15,8 +15,8 @@ use crate::table::{Columns, ReadError};
 pub struct FitRequest {
     /// The recording (CSV with `t` and the channels).
     pub recording: PathBuf,
-    /// Joint 1's channel, then joint 2's.
-    pub channels: [String; 2],
+    /// The channels to fit, the first the time reference; empty: [`default_channels`].
+    pub channels: Vec<String>,
     /// The window, s (clipped to the recording); found automatically when `None`.
     pub window: Option<(f64, f64)>,
     /// The order of the Fourier series, 1–12.
@@ -32,12 +32,12 @@ pub struct FitRequest {
 }
 
 impl FitRequest {
-    /// The defaults: `q_da_1`, `q_da_2`, the automatic window, order 4, the file beside the
-    /// recording, no figures.
+    /// The defaults: the [`default_channels`], the automatic window, order 4, the file beside
+    /// the recording, no figures.
     pub fn new(recording: PathBuf) -> Self {
         Self {
             recording,
-            channels: ["q_da_1".into(), "q_da_2".into()],
+            channels: Vec::new(),
             window: None,
             order: 4,
             out: None,
@@ -46,6 +46,19 @@ impl FitRequest {
             leg: None,
         }
     }
+}
+
+/// The channels fitted when none are named: every joint target (`q_da_j`) of the recording,
+/// but a biped's ankles (joints 3 and 6 of six), which a replay sets by eq. 4.1/4.2 to keep
+/// the feet parallel to the ground, as teleoperation does. Naming all six fits the ankles too.
+pub fn default_channels(columns: &[String]) -> Vec<String> {
+    let targets: Vec<&String> = columns.iter().filter(|c| c.starts_with("q_da_")).collect();
+    let biped = targets.len() == 6;
+    targets
+        .into_iter()
+        .filter(|c| !(biped && (c.as_str() == "q_da_3" || c.as_str() == "q_da_6")))
+        .cloned()
+        .collect()
 }
 
 /// What a fit wrote.
@@ -139,8 +152,14 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
     if !(1..=12).contains(&request.order) {
         return Err(FitRecordingError::Order(request.order));
     }
-    let [first, second] = [&request.channels[0], &request.channels[1]];
-    let read = Columns::read(&request.recording, &["t", first, second])?;
+    let channels = if request.channels.is_empty() {
+        default_channels(&Columns::header(&request.recording)?)
+    } else {
+        request.channels.clone()
+    };
+    let mut names: Vec<&str> = vec!["t"];
+    names.extend(channels.iter().map(String::as_str));
+    let read = Columns::read(&request.recording, &names)?;
     let mut notes = Vec::new();
     if read.truncated {
         notes.push(format!(
@@ -148,7 +167,8 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
             request.recording.display()
         ));
     }
-    let [t, q1, q2] = [&read.columns[0], &read.columns[1], &read.columns[2]];
+    let t = &read.columns[0];
+    let q: Vec<&[f64]> = read.columns[1..].iter().map(Vec::as_slice).collect();
     if let (Some((from, to)), Some(start), Some(end)) = (request.window, t.first(), t.last()) {
         if from < *start || to > *end {
             notes.push(format!(
@@ -156,16 +176,16 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
             ));
         }
     }
-    let f = fit(
-        t,
-        [(first, q1), (second, q2)],
-        request.window,
-        request.order,
-    )
-    .map_err(|source| FitRecordingError::Fit {
-        recording: request.recording.clone(),
-        source,
-    })?;
+    let named: Vec<(&str, &[f64])> = channels
+        .iter()
+        .map(String::as_str)
+        .zip(q.iter().copied())
+        .collect();
+    let f =
+        fit(t, &named, request.window, request.order).map_err(|source| FitRecordingError::Fit {
+            recording: request.recording.clone(),
+            source,
+        })?;
     let out = request.out.clone().unwrap_or_else(|| {
         let stem = request
             .recording
@@ -193,7 +213,7 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
         error,
     })?;
     if let Some(dir) = &request.plots {
-        write_plots(dir, &f, t, [q1, q2], request.leg, request.force)?;
+        write_plots(dir, &f, t, &q, request.leg, request.force)?;
     }
     Ok(Fitted {
         fit: f,
@@ -205,14 +225,14 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
 }
 
 /// Thesis figures 3.8–3.12 as SVG files in `dir`: the PSD, each channel's mean period with
-/// its spread, the series against the mean and against the recording, and the foot path the
-/// series commands on `leg` (forward kinematics of the two angles as absolute link angles:
-/// motor targets equal link angles for unloaded springs).
+/// its spread, the series against the mean and against the recording, and, for two channels,
+/// the foot path the series commands on `leg` (forward kinematics of the two angles as absolute
+/// link angles: motor targets equal link angles for unloaded springs).
 pub fn write_plots(
     dir: &Path,
     f: &Fit,
     t: &[f64],
-    q: [&[f64]; 2],
+    q: &[&[f64]],
     leg: Option<TwoLink>,
     force: bool,
 ) -> Result<(), FitRecordingError> {
@@ -224,9 +244,12 @@ pub fn write_plots(
     let period = 2.0 * std::f64::consts::PI / f.omega0;
     let phases = f.channels[0].mean.len();
     let tau = |m: usize| period * m as f64 / phases as f64;
-    let shift = |k: usize| if k == 0 { 0.0 } else { f.phi0 };
-    let colours = ["#1f77b4", "#d62728"];
-    let mut figures: Vec<(&str, String)> = Vec::new();
+    let shift = |k: usize| f.phases[k];
+    const COLOURS: [&str; 6] = [
+        "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
+    ];
+    let colours: Vec<&str> = (0..f.channels.len()).map(|k| COLOURS[k % 6]).collect();
+    let mut figures: Vec<(String, String)> = Vec::new();
     let psd: Vec<(f64, f64)> = f
         .psd
         .iter()
@@ -234,7 +257,7 @@ pub fn write_plots(
         .filter(|(hz, _)| *hz <= 10.0)
         .collect();
     figures.push((
-        "psd",
+        "psd".into(),
         chart(
             &format!(
                 "PSD of {} (peak {:.3} Hz)",
@@ -287,9 +310,8 @@ pub fn write_plots(
             .enumerate()
             .map(|(m, (v, s))| (tau(m), v - s, v + s))
             .collect();
-        let name = if k == 0 { "mean_1" } else { "mean_2" };
         figures.push((
-            name,
+            format!("mean_{}", k + 1),
             chart(
                 &format!(
                     "{}: mean of {} periods ± one standard deviation",
@@ -311,7 +333,7 @@ pub fn write_plots(
             ),
         ));
     }
-    let lines: Vec<Line> = (0..2)
+    let lines: Vec<Line> = (0..f.channels.len())
         .flat_map(|k| {
             [
                 Line {
@@ -330,7 +352,7 @@ pub fn write_plots(
         })
         .collect();
     figures.push((
-        "fit_vs_mean",
+        "fit_vs_mean".into(),
         chart(
             "Fourier series against the mean period",
             "time in period [s]",
@@ -341,7 +363,7 @@ pub fn write_plots(
         ),
     ));
     let from = t.partition_point(|ti| *ti < f.window.1 - 3.0 * period);
-    let recorded: Vec<Vec<(f64, f64)>> = (0..2)
+    let recorded: Vec<Vec<(f64, f64)>> = (0..f.channels.len())
         .map(|k| {
             t[from..]
                 .iter()
@@ -350,7 +372,7 @@ pub fn write_plots(
                 .collect()
         })
         .collect();
-    let modelled: Vec<Vec<(f64, f64)>> = (0..2)
+    let modelled: Vec<Vec<(f64, f64)>> = (0..f.channels.len())
         .map(|k| {
             t[from..]
                 .iter()
@@ -358,7 +380,7 @@ pub fn write_plots(
                 .collect()
         })
         .collect();
-    let lines: Vec<Line> = (0..2)
+    let lines: Vec<Line> = (0..f.channels.len())
         .flat_map(|k| {
             [
                 Line {
@@ -377,7 +399,7 @@ pub fn write_plots(
         })
         .collect();
     figures.push((
-        "fit_vs_recording",
+        "fit_vs_recording".into(),
         chart(
             "Fourier series against the recording (last 3 periods)",
             "t [s]",
@@ -387,20 +409,20 @@ pub fn write_plots(
             false,
         ),
     ));
-    if let Some(leg) = leg {
+    if let (Some(leg), 2) = (leg, f.channels.len()) {
         let path: Vec<(f64, f64)> = (0..=phases)
             .map(|m| {
                 let tm = f.window.0 + tau(m);
                 let q = Vec2::new(
                     f.channels[0].series.eval(tm, f.omega0, 0.0),
-                    f.channels[1].series.eval(tm, f.omega0, f.phi0),
+                    f.channels[1].series.eval(tm, f.omega0, f.phases[1]),
                 );
                 let x = leg.foot(q);
                 (x[0], x[1])
             })
             .collect();
         figures.push((
-            "foot_path",
+            "foot_path".into(),
             chart(
                 "Foot path commanded over one period, base frame",
                 "x_B [m]",

@@ -688,7 +688,8 @@ impl Hub {
                         recording: name,
                         trajectory: file_name(&fitted.out),
                         omega0: f.omega0,
-                        phi0: f.phi0,
+                        phases: f.phases.clone(),
+                        channels: f.channels.iter().map(|c| c.name.clone()).collect(),
                         window: [f.window.0, f.window.1],
                         periods: f.periods,
                         rmse_mean: f.channels.iter().map(|c| c.rmse_mean).collect(),
@@ -701,9 +702,12 @@ impl Hub {
                 self.may_act(client)?;
                 self.free()?;
                 let (name, path) = self.chosen_trajectory(trajectory)?;
+                // On the robot the page drives.
+                let robot = self.config.robot.clone();
                 self.spawn_job(client, "replay", move || {
                     let report = replay(&ReplayRequest {
                         theta: theta.into_iter().collect(),
+                        robot,
                         ..ReplayRequest::new(path)
                     })
                     .map_err(|e| describe(&e))?;
@@ -772,6 +776,7 @@ impl Hub {
         );
         let progress = self.study_progress.0.clone();
         let stop = Arc::clone(&self.jobs_stop);
+        let robot = self.config.robot.clone();
         self.study = serde_json::to_value(ServerMessage::Optimizing(StudyProgress {
             trajectory: name.clone(),
             trial: 0,
@@ -785,6 +790,7 @@ impl Hub {
             let mut best_cost = f64::INFINITY;
             let plan = StudyPlan::New(NewStudy {
                 trials,
+                robot,
                 ..NewStudy::new(path, Some(out.clone()))
             });
             let report = run_study(&plan, JOBS, &stop, &mut |t, _, total| {

@@ -1,7 +1,7 @@
-//! Replaying a trajectory: the robot it plays on (simulated or external), the episode
-//! (`replay::Episode`), the recording of it if asked, the spread over varied starts and, for
-//! the thesis's own gait, table 3.5's row beside it. `telerun replay`, `demo` and `serve` do it
-//! this way.
+//! Replaying a trajectory: the robot it plays on (a hopper or a biped, simulated or
+//! external), the episode (`replay::Episode`), the recording of it if asked, the spread over
+//! varied starts (the simulated hopper) and, for the thesis's own gait, table 3.5's row beside
+//! it. `telerun replay`, `demo` and `serve` do it this way.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -12,15 +12,15 @@ use serde::Serialize;
 
 use super::{open_robot, RobotBackend};
 use crate::config::robot::HopperDescription;
-use crate::config::{LoadError, RobotDescription, Setting, Source};
+use crate::config::{LoadError, RobotDescription, Setting};
 use crate::fit::trajectory::{Theta, Trajectory, TrajectoryError};
 use crate::kinematics::{SolveError, Vec2};
 use crate::record::outputs::{OutputError, Outputs};
 use crate::record::recorder::Metadata;
 use crate::record::rerun_stream::RerunTarget;
-use crate::replay::{Episode, Metrics, Spread};
+use crate::replay::{Episode, Metrics, Spread, Targets, TargetsError};
 use crate::robot::sim::{HopperSim, HopperStart};
-use crate::robot::RobotError;
+use crate::robot::{RobotError, RobotState};
 use crate::shm::ShmError;
 use crate::teleop::sample::Sample;
 
@@ -29,14 +29,14 @@ use crate::teleop::sample::Sample;
 pub struct ReplayRequest {
     /// A trajectory file, or `thesis`.
     pub trajectory: PathBuf,
-    /// Parameters of Θ to play instead of the file's: (name, value), names A1, A2, d1, d2,
-    /// omega, phi.
+    /// Parameters of Θ to play instead of the file's: (name, value), names as
+    /// `Theta::names` (A1, d1, omega, phi2, …; `phi` is phi2).
     pub theta: Vec<(String, f64)>,
     /// n0, transient periods.
     pub transient: u32,
     /// n, measured periods.
     pub periods: u32,
-    /// The robot description (a hopper).
+    /// The robot description.
     pub robot: String,
     /// Keys of the robot file changed for this replay.
     pub set: Vec<Setting>,
@@ -44,7 +44,8 @@ pub struct ReplayRequest {
     pub backend: RobotBackend,
     /// v0 of eq. 3.10 (the trajectory's demonstration's when `None`).
     pub v0: Option<f64>,
-    /// Episodes from varied starts besides the nominal one (simulation only); 1: none.
+    /// Episodes from varied starts besides the nominal one (the simulated hopper only); 1:
+    /// none.
     pub episodes: u32,
     /// Their seed.
     pub seed: u64,
@@ -54,6 +55,8 @@ pub struct ReplayRequest {
     pub force: bool,
     /// A live rerun stream of it.
     pub rerun: RerunTarget,
+    /// Keep the nominal episode's state every this many seconds in the report (figures).
+    pub keep_every_s: Option<f64>,
 }
 
 impl ReplayRequest {
@@ -74,6 +77,7 @@ impl ReplayRequest {
             record: None,
             force: false,
             rerun: RerunTarget::Off,
+            keep_every_s: None,
         }
     }
 }
@@ -95,6 +99,9 @@ pub struct ReplayReport {
     /// The recording written, if asked.
     #[serde(skip)]
     pub recorded: Option<PathBuf>,
+    /// The states kept ([`ReplayRequest::keep_every_s`]): episode time, state.
+    #[serde(skip)]
+    pub states: Vec<(f64, RobotState)>,
 }
 
 /// The spread of v, CoT and clearance over varied episodes.
@@ -142,9 +149,12 @@ pub enum ReplayError {
     /// The robot description could not be loaded.
     #[error(transparent)]
     Robot(#[from] LoadError),
-    /// Replays play two-joint trajectories on a hopper.
-    #[error("robot `{0}`: replay plays two-joint trajectories on a hopper")]
-    NotAHopper(String),
+    /// The trajectory does not fit the robot's joints.
+    #[error(transparent)]
+    Targets(#[from] TargetsError),
+    /// Varied starts are the simulated hopper's.
+    #[error("robot `{0}`: varied episodes vary the simulated hopper's start; a biped replays one episode")]
+    VariedBiped(String),
     /// A parameter of Θ to play is unknown or out of range.
     #[error("Θ: {0}")]
     Theta(String),
@@ -181,23 +191,13 @@ pub enum ReplayError {
     },
 }
 
-/// The hopper `name` describes, with `settings` applied, and its source.
-pub fn hopper(
-    name: &str,
-    settings: &[Setting],
-) -> Result<(HopperDescription, Source), ReplayError> {
-    let source = RobotDescription::source(name, settings)?;
-    match RobotDescription::from_source(&source)? {
-        RobotDescription::Hopper(d) => Ok((d, source)),
-        RobotDescription::Biped(_) => Err(ReplayError::NotAHopper(name.into())),
-    }
-}
-
-/// Plays and measures what `request` asks.
-pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
-    let trajectory = Trajectory::open(&request.trajectory)?;
-    let mut theta = trajectory.theta;
-    for (name, value) in &request.theta {
+/// Θ of `trajectory` with the parameters `changes` set (names as `Theta::names`).
+pub fn theta_with(
+    trajectory: &Trajectory,
+    changes: &[(String, f64)],
+) -> Result<Theta, ReplayError> {
+    let mut theta = trajectory.theta.clone();
+    for (name, value) in changes {
         if !value.is_finite() {
             return Err(ReplayError::Theta(format!(
                 "{name} = {value} is not finite"
@@ -205,14 +205,24 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
         }
         theta.set(name, *value).ok_or_else(|| {
             ReplayError::Theta(format!(
-                "unknown parameter `{name}` (A1, A2, d1, d2, omega, phi)"
+                "unknown parameter `{name}` ({})",
+                theta.names().join(", ")
             ))
         })?;
     }
     if theta.omega <= 0.0 {
         return Err(ReplayError::Theta("omega must be positive".into()));
     }
-    let (hopper, source) = hopper(&request.robot, &request.set)?;
+    Ok(theta)
+}
+
+/// Plays and measures what `request` asks.
+pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
+    let trajectory = Trajectory::open(&request.trajectory)?;
+    let theta = theta_with(&trajectory, &request.theta)?;
+    let source = RobotDescription::source(&request.robot, &request.set)?;
+    let description = RobotDescription::from_source(&source)?;
+    let targets = Targets::new(&trajectory, &theta, &description)?;
     let v0 = request
         .v0
         .or(trajectory.source.v0_m_s)
@@ -229,24 +239,30 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
     if request.episodes > 1 && request.backend != RobotBackend::Sim {
         return Err(ReplayError::VariedExternal);
     }
-    let description = RobotDescription::Hopper(hopper.clone());
+    let hopper = match &description {
+        RobotDescription::Hopper(d) => Some(d),
+        RobotDescription::Biped(_) => None,
+    };
+    if request.episodes > 1 && hopper.is_none() {
+        return Err(ReplayError::VariedBiped(request.robot.clone()));
+    }
     let mut robot = open_robot(
         &request.backend,
         &description,
-        1.0 / hopper.control_rate_hz,
+        1.0 / description.control_rate_hz(),
         Duration::from_secs(1),
     )?;
     let episode = Episode {
         transient: request.transient,
         periods: request.periods,
-        ..Episode::thesis(hopper.body.mass_kg, v0)
+        ..Episode::thesis(description.mass_kg(), v0)
     };
     let metadata = request.record.as_ref().map(|_| {
         Metadata::new(
-            &hopper.name,
+            description.name(),
             source.clone(),
             Vec::new(),
-            hopper.control_rate_hz,
+            description.control_rate_hz(),
             description.joints(),
             description.legs(),
         )
@@ -254,15 +270,23 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
     let recording = request.record.as_deref().zip(metadata.as_ref());
     let mut outputs = Outputs::open(&description, recording, &request.rerun, request.force)?;
     let mut write_error = None;
-    let metrics = episode.run(robot.as_mut(), &trajectory, &theta, |t, q, state| {
+    let mut states = Vec::new();
+    let mut next_kept = 0.0;
+    let metrics = episode.run(robot.as_mut(), &targets, |t, q, state| {
+        if let Some(every) = request.keep_every_s {
+            if t >= next_kept {
+                states.push((t, *state));
+                next_kept += every;
+            }
+        }
         if write_error.is_none() {
-            let mut sample = Sample {
+            let sample = Sample {
                 t,
-                devices: 1,
+                devices: description.legs(),
                 robot: *state,
+                q_da: *q,
                 ..Sample::default()
             };
-            sample.q_da[..2].copy_from_slice(q);
             write_error = outputs.write(&sample).err();
         }
     })?;
@@ -270,8 +294,9 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
         return Err(e.into());
     }
     let recorded = outputs.finish()?.map(|written| written.csv);
-    let spread = (request.episodes > 1)
-        .then(|| spread(request, &hopper, &episode, &trajectory, &theta))
+    let spread = hopper
+        .filter(|_| request.episodes > 1)
+        .map(|hopper| spread(request, hopper, &episode, &targets))
         .transpose()?;
     let thesis = (trajectory == Trajectory::thesis()).then_some(TABLE_3_5_THETA0);
     Ok(ReplayReport {
@@ -280,6 +305,7 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
         spread,
         thesis,
         recorded,
+        states,
     })
 }
 
@@ -299,8 +325,7 @@ fn spread(
     request: &ReplayRequest,
     hopper: &HopperDescription,
     episode: &Episode,
-    trajectory: &Trajectory,
-    theta: &Theta,
+    targets: &Targets,
 ) -> Result<Episodes, ReplayError> {
     let mut rng = StdRng::seed_from_u64(request.seed);
     let mut runs = Vec::new();
@@ -313,7 +338,7 @@ fn spread(
         let mut robot =
             HopperSim::with_start(hopper, start).map_err(|e: SolveError| failed(e.to_string()))?;
         let m = Episode { phase, ..*episode }
-            .run(&mut robot, trajectory, theta, |_, _, _| {})
+            .run(&mut robot, targets, |_, _, _| {})
             .map_err(|e| failed(e.to_string()))?;
         runs.push(m);
     }

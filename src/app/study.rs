@@ -1,6 +1,6 @@
 //! A study over Θ as the library runs it (`telerun optimize`, `serve`, `bench`): open a new
-//! study or resume one, play Θ0 as the baseline, run the sampler's rounds on simulated hoppers
-//! (in parallel) or on one external robot (in turn), and write `study.json`, `study.csv`,
+//! study or resume one, play Θ0 as the baseline, run the sampler's rounds on simulated robots
+//! (hopper or biped, in parallel) or on one external robot (in turn), and write `study.json`, `study.csv`,
 //! `best.json` (the trajectory with the best Θ), `history.svg` (thesis figure 3.22),
 //! `parameters.svg` (figure 3.21: the best Θ against Θ0) and `importance.svg` (see
 //! `optimize::importance` for the estimate).
@@ -11,18 +11,16 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use super::replay::{hopper, ReplayError};
+use super::replay::ReplayError;
 use super::{open_robot, RobotBackend, SpecError};
 use crate::config::{RobotDescription, Setting};
 use crate::fit::plot::{bars, chart, Line};
 use crate::fit::trajectory::{Bounds, Theta, Trajectory, TrajectoryError};
 use crate::optimize::record::{read_trials, RecordError, StudyFile, TrialWriter, FORMAT};
 use crate::optimize::sampler::Kind;
-use crate::optimize::{
-    self, Objective, OptimizeError, Outcome, Player, Settings, State, Trial, PARAMETERS,
-};
-use crate::replay::{Episode, Metrics};
-use crate::robot::sim::HopperSim;
+use crate::optimize::{self, Objective, OptimizeError, Outcome, Player, Settings, State, Trial};
+use crate::replay::{Episode, Metrics, Targets};
+use crate::robot::sim::simulate;
 use crate::shm::ShmError;
 
 /// The thesis's number of trials (3.4.3).
@@ -59,7 +57,7 @@ pub struct NewStudy {
     pub out: Option<PathBuf>,
     /// Start over in a folder that holds a study.
     pub force: bool,
-    /// The robot description (a hopper).
+    /// The robot description.
     pub robot: String,
     /// Keys of the robot file changed for the study.
     pub set: Vec<Setting>,
@@ -213,36 +211,38 @@ pub fn run_study(
         .iter()
         .map(|s| s.parse::<Setting>().map_err(StudyError::Recorded))
         .collect::<Result<Vec<_>, _>>()?;
-    let (hopper, _) = hopper(&study.robot, &settings)?;
+    let description = robot_of(&study.robot, &settings, &trajectory)?;
     let episode = Episode {
         transient: study.transient,
         periods: study.periods,
-        ..Episode::thesis(hopper.body.mass_kg, study.v0_m_s)
+        ..Episode::thesis(description.mass_kg(), study.v0_m_s)
     };
     let backend: RobotBackend = study.robot_backend.parse()?;
     let external = backend != RobotBackend::Sim;
     // One external robot plays every trial in turn; simulated trials get a fresh robot each.
     let mut robot = external
         .then(|| {
-            let description = RobotDescription::Hopper(hopper.clone());
             open_robot(
                 &backend,
                 &description,
-                1.0 / hopper.control_rate_hz,
+                1.0 / description.control_rate_hz(),
                 Duration::from_secs(1),
             )
         })
         .transpose()?;
+    // Every Θ drives the joints Θ0 does (checked by `robot_of`).
     let simulated = |theta: &Theta| -> Outcome {
-        let mut robot = HopperSim::new(&hopper);
+        let mut robot = simulate(&description);
+        let targets = Targets::new(&trajectory, theta, &description).map_err(|e| e.to_string())?;
         episode
-            .run(&mut robot, &trajectory, theta, |_, _, _| {})
+            .run(robot.as_mut(), &targets, |_, _, _| {})
             .map_err(|e| e.to_string())
     };
     let mut external_episode = |theta: &Theta| -> Outcome {
         let robot = robot.as_mut().ok_or("no external robot")?;
+        let targets = Targets::new(&trajectory, theta, &description).map_err(|e| e.to_string())?;
         episode
-            .run(robot.as_mut(), &trajectory, theta, |_, _, _| {})
+            .run(robot.as_mut(), &targets, |_, _, _| {})
             .map_err(|e| e.to_string())
     };
     let started = Instant::now();
@@ -251,18 +251,23 @@ pub fn run_study(
     } else {
         simulated(&trajectory.theta)
     };
-    let baseline = Trial::scored(0, trajectory.theta, study.objective, baseline_outcome);
+    let baseline = Trial::scored(
+        0,
+        trajectory.theta.clone(),
+        study.objective,
+        baseline_outcome,
+    );
     let settings = Settings {
         objective: study.objective,
         trials: study.trials,
         startup: study.startup,
         sampler: study.sampler,
         seed: study.seed,
-        bounds: study.bounds,
-        theta0: trajectory.theta,
+        bounds: study.bounds.clone(),
+        theta0: trajectory.theta.clone(),
     };
     // The record is rewritten from what was read (a row cut by a kill goes), then appended to.
-    let mut writer = TrialWriter::open(&dir, false)?;
+    let mut writer = TrialWriter::open(&dir, study.bounds.gain.len(), false)?;
     for t in &finished {
         writer.write(t)?;
     }
@@ -288,7 +293,7 @@ pub fn run_study(
     let best = optimize::best(&trials);
     if let Some(b) = best {
         let mut out = trajectory.clone();
-        out.theta = b.theta;
+        out.theta = b.theta.clone();
         let path = dir.join("best.json");
         let text = serde_json::to_string_pretty(&out).map_err(|e| StudyError::Write {
             path: path.clone(),
@@ -296,7 +301,7 @@ pub fn run_study(
         })?;
         std::fs::write(&path, text + "\n").map_err(|error| StudyError::Write { path, error })?;
     }
-    plots(&dir, &trials, &trajectory.theta, best, study.bounds)?;
+    plots(&dir, &trials, &trajectory.theta, best, &study.bounds)?;
     let improvement = match (baseline.cost, best.and_then(|b| b.cost)) {
         (Some(b0), Some(b)) if b0 > 0.0 => Some((b0 - b) / b0),
         _ => None,
@@ -319,7 +324,7 @@ pub fn run_study(
         },
         best: best.map(|b| TrialSummary {
             trial: Some(b.number),
-            theta: b.theta,
+            theta: b.theta.clone(),
             cost: b.cost,
             metrics: b.metrics,
             error: None,
@@ -337,7 +342,7 @@ fn open(plan: &StudyPlan) -> Result<(PathBuf, StudyFile, Vec<Trial>), StudyError
             if let Some(trials) = trials {
                 study.trials = *trials;
             }
-            let finished = read_trials(dir, study.v0_m_s)?;
+            let finished = read_trials(dir, study.bounds.gain.len(), study.v0_m_s)?;
             study.save(dir)?;
             return Ok((dir.clone(), study, finished));
         }
@@ -364,8 +369,9 @@ fn open(plan: &StudyPlan) -> Result<(PathBuf, StudyFile, Vec<Trial>), StudyError
     if dir.join("study.csv").exists() && !new.force {
         return Err(StudyError::Exists(dir));
     }
-    // The robot and its changed keys are checked before anything is written.
-    hopper(&new.robot, &new.set)?;
+    // The robot, its changed keys and the trajectory's joints on it are checked before
+    // anything is written.
+    robot_of(&new.robot, &new.set, &trajectory)?;
     std::fs::create_dir_all(&dir).map_err(|error| StudyError::Write {
         path: dir.clone(),
         error,
@@ -381,7 +387,7 @@ fn open(plan: &StudyPlan) -> Result<(PathBuf, StudyFile, Vec<Trial>), StudyError
         transient: new.transient,
         periods: new.periods,
         v0_m_s: v0,
-        bounds: trajectory.bounds,
+        bounds: trajectory.bounds.clone(),
         robot_backend: new.backend.to_string(),
         robot: new.robot.clone(),
         set: new.set.iter().map(Setting::to_string).collect(),
@@ -390,13 +396,26 @@ fn open(plan: &StudyPlan) -> Result<(PathBuf, StudyFile, Vec<Trial>), StudyError
     Ok((dir, study, Vec::new()))
 }
 
+/// The robot `name` describes with `settings`, checked to have every joint `trajectory`
+/// drives and no other without a target.
+fn robot_of(
+    name: &str,
+    settings: &[Setting],
+    trajectory: &Trajectory,
+) -> Result<RobotDescription, StudyError> {
+    let source = RobotDescription::source(name, settings).map_err(ReplayError::from)?;
+    let description = RobotDescription::from_source(&source).map_err(ReplayError::from)?;
+    Targets::new(trajectory, &trajectory.theta, &description).map_err(ReplayError::from)?;
+    Ok(description)
+}
+
 /// The study's figures (see the module docs).
 fn plots(
     dir: &Path,
     trials: &[Trial],
     theta0: &Theta,
     best: Option<&Trial>,
-    bounds: Bounds,
+    bounds: &Bounds,
 ) -> Result<(), StudyError> {
     // On a log scale: one failed-looking trial (a robot hopping backwards costs ×100) would
     // flatten everything else.
@@ -433,14 +452,15 @@ fn plots(
         None,
         false,
     );
-    let b = optimize::bounds_array(&bounds);
+    let b = bounds.free();
+    let names = theta0.names();
     let change: Vec<(&str, f64)> = match best {
         Some(best) => {
-            let (x0, x) = (optimize::to_array(theta0), optimize::to_array(&best.theta));
-            PARAMETERS
+            let (x0, x) = (theta0.values(), best.theta.values());
+            names
                 .iter()
                 .enumerate()
-                .map(|(p, name)| (*name, 100.0 * (x[p] - x0[p]) / (b[p][1] - b[p][0])))
+                .map(|(p, name)| (name.as_str(), 100.0 * (x[p] - x0[p]) / (b[p][1] - b[p][0])))
                 .collect()
         }
         None => Vec::new(),
@@ -450,10 +470,10 @@ fn plots(
         "change [%]",
         &change,
     );
-    let importance: Vec<(&str, f64)> = PARAMETERS
+    let importance: Vec<(&str, f64)> = names
         .iter()
         .zip(optimize::importance(trials))
-        .map(|(n, v)| (*n, v))
+        .map(|(n, v)| (n.as_str(), v))
         .collect();
     let importance = bars(
         "Parameter importance (share of the cost's variance its quartile explains)",

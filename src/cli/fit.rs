@@ -1,5 +1,5 @@
 //! `telerun fit`: a recording → a trajectory (`telerun::app::fit`). Prints a summary and
-//! writes the trajectory JSON (`telerun.trajectory/1`).
+//! writes the trajectory JSON (`telerun.trajectory/2`).
 
 use std::path::PathBuf;
 
@@ -12,8 +12,9 @@ use telerun::config::RobotDescription;
 pub struct Args {
     /// The recording (CSV with `t` and the channels).
     recording: PathBuf,
-    /// Joint 1's channel, then joint 2's.
-    #[arg(long, value_delimiter = ',', default_value = "q_da_1,q_da_2")]
+    /// The channels to fit, the first the time reference (default: every `q_da_j`, a biped's
+    /// ankles left to eq. 4.1/4.2; name all six to fit them too).
+    #[arg(long, value_delimiter = ',')]
     channels: Vec<String>,
     /// Start of the window, s (clipped to the recording; with --to).
     #[arg(long, requires = "to")]
@@ -39,9 +40,11 @@ pub struct Args {
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let Fitted { fit: f, out, .. } = execute(args)?;
     let hz = f.omega0 / (2.0 * std::f64::consts::PI);
+    let phases: Vec<String> = f.phases.iter().map(|p| format!("{p:.4}")).collect();
     println!(
-        "omega0 {:.4} rad/s ({hz:.4} Hz), phi0 {:.4} s",
-        f.omega0, f.phi0
+        "omega0 {:.4} rad/s ({hz:.4} Hz), phases [{}] s",
+        f.omega0,
+        phases.join(", ")
     );
     println!(
         "window {:.3}..{:.3} s, {} whole periods",
@@ -59,13 +62,14 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 
 /// Fits the recording `args` name; notes go to stderr.
 fn execute(args: &Args) -> anyhow::Result<Fitted> {
-    let [first, second] = args.channels.as_slice() else {
+    if args.channels.len() > telerun::fit::trajectory::MAX_CHANNELS {
         bail!(
-            "--channels: give two channels, joint 1 then joint 2 (got {:?})",
-            args.channels
+            "--channels: at most {} channels (got {})",
+            telerun::fit::trajectory::MAX_CHANNELS,
+            args.channels.len()
         );
-    };
-    // The foot path of the plots is drawn with the hopper's leg.
+    }
+    // The foot path of the plots (two channels) is drawn with the hopper's leg.
     let leg = match args
         .plots
         .as_ref()
@@ -76,7 +80,7 @@ fn execute(args: &Args) -> anyhow::Result<Fitted> {
         _ => None,
     };
     let request = FitRequest {
-        channels: [first.clone(), second.clone()],
+        channels: args.channels.clone(),
         window: args.from.zip(args.to),
         order: args.order,
         out: args.out.clone(),

@@ -11,6 +11,7 @@ mod replay;
 mod robot_sim;
 mod run;
 mod serve;
+mod walk;
 
 use clap::{Parser, Subcommand};
 

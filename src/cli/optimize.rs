@@ -1,6 +1,6 @@
 //! `telerun optimize`: a study over Θ for the lowest CoT or CoT_v0 (see `telerun::optimize`).
 //!
-//! In simulation each trial plays its episode on a fresh simulated hopper, on `--jobs` threads;
+//! In simulation each trial plays its episode on a fresh simulated robot, on `--jobs` threads;
 //! against an external robot (`--robot-backend shm:NAME`) trials run one after the other on the
 //! robot's own clock. Every episode starts with the hold of `telerun::replay::HOLD_S`. SIGINT
 //! stops the study after the running episodes and keeps every finished trial; `--resume DIR`
@@ -69,7 +69,7 @@ pub struct Args {
     /// Start over in a folder that holds a study.
     #[arg(long)]
     force: bool,
-    /// The robot (a hopper description).
+    /// The robot: `hopper`, `biped` or a robot file.
     #[arg(long, default_value = "hopper")]
     robot: String,
     /// Change a key of the robot file for the study, KEY=VALUE (repeatable), e.g.

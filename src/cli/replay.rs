@@ -1,8 +1,10 @@
-//! `telerun replay`: a trajectory played on the hopper as motor targets, measured like the
-//! thesis (`telerun::app::replay`); prints one JSON object: distance_m, time_s, v_m_s,
-//! energy_j, cot, cot_v0, v0_m_s, clearance_m, hops, the energy ledger (simulation), the theta
-//! used; with `--episodes N` the spread over N varied starts; for the built-in `thesis`
-//! trajectory, table 3.5's Θ0 row beside it.
+//! `telerun replay`: a trajectory played on the hopper (motor targets) or the biped (link
+//! targets through ESπ, its ankles by eq. 4.1/4.2 unless fitted), measured like the thesis
+//! (`telerun::app::replay`); prints one JSON object: distance_m, time_s, v_m_s, energy_j, cot,
+//! cot_v0, v0_m_s, clearance_m, hops (steps), step_length_m, cadence_per_min, double_support,
+//! slip_m, the energy ledger (simulation), the theta used; with `--episodes N` the spread over
+//! N varied starts (the hopper); for the built-in `thesis` trajectory, table 3.5's Θ0 row
+//! beside it.
 
 use std::path::PathBuf;
 
@@ -15,10 +17,11 @@ use telerun::record::rerun_stream::RerunTarget;
 /// Arguments of `telerun replay`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The trajectory file (telerun.trajectory/1), or `thesis` for the thesis's own gait
+    /// The trajectory file (telerun.trajectory/2 or /1), or `thesis` for the thesis's own gait
     /// (appendix B at table 3.4's Θ0).
     trajectory: PathBuf,
-    /// Θ to play instead of the file's, as NAME=VALUE pairs: A1, A2, d1, d2, omega, phi.
+    /// Θ to play instead of the file's, as NAME=VALUE pairs: A1…An, d1…dn, omega, phi2…phin
+    /// (`phi` is phi2).
     #[arg(long, value_delimiter = ',')]
     theta: Vec<String>,
     /// Transient periods before measuring.
@@ -27,7 +30,7 @@ pub struct Args {
     /// Periods measured.
     #[arg(long, default_value_t = 20)]
     periods: u32,
-    /// The robot (a hopper description).
+    /// The robot: `hopper`, `biped` or a robot file.
     #[arg(long, default_value = "hopper")]
     robot: String,
     /// Change a key of the robot file for this run, KEY=VALUE (repeatable), e.g.
@@ -40,7 +43,7 @@ pub struct Args {
     /// v0 of eq. 3.10, m/s (the trajectory's source velocity when not given).
     #[arg(long)]
     v0: Option<f64>,
-    /// Also play N episodes from varied starts (simulation) and report their spread.
+    /// Also play N episodes from varied starts (the simulated hopper) and report their spread.
     #[arg(long, default_value_t = 1)]
     episodes: u32,
     /// The seed of the varied starts.

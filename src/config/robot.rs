@@ -253,6 +253,10 @@ pub struct BipedBody {
     pub torso_com_height_m: f64,
     /// Torso inertia about its CoM, kg m².
     pub torso_inertia_kg_m2: f64,
+    /// Width of the torso's box (x), centred on the hips, m: its collider.
+    pub torso_width_m: f64,
+    /// Height of the torso's box above the hips, m: its collider.
+    pub torso_height_m: f64,
     /// Each thigh, kg.
     pub thigh_mass_kg: f64,
     /// Each shank, kg.
@@ -634,6 +638,8 @@ impl BipedDescription {
         c.positive("body.foot_mass_kg", b.foot_mass_kg)?;
         c.positive("body.foot_length_m", b.foot_length_m)?;
         c.positive("body.ankle_height_m", b.ankle_height_m)?;
+        c.positive("body.torso_width_m", b.torso_width_m)?;
+        c.positive("body.torso_height_m", b.torso_height_m)?;
         let legs = 2.0 * (b.thigh_mass_kg + b.shank_mass_kg + b.foot_mass_kg);
         parts_add_up(c, b.mass_kg, b.torso_mass_kg + legs)?;
         let a = &self.actuators;

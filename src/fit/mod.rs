@@ -1,18 +1,17 @@
 //! Fitting a periodic gait to a demonstration (thesis 3.3.3, eq. 3.7):
 //!
 //! 1. the power spectral density of each channel ([`psd`]); its peak seeds
-//! 2. a least-squares sine fit per channel ([`sine`]): ω0 is the mean of the two fitted
-//!    frequencies, φ0 the time offset of channel 2 against channel 1. Both fits start from the
-//!    gait's fundamental ([`sine::fundamental`]): the more prominent of the two peaks, or the
-//!    other when the prominent one is its 2nd–4th harmonic and it stands out nearly as well
-//!    (a joint may barely move with the gait, or move twice per step, like the hopper's hip
-//!    when it hops);
+//! 2. a least-squares sine fit per channel ([`sine`]): ω0 is the mean of the fitted
+//!    frequencies, the phase s_j0 of each channel its time offset against channel 1. Every fit
+//!    starts from the gait's fundamental ([`sine::fundamental`]): the most prominent peak, or
+//!    the lowest other one of which it is the 2nd–4th harmonic (a joint may barely move with
+//!    the gait, or move twice per step, like the hopper's hip when it hops);
 //! 3. the steady window (the start-up skipped) and the mean signal over its whole periods
 //!    with its spread ([`periods`]);
 //! 4. a Fourier series of order n per channel, fitted by least squares at ω0 to the mean
-//!    signal ([`fourier`]), on the recording's own time axis, channel 2 in t + φ0.
+//!    signal ([`fourier`]), on the recording's own time axis, channel j in t + s_j0.
 //!
-//! The result ([`Fit`]) evaluated at ω0 and φ0 reproduces the recording.
+//! The result ([`Fit`]) evaluated at ω0 and the phases reproduces the recording.
 
 pub mod fourier;
 pub mod periods;
@@ -91,7 +90,7 @@ pub struct ChannelFit {
     pub mean: Vec<f64>,
     /// The spread of `mean`.
     pub spread: Vec<f64>,
-    /// Step 4: the Fourier series, in t for channel 1 and t + φ0 for channel 2.
+    /// Step 4: the Fourier series, in t + s_j0 (t for channel 1).
     pub series: Series,
     /// RMS of series − mean signal.
     pub rmse_mean: f64,
@@ -104,8 +103,8 @@ pub struct ChannelFit {
 pub struct Fit {
     /// ω0, rad/s.
     pub omega0: f64,
-    /// φ0, s: channel 2's time offset against channel 1.
-    pub phi0: f64,
+    /// s_j0, s: each channel's time offset against channel 1 (the first 0).
+    pub phases: Vec<f64>,
     /// The window the fit used, s.
     pub window: (f64, f64),
     /// Whole periods in it.
@@ -141,22 +140,23 @@ pub fn validate(t: &[f64], channels: &[(&str, &[f64])]) -> Result<(), FitError> 
     Ok(())
 }
 
-/// The four steps on two channels; `window` as given (clipped to the recording), or found
-/// automatically; `order` of the Fourier series.
+/// The four steps on one or more channels; `window` as given (clipped to the recording), or
+/// found automatically; `order` of the Fourier series.
 pub fn fit(
     t: &[f64],
-    channels: [(&str, &[f64]); 2],
+    channels: &[(&str, &[f64])],
     window: Option<(f64, f64)>,
     order: usize,
 ) -> Result<Fit, FitError> {
-    validate(t, &channels)?;
+    validate(t, channels)?;
     let (start, end) = (t[0], t[t.len() - 1]);
     // The spectra's peaks over everything give the period the window search needs, on the
     // channel that shows the rhythm best.
-    let (rough, lead) = sine::fundamental([
-        sine::dominant(t, channels[0].1, channels[0].0)?.0,
-        sine::dominant(t, channels[1].1, channels[1].0)?.0,
-    ]);
+    let overall = channels
+        .iter()
+        .map(|(name, y)| Ok(sine::dominant(t, y, name)?.0))
+        .collect::<Result<Vec<_>, FitError>>()?;
+    let (rough, lead) = sine::fundamental(&overall);
     let (from, to) = match window {
         // A window reaching past an end of the recording is clipped to it; one holding no
         // samples is an error.
@@ -176,23 +176,41 @@ pub fn fit(
     };
     let range = periods::index_range(t, from, to);
     let tw = &t[range.clone()];
-    let (first_peak, psd) = sine::dominant(tw, &channels[0].1[range.clone()], channels[0].0)?;
-    let (second_peak, _) = sine::dominant(tw, &channels[1].1[range.clone()], channels[1].0)?;
-    let peaks = [first_peak, second_peak];
-    let (base, _) = sine::fundamental(peaks);
-    // A channel whose own peak is not the fundamental starts from the fundamental.
-    let seed = |k: usize| {
-        if (peaks[k].hz / base - 1.0).abs() <= 0.05 {
-            peaks[k].hz
-        } else {
-            base
+    let mut peaks = Vec::with_capacity(channels.len());
+    let mut psd = Vec::new();
+    for (k, (name, y)) in channels.iter().enumerate() {
+        let (peak, spectrum) = sine::dominant(tw, &y[range.clone()], name)?;
+        if k == 0 {
+            psd = spectrum;
         }
-    };
-    let first_sine = sine::fit_channel(tw, &channels[0].1[range.clone()], seed(0));
-    let second_sine = sine::fit_channel(tw, &channels[1].1[range.clone()], seed(1));
-    let sines = [first_sine, second_sine];
-    let omega0 = (sines[0].omega + sines[1].omega) / 2.0;
-    let phi0 = sine::time_offset(&sines[0], &sines[1], omega0);
+        peaks.push(peak);
+    }
+    let (base, _) = sine::fundamental(&peaks);
+    // A channel whose own peak is not the fundamental starts from the fundamental.
+    let sines: Vec<sine::Sine> = channels
+        .iter()
+        .zip(&peaks)
+        .map(|((_, y), peak)| {
+            let seed = if (peak.hz / base - 1.0).abs() <= 0.05 {
+                peak.hz
+            } else {
+                base
+            };
+            sine::fit_channel(tw, &y[range.clone()], seed)
+        })
+        .collect();
+    let omega0 = sines.iter().map(|s| s.omega).sum::<f64>() / sines.len() as f64;
+    let phases: Vec<f64> = sines
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            if k == 0 {
+                0.0
+            } else {
+                sine::time_offset(&sines[0], s, omega0)
+            }
+        })
+        .collect();
     let period = 2.0 * std::f64::consts::PI / omega0;
     let whole = ((to - from) / period + 1e-9).floor() as usize;
     if whole < 3 {
@@ -204,9 +222,8 @@ pub fn fit(
     // Whole periods ending at the window's end.
     let first = to - whole as f64 * period;
     let mut fitted = Vec::new();
-    for (k, ((name, y), sine)) in channels.iter().zip(sines).enumerate() {
+    for (((name, y), sine), shift) in channels.iter().zip(sines).zip(phases.iter().copied()) {
         let (mean, spread) = periods::mean_over_periods(t, y, first, period, whole);
-        let shift = if k == 0 { 0.0 } else { phi0 };
         let series = fourier::fit_mean(&mean, first, period, shift, order);
         let rmse_mean = periods::rms(mean.iter().enumerate().map(|(i, m)| {
             let tau = first + period * i as f64 / mean.len() as f64;
@@ -231,7 +248,7 @@ pub fn fit(
     }
     Ok(Fit {
         omega0,
-        phi0,
+        phases,
         window: (first, to),
         periods: whole,
         channels: fitted,

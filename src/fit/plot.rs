@@ -134,7 +134,8 @@ pub fn chart(
         TOP + ph / 2.0,
         TOP + ph / 2.0
     );
-    for (i, line) in lines.iter().enumerate() {
+    let mut legend = 0;
+    for line in lines {
         let mut d = String::new();
         for (k, &(x, y)) in line
             .points
@@ -157,17 +158,24 @@ pub fn chart(
         };
         let _ = write!(
             s,
-            r#"<path d="{d}" fill="none" stroke="{}" stroke-width="1.5"{dash}/><line x1="{}" y1="{}" x2="{}" y2="{}" stroke="{}" stroke-width="2"{dash}/><text x="{}" y="{}">{}</text>"#,
-            line.colour,
-            LEFT + 10.0,
-            TOP + 14.0 + 16.0 * i as f64,
-            LEFT + 34.0,
-            TOP + 14.0 + 16.0 * i as f64,
-            line.colour,
-            LEFT + 40.0,
-            TOP + 18.0 + 16.0 * i as f64,
-            line.name
+            r#"<path d="{d}" fill="none" stroke="{}" stroke-width="1.5"{dash}/>"#,
+            line.colour
         );
+        // A line without a name (one of many alike) has no legend entry.
+        if !line.name.is_empty() {
+            let y = TOP + 14.0 + 16.0 * legend as f64;
+            let _ = write!(
+                s,
+                r#"<line x1="{}" y1="{y}" x2="{}" y2="{y}" stroke="{}" stroke-width="2"{dash}/><text x="{}" y="{}">{}</text>"#,
+                LEFT + 10.0,
+                LEFT + 34.0,
+                line.colour,
+                LEFT + 40.0,
+                y + 4.0,
+                line.name
+            );
+            legend += 1;
+        }
     }
     s.push_str("</svg>\n");
     s

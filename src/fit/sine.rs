@@ -137,21 +137,24 @@ pub fn dominant(t: &[f64], y: &[f64], name: &str) -> Result<(Peak, Vec<(f64, f64
     Ok((found, psd))
 }
 
-/// The gait's fundamental from two channels' peaks, Hz, and the index of the channel that
+/// The gait's fundamental from the channels' peaks, Hz, and the index of the channel that
 /// shows it best. A gait has one rhythm, but one joint may barely move with it (its peak is
 /// drift or noise) and another may move twice per step (the hopper's hip when it hops: its
-/// peak sits on a harmonic). So the more prominent peak leads; when the other peak is lower
-/// and the leading one lies within 5 % of 2, 3 or 4 times it, the lower is the fundamental.
-pub fn fundamental(peaks: [Peak; 2]) -> (f64, usize) {
-    let lead = usize::from(peaks[1].prominence > peaks[0].prominence);
-    let (main, other) = (peaks[lead], peaks[1 - lead]);
-    let harmonic =
-        other.hz < main.hz && (2..=4).any(|n| (main.hz / (n as f64 * other.hz) - 1.0).abs() < 0.05);
-    if harmonic {
-        (other.hz, 1 - lead)
-    } else {
-        (main.hz, lead)
-    }
+/// peak sits on a harmonic). So the most prominent peak leads (the first on a tie); when
+/// another peak is lower and the leading one lies within 5 % of 2, 3 or 4 times it, the
+/// lowest such is the fundamental.
+pub fn fundamental(peaks: &[Peak]) -> (f64, usize) {
+    let lead = (0..peaks.len())
+        .min_by(|&a, &b| peaks[b].prominence.total_cmp(&peaks[a].prominence))
+        .unwrap_or(0);
+    let main = peaks[lead];
+    let harmonic_of = |other: &Peak| {
+        other.hz < main.hz && (2..=4).any(|n| (main.hz / (n as f64 * other.hz) - 1.0).abs() < 0.05)
+    };
+    (0..peaks.len())
+        .filter(|&k| harmonic_of(&peaks[k]))
+        .min_by(|&a, &b| peaks[a].hz.total_cmp(&peaks[b].hz))
+        .map_or((main.hz, lead), |k| (peaks[k].hz, k))
 }
 
 /// The golden-section search of ω around the peak at `f` Hz.

@@ -1,17 +1,27 @@
-//! The trajectory file (`telerun.trajectory/1`, JSON) and the gait it describes (eq. 3.8):
+//! The trajectory file (`telerun.trajectory/2`, JSON; `/1` is still read) and the gait it
+//! describes, eq. 3.8 generalised from the hopper's two joints to any number of channels:
 //!
-//! traj_j(t, Θ) = A_j · f_j(t; ω, s_j) + d_j, with f_j eq. 3.7's series, s_1 = 0, s_2 = φ and
-//! Θ = {A1, A2, d1, d2, ω, φ}. At Θ0 = {1, 1, 0, 0, ω0, φ0} it reproduces the recording on the
-//! recording's own time axis.
+//! traj_j(t, Θ) = A_j · f_j(t; ω, s_j) + d_j, with f_j eq. 3.7's series, s_1 = 0 (channel 1 is
+//! the time reference) and s_j = φ_j. Θ = {A_1…A_n, d_1…d_n, ω, φ_2…φ_n}: 3n parameters, the
+//! thesis's six {A1, A2, d1, d2, ω, φ} for the hopper's n = 2 (φ is φ_2 and may be written so).
+//! At Θ0 = {1…, 0…, ω0, φ0…} it reproduces the recording on the recording's own time axis.
+//!
+//! Each channel names the robot joint it drives (1-based, `joint`); a joint no channel drives
+//! is the replay's to fill (a biped's ankles: eq. 4.1/4.2).
 //!
 //! ```json
-//! {"format": "telerun.trajectory/1", "omega0": 12.8, "phi0": 0.06, "order": 4,
-//!  "joints": [{"channel": "q_da_1", "a0": 0.39, "a": [..4], "b": [..4]}, {…}],
-//!  "theta": {"A1": 1, "A2": 1, "d1": 0, "d2": 0, "omega": 12.8, "phi": 0.06},
-//!  "bounds": {"A1": [0.8, 1.2], …, "omega": [10.47, 15.71], "phi": [0, 0.24]},
+//! {"format": "telerun.trajectory/2", "omega0": 12.8, "order": 4,
+//!  "channels": [{"channel": "q_da_1", "joint": 1, "a0": 0.39, "a": [..4], "b": [..4]}, {…}],
+//!  "theta": {"omega": 12.8, "gain": [1, 1], "offset": [0, 0], "phase": [0, 0.06]},
+//!  "bounds": {"omega": [10.47, 15.71], "gain": [[0.8, 1.2], [0.8, 1.2]],
+//!             "offset": [[-0.1, 0.1], [-0.1, 0.1]], "phase": [[0, 0], [-0.06, 0.18]]},
 //!  "fit": {"periods": 52, "window": [4.5, 30.0], "rmse_mean": [..], "rmse_raw": [..]},
 //!  "source": {"recording": "…csv", "channels": ["q_da_1", "q_da_2"], "v0_m_s": 0.35}}
 //! ```
+//!
+//! `phase[0]` is channel 1's and always 0 with bounds [0, 0]. Version 1 had two `joints`, Θ as
+//! `{"A1", "A2", "d1", "d2", "omega", "phi"}`, bounds alike and a `phi0`; it is read as the
+//! same gait (joints 1 and 2) and written as version 2.
 
 use std::f64::consts::PI;
 use std::path::Path;
@@ -21,15 +31,20 @@ use serde::{Deserialize, Serialize};
 use super::fourier::value;
 use super::Fit;
 
-/// The format tag.
-pub const FORMAT: &str = "telerun.trajectory/1";
+/// The format tag written.
+pub const FORMAT: &str = "telerun.trajectory/2";
 
-/// One joint's series.
+/// The first version's tag, still read.
+pub const FORMAT_1: &str = "telerun.trajectory/1";
+
+/// One channel's series.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Joint {
+pub struct Channel {
     /// The recording's channel it was fitted to.
     pub channel: String,
+    /// The robot joint it drives, from 1.
+    pub joint: usize,
     /// a0.
     pub a0: f64,
     /// a_1 … a_n.
@@ -38,121 +53,166 @@ pub struct Joint {
     pub b: Vec<f64>,
 }
 
-/// Θ = {A1, A2, d1, d2, ω, φ} (eq. 3.8).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// Θ (eq. 3.8, per channel): a common ω, and a gain, an offset and a phase per channel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-#[allow(non_snake_case)]
 pub struct Theta {
-    /// Gain on joint 1.
-    pub A1: f64,
-    /// Gain on joint 2.
-    pub A2: f64,
-    /// Offset of joint 1, rad.
-    pub d1: f64,
-    /// Offset of joint 2, rad.
-    pub d2: f64,
-    /// Base frequency, rad/s.
+    /// Base frequency ω, rad/s.
     pub omega: f64,
-    /// Phase of joint 2, s.
-    pub phi: f64,
+    /// A_j, the gain of each channel.
+    pub gain: Vec<f64>,
+    /// d_j, the offset of each channel, rad.
+    pub offset: Vec<f64>,
+    /// s_j, the phase of each channel, s (the first is 0: the time reference).
+    pub phase: Vec<f64>,
 }
 
-/// Bounds of Θ: table 3.3 ([`Bounds::table_3_3`]) for the thesis's own trajectory, table 3.3's
-/// widths about Θ0 for a fitted one ([`Bounds::around`]).
+/// Bounds of Θ, [low, high] per parameter: table 3.3 ([`Bounds::table_3_3`]) for the thesis's
+/// own trajectory, table 3.3's widths about Θ0 for a fitted one ([`Bounds::around`]).
 ///
 /// Why about Θ0: table 3.3 bounds φ absolutely, to [0, 0.24] s, which holds the thesis's
-/// φ0 = 0.195 s; a fitted φ0 is the time offset of joint 2 in (−T/2, T/2], and no wrap by whole
-/// periods brings every φ0 into a 0.24 s window of a ~0.5 s period. Likewise T ∈ [0.4, 0.6] s
-/// would not hold a demonstration at 1.5 Hz. Around Θ0 every fitted trajectory's study can
-/// revisit Θ0, and a demonstration at 2 Hz (T0 = 0.5 s) gets table 3.3's T bounds exactly.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// φ0 = 0.195 s; a fitted φ0 is a time offset in (−T/2, T/2], and no wrap by whole periods
+/// brings every φ0 into a 0.24 s window of a ~0.5 s period. Likewise T ∈ [0.4, 0.6] s would not
+/// hold a demonstration at 1.5 Hz. Around Θ0 every fitted trajectory's study can revisit Θ0,
+/// and a demonstration at 2 Hz (T0 = 0.5 s) gets table 3.3's T bounds exactly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-#[allow(non_snake_case)]
 pub struct Bounds {
-    /// [low, high] of A1.
-    pub A1: [f64; 2],
-    /// [low, high] of A2.
-    pub A2: [f64; 2],
-    /// [low, high] of d1, rad.
-    pub d1: [f64; 2],
-    /// [low, high] of d2, rad.
-    pub d2: [f64; 2],
-    /// [low, high] of ω, rad/s.
+    /// ω's, rad/s.
     pub omega: [f64; 2],
-    /// [low, high] of φ, s.
-    pub phi: [f64; 2],
+    /// Each gain's.
+    pub gain: Vec<[f64; 2]>,
+    /// Each offset's, rad.
+    pub offset: Vec<[f64; 2]>,
+    /// Each phase's, s (the first [0, 0]).
+    pub phase: Vec<[f64; 2]>,
 }
 
 impl Bounds {
-    /// Table 3.3 as printed: A ∈ [0.8, 1.2], d ∈ [−0.1, 0.1] rad, T ∈ [0.4, 0.6] s,
-    /// φ ∈ [0, 0.24] s.
+    /// Table 3.3 as printed for two channels: A ∈ [0.8, 1.2], d ∈ [−0.1, 0.1] rad,
+    /// T ∈ [0.4, 0.6] s, φ ∈ [0, 0.24] s.
     pub fn table_3_3() -> Self {
         Self {
-            A1: [0.8, 1.2],
-            A2: [0.8, 1.2],
-            d1: [-0.1, 0.1],
-            d2: [-0.1, 0.1],
             omega: [2.0 * PI / 0.6, 2.0 * PI / 0.4],
-            phi: [0.0, 0.24],
+            gain: vec![[0.8, 1.2]; 2],
+            offset: vec![[-0.1, 0.1]; 2],
+            phase: vec![[0.0, 0.0], [0.0, 0.24]],
         }
     }
 
-    /// Table 3.3's widths centred on `theta0`: A0 ± 0.2, d0 ± 0.1 rad, T0 ± 0.1 s (at most
-    /// down to T0 / 2) and φ0 ± 0.12 s.
+    /// Table 3.3's widths centred on `theta0`, per channel: A0 ± 0.2, d0 ± 0.1 rad,
+    /// T0 ± 0.1 s (at most down to T0 / 2) and φ0 ± 0.12 s (channel 1's phase stays 0).
     pub fn around(theta0: &Theta) -> Self {
         let period = 2.0 * PI / theta0.omega;
         let t = [(period - 0.1).max(period / 2.0), period + 0.1];
-        let pm = |centre: f64, half: f64| [centre - half, centre + half];
+        let pm = |half: f64| move |centre: &f64| [centre - half, centre + half];
         Self {
-            A1: pm(theta0.A1, 0.2),
-            A2: pm(theta0.A2, 0.2),
-            d1: pm(theta0.d1, 0.1),
-            d2: pm(theta0.d2, 0.1),
             omega: [2.0 * PI / t[1], 2.0 * PI / t[0]],
-            phi: pm(theta0.phi, 0.12),
+            gain: theta0.gain.iter().map(pm(0.2)).collect(),
+            offset: theta0.offset.iter().map(pm(0.1)).collect(),
+            phase: theta0
+                .phase
+                .iter()
+                .enumerate()
+                .map(|(j, p)| if j == 0 { [0.0, 0.0] } else { pm(0.12)(p) })
+                .collect(),
         }
     }
 
-    /// The bounds as (name, [low, high]) in Θ's order.
-    pub fn named(&self) -> [(&'static str, [f64; 2]); 6] {
-        [
-            ("A1", self.A1),
-            ("A2", self.A2),
-            ("d1", self.d1),
-            ("d2", self.d2),
-            ("omega", self.omega),
-            ("phi", self.phi),
-        ]
+    /// The bounds of the free parameters, in [`Theta::names`]' order.
+    pub fn free(&self) -> Vec<[f64; 2]> {
+        let mut out = Vec::with_capacity(3 * self.gain.len());
+        out.extend(&self.gain);
+        out.extend(&self.offset);
+        out.push(self.omega);
+        out.extend(self.phase.iter().skip(1));
+        out
     }
 }
 
 impl Theta {
-    /// Sets the parameter called `name` (A1, A2, d1, d2, omega, phi) to `value`; `None` for a
-    /// name Θ does not have.
+    /// Θ0 of `channels` channels at `omega` with the phases `phase` (channel 1's first, 0):
+    /// gains 1, offsets 0.
+    pub fn nominal(omega: f64, phase: Vec<f64>) -> Self {
+        let n = phase.len();
+        Self {
+            omega,
+            gain: vec![1.0; n],
+            offset: vec![0.0; n],
+            phase,
+        }
+    }
+
+    /// The number of channels.
+    pub fn channels(&self) -> usize {
+        self.gain.len()
+    }
+
+    /// The free parameters' names: A1…An, d1…dn, omega, phi2…phin.
+    pub fn names(&self) -> Vec<String> {
+        let n = self.channels();
+        (1..=n)
+            .map(|j| format!("A{j}"))
+            .chain((1..=n).map(|j| format!("d{j}")))
+            .chain(std::iter::once("omega".into()))
+            .chain((2..=n).map(|j| format!("phi{j}")))
+            .collect()
+    }
+
+    /// The free parameters' values, in [`Theta::names`]' order.
+    pub fn values(&self) -> Vec<f64> {
+        let mut out = Vec::with_capacity(3 * self.channels());
+        out.extend(&self.gain);
+        out.extend(&self.offset);
+        out.push(self.omega);
+        out.extend(self.phase.iter().skip(1));
+        out
+    }
+
+    /// Θ of `n` channels from its free parameters in [`Theta::names`]' order (`values` holds
+    /// 3n of them).
+    pub fn from_values(n: usize, values: &[f64]) -> Self {
+        Self {
+            gain: values[..n].to_vec(),
+            offset: values[n..2 * n].to_vec(),
+            omega: values[2 * n],
+            phase: std::iter::once(0.0)
+                .chain(values[2 * n + 1..3 * n].iter().copied())
+                .collect(),
+        }
+    }
+
+    /// Sets the parameter called `name` ([`Theta::names`]; `phi` is `phi2`) to `value`;
+    /// `None` for a name Θ does not have.
     pub fn set(&mut self, name: &str, value: f64) -> Option<()> {
-        let slot = match name {
-            "A1" => &mut self.A1,
-            "A2" => &mut self.A2,
-            "d1" => &mut self.d1,
-            "d2" => &mut self.d2,
-            "omega" => &mut self.omega,
-            "phi" => &mut self.phi,
-            _ => return None,
+        // "A3" → index 2; phases start at 2 (channel 1's is no parameter).
+        let index = |digits: &str, first: usize| {
+            digits
+                .parse::<usize>()
+                .ok()
+                .filter(|j| *j >= first)
+                .map(|j| j - 1)
+        };
+        let slot = if name == "omega" {
+            &mut self.omega
+        } else if name == "phi" {
+            self.phase.get_mut(1)?
+        } else if let Some(d) = name.strip_prefix("phi") {
+            self.phase.get_mut(index(d, 2)?)?
+        } else if let Some(d) = name.strip_prefix('A') {
+            self.gain.get_mut(index(d, 1)?)?
+        } else if let Some(d) = name.strip_prefix('d') {
+            self.offset.get_mut(index(d, 1)?)?
+        } else {
+            return None;
         };
         *slot = value;
         Some(())
     }
 
-    /// Θ as (name, value) in its order.
-    pub fn named(&self) -> [(&'static str, f64); 6] {
-        [
-            ("A1", self.A1),
-            ("A2", self.A2),
-            ("d1", self.d1),
-            ("d2", self.d2),
-            ("omega", self.omega),
-            ("phi", self.phi),
-        ]
+    /// Θ as (name, value) in [`Theta::names`]' order.
+    pub fn named(&self) -> Vec<(String, f64)> {
+        self.names().into_iter().zip(self.values()).collect()
     }
 }
 
@@ -191,12 +251,12 @@ pub struct Trajectory {
     pub format: String,
     /// ω0, rad/s.
     pub omega0: f64,
-    /// φ0, s.
-    pub phi0: f64,
+    /// The fitted phases s_j0, s (channel 1's 0).
+    pub phase0: Vec<f64>,
     /// Order of the series.
     pub order: usize,
-    /// Joint 1, joint 2.
-    pub joints: Vec<Joint>,
+    /// The channels, channel 1 the time reference.
+    pub channels: Vec<Channel>,
     /// Θ to play.
     pub theta: Theta,
     /// Θ's bounds.
@@ -227,7 +287,7 @@ pub enum TrajectoryError {
         message: String,
     },
     /// Another format or version.
-    #[error("{path}: format `{found}` is not `{FORMAT}`")]
+    #[error("{path}: format `{found}` is neither `{FORMAT}` nor `{FORMAT_1}`")]
     Format {
         /// The file.
         path: String,
@@ -235,12 +295,12 @@ pub enum TrajectoryError {
         found: String,
     },
     /// A value that cannot be played: a bound that is no interval, Θ outside its bounds, a
-    /// series of the wrong shape.
+    /// series of the wrong shape, a joint driven twice.
     #[error("{path}: {key}: {message}")]
     Invalid {
         /// The file.
         path: String,
-        /// The key, e.g. `theta.phi` or `bounds.omega`.
+        /// The key, e.g. `theta.phase[1]` or `bounds.omega`.
         key: String,
         /// What is wrong.
         message: String,
@@ -250,36 +310,45 @@ pub enum TrajectoryError {
 /// The built-in trajectories, by name (`telerun replay thesis`).
 pub const BUILTIN: &[&str] = &["thesis"];
 
+/// The most channels a trajectory has: one per joint of the largest robot.
+pub const MAX_CHANNELS: usize = crate::robot::MAX_JOINTS;
+
+/// The joint a recording's channel drives: the number ending its name (`q_da_4` → 4), else
+/// its place among the channels fitted (from 1).
+pub fn joint_of(channel: &str, place: usize) -> usize {
+    channel
+        .rsplit('_')
+        .next()
+        .and_then(|n| n.parse().ok())
+        .filter(|j| (1..=MAX_CHANNELS).contains(j))
+        .unwrap_or(place + 1)
+}
+
 impl Trajectory {
     /// The trajectory of a fit, Θ at Θ0 within [`Bounds::around`] it; `v0` the
     /// demonstration's velocity, if known.
     pub fn from_fit(fit: &Fit, recording: &str, v0: Option<f64>) -> Self {
-        let joints = fit
+        let channels = fit
             .channels
             .iter()
-            .map(|c| Joint {
+            .enumerate()
+            .map(|(k, c)| Channel {
                 channel: c.name.clone(),
+                joint: joint_of(&c.name, k),
                 a0: c.series.a0,
                 a: c.series.a.clone(),
                 b: c.series.b.clone(),
             })
             .collect();
-        let theta = Theta {
-            A1: 1.0,
-            A2: 1.0,
-            d1: 0.0,
-            d2: 0.0,
-            omega: fit.omega0,
-            phi: fit.phi0,
-        };
+        let theta = Theta::nominal(fit.omega0, fit.phases.clone());
         Self {
             format: FORMAT.into(),
             omega0: fit.omega0,
-            phi0: fit.phi0,
+            phase0: fit.phases.clone(),
             order: fit.channels.first().map_or(0, |c| c.series.a.len()),
-            joints,
-            theta,
+            channels,
             bounds: Bounds::around(&theta),
+            theta,
             fit: Quality {
                 periods: fit.periods,
                 window: [fit.window.0, fit.window.1],
@@ -299,41 +368,37 @@ impl Trajectory {
     /// [`crate::kinematics::thesis`]) at table 3.4's Θ0 (ω0 = 2π · 2.038 rad/s, φ0 = 0.195 s),
     /// within table 3.3's bounds, v0 = 0.6268 m/s (table 3.5, Θ0 with the old foot tip).
     pub fn thesis() -> Self {
-        let joint = |channel: &str, a0: f64, a: [f64; 4], b: [f64; 4]| Joint {
+        let channel = |channel: &str, joint: usize, a0: f64, a: [f64; 4], b: [f64; 4]| Channel {
             channel: channel.into(),
+            joint,
             a0: -a0,
             a: a.iter().map(|v| -v).collect(),
             b: b.iter().map(|v| -v).collect(),
         };
         let omega0 = 2.0 * PI * 2.038;
-        let phi0 = 0.195;
+        let phase0 = vec![0.0, 0.195];
         Self {
             format: FORMAT.into(),
             omega0,
-            phi0,
+            phase0: phase0.clone(),
             order: 4,
-            joints: vec![
-                joint(
+            channels: vec![
+                channel(
                     "q_da_1",
+                    1,
                     0.3905,
                     [-0.1963, -0.07066, -0.03269, -0.01268],
                     [0.03698, -0.005418, -0.004374, -0.003078],
                 ),
-                joint(
+                channel(
                     "q_da_2",
+                    2,
                     -0.1428,
                     [-0.3334, 0.07895, -0.02601, 0.006339],
                     [0.0117, -0.03212, 0.01959, -0.007807],
                 ),
             ],
-            theta: Theta {
-                A1: 1.0,
-                A2: 1.0,
-                d1: 0.0,
-                d2: 0.0,
-                omega: omega0,
-                phi: phi0,
-            },
+            theta: Theta::nominal(omega0, phase0),
             bounds: Bounds::table_3_3(),
             fit: Quality {
                 periods: 23,
@@ -358,7 +423,7 @@ impl Trajectory {
         Self::load(name_or_path)
     }
 
-    /// Reads and checks a trajectory file.
+    /// Reads and checks a trajectory file of either version.
     pub fn load(path: &Path) -> Result<Self, TrajectoryError> {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|error| TrajectoryError::Io {
@@ -370,18 +435,29 @@ impl Trajectory {
                 path: name.clone(),
                 message: e.to_string(),
             })?;
-        let found = value["format"].as_str().unwrap_or("(none)");
-        if found != FORMAT {
-            return Err(TrajectoryError::Format {
-                path: name,
-                found: found.to_string(),
-            });
-        }
-        let trajectory: Self =
-            serde_json::from_value(value).map_err(|e| TrajectoryError::Parse {
-                path: name.clone(),
-                message: e.to_string(),
-            })?;
+        let parse = |e: serde_json::Error| TrajectoryError::Parse {
+            path: name.clone(),
+            message: e.to_string(),
+        };
+        let trajectory: Self = match value["format"].as_str().unwrap_or("(none)") {
+            FORMAT => serde_json::from_value(value).map_err(parse)?,
+            FORMAT_1 => {
+                // Its tag read, the rest is version 1's schema.
+                let mut fields = value;
+                if let Some(object) = fields.as_object_mut() {
+                    object.remove("format");
+                }
+                serde_json::from_value::<version1::Trajectory>(fields)
+                    .map_err(parse)?
+                    .into()
+            }
+            found => {
+                return Err(TrajectoryError::Format {
+                    path: name,
+                    found: found.to_string(),
+                })
+            }
+        };
         trajectory
             .validate()
             .map_err(|(key, message)| TrajectoryError::Invalid {
@@ -392,46 +468,82 @@ impl Trajectory {
         Ok(trajectory)
     }
 
-    /// The checks a trajectory passes before it is played: two joints with series of the
-    /// file's order, finite values, bounds that are intervals (ω's positive), Θ inside them.
-    /// The error names the key.
+    /// The joints the channels drive, 0-based, in channel order.
+    pub fn joints(&self) -> impl Iterator<Item = usize> + '_ {
+        self.channels.iter().map(|c| c.joint - 1)
+    }
+
+    /// The checks a trajectory passes before it is played: 1 to [`MAX_CHANNELS`] channels
+    /// on distinct joints with series of the file's order, finite values, Θ and bounds with a
+    /// value per channel, bounds that are intervals (ω's positive), channel 1's phase 0, Θ
+    /// inside the bounds. The error names the key.
     pub fn validate(&self) -> Result<(), (String, String)> {
-        if self.joints.len() != 2 {
+        let n = self.channels.len();
+        if !(1..=MAX_CHANNELS).contains(&n) {
             return Err((
-                "joints".into(),
-                format!(
-                    "{} series; two are played (joint 1, joint 2)",
-                    self.joints.len()
-                ),
+                "channels".into(),
+                format!("{n} series; 1 to {MAX_CHANNELS} are played"),
             ));
         }
-        for (j, joint) in self.joints.iter().enumerate() {
-            let key = format!("joints[{j}]");
-            if joint.a.len() != self.order || joint.b.len() != self.order {
+        for (j, channel) in self.channels.iter().enumerate() {
+            let key = format!("channels[{j}]");
+            if !(1..=MAX_CHANNELS).contains(&channel.joint) {
+                return Err((
+                    format!("{key}.joint"),
+                    format!("{}: joints are numbered 1 to {MAX_CHANNELS}", channel.joint),
+                ));
+            }
+            if self.channels[..j].iter().any(|c| c.joint == channel.joint) {
+                return Err((
+                    format!("{key}.joint"),
+                    format!("joint {} is driven by two channels", channel.joint),
+                ));
+            }
+            if channel.a.len() != self.order || channel.b.len() != self.order {
                 return Err((
                     key,
                     format!(
                         "{} and {} coefficients where the order is {}",
-                        joint.a.len(),
-                        joint.b.len(),
+                        channel.a.len(),
+                        channel.b.len(),
                         self.order
                     ),
                 ));
             }
-            let values = std::iter::once(joint.a0).chain(joint.a.iter().chain(&joint.b).copied());
+            let values =
+                std::iter::once(channel.a0).chain(channel.a.iter().chain(&channel.b).copied());
             if values.clone().any(|v| !v.is_finite()) {
                 return Err((key, "a coefficient is not finite".into()));
             }
         }
-        for ((name, [low, high]), (_, value)) in self.bounds.named().iter().zip(self.theta.named())
-        {
-            let positive = *name != "omega" || *low > 0.0;
+        let (t, b) = (&self.theta, &self.bounds);
+        let lists = [
+            ("gain", t.gain.len(), b.gain.len()),
+            ("offset", t.offset.len(), b.offset.len()),
+            ("phase", t.phase.len(), b.phase.len()),
+        ];
+        for (name, values, bounds) in lists {
+            if values != n || bounds != n {
+                return Err((
+                    format!("theta.{name}"),
+                    format!("{values} values and {bounds} bounds for {n} channels"),
+                ));
+            }
+        }
+        if t.phase[0] != 0.0 || b.phase[0] != [0.0, 0.0] {
+            return Err((
+                "theta.phase[0]".into(),
+                "channel 1 is the time reference: its phase is 0, bounds [0, 0]".into(),
+            ));
+        }
+        for ((name, [low, high]), value) in t.names().iter().zip(b.free()).zip(t.values()) {
+            let positive = name != "omega" || low > 0.0;
             if !(low.is_finite() && high.is_finite() && low < high && positive) {
                 return Err((
                     format!("bounds.{name}"),
                     format!(
                         "[{low}, {high}] is not a finite, non-empty interval{}",
-                        if *name == "omega" {
+                        if name == "omega" {
                             " of positive frequencies"
                         } else {
                             ""
@@ -439,7 +551,7 @@ impl Trajectory {
                     ),
                 ));
             }
-            if !(value.is_finite() && (*low..=*high).contains(&value)) {
+            if !(value.is_finite() && (low..=high).contains(&value)) {
                 return Err((
                     format!("theta.{name}"),
                     format!("{value} lies outside its bounds [{low}, {high}]"),
@@ -449,11 +561,96 @@ impl Trajectory {
         Ok(())
     }
 
-    /// Eq. 3.8: both joints' targets at time `t` for `theta`.
-    pub fn eval(&self, t: f64, theta: &Theta) -> [f64; 2] {
-        let at = |j: &Joint, s: f64| value(j.a0, &j.a, &j.b, t, theta.omega, s);
-        let f1 = at(&self.joints[0], 0.0);
-        let f2 = at(&self.joints[1], theta.phi);
-        [theta.A1 * f1 + theta.d1, theta.A2 * f2 + theta.d2]
+    /// Eq. 3.8: channel `j`'s target at time `t` for `theta`.
+    pub fn value(&self, j: usize, t: f64, theta: &Theta) -> f64 {
+        let c = &self.channels[j];
+        theta.gain[j] * value(c.a0, &c.a, &c.b, t, theta.omega, theta.phase[j]) + theta.offset[j]
+    }
+
+    /// Eq. 3.8 for every channel at time `t`: each written into `targets` at its joint, the
+    /// other joints left as they are.
+    pub fn targets(&self, t: f64, theta: &Theta, targets: &mut [f64]) {
+        for (j, joint) in self.joints().enumerate() {
+            targets[joint] = self.value(j, t, theta);
+        }
+    }
+}
+
+/// Version 1 of the file: the hopper's two joints, Θ by name.
+mod version1 {
+    use serde::Deserialize;
+
+    use super::{Bounds, Channel, Quality, Source, Theta, FORMAT};
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Joint {
+        channel: String,
+        a0: f64,
+        a: Vec<f64>,
+        b: Vec<f64>,
+    }
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(non_snake_case)]
+    pub struct Parameters<T> {
+        A1: T,
+        A2: T,
+        d1: T,
+        d2: T,
+        omega: T,
+        phi: T,
+    }
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Trajectory {
+        omega0: f64,
+        phi0: f64,
+        order: usize,
+        joints: Vec<Joint>,
+        theta: Parameters<f64>,
+        bounds: Parameters<[f64; 2]>,
+        fit: Quality,
+        source: Source,
+    }
+
+    impl From<Trajectory> for super::Trajectory {
+        fn from(v: Trajectory) -> Self {
+            let (t, b) = (v.theta, v.bounds);
+            Self {
+                format: FORMAT.into(),
+                omega0: v.omega0,
+                phase0: vec![0.0, v.phi0],
+                order: v.order,
+                channels: v
+                    .joints
+                    .into_iter()
+                    .enumerate()
+                    .map(|(k, j)| Channel {
+                        channel: j.channel,
+                        joint: k + 1,
+                        a0: j.a0,
+                        a: j.a,
+                        b: j.b,
+                    })
+                    .collect(),
+                theta: Theta {
+                    omega: t.omega,
+                    gain: vec![t.A1, t.A2],
+                    offset: vec![t.d1, t.d2],
+                    phase: vec![0.0, t.phi],
+                },
+                bounds: Bounds {
+                    omega: b.omega,
+                    gain: vec![b.A1, b.A2],
+                    offset: vec![b.d1, b.d2],
+                    phase: vec![[0.0, 0.0], b.phi],
+                },
+                fit: v.fit,
+                source: v.source,
+            }
+        }
     }
 }

@@ -1,5 +1,7 @@
-//! Gait optimisation: a black-box search over Θ = {A1, A2, d1, d2, ω, φ} for the lowest cost
-//! of transport (thesis 2.3.3, 3.4.2, 3.4.3, appendix C).
+//! Gait optimisation: a black-box search over Θ (the thesis's {A1, A2, d1, d2, ω, φ} for the
+//! hopper; a gain, offset and phase per channel and a common ω for any trajectory, see
+//! [`crate::fit::trajectory`]) for the lowest cost of transport (thesis 2.3.3, 3.4.2, 3.4.3,
+//! appendix C).
 //!
 //! A study proposes Θ with a sampler ([`sampler`]: multivariate TPE ([`tpe`]), as the thesis's
 //! Optuna study, CMA-ES, or uniform random; all search the period T uniformly, not ω), plays each as one episode (n0 transient periods, then n measured, see
@@ -29,9 +31,6 @@ use sampler::Sampler;
 /// many threads.
 pub const ROUND: usize = 4;
 
-/// The parameters of Θ, in the order of every array here.
-pub const PARAMETERS: [&str; 6] = ["A1", "A2", "d1", "d2", "omega", "phi"];
-
 /// What a study minimises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
@@ -58,38 +57,29 @@ impl Objective {
     }
 }
 
-/// Θ as an array in [`PARAMETERS`] order.
-pub fn to_array(t: &Theta) -> [f64; 6] {
-    [t.A1, t.A2, t.d1, t.d2, t.omega, t.phi]
-}
-
-/// Θ from an array in [`PARAMETERS`] order.
-pub fn from_array(x: [f64; 6]) -> Theta {
-    Theta {
-        A1: x[0],
-        A2: x[1],
-        d1: x[2],
-        d2: x[3],
-        omega: x[4],
-        phi: x[5],
-    }
-}
-
-/// The bounds as [low, high] per parameter, in [`PARAMETERS`] order.
-pub fn bounds_array(b: &Bounds) -> [[f64; 2]; 6] {
-    [b.A1, b.A2, b.d1, b.d2, b.omega, b.phi]
-}
-
-/// The space the samplers search: Θ with the period T = 2π/ω in ω's place (appendix C samples
-/// T uniformly in [0.4, 0.6] s, table 3.3), as [low, high] per parameter.
-pub fn search_bounds(b: &Bounds) -> [[f64; 2]; 6] {
+/// The space the samplers search: Θ's free parameters ([`Theta::names`]) with the period
+/// T = 2π/ω in ω's place (appendix C samples T uniformly in [0.4, 0.6] s, table 3.3), as
+/// [low, high] per parameter.
+pub fn search_bounds(b: &Bounds) -> Vec<[f64; 2]> {
+    let n = b.gain.len();
+    let mut x = b.free();
     let [low, high] = b.omega;
-    [b.A1, b.A2, b.d1, b.d2, [TAU / high, TAU / low], b.phi]
+    x[2 * n] = [TAU / high, TAU / low];
+    x
 }
 
-/// Θ of a point of the search space ([`search_bounds`]).
-pub fn from_search(x: [f64; 6]) -> Theta {
-    from_array([x[0], x[1], x[2], x[3], TAU / x[4], x[5]])
+/// Θ of `n` channels at a point of the search space ([`search_bounds`]).
+pub fn from_search(n: usize, x: &[f64]) -> Theta {
+    let mut values = x.to_vec();
+    values[2 * n] = TAU / x[2 * n];
+    Theta::from_values(n, &values)
+}
+
+/// Θ as a point of the search space ([`search_bounds`]).
+pub fn to_search(t: &Theta) -> Vec<f64> {
+    let mut x = t.values();
+    x[2 * t.channels()] = TAU / t.omega;
+    x
 }
 
 /// How a trial ended.
@@ -168,7 +158,7 @@ pub enum OptimizeError {
     #[error("bounds of {parameter}: [{low}, {high}] is not a finite, non-empty interval")]
     BadBounds {
         /// The parameter.
-        parameter: &'static str,
+        parameter: String,
         /// Its lower bound.
         low: f64,
         /// Its upper bound.
@@ -186,7 +176,7 @@ pub enum OptimizeError {
 }
 
 /// What a study needs besides its episodes.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Settings {
     /// What to minimise.
     pub objective: Objective,
@@ -202,11 +192,6 @@ pub struct Settings {
     pub bounds: Bounds,
     /// Θ0, where CMA-ES starts.
     pub theta0: Theta,
-}
-
-/// Θ as a point of the search space ([`search_bounds`]).
-pub fn to_search(t: &Theta) -> [f64; 6] {
-    [t.A1, t.A2, t.d1, t.d2, TAU / t.omega, t.phi]
 }
 
 /// What an episode returns: its metrics, or why it failed.
@@ -236,11 +221,17 @@ pub fn run(
     stop: &AtomicBool,
     on_trial: &mut dyn FnMut(&Trial) -> Result<(), OptimizeError>,
 ) -> Result<Vec<Trial>, OptimizeError> {
-    for (parameter, [low, high]) in PARAMETERS.iter().zip(bounds_array(&settings.bounds)) {
+    let channels = settings.theta0.channels();
+    for (parameter, [low, high]) in settings
+        .theta0
+        .names()
+        .into_iter()
+        .zip(settings.bounds.free())
+    {
         if !(low.is_finite()
             && high.is_finite()
             && low < high
-            && (parameter != &"omega" || low > 0.0))
+            && (parameter != "omega" || low > 0.0))
         {
             return Err(OptimizeError::BadBounds {
                 parameter,
@@ -254,7 +245,7 @@ pub fn run(
         settings.sampler,
         settings.startup,
         bounds,
-        to_search(&settings.theta0),
+        &to_search(&settings.theta0),
         settings.seed,
     );
     let mut trials: Vec<Trial> = Vec::with_capacity(settings.trials);
@@ -262,11 +253,11 @@ pub fn run(
     while first < settings.trials && !stop.load(Ordering::Relaxed) {
         let size = ROUND.min(sampler.available(first));
         let numbers = first..(first + size).min(settings.trials);
-        let proposed: Vec<[f64; 6]> = numbers.clone().map(|_| sampler.ask()).collect();
+        let proposed: Vec<Vec<f64>> = numbers.clone().map(|_| sampler.ask()).collect();
         let mut round: Vec<Option<Trial>> = Vec::with_capacity(proposed.len());
         for (n, x) in numbers.clone().zip(&proposed) {
             round.push(match finished.get(n) {
-                Some(done) if done.theta == from_search(*x) => Some(done.clone()),
+                Some(done) if done.theta == from_search(channels, x) => Some(done.clone()),
                 Some(_) => return Err(OptimizeError::Diverged { number: n }),
                 None => None,
             });
@@ -274,6 +265,7 @@ pub fn run(
         let missing: Vec<usize> = (0..round.len()).filter(|&i| round[i].is_none()).collect();
         let new = play(
             &missing,
+            channels,
             &proposed,
             settings.objective,
             &mut player,
@@ -310,14 +302,15 @@ pub fn run(
 /// returns (index, trial) for those played before a stop.
 fn play(
     missing: &[usize],
-    proposed: &[[f64; 6]],
+    channels: usize,
+    proposed: &[Vec<f64>],
     objective: Objective,
     player: &mut Player,
     stop: &AtomicBool,
     first: usize,
 ) -> Vec<(usize, Trial)> {
     let trial = |i: usize, outcome: Outcome| {
-        let theta = from_search(proposed[i]);
+        let theta = from_search(channels, &proposed[i]);
         (i, Trial::scored(first + i, theta, objective, outcome))
     };
     match player {
@@ -327,7 +320,7 @@ fn play(
                 if stop.load(Ordering::Relaxed) {
                     break;
                 }
-                done.push(trial(i, play(&from_search(proposed[i]))));
+                done.push(trial(i, play(&from_search(channels, &proposed[i]))));
             }
             done
         }
@@ -340,7 +333,7 @@ fn play(
                     break;
                 }
                 let i = missing[k];
-                let done = trial(i, play(&from_search(proposed[i])));
+                let done = trial(i, play(&from_search(channels, &proposed[i])));
                 if let Ok(mut r) = results.lock() {
                     r.push(done);
                 }
@@ -374,13 +367,13 @@ pub fn best(trials: &[Trial]) -> Option<&Trial> {
 /// bins of the parameter), normalised to sum to 1. A first-order, model-free stand-in for
 /// Optuna's fANOVA, fair for the 50 trials of a study. Zeros when fewer than 8 trials are
 /// complete or the cost does not vary.
-pub fn importance(trials: &[Trial]) -> [f64; 6] {
+pub fn importance(trials: &[Trial]) -> Vec<f64> {
     let done: Vec<(&Trial, f64)> = trials
         .iter()
         .filter_map(|t| t.cost.map(|c| (t, c)))
         .collect();
     let n = done.len();
-    let mut eta = [0.0; 6];
+    let mut eta = vec![0.0; trials.first().map_or(0, |t| t.theta.values().len())];
     if n < 8 {
         return eta;
     }
@@ -392,7 +385,7 @@ pub fn importance(trials: &[Trial]) -> [f64; 6] {
     for (p, e) in eta.iter_mut().enumerate() {
         let mut order: Vec<(f64, f64)> = done
             .iter()
-            .map(|(t, c)| (to_array(&t.theta)[p], *c))
+            .map(|(t, c)| (t.theta.values()[p], *c))
             .collect();
         order.sort_by(|a, b| a.0.total_cmp(&b.0));
         let between: f64 = order

@@ -1,11 +1,14 @@
 //! A study on disk, in its output folder:
 //!
-//! - `study.json` (format `telerun.study/1`): the settings (objective, sampler, seed, start-up
-//!   trials, trials, episode lengths, bounds, v0, the trajectory's path), so that `--resume DIR`
-//!   needs nothing else.
+//! - `study.json` (format `telerun.study/2`): the settings (objective, sampler, seed, start-up
+//!   trials, trials, episode lengths, bounds, v0, the trajectory's path, the robot), so that
+//!   `--resume DIR` needs nothing else. (Version 1 held the two-channel bounds of
+//!   `telerun.trajectory/1`; such a study is refused, to be started again.)
 //! - `study.csv`: one row per finished trial, in trial order, in the spirit of Optuna's
-//!   `trials_dataframe`: `trial,state,A1,A2,d1,d2,omega,phi,cost,cot,cot_v0,v_m_s,distance_m,
-//!   time_s,energy_j,clearance_m,hops,error` (empty cells for a failed trial's metrics). Values
+//!   `trials_dataframe`: `trial,state`, Θ's parameters by name (`A1,A2,d1,d2,omega,phi2` for
+//!   two channels, see `Theta::names`), then `cost,cot,cot_v0,v_m_s,distance_m,time_s,
+//!   energy_j,clearance_m,hops,step_length_m,cadence_per_min,double_support,slip_m,error`
+//!   (empty cells for a failed trial's metrics). Values
 //!   are written with Rust's shortest round-trip formatting, so a resumed study reads back the
 //!   very Θ and costs it wrote. Each row is flushed as its trial ends: an interrupted study
 //!   keeps every finished trial.
@@ -16,15 +19,44 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::{from_array, Objective, State, Trial};
-use crate::fit::trajectory::Bounds;
+use super::{Objective, State, Trial};
+use crate::fit::trajectory::{Bounds, Theta};
 use crate::replay::Metrics;
 
 /// The settings file's format.
-pub const FORMAT: &str = "telerun.study/1";
+pub const FORMAT: &str = "telerun.study/2";
 
-/// The CSV's header.
-pub const HEADER: &str = "trial,state,A1,A2,d1,d2,omega,phi,cost,cot,cot_v0,v_m_s,distance_m,time_s,energy_j,clearance_m,hops,error";
+/// The metrics' columns after Θ's, before `hops`.
+const METRICS: [&str; 8] = [
+    "cost",
+    "cot",
+    "cot_v0",
+    "v_m_s",
+    "distance_m",
+    "time_s",
+    "energy_j",
+    "clearance_m",
+];
+
+/// The metrics' columns after `hops`, before `error`.
+const GAIT: [&str; 4] = [
+    "step_length_m",
+    "cadence_per_min",
+    "double_support",
+    "slip_m",
+];
+
+/// The CSV's header for Θ of `channels` channels.
+pub fn header(channels: usize) -> String {
+    let theta = Theta::nominal(1.0, vec![0.0; channels]);
+    let mut cells: Vec<String> = vec!["trial".into(), "state".into()];
+    cells.extend(theta.names());
+    cells.extend(METRICS.iter().map(|c| c.to_string()));
+    cells.push("hops".into());
+    cells.extend(GAIT.iter().map(|c| c.to_string()));
+    cells.push("error".into());
+    cells.join(",")
+}
 
 /// Why a study record could not be read or written.
 #[derive(Debug, thiserror::Error)]
@@ -130,8 +162,9 @@ pub struct TrialWriter {
 }
 
 impl TrialWriter {
-    /// Opens `dir/study.csv`: a new file with its header, or (`append`) the existing one.
-    pub fn open(dir: &Path, append: bool) -> Result<Self, RecordError> {
+    /// Opens `dir/study.csv` for Θ of `channels` channels: a new file with its header, or
+    /// (`append`) the existing one.
+    pub fn open(dir: &Path, channels: usize, append: bool) -> Result<Self, RecordError> {
         let path = dir.join("study.csv");
         let out = if append {
             OpenOptions::new().append(true).open(&path)
@@ -141,7 +174,7 @@ impl TrialWriter {
         .map_err(io(&path))?;
         let mut writer = Self { path, out };
         if !append {
-            writer.line(HEADER)?;
+            writer.line(&header(channels))?;
         }
         Ok(writer)
     }
@@ -155,7 +188,7 @@ impl TrialWriter {
 
     /// Writes one trial as a row.
     pub fn write(&mut self, t: &Trial) -> Result<(), RecordError> {
-        let th = super::to_array(&t.theta);
+        let th = t.theta.values();
         let mut cells: Vec<String> = vec![
             t.number.to_string(),
             match t.state {
@@ -178,9 +211,22 @@ impl TrialWriter {
                 ]
                 .iter()
                 .map(|v| v.to_string())
-                .chain(std::iter::once(m.hops.to_string())),
+                .chain(std::iter::once(m.hops.to_string()))
+                .chain(
+                    [
+                        m.step_length_m,
+                        m.cadence_per_min,
+                        m.double_support,
+                        m.slip_m,
+                    ]
+                    .iter()
+                    .map(|v| v.to_string()),
+                ),
             ),
-            None => cells.extend(std::iter::repeat_n(String::new(), 8)),
+            None => cells.extend(std::iter::repeat_n(
+                String::new(),
+                METRICS.len() + GAIT.len(),
+            )),
         }
         // Errors are free text: keep them in one cell.
         cells.push(
@@ -193,9 +239,10 @@ impl TrialWriter {
     }
 }
 
-/// Reads the trials of `dir/study.csv` (with `v0` for their metrics), checking that they are
-/// numbered 0, 1, 2, … A last line cut short by a kill is dropped.
-pub fn read_trials(dir: &Path, v0: f64) -> Result<Vec<Trial>, RecordError> {
+/// Reads the trials of `dir/study.csv` for Θ of `channels` channels (with `v0` for their
+/// metrics), checking that they are numbered 0, 1, 2, … A last line cut short by a kill is
+/// dropped.
+pub fn read_trials(dir: &Path, channels: usize, v0: f64) -> Result<Vec<Trial>, RecordError> {
     let path = dir.join("study.csv");
     let file = File::open(&path).map_err(io(&path))?;
     let bad = |line: usize, message: String| RecordError::Parse {
@@ -203,13 +250,16 @@ pub fn read_trials(dir: &Path, v0: f64) -> Result<Vec<Trial>, RecordError> {
         message: format!("line {line}: {message}"),
     };
     let mut lines = BufReader::new(file).lines();
+    let header = header(channels);
     match lines.next() {
-        Some(Ok(h)) if h == HEADER => {}
-        _ => return Err(bad(1, format!("the header is not `{HEADER}`"))),
+        Some(Ok(h)) if h == header => {}
+        _ => return Err(bad(1, format!("the header is not `{header}`"))),
     }
     let mut trials = Vec::new();
     let rows: Vec<String> = lines.collect::<Result<_, _>>().map_err(io(&path))?;
-    let fields = HEADER.split(',').count();
+    let fields = header.split(',').count();
+    // Cells: trial, state, Θ's 3n, cost and the metrics, hops, the gait's, error.
+    let m = 2 + 3 * channels;
     for (i, row) in rows.iter().enumerate() {
         let cells: Vec<&str> = row.split(',').collect();
         if cells.len() != fields {
@@ -236,27 +286,29 @@ pub fn read_trials(dir: &Path, v0: f64) -> Result<Vec<Trial>, RecordError> {
                 format!("trial {trial_number} where {} was expected", trials.len()),
             ));
         }
-        let mut x = [0.0; 6];
-        for (p, slot) in x.iter_mut().enumerate() {
-            *slot = number(2 + p)?;
-        }
+        let x = (2..m).map(number).collect::<Result<Vec<f64>, _>>()?;
+        let theta = Theta::from_values(channels, &x);
         let trial = match cells[1] {
             "complete" => Trial {
                 number: trial_number,
-                theta: from_array(x),
+                theta,
                 state: State::Complete,
-                cost: Some(number(8)?),
+                cost: Some(number(m)?),
                 metrics: Some(Metrics {
-                    cot: number(9)?,
-                    cot_v0: number(10)?,
-                    v_m_s: number(11)?,
-                    distance_m: number(12)?,
-                    time_s: number(13)?,
-                    energy_j: number(14)?,
-                    clearance_m: number(15)?,
-                    hops: cells[16]
+                    cot: number(m + 1)?,
+                    cot_v0: number(m + 2)?,
+                    v_m_s: number(m + 3)?,
+                    distance_m: number(m + 4)?,
+                    time_s: number(m + 5)?,
+                    energy_j: number(m + 6)?,
+                    clearance_m: number(m + 7)?,
+                    hops: cells[m + 8]
                         .parse()
-                        .map_err(|_| bad(i + 2, format!("hops `{}`", cells[16])))?,
+                        .map_err(|_| bad(i + 2, format!("hops `{}`", cells[m + 8])))?,
+                    step_length_m: number(m + 9)?,
+                    cadence_per_min: number(m + 10)?,
+                    double_support: number(m + 11)?,
+                    slip_m: number(m + 12)?,
                     v0_m_s: v0,
                     ledger: None,
                 }),
@@ -264,11 +316,11 @@ pub fn read_trials(dir: &Path, v0: f64) -> Result<Vec<Trial>, RecordError> {
             },
             "fail" => Trial {
                 number: trial_number,
-                theta: from_array(x),
+                theta,
                 state: State::Fail,
                 cost: None,
                 metrics: None,
-                error: Some(cells[17].to_string()),
+                error: Some(cells[m + 13].to_string()),
             },
             other => return Err(bad(i + 2, format!("state `{other}`"))),
         };

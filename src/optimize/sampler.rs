@@ -40,17 +40,17 @@ pub enum Kind {
     Random,
 }
 
-/// A seeded sampler over six bounded parameters.
+/// A seeded sampler over bounded parameters (Θ's 3n for n channels).
 pub struct Sampler {
     kind: Kind,
     startup: usize,
-    bounds: [[f64; 2]; 6],
+    bounds: Vec<[f64; 2]>,
     seed: u64,
     rng: StdRng,
     /// The complete trials told, (point, cost), in trial order.
-    complete: Vec<([f64; 6], f64)>,
+    complete: Vec<(Vec<f64>, f64)>,
     /// Every point asked, in trial order.
-    asked: Vec<[f64; 6]>,
+    asked: Vec<Vec<f64>>,
     cmaes: Cmaes,
     /// Trials told so far (start-up ones included).
     told: usize,
@@ -68,25 +68,25 @@ pub const SIGMA0: f64 = 0.15;
 /// The CMA-ES sampler's record: what it was told and the generation being asked.
 struct Cmaes {
     /// The mean it starts at, normalised.
-    start: [f64; 6],
+    start: Vec<f64>,
     /// The values told for the crate's points, in the order it drew them.
     values: Vec<f64>,
     /// The current generation's points, normalised (possibly outside [0, 1]).
-    generation: Vec<[f64; 6]>,
+    generation: Vec<Vec<f64>>,
     /// How many of them have been asked.
     asked: usize,
 }
 
 impl Cmaes {
     /// The points of the generation after the `values.len() / POPULATION` told ones.
-    fn next_generation(&self, seed: u64) -> Vec<[f64; 6]> {
+    fn next_generation(&self, seed: u64) -> Vec<Vec<f64>> {
         let done = self.values.len() / POPULATION;
-        let mean = self.start;
+        let mean = &self.start;
         let mut points = Vec::with_capacity(POPULATION);
         let mut evaluated = 0;
         let objective = |x: &DVector<f64>| {
             let value = self.values.get(evaluated).copied().unwrap_or_else(|| {
-                points.push(std::array::from_fn(|i| x[i]));
+                points.push(x.iter().copied().collect());
                 0.0
             });
             evaluated += 1;
@@ -96,7 +96,7 @@ impl Cmaes {
             .population_size(POPULATION)
             .seed(seed)
             .build(objective)
-            .expect("six dimensions, σ0 > 0 and a population of 8 are valid options");
+            .expect("3 to 18 dimensions, σ0 > 0 and a population of 8 are valid options");
         for _ in 0..=done {
             // Termination data is the crate's advice; the study's trial count decides.
             let _ = es.next();
@@ -112,14 +112,15 @@ impl Sampler {
     pub fn new(
         kind: Kind,
         startup: usize,
-        bounds: [[f64; 2]; 6],
-        start: [f64; 6],
+        bounds: Vec<[f64; 2]>,
+        start: &[f64],
         seed: u64,
     ) -> Self {
-        let normalised = std::array::from_fn(|p| {
-            let [low, high] = bounds[p];
-            ((start[p] - low) / (high - low)).clamp(0.0, 1.0)
-        });
+        let normalised = bounds
+            .iter()
+            .zip(start)
+            .map(|([low, high], x)| ((x - low) / (high - low)).clamp(0.0, 1.0))
+            .collect();
         Self {
             kind,
             startup,
@@ -153,42 +154,46 @@ impl Sampler {
 
     /// The point for the next trial, within the bounds; at most
     /// [`available`](Self::available) before the next tell.
-    pub fn ask(&mut self) -> [f64; 6] {
+    pub fn ask(&mut self) -> Vec<f64> {
         let x = match self.kind {
             Kind::Cmaes => self.ask_cmaes(),
             Kind::Tpe if self.complete.len() >= self.startup && !self.complete.is_empty() => {
                 let pending = &self.asked[self.told..];
-                tpe::propose(&self.complete, pending, self.bounds, &mut self.rng)
+                tpe::propose(&self.complete, pending, &self.bounds, &mut self.rng)
             }
             _ => {
                 let rng = &mut self.rng;
-                self.bounds.map(|[low, high]| rng.random_range(low..high))
+                self.bounds
+                    .iter()
+                    .map(|&[low, high]| rng.random_range(low..high))
+                    .collect()
             }
         };
-        self.asked.push(x);
+        self.asked.push(x.clone());
         x
     }
 
-    fn ask_cmaes(&mut self) -> [f64; 6] {
+    fn ask_cmaes(&mut self) -> Vec<f64> {
         let c = &mut self.cmaes;
         if c.asked == c.generation.len() {
             c.generation = c.next_generation(self.seed);
             c.asked = 0;
         }
-        let u = c.generation[c.asked];
+        let u = &c.generation[c.asked];
         c.asked += 1;
-        std::array::from_fn(|p| {
-            let [low, high] = self.bounds[p];
-            low + u[p].clamp(0.0, 1.0) * (high - low)
-        })
+        self.bounds
+            .iter()
+            .zip(u)
+            .map(|([low, high], u)| low + u.clamp(0.0, 1.0) * (high - low))
+            .collect()
     }
 
     /// The outcome of the next trial in order, at the point asked for it `x`: its cost, or
     /// `None` if it failed.
-    pub fn tell(&mut self, x: &[f64; 6], cost: Option<f64>) {
+    pub fn tell(&mut self, x: &[f64], cost: Option<f64>) {
         self.told += 1;
         if let Some(cost) = cost {
-            self.complete.push((*x, cost));
+            self.complete.push((x.to_vec(), cost));
         }
         if self.kind == Kind::Cmaes {
             self.cmaes.values.push(cost.unwrap_or(f64::MAX));

@@ -49,26 +49,26 @@ pub fn weights(n: usize) -> Vec<f64> {
 
 /// A mixture of product truncated-normal kernels over bounded parameters.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Parzen<const D: usize> {
-    bounds: [[f64; 2]; D],
+pub struct Parzen {
+    bounds: Vec<[f64; 2]>,
     /// Normalised kernel weights, the prior's last.
     weights: Vec<f64>,
     /// Kernel centres.
-    mus: Vec<[f64; D]>,
+    mus: Vec<Vec<f64>>,
     /// Kernel spreads.
-    sigmas: Vec<[f64; D]>,
+    sigmas: Vec<Vec<f64>>,
 }
 
-impl<const D: usize> Parzen<D> {
+impl Parzen {
     /// The estimator of `observations` (in trial order) within `bounds`.
-    pub fn new(observations: &[[f64; D]], bounds: [[f64; 2]; D]) -> Self {
+    pub fn new(observations: &[Vec<f64>], bounds: &[[f64; 2]]) -> Self {
         let n = observations.len();
         let mut weights = weights(n);
         weights.push(1.0);
         let total: f64 = weights.iter().sum();
         weights.iter_mut().for_each(|w| *w /= total);
         let mut mus = observations.to_vec();
-        let mut sigmas = vec![[0.0; D]; n];
+        let mut sigmas = vec![vec![0.0; bounds.len()]; n];
         for (d, [low, high]) in bounds.iter().copied().enumerate() {
             let width = high - low;
             let mut order: Vec<usize> = (0..n).collect();
@@ -93,10 +93,15 @@ impl<const D: usize> Parzen<D> {
                 sigmas[i][d] = sigma.clamp(min_sigma, width);
             }
         }
-        mus.push(std::array::from_fn(|d| 0.5 * (bounds[d][0] + bounds[d][1])));
-        sigmas.push(std::array::from_fn(|d| bounds[d][1] - bounds[d][0]));
+        mus.push(
+            bounds
+                .iter()
+                .map(|[low, high]| 0.5 * (low + high))
+                .collect(),
+        );
+        sigmas.push(bounds.iter().map(|[low, high]| high - low).collect());
         Self {
-            bounds,
+            bounds: bounds.to_vec(),
             weights,
             mus,
             sigmas,
@@ -104,7 +109,7 @@ impl<const D: usize> Parzen<D> {
     }
 
     /// A point drawn from the mixture.
-    pub fn sample(&self, rng: &mut StdRng) -> [f64; D] {
+    pub fn sample(&self, rng: &mut StdRng) -> Vec<f64> {
         let u: f64 = rng.random();
         let mut k = 0;
         let mut cumulative = self.weights[0];
@@ -113,20 +118,22 @@ impl<const D: usize> Parzen<D> {
             cumulative += self.weights[k];
         }
         let normal = standard();
-        std::array::from_fn(|d| {
-            let [low, high] = self.bounds[d];
-            let (mu, sigma) = (self.mus[k][d], self.sigmas[k][d]);
-            let (a, b) = (
-                normal.cdf((low - mu) / sigma),
-                normal.cdf((high - mu) / sigma),
-            );
-            let q = a + rng.random::<f64>() * (b - a);
-            (mu + sigma * normal.inverse_cdf(q)).clamp(low, high)
-        })
+        (0..self.bounds.len())
+            .map(|d| {
+                let [low, high] = self.bounds[d];
+                let (mu, sigma) = (self.mus[k][d], self.sigmas[k][d]);
+                let (a, b) = (
+                    normal.cdf((low - mu) / sigma),
+                    normal.cdf((high - mu) / sigma),
+                );
+                let q = a + rng.random::<f64>() * (b - a);
+                (mu + sigma * normal.inverse_cdf(q)).clamp(low, high)
+            })
+            .collect()
     }
 
     /// The mixture's log density at `x`.
-    pub fn log_pdf(&self, x: &[f64; D]) -> f64 {
+    pub fn log_pdf(&self, x: &[f64]) -> f64 {
         let normal = standard();
         let logs: Vec<f64> = (0..self.weights.len())
             .map(|k| {
@@ -153,12 +160,12 @@ fn standard() -> Normal {
 
 /// One TPE proposal within `bounds` from the complete trials (`(point, cost)` in trial order)
 /// and the points proposed but not yet told (`pending`, counted as bad).
-pub fn propose<const D: usize>(
-    complete: &[([f64; D], f64)],
-    pending: &[[f64; D]],
-    bounds: [[f64; 2]; D],
+pub fn propose(
+    complete: &[(Vec<f64>, f64)],
+    pending: &[Vec<f64>],
+    bounds: &[[f64; 2]],
     rng: &mut StdRng,
-) -> [f64; D] {
+) -> Vec<f64> {
     let mut ranked: Vec<usize> = (0..complete.len()).collect();
     // Stable: equal costs keep trial order, as Python's sort.
     ranked.sort_by(|&a, &b| complete[a].1.total_cmp(&complete[b].1));
@@ -166,15 +173,15 @@ pub fn propose<const D: usize>(
     let mut bad: Vec<usize> = ranked[good.len()..].to_vec();
     good.sort_unstable();
     bad.sort_unstable();
-    let good: Vec<[f64; D]> = good.iter().map(|&i| complete[i].0).collect();
-    let bad: Vec<[f64; D]> = bad
+    let good: Vec<Vec<f64>> = good.iter().map(|&i| complete[i].0.clone()).collect();
+    let bad: Vec<Vec<f64>> = bad
         .iter()
-        .map(|&i| complete[i].0)
-        .chain(pending.iter().copied())
+        .map(|&i| complete[i].0.clone())
+        .chain(pending.iter().cloned())
         .collect();
     let l = Parzen::new(&good, bounds);
     let g = Parzen::new(&bad, bounds);
-    let mut best = (f64::NEG_INFINITY, l.mus[l.mus.len() - 1]);
+    let mut best = (f64::NEG_INFINITY, l.mus[l.mus.len() - 1].clone());
     for _ in 0..CANDIDATES {
         let x = l.sample(rng);
         let score = l.log_pdf(&x) - g.log_pdf(&x);

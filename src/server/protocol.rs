@@ -54,7 +54,7 @@
 //!   `error`: `{"type": "error", "re": request type | null, "message"}` (a malformed frame
 //!   gets one and the connection stays up).
 //! - events to everyone: `recording` (`{"active", "file", "rows"}`), `fitted` (`{"recording",
-//!   "trajectory", "omega0", "phi0", "window": [from, to], "periods", "rmse_mean": […],
+//!   "trajectory", "omega0", "phases": […], "channels": […], "window": [from, to], "periods", "rmse_mean": […],
 //!   "rmse_raw": […]}`),
 //!   `replayed` (`{"trajectory", "metrics": {…telerun replay's JSON…}}`), `lists`
 //!   (`{"recordings": […], "trajectories": […]}`, newest last), `control` (`{"controller"}`),
@@ -128,7 +128,7 @@ pub enum ClientMessage {
         /// A file name in `trajectories/`; the newest when absent.
         #[serde(default)]
         trajectory: Option<String>,
-        /// Θ entries to change (A1, A2, d1, d2, omega, phi).
+        /// Θ entries to change, by name (A1, d1, omega, phi2, …: `Theta::names`).
         #[serde(default)]
         theta: BTreeMap<String, f64>,
     },
@@ -440,8 +440,10 @@ pub struct Fitted {
     pub trajectory: String,
     /// ω0, rad/s.
     pub omega0: f64,
-    /// φ0, s.
-    pub phi0: f64,
+    /// The fitted phases s_j0 per channel, s (channel 1's 0).
+    pub phases: Vec<f64>,
+    /// The channels fitted.
+    pub channels: Vec<String>,
     /// The window, s.
     pub window: [f64; 2],
     /// Whole periods in it.

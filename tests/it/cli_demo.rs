@@ -74,3 +74,44 @@ fn the_demo_records_fits_replays_and_reports() {
     }
     std::fs::remove_file(csv.with_extension("rrd")).ok();
 }
+
+/// `demo --robot biped`: the biped's scripted operator steps at 0.8 Hz, so the fit finds
+/// 0.8 Hz over the hips and knees; the replay walks within 25 % of the demonstrated speed at
+/// two steps per period (96 per minute, within 15 %), and the figures after the thesis's 4.8
+/// and 4.9 are written beside the trajectory, drawing the robot and the three paths.
+#[test]
+fn the_biped_demo_walks_and_draws_its_gait() {
+    let dir = std::env::temp_dir().join(format!("telerun-demo-biped-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("walk.csv");
+    let out = crate::common::telerun_ok(&[
+        "demo",
+        "--robot",
+        "biped",
+        "--out",
+        csv.to_str().unwrap(),
+        "--force",
+    ]);
+    let report = String::from_utf8_lossy(&out.stdout).to_string();
+    let trajectory = Trajectory::load(&dir.join("walk-traj.json")).unwrap();
+    let hz = trajectory.omega0 / (2.0 * std::f64::consts::PI);
+    assert!((hz - 0.8).abs() < 0.01, "fitted {hz} Hz");
+    assert_eq!(trajectory.channels.len(), 4);
+    let v = row(&report, "v [m/s]");
+    assert!(v[0] > 0.2, "demonstrated at {} m/s:\n{report}", v[0]);
+    assert!(
+        (v[1] / v[0] - 1.0).abs() < 0.25,
+        "replayed at {} m/s:\n{report}",
+        v[1]
+    );
+    let cadence = row(&report, "cadence [1/min]")[0];
+    assert!(
+        (cadence / 96.0 - 1.0).abs() < 0.15,
+        "cadence {cadence}:\n{report}"
+    );
+    for (name, paths) in [("walk-traj-walk.svg", 20), ("walk-traj-paths.svg", 3)] {
+        let svg = std::fs::read_to_string(dir.join(name)).unwrap();
+        assert!(svg.matches("<path").count() >= paths, "{name}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

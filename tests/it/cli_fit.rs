@@ -35,11 +35,11 @@ fn a_fitted_trajectory_reproduces_its_recording() {
         "{summary}"
     );
     let t = Trajectory::load(&traj).unwrap();
-    assert_eq!(t.format, "telerun.trajectory/1");
+    assert_eq!(t.format, "telerun.trajectory/2");
     assert_eq!(t.order, 4);
     assert_eq!(t.source.channels, ["q_da_1", "q_da_2"]);
     assert_eq!(
-        (t.theta.A1, t.theta.d2, t.theta.omega),
+        (t.theta.gain[0], t.theta.offset[1], t.theta.omega),
         (1.0, 0.0, t.omega0)
     );
     let read = Columns::read(&csv, &["t", "q_da_1", "q_da_2"]).unwrap();
@@ -49,7 +49,7 @@ fn a_fitted_trajectory_reproduces_its_recording() {
         if ti < t.fit.window[0] {
             continue;
         }
-        let q = t.eval(ti, &t.theta);
+        let q = [0, 1].map(|j| t.value(j, ti, &t.theta));
         for j in 0..2 {
             sum[j] += (q[j] - read.columns[j + 1][i]).powi(2);
         }

@@ -74,7 +74,7 @@ fn synthetic_of(
 fn fitting_a_synthetic_demonstration_recovers_the_gait() {
     let (t, clean, noisy) = synthetic();
     let (j1, j2, omega, phi) = truth();
-    let f = fit(&t, [("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
+    let f = fit(&t, &[("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
     assert!(
         (f.omega0 / omega - 1.0).abs() < 0.002,
         "ω0 {} vs {omega}",
@@ -85,9 +85,9 @@ fn fitting_a_synthetic_demonstration_recovers_the_gait() {
     let phase = |s: &Series| s.a[0].atan2(s.b[0]);
     let expected = telerun::kinematics::wrap_angle(phase(&j2) + omega * phi - phase(&j1)) / omega;
     assert!(
-        (f.phi0 - expected).abs() < 0.002,
+        (f.phases[1] - expected).abs() < 0.002,
         "φ0 {} vs {expected}",
-        f.phi0
+        f.phases[1]
     );
     assert!(
         f.window.0 >= 4.0,
@@ -96,7 +96,7 @@ fn fitting_a_synthetic_demonstration_recovers_the_gait() {
     );
     assert!(f.periods >= 40, "{} periods", f.periods);
     // At θ0 the model reproduces the noise-free signal.
-    for (k, shift) in [(0, 0.0), (1, f.phi0)] {
+    for (k, shift) in [(0, 0.0), (1, f.phases[1])] {
         let series = &f.channels[k].series;
         let (sum, n) = t
             .iter()
@@ -142,14 +142,14 @@ fn a_channel_peaking_at_a_harmonic_does_not_fool_the_fundamental() {
         b: vec![0.02, -0.05, 0.0, 0.005],
     };
     let (t, clean, noisy) = synthetic_of((j1, j2, omega, phi));
-    let f = fit(&t, [("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
+    let f = fit(&t, &[("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
     assert!(
         (f.omega0 / omega - 1.0).abs() < 0.002,
         "ω0 {} vs {omega}",
         f.omega0
     );
     for (k, c) in f.channels.iter().enumerate() {
-        let shift = if k == 0 { 0.0 } else { f.phi0 };
+        let shift = if k == 0 { 0.0 } else { f.phases[1] };
         let from = t.partition_point(|ti| *ti < 10.0);
         let rmse = (t[from..]
             .iter()
@@ -179,7 +179,7 @@ fn a_ragged_end_does_not_hide_the_steady_part() {
             .iter_mut()
             .for_each(|v| *v = a0 + 0.2 * (*v - a0));
     }
-    let f = fit(&t, [("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
+    let f = fit(&t, &[("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
     assert!(
         (f.omega0 / omega - 1.0).abs() < 0.002,
         "ω0 {} vs {omega}",
@@ -196,12 +196,12 @@ fn a_ragged_end_does_not_hide_the_steady_part() {
 #[test]
 fn phi_shifts_joint_2_by_exactly_its_change() {
     let (t, _, noisy) = synthetic();
-    let f = fit(&t, [("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
+    let f = fit(&t, &[("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
     let joint2 = &f.channels[1].series;
     for dphi in [0.013, -0.05, 0.1] {
         for ti in [4.0, 7.3, 12.25] {
-            let shifted = joint2.eval(ti, f.omega0, f.phi0 + dphi);
-            let moved = joint2.eval(ti + dphi, f.omega0, f.phi0);
+            let shifted = joint2.eval(ti, f.omega0, f.phases[1] + dphi);
+            let moved = joint2.eval(ti + dphi, f.omega0, f.phases[1]);
             assert!((shifted - moved).abs() < 1e-12);
         }
     }
@@ -222,7 +222,7 @@ fn fitting_a_simulated_demonstration() {
     ]);
     let read = telerun::table::Columns::read(&path, &["t", "q_da_1", "q_da_2"]).unwrap();
     let [t, q1, q2] = [&read.columns[0], &read.columns[1], &read.columns[2]];
-    let f = fit(t, [("q_da_1", q1), ("q_da_2", q2)], None, 4).unwrap();
+    let f = fit(t, &[("q_da_1", q1), ("q_da_2", q2)], None, 4).unwrap();
     assert!(
         (f.omega0 / (4.0 * PI) - 1.0).abs() < 0.005,
         "ω0 = {}",
@@ -249,18 +249,18 @@ fn bad_input_is_refused_with_the_reason() {
     let mut repeated = t.clone();
     repeated[100] = repeated[99];
     assert!(matches!(
-        fit(&repeated, [("a", &wave), ("b", &wave)], None, 4),
+        fit(&repeated, &[("a", &wave), ("b", &wave)], None, 4),
         Err(FitError::NotIncreasing { row: 100, .. })
     ));
     let mut backwards = t.clone();
     backwards[200] = 0.1;
     assert!(matches!(
-        fit(&backwards, [("a", &wave), ("b", &wave)], None, 4),
+        fit(&backwards, &[("a", &wave), ("b", &wave)], None, 4),
         Err(FitError::NotIncreasing { row: 200, .. })
     ));
     let mut nan = wave.clone();
     nan[7] = f64::NAN;
-    let err = fit(&t, [("a", &wave), ("b", &nan)], None, 4).unwrap_err();
+    let err = fit(&t, &[("a", &wave), ("b", &nan)], None, 4).unwrap_err();
     assert_eq!(
         err,
         FitError::NonFinite {
@@ -270,24 +270,24 @@ fn bad_input_is_refused_with_the_reason() {
     );
     let flat = vec![0.3; t.len()];
     assert!(matches!(
-        fit(&t, [("flat", &flat), ("b", &wave)], None, 4),
+        fit(&t, &[("flat", &flat), ("b", &wave)], None, 4),
         Err(FitError::NoPeak { .. })
     ));
     // 1.2 s of a 2 Hz wave: two whole periods.
     let short_t = &t[..1200];
     let short = &wave[..1200];
     assert!(matches!(
-        fit(short_t, [("a", short), ("b", short)], None, 4),
+        fit(short_t, &[("a", short), ("b", short)], None, 4),
         Err(FitError::TooFewPeriods { found: 2, .. })
     ));
     assert!(matches!(
-        fit(&t[..10], [("a", &wave[..10]), ("b", &wave[..10])], None, 4),
+        fit(&t[..10], &[("a", &wave[..10]), ("b", &wave[..10])], None, 4),
         Err(FitError::TooShort(10))
     ));
     // A window with no samples is refused: past the end (the recording is 0–4.999 s), or empty.
     for window in [(6.0, 9.0), (3.0, 2.0)] {
         assert!(matches!(
-            fit(&t, [("a", &wave), ("b", &wave)], Some(window), 4),
+            fit(&t, &[("a", &wave), ("b", &wave)], Some(window), 4),
             Err(FitError::BadWindow { .. })
         ));
     }
@@ -299,8 +299,8 @@ fn bad_input_is_refused_with_the_reason() {
 fn a_window_past_the_end_is_clipped_to_the_recording() {
     let t: Vec<f64> = (0..5000).map(|i| i as f64 * 1e-3).collect();
     let wave: Vec<f64> = t.iter().map(|x| (2.0 * PI * 2.0 * x).sin()).collect();
-    let clipped = fit(&t, [("a", &wave), ("b", &wave)], Some((-1.0, 9.0)), 4).unwrap();
-    let exact = fit(&t, [("a", &wave), ("b", &wave)], Some((0.0, 4.999)), 4).unwrap();
+    let clipped = fit(&t, &[("a", &wave), ("b", &wave)], Some((-1.0, 9.0)), 4).unwrap();
+    let exact = fit(&t, &[("a", &wave), ("b", &wave)], Some((0.0, 4.999)), 4).unwrap();
     assert_eq!(clipped, exact);
     assert!((clipped.omega0 - 2.0 * PI * 2.0).abs() < 1e-6);
 }
@@ -313,17 +313,19 @@ fn a_leading_joint_2_gets_bounds_that_hold_theta0() {
     let (j1, j2, omega, _) = truth();
     // With these series the fit reports φ0 = φ − 0.22 s: φ = 0.12 s gives φ0 ≈ −0.1 s.
     let (t, _, noisy) = synthetic_of((j1, j2, omega, 0.12));
-    let f = fit(&t, [("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
-    assert!(f.phi0 < 0.0, "φ0 = {}", f.phi0);
+    let f = fit(&t, &[("q_da_1", &noisy[0]), ("q_da_2", &noisy[1])], None, 4).unwrap();
+    assert!(f.phases[1] < 0.0, "φ0 = {}", f.phases[1]);
     let trajectory = Trajectory::from_fit(&f, "synthetic", Some(0.3));
     assert_eq!(trajectory.validate(), Ok(()));
     let b = trajectory.bounds;
     assert_eq!(
-        (b.A1, b.A2, b.d1, b.d2),
-        ([0.8, 1.2], [0.8, 1.2], [-0.1, 0.1], [-0.1, 0.1])
+        (b.gain.clone(), b.offset.clone(), b.phase[0]),
+        (vec![[0.8, 1.2]; 2], vec![[-0.1, 0.1]; 2], [0.0, 0.0])
     );
+    let phi = b.phase[1];
     assert!(
-        (b.phi[0] - (f.phi0 - 0.12)).abs() < 1e-15 && (b.phi[1] - (f.phi0 + 0.12)).abs() < 1e-15
+        (phi[0] - (f.phases[1] - 0.12)).abs() < 1e-15
+            && (phi[1] - (f.phases[1] + 0.12)).abs() < 1e-15
     );
     let period = 2.0 * PI / f.omega0;
     let t_bounds = [2.0 * PI / b.omega[1], 2.0 * PI / b.omega[0]];
@@ -343,11 +345,11 @@ fn a_trajectory_outside_its_bounds_is_refused_by_key() {
     let path = std::env::temp_dir().join(format!("telerun-bounds-{}.json", std::process::id()));
     let write = |t: &Trajectory| std::fs::write(&path, serde_json::to_string(t).unwrap()).unwrap();
     let mut t = Trajectory::thesis();
-    t.theta.phi = 0.3;
+    t.theta.phase[1] = 0.3;
     write(&t);
     let e = Trajectory::load(&path).unwrap_err().to_string();
     assert!(
-        e.contains("theta.phi") && e.contains("outside its bounds [0, 0.24]"),
+        e.contains("theta.phi2") && e.contains("outside its bounds [0, 0.24]"),
         "{e}"
     );
     let mut t = Trajectory::thesis();
@@ -356,10 +358,18 @@ fn a_trajectory_outside_its_bounds_is_refused_by_key() {
     let e = Trajectory::load(&path).unwrap_err().to_string();
     assert!(e.contains("bounds.omega"), "{e}");
     let mut t = Trajectory::thesis();
-    t.joints[1].b.pop();
+    t.channels[1].b.pop();
     write(&t);
     let e = Trajectory::load(&path).unwrap_err().to_string();
-    assert!(e.contains("joints[1]") && e.contains("order is 4"), "{e}");
+    assert!(e.contains("channels[1]") && e.contains("order is 4"), "{e}");
+    let mut t = Trajectory::thesis();
+    t.channels[1].joint = 1;
+    write(&t);
+    let e = Trajectory::load(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("channels[1].joint") && e.contains("two channels"),
+        "{e}"
+    );
     write(&Trajectory::thesis());
     assert_eq!(Trajectory::load(&path).unwrap(), Trajectory::thesis());
     std::fs::remove_file(&path).ok();

@@ -357,6 +357,75 @@ fn a_drag_moves_the_hand_by_the_view_displacement_over_k_s_up_to_its_stops() {
         .contains("device 2: the biped has 2"));
 }
 
+/// The bound on the ankle's high-frequency torque in a drag, N m RMS: under 1 % of the
+/// 200 N m the ankle's motor can give (the bursts once seen in the browser were ±190 N m).
+const RINGING_NM: f64 = 2.0;
+
+/// The page's drag of a biped's foot, as the page sends it (a pointer event every 1/60 s, in
+/// real time): the left foot 20 cm forward and 10 cm up in the view over a second (4 and 2 cm
+/// on the Falcon), held, and back; recorded by the hub at 1 kHz. The left ankle's spring
+/// torque carries no ringing: its content above the drag's band (the torque less its 50 ms
+/// centred moving average) stays below [`RINGING_NM`] RMS, through the hand's impedance, the
+/// force feedback and the ESπ controller together.
+#[test]
+fn a_dragged_biped_foot_does_not_ring_the_ankle() {
+    let dir = dir("ringing");
+    let mut hub = Hub::new(HubConfig {
+        robot: "biped".into(),
+        ..hub_config(&dir)
+    })
+    .unwrap();
+    hub.handle(Event::Connect(1));
+    say(&mut hub, 1, ClientMessage::TakeControl {});
+    let out = say(&mut hub, 1, ClientMessage::Record {});
+    let file = out
+        .iter()
+        .find_map(|o| match &o.message {
+            ServerMessage::Reply {
+                re: "record",
+                detail: ReplyDetail::File { file },
+            } => Some(file.clone()),
+            _ => None,
+        })
+        .expect("the recording's file");
+    let event = Duration::from_secs_f64(1.0 / 60.0);
+    // Held, forward and up, held, back, held: 60 events each.
+    for phase in [0.0, 1.0, 0.0, -1.0, 0.0] {
+        for _ in 0..60 {
+            let out = say(
+                &mut hub,
+                1,
+                ClientMessage::Drag {
+                    device: 0,
+                    delta: [phase * 0.2 / 60.0, phase * 0.1 / 60.0],
+                },
+            );
+            assert!(error_to(&out, 1).is_none(), "{out:?}");
+            hub.poll(Instant::now());
+            std::thread::sleep(event);
+        }
+    }
+    say(&mut hub, 1, ClientMessage::Stop {});
+    hub.shutdown().unwrap();
+    let csv = dir.join("recordings").join(&file);
+    let tau = Columns::read(&csv, &["tau_j_3"]).unwrap().columns.remove(0);
+    assert!(tau.len() > 3000, "{} rows in 5 s", tau.len());
+    let half = 25;
+    let ringing: Vec<f64> = (half..tau.len() - half)
+        .map(|k| tau[k] - tau[k - half..=k + half].iter().sum::<f64>() / (2 * half + 1) as f64)
+        .collect();
+    let rms = (ringing.iter().map(|r| r * r).sum::<f64>() / ringing.len() as f64).sqrt();
+    let peak = ringing.iter().fold(0.0_f64, |m, r| m.max(r.abs()));
+    let range = tau.iter().fold(0.0_f64, |m, t| m.max(t.abs()));
+    println!(
+        "ankle τ_j: |τ| ≤ {range:.2} N m; above the band: RMS {rms:.3} N m, peak {peak:.3} N m"
+    );
+    assert!(
+        rms < RINGING_NM,
+        "ankle ringing RMS {rms} N m, peak {peak} N m"
+    );
+}
+
 /// Values a client may not send: a drag that is not finite, a study of no or too many trials.
 #[test]
 fn drags_and_studies_out_of_range_are_refused_at_parse() {

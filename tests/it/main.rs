@@ -6,6 +6,7 @@
 
 mod common;
 
+mod biped_operator;
 mod cli_bench;
 mod cli_demo;
 mod cli_fit;

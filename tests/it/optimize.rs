@@ -15,7 +15,7 @@ use telerun::fit::trajectory::{Bounds, Theta, Trajectory};
 use telerun::optimize::record::{read_trials, TrialWriter};
 use telerun::optimize::sampler::{Kind, POPULATION};
 use telerun::optimize::{self, tpe, Objective, Outcome, Player, Settings, State, Trial};
-use telerun::replay::{Episode, Metrics};
+use telerun::replay::{Episode, Metrics, Targets};
 use telerun::robot::sim::HopperSim;
 
 fn metrics(cot: f64, v: f64, v0: f64) -> Metrics {
@@ -29,6 +29,10 @@ fn metrics(cot: f64, v: f64, v0: f64) -> Metrics {
         v0_m_s: v0,
         clearance_m: 0.0,
         hops: 0,
+        step_length_m: 0.0,
+        cadence_per_min: 0.0,
+        double_support: 0.0,
+        slip_m: 0.0,
         ledger: None,
     }
 }
@@ -66,19 +70,20 @@ fn settings(trials: usize, sampler: Kind, seed: u64) -> Settings {
 /// A cheap stand-in for an episode: a smooth bowl with its minimum inside the bounds.
 fn bowl(theta: &Theta) -> Outcome {
     let cot = 0.2
-        + (theta.A1 - 1.1).powi(2)
-        + (theta.A2 - 0.9).powi(2)
-        + (theta.d1 - 0.05).powi(2)
-        + theta.d2.powi(2)
+        + (theta.gain[0] - 1.1).powi(2)
+        + (theta.gain[1] - 0.9).powi(2)
+        + (theta.offset[0] - 0.05).powi(2)
+        + theta.offset[1].powi(2)
         + 0.001 * (theta.omega - 12.0).powi(2)
-        + (theta.phi - 0.1).powi(2);
+        + (theta.phase[1] - 0.1).powi(2);
     Ok(metrics(cot, 0.5, 0.5))
 }
 
 fn within(theta: &Theta, b: &Bounds) -> bool {
-    optimize::to_array(theta)
+    theta
+        .values()
         .iter()
-        .zip(optimize::bounds_array(b))
+        .zip(b.free())
         .all(|(v, [lo, hi])| lo <= *v && *v <= hi)
 }
 
@@ -130,7 +135,7 @@ fn bounds_are_never_left_and_tpe_and_cmaes_beat_random_on_a_bowl() {
 #[test]
 fn cmaes_goes_on_through_failed_trials() {
     let failing = |theta: &Theta| {
-        if theta.A2 < 0.9 {
+        if theta.gain[1] < 0.9 {
             Err("fell".to_string())
         } else {
             bowl(theta)
@@ -180,10 +185,12 @@ fn hopper_episode(name: &str) -> (Trajectory, impl Fn(&Theta) -> Outcome + Sync)
         ..Episode::thesis(hopper.body.mass_kg, 0.35)
     };
     let traj = trajectory.clone();
+    let description = RobotDescription::Hopper(hopper.clone());
     let play = move |theta: &Theta| -> Outcome {
         let mut robot = HopperSim::new(&hopper);
+        let targets = Targets::new(&traj, theta, &description).map_err(|e| e.to_string())?;
         episode
-            .run(&mut robot, &traj, theta, |_, _, _| {})
+            .run(&mut robot, &targets, |_, _, _| {})
             .map_err(|e| e.to_string())
     };
     (trajectory, play)
@@ -260,7 +267,7 @@ fn interrupt_and_resume(play: &(dyn Fn(&Theta) -> Outcome + Sync), s: Settings, 
     .unwrap();
 
     let dir = temp(&format!("resume-{:?}", s.sampler));
-    let mut writer = TrialWriter::open(&dir, false).unwrap();
+    let mut writer = TrialWriter::open(&dir, 2, false).unwrap();
     // As SIGINT would: the stop comes while an episode that is not its round's last plays.
     let stop = AtomicBool::new(false);
     let mut played = 0;
@@ -284,7 +291,7 @@ fn interrupt_and_resume(play: &(dyn Fn(&Theta) -> Outcome + Sync), s: Settings, 
         stop_after,
         "the stop takes effect after trial {stop_after}"
     );
-    let finished = read_trials(&dir, 0.35).unwrap();
+    let finished = read_trials(&dir, 2, 0.35).unwrap();
     assert_eq!(finished.len(), stop_after);
     let resumed = optimize::run(
         &s,
@@ -300,7 +307,7 @@ fn interrupt_and_resume(play: &(dyn Fn(&Theta) -> Outcome + Sync), s: Settings, 
         assert_eq!(a.cost, b.cost, "{:?} trial {}", s.sampler, a.number);
     }
     // The CSV holds them all, in order, as read back.
-    let all: Vec<Trial> = read_trials(&dir, 0.35).unwrap();
+    let all: Vec<Trial> = read_trials(&dir, 2, 0.35).unwrap();
     assert_eq!(
         all.iter().map(|t| t.number).collect::<Vec<_>>(),
         (0..s.trials).collect::<Vec<_>>()
@@ -369,7 +376,7 @@ fn the_cli_writes_the_study_and_resumes_it() {
         "--trials",
         "8",
     ]);
-    assert_eq!(read_trials(&out_dir, 0.35).unwrap().len(), 8);
+    assert_eq!(read_trials(&out_dir, 2, 0.35).unwrap().len(), 8);
 }
 
 /// Optuna 5.1's split and weights: γ(n) = min(⌈0.1 n⌉, 25) good trials; weight 1 for the
@@ -399,7 +406,7 @@ fn tpe_split_and_weights_are_optunas() {
 /// and −0.273290 at x = 0.05 (evaluated with erf).
 #[test]
 fn the_parzen_estimator_matches_hand_computed_densities() {
-    let p = tpe::Parzen::new(&[[0.2], [0.5], [0.6]], [[0.0, 1.0]]);
+    let p = tpe::Parzen::new(&[vec![0.2], vec![0.5], vec![0.6]], &[[0.0, 1.0]]);
     assert!((p.log_pdf(&[0.5]) - 0.300_204_642).abs() < 1e-8);
     assert!((p.log_pdf(&[0.05]) + 0.273_290_053).abs() < 1e-8);
     // Draws stay in the bounds and follow the density: the mixture's mass below 0.35 by the

@@ -95,7 +95,7 @@ fn the_thesis_gait_hops_forwards_beside_table_3_5() {
     assert!(r["v_m_s"].as_f64().unwrap() > 0.1, "{r}");
     assert!(r["cot"].as_f64().unwrap() > 0.0, "{r}");
     assert_eq!(r["hops"], 20);
-    assert_eq!(r["theta"]["phi"], 0.195);
+    assert_eq!(r["theta"]["phase"][1], 0.195);
     assert!(
         (r["theta"]["omega"].as_f64().unwrap() - 2.0 * std::f64::consts::PI * 2.038).abs() < 1e-12
     );
@@ -182,4 +182,90 @@ fn a_replay_recording_is_not_overwritten_and_the_refusal_names_force() {
     for ext in ["csv", "json", "rrd"] {
         std::fs::remove_file(csv.with_extension(ext)).ok();
     }
+}
+
+/// The walking handle track (both feet stepping in antiphase at 0.8 Hz, 3.5 cm
+/// forward and back, 1.5 cm up and down, a quarter period apart: x = a sin(2πft + s),
+/// z = b sin(2πft + s + π/2), s = 0 left, π right) recorded in teleoperation on the biped,
+/// fitted (hips and knees; the ankles follow eq. 4.1/4.2) and replayed through ESπ: the replay
+/// walks at the demonstration's speed within 25 %, never falls (the hip stays above half its
+/// standing height), and steps at the track's rhythm: two steps per period, 96 per minute
+/// (within 10 %), each the distance over the steps.
+#[test]
+fn a_biped_handle_track_demonstration_replays_walking_at_its_speed() {
+    let dir = std::env::temp_dir().join(format!("telerun-biped-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let track = dir.join("track.csv");
+    let (f, a, b) = (0.8, 0.035, 0.015);
+    let mut text = String::from("t,dev0_x,dev0_y,dev0_z,dev1_x,dev1_y,dev1_z\n");
+    for i in 0..=30_000 {
+        let t = f64::from(i) / 1000.0;
+        let foot = |s: f64| {
+            let w = 2.0 * std::f64::consts::PI * f * t + s;
+            (a * w.sin(), b * (w + std::f64::consts::FRAC_PI_2).sin())
+        };
+        let ((lx, lz), (rx, rz)) = (foot(0.0), foot(std::f64::consts::PI));
+        text.push_str(&format!("{t},{lx},0,{lz},{rx},0,{rz}\n"));
+    }
+    std::fs::write(&track, text).unwrap();
+    let csv = dir.join("walk.csv");
+    let operator = format!("file:{}", track.display());
+    crate::common::telerun_ok(&[
+        "record",
+        "--robot",
+        "biped",
+        "--operator",
+        &operator,
+        "--seconds",
+        "30",
+        "--out",
+        csv.to_str().unwrap(),
+        "--force",
+    ]);
+    let traj = dir.join("walk-traj.json");
+    crate::common::telerun_ok(&[
+        "fit",
+        csv.to_str().unwrap(),
+        "--out",
+        traj.to_str().unwrap(),
+        "--force",
+    ]);
+    let t = telerun::fit::trajectory::Trajectory::load(&traj).unwrap();
+    assert_eq!(t.source.channels, ["q_da_1", "q_da_2", "q_da_4", "q_da_5"]);
+    assert!(
+        (t.omega0 / (2.0 * std::f64::consts::PI) - f).abs() < 0.01,
+        "ω0 {}",
+        t.omega0
+    );
+    let v_demo = t.source.v0_m_s.unwrap();
+    let replay = dir.join("replay.csv");
+    let out = crate::common::telerun_ok(&[
+        "replay",
+        traj.to_str().unwrap(),
+        "--robot",
+        "biped",
+        "--record",
+        replay.to_str().unwrap(),
+        "--force",
+    ]);
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = m["v_m_s"].as_f64().unwrap();
+    println!("demonstration {v_demo:.3} m/s, replay {v:.3} m/s; {m}");
+    assert!(v_demo > 0.2, "the demonstration walked at {v_demo} m/s");
+    assert!(
+        (v / v_demo - 1.0).abs() < 0.25,
+        "replay {v} m/s, demo {v_demo} m/s"
+    );
+    let hip = telerun::table::Columns::read(&replay, &["base_z"])
+        .unwrap()
+        .columns
+        .remove(0);
+    let lowest = hip.iter().fold(f64::INFINITY, |m, z| m.min(*z));
+    assert!(lowest > 0.42, "the hip came down to {lowest} m");
+    let cadence = m["cadence_per_min"].as_f64().unwrap();
+    assert!((cadence / 96.0 - 1.0).abs() < 0.1, "cadence {cadence}/min");
+    let steps = m["hops"].as_f64().unwrap();
+    let step = m["step_length_m"].as_f64().unwrap();
+    assert!((step * steps - m["distance_m"].as_f64().unwrap()).abs() < 1e-9);
+    std::fs::remove_dir_all(&dir).ok();
 }

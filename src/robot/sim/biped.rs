@@ -2,9 +2,15 @@
 //!
 //! rapier2d carries a torso free in x and z (pitch γ locked by default) and two legs of thigh,
 //! shank and foot, hinged in series at hip, knee and ankle; both hips sit at the base frame's
-//! origin, the feet are boxes with ground friction. Six series elastic actuators act on the
-//! serial joints (+τ_j on the child link, −τ_j on its parent), their motors integrated by
-//! telerun at the physics rate.
+//! origin. Six series elastic actuators act on the serial joints (+τ_j on the child link, −τ_j
+//! on its parent), their motors integrated by telerun at the physics rate.
+//!
+//! Every body touches the ground ([`super::contact`]'s compliant pads), so that a fall is a
+//! fall: the torso is a box (its four corners), each foot a box (heel and toe of the sole, the
+//! two corners above them) and each leg's knee a point. On flat ground a straight edge's lowest
+//! point is one of its ends, so these points are every link's collider: the thigh's ends are
+//! the hip (on the torso's lower edge) and the knee, the shank's the knee and the ankle (on the
+//! foot's upper edge). Only the soles' pads are the feet's contact in the robot's state.
 //!
 //! The link-side targets are realised by the ESπ controller (eq. 4.3–4.6), evaluated once per
 //! control tick:
@@ -34,15 +40,29 @@ use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState, MAX_JOIN
 /// Corner frequency of the filter that differentiates u_u, Hz.
 const DIFFERENTIATOR_HZ: f64 = 20.0;
 
-/// One leg's bodies and foot collider.
+/// One leg's bodies.
 #[derive(Debug, Clone, Copy)]
 struct Leg {
     thigh: RigidBodyHandle,
     shank: RigidBodyHandle,
     foot: RigidBodyHandle,
-    /// The sole's pads on the ground, heel and toe.
-    pads: [Point; 2],
 }
+
+/// One contact point of a body with the ground.
+#[derive(Debug, Clone, Copy)]
+struct Pad {
+    /// The body, an index into [`BipedSim::bodies`].
+    body: usize,
+    /// Where on the body, in its frame, m.
+    at: Vec2,
+    /// The leg whose sole this pad is (heel or toe): its force is that foot's contact.
+    sole: Option<usize>,
+    /// The pad's tangential spring.
+    point: Point,
+}
+
+/// Contact points: torso 4, per leg knee and 4 foot corners.
+const PADS: usize = 4 + 2 * 5;
 
 impl Leg {
     /// The serial chain from the torso to the foot.
@@ -73,8 +93,8 @@ pub struct BipedSim {
     motors: [Motor; MAX_JOINTS],
     params: [MotorParams; MAX_JOINTS],
     esp: Esp,
-    /// Heel and toe of a sole in the foot's frame, m.
-    corners: [Vec2; 2],
+    /// Every body's contact points with the ground.
+    pads: [Pad; PADS],
     compliance: Compliance,
     /// Motor torques u for the current tick.
     u: [f64; MAX_JOINTS],
@@ -142,13 +162,34 @@ impl BipedSim {
                 &foot_inertia,
                 0.0,
             );
-            Leg {
-                thigh,
-                shank,
-                foot,
-                pads: [Point::default(); 2],
-            }
+            Leg { thigh, shank, foot }
         });
+        let pad = |body: usize, at: Vec2, sole: Option<usize>| Pad {
+            body,
+            at,
+            sole,
+            point: Point::default(),
+        };
+        let (half_width, height) = (b.torso_width_m / 2.0, b.torso_height_m);
+        let torso_pads = [(-1.0, 0.0), (1.0, 0.0), (-1.0, 1.0), (1.0, 1.0)]
+            .map(|(x, z)| pad(0, Vec2::new(x * half_width, z * height), None));
+        let leg_pads = |side: usize| {
+            let corner = |x: f64, z: f64| foot_center + Vec2::new(x * half_length, z * half_height);
+            [
+                pad(2 + 3 * side, Vec2::zeros(), None),
+                pad(3 + 3 * side, corner(-1.0, -1.0), Some(side)),
+                pad(3 + 3 * side, corner(1.0, -1.0), Some(side)),
+                pad(3 + 3 * side, corner(-1.0, 1.0), None),
+                pad(3 + 3 * side, corner(1.0, 1.0), None),
+            ]
+        };
+        let mut pads = [torso_pads[0]; PADS];
+        for (slot, p) in pads
+            .iter_mut()
+            .zip(torso_pads.into_iter().chain(leg_pads(0)).chain(leg_pads(1)))
+        {
+            *slot = p;
+        }
         let a = &d.actuators;
         let params = std::array::from_fn(|j| MotorParams {
             inertia: a.motor_inertia_kg_m2[j],
@@ -199,8 +240,7 @@ impl BipedSim {
             motors: start.map(|q| Motor { q, qd: 0.0 }),
             params,
             esp,
-            corners: [-1.0, 1.0]
-                .map(|side| foot_center + Vec2::new(side * half_length, -half_height)),
+            pads,
             compliance: Compliance::from(&d.contact),
             u: [0.0; MAX_JOINTS],
             command: RobotCommand::targets(&start),
@@ -250,10 +290,10 @@ impl BipedSim {
         }
     }
 
-    /// Heel and toe of `leg`'s sole in the world, m.
-    fn pad_points(&self, leg: &Leg) -> [Vec2; 2] {
-        let (ankle, angle) = self.world.pose(leg.foot);
-        self.corners.map(|c| ankle + super::rotate(c, angle))
+    /// Where `pad` is in the world, m.
+    fn pad_point(&self, pad: &Pad) -> Vec2 {
+        let (origin, angle) = self.world.pose(self.bodies()[pad.body]);
+        origin + rotate(pad.at, angle)
     }
 
     /// The inertia of body `k` of [`BipedSim::bodies`].
@@ -289,11 +329,11 @@ impl BipedSim {
                 .sum(),
             ..self.flows
         }
-        .with_pads(&self.legs.map(|leg| {
-            let points = self.pad_points(&leg);
-            let [heel, toe] = [0, 1].map(|k| leg.pads[k].energy(&self.compliance, points[k]));
-            (heel.0 + toe.0, heel.1 + toe.1)
-        }))
+        .with_pads(
+            &self
+                .pads
+                .map(|pad| pad.point.energy(&self.compliance, self.pad_point(&pad))),
+        )
     }
 
     fn observe(&self, forces: [Option<Vec2>; 2], acceleration: Vec2) -> RobotState {
@@ -319,9 +359,14 @@ impl BipedSim {
             foot.force = forces[side].unwrap_or_else(Vec2::zeros);
             foot.in_world = ankle;
             foot.in_base = rotate(ankle - hip, -gamma);
-            // The lower of heel and toe above the ground.
-            let [heel, toe] = self.pad_points(leg);
-            foot.clearance = heel[1].min(toe[1]).max(0.0);
+            // The lowest of the foot's corners above the ground.
+            foot.clearance = self
+                .pads
+                .iter()
+                .filter(|p| p.body == 3 + 3 * side)
+                .map(|p| self.pad_point(p)[1])
+                .fold(f64::INFINITY, f64::min)
+                .max(0.0);
             for (body, inertia) in [leg.thigh, leg.shank, leg.foot]
                 .iter()
                 .zip(&self.inertia[1..])
@@ -378,37 +423,38 @@ impl Robot for BipedSim {
                         .add_internal_torque(chain[i + 1], chain[i], tau[3 * side + i]);
                 }
             }
-            // Heel and toe of each sole: where, how the foot moves, the ground's force.
-            let mut pads = [[(Vec2::zeros(), Vec2::zeros()); 2]; 2];
-            let feet = self.legs.map(|leg| self.world.motion(leg.foot));
-            for side in 0..2 {
-                let points = self.pad_points(&self.legs[side]);
-                for (k, point) in points.into_iter().enumerate() {
-                    let v = feet[side].velocity(point - feet[side].com);
-                    let force = self.legs[side].pads[k]
-                        .force(&self.compliance, point, v, h)
-                        .force;
-                    self.world.apply_force(self.legs[side].foot, force, point);
-                    pads[side][k] = (point, force);
-                }
-            }
+            // Every pad: where, how its body moves, the ground's force.
             let bodies = self.bodies();
             let motion = bodies.map(|b| self.world.motion(b));
+            let mut pads = [(Vec2::zeros(), Vec2::zeros()); PADS];
+            for k in 0..PADS {
+                let point = self.pad_point(&self.pads[k]);
+                let m = &motion[self.pads[k].body];
+                let v = m.velocity(point - m.com);
+                let force = self.pads[k]
+                    .point
+                    .force(&self.compliance, point, v, h)
+                    .force;
+                self.world
+                    .apply_force(bodies[self.pads[k].body], force, point);
+                pads[k] = (point, force);
+            }
             self.world.step();
             let mut applied = 0.0;
-            for (side, leg) in self.legs.iter().enumerate() {
-                for (point, force) in pads[side] {
-                    let normal = Vec2::new(0.0, force[1]);
-                    let ground = [normal, force - normal]
-                        .map(|f| self.world.work(leg.foot, &feet[side], point, f));
-                    flows.contact -= ground[0];
-                    flows.slip -= ground[1];
-                    applied += ground[0] + ground[1];
-                    if force[1] > 0.0 {
-                        impulse[side] += force;
-                        touched[side] = true;
-                    }
+            for (pad, (point, force)) in self.pads.iter().zip(pads) {
+                let body = bodies[pad.body];
+                let normal = Vec2::new(0.0, force[1]);
+                let ground = [normal, force - normal]
+                    .map(|f| self.world.work(body, &motion[pad.body], point, f));
+                flows.contact -= ground[0];
+                flows.slip -= ground[1];
+                applied += ground[0] + ground[1];
+                if let (Some(side), true) = (pad.sole, force[1] > 0.0) {
+                    impulse[side] += force;
+                    touched[side] = true;
                 }
+            }
+            for side in 0..2 {
                 // Torso, thigh, shank, foot of this leg: indices into `bodies`.
                 let chain = [0, 1 + 3 * side, 2 + 3 * side, 3 + 3 * side];
                 for i in 0..3 {
@@ -420,9 +466,8 @@ impl Robot for BipedSim {
                     );
                 }
             }
-            let parts: Vec<_> = (0..bodies.len())
-                .map(|k| (bodies[k], self.inertia_of(k), &motion[k]))
-                .collect();
+            let parts: [_; 7] =
+                std::array::from_fn(|k| (bodies[k], self.inertia_of(k), &motion[k]));
             flows.joints -= self.world.joint_work(&parts, applied);
         }
         self.tick += 1;
