@@ -38,10 +38,13 @@ for (const end of ["pointerup", "pointercancel"]) {
   view.addEventListener(end, () => { drag = null; });
 }
 
+// The Θ changes typed as NAME=VALUE pairs (A1…An, d1…dn, omega, phi2…phin: any trajectory's
+// names; the server names the ones it does not know).
 function theta() {
   const out = {};
-  for (const input of document.getElementById("theta").querySelectorAll("input")) {
-    if (input.value !== "" && Number.isFinite(Number(input.value))) out[input.name] = Number(input.value);
+  for (const pair of document.querySelector('#theta input[name="theta"]').value.split(",")) {
+    const [name, value] = pair.split("=").map((s) => s.trim());
+    if (name && value !== undefined && value !== "" && Number.isFinite(Number(value))) out[name] = Number(value);
   }
   return out;
 }

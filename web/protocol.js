@@ -13,6 +13,7 @@ export const telerun = {
   replayed: null,
   study: null,      // the newest study progress or result
   frames: 0,        // frames drawn
+  ghostFrames: 0,   // frames drawn with the replayed robot's ghost
   socket: null,
   send(message) {
     if (this.socket && this.socket.readyState === WebSocket.OPEN) {

@@ -1,6 +1,11 @@
 // The robot view and the joint plots, drawn from the state messages. Everything drawn comes in
 // world coordinates W from the server (the robot's strips, feet, each device's handle, target,
 // force and commanded foot); the view only places W on the canvas, following the base.
+//
+// After a replay the replayed robot walks beside the live one as a ghost: the `replayed`
+// message's frames played in a loop at their own pace, each moved so that its hip stands
+// GHOST_BESIDE leg reaches (r_max) ahead of the live hip (the ghost walks on the spot; its legs
+// show the gait).
 
 import { telerun, on } from "./protocol.js";
 
@@ -11,10 +16,16 @@ const FORCE_M_PER_N = 0.01;
 const COLORS = ["#2a62c9", "#c9632a", "#2e9d4f", "#8a2ac9", "#c92a7a", "#2ac9c0"];
 const history = []; // {t, q_da, q_a, tau_j}
 let camera = null;  // world x at the view's centre
+const GHOST_BESIDE = 2.2;
+let ghost = null;   // {dt_s, frames, since: ms}
 
 on("hello", () => {
   history.length = 0;
   camera = null;
+  ghost = null;
+});
+on("replayed", (m) => {
+  ghost = m.ghost.frames.length ? { ...m.ghost, since: performance.now() } : null;
 });
 on("state", (m) => {
   history.push({ t: m.t, q_da: m.q_da, q_a: m.q_a, tau_j: m.tau_j });
@@ -111,6 +122,7 @@ function drawRobot(m) {
   for (const r of [telerun.hello.mapping.r_min, telerun.hello.mapping.r_max]) {
     ctx.beginPath(); ctx.arc(hx, hy, r * scale(), 0, 2 * Math.PI); ctx.stroke();
   }
+  if (ghost) drawGhost(base);
   m.strips.forEach((strip, i) => line(strip, i === 0 ? "#1d2330" : i === 1 ? "#2a62c9" : "#c9632a", 6));
   m.feet.forEach((f, i) => circle(f, 5, m.contacts[i] ? "#2e9d4f" : "#9aa1ad", true));
   // Devices: the hand (ring), the handle (disc), the force on the handle (arrow) and where
@@ -122,6 +134,16 @@ function drawRobot(m) {
     cross(d.foot_target, "#2a62c9");
     arrow(d.handle_w, [d.force_w[0] * FORCE_M_PER_N, d.force_w[1] * FORCE_M_PER_N], "#b3261e");
   }
+}
+
+// The ghost's current frame, its hip GHOST_BESIDE leg reaches ahead of the live `base`.
+function drawGhost(base) {
+  const k = Math.floor((performance.now() - ghost.since) / 1000 / ghost.dt_s) % ghost.frames.length;
+  const frame = ghost.frames[k];
+  const hip = frame[0].reduce((sum, p) => sum + p[0], 0) / frame[0].length;
+  const dx = base[0] + GHOST_BESIDE * telerun.hello.mapping.r_max - hip;
+  frame.forEach((strip) => line(strip.map((p) => [p[0] + dx, p[1]]), "rgba(90, 98, 112, 0.35)", 6));
+  telerun.ghostFrames += 1;
 }
 
 function drawPlots() {

@@ -30,8 +30,9 @@ use crate::record::rerun_stream::RerunTarget;
 use crate::replay::cost_of_transport;
 use crate::robot::figure::Figure;
 use crate::robot::sim::rotate;
+use crate::robot::RobotState;
 use crate::server::protocol::{
-    ClientMessage, DeviceInfo, DeviceState, Fitted, Hello, LoopStatus, MappingInfo,
+    ClientMessage, DeviceInfo, DeviceState, Fitted, Ghost, Hello, LoopStatus, MappingInfo,
     RecordingStatus, ReplyDetail, ServerMessage, State, StudyProgress, LIVE_WINDOW_S, PROTOCOL,
     STATE_HZ,
 };
@@ -459,13 +460,7 @@ impl Hub {
         self.metrics.mark(&s);
         let (v, cot) = self.metrics.values(self.description.mass_kg());
         let r = &s.robot;
-        let strips = self
-            .figure
-            .draw(r)
-            .strips()
-            .iter()
-            .map(|strip| strip.points().iter().map(|p| [p[0], p[1]]).collect())
-            .collect();
+        let strips = wire_strips(&self.figure, r);
         let targets = self
             .live_loop
             .as_ref()
@@ -702,18 +697,29 @@ impl Hub {
                 self.may_act(client)?;
                 self.free()?;
                 let (name, path) = self.chosen_trajectory(trajectory)?;
-                // On the robot the page drives.
+                // On the robot the page drives, drawn for the page's ghost.
                 let robot = self.config.robot.clone();
+                let figure = self.figure;
                 self.spawn_job(client, "replay", move || {
                     let report = replay(&ReplayRequest {
                         theta: theta.into_iter().collect(),
                         robot,
+                        keep_every_s: Some(GHOST_DT_S),
                         ..ReplayRequest::new(path)
                     })
                     .map_err(|e| describe(&e))?;
+                    let frames = report
+                        .states
+                        .iter()
+                        .map(|(_, state)| wire_strips(&figure, state))
+                        .collect();
                     Ok(ServerMessage::Replayed {
                         trajectory: name,
                         metrics: serde_json::to_value(&report).map_err(|e| e.to_string())?,
+                        ghost: Ghost {
+                            dt_s: GHOST_DT_S,
+                            frames,
+                        },
                     })
                 })?;
                 out.push(started("replay"));
@@ -1037,4 +1043,17 @@ fn within(dir: &Path, name: &str, ext: &str) -> Result<PathBuf, HubError> {
         )));
     }
     Ok(path)
+}
+
+/// How often the page's ghost shows the replayed robot, s of the episode (25 frames a second).
+const GHOST_DT_S: f64 = 0.04;
+
+/// `state`'s drawing as the wire carries it: each strip's points in W.
+fn wire_strips(figure: &Figure, state: &RobotState) -> Vec<Vec<[f64; 2]>> {
+    figure
+        .draw(state)
+        .strips()
+        .iter()
+        .map(|strip| strip.points().iter().map(|p| [p[0], p[1]]).collect())
+        .collect()
 }

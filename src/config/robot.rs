@@ -280,6 +280,8 @@ pub struct BipedActuators {
     pub motor_inertia_kg_m2: [f64; 6],
     /// K, spring stiffness per joint, N m/rad.
     pub spring_stiffness_nm_per_rad: [f64; 6],
+    /// D, the springs' own (structural) damping per joint, N m s/rad.
+    pub spring_damping_nm_s_per_rad: [f64; 6],
     /// Motor torque limit per joint, N m.
     pub torque_limit_nm: [f64; 6],
 }
@@ -647,6 +649,10 @@ impl BipedDescription {
         c.all_positive(
             "actuators.spring_stiffness_nm_per_rad",
             &a.spring_stiffness_nm_per_rad,
+        )?;
+        c.all_non_negative(
+            "actuators.spring_damping_nm_s_per_rad",
+            &a.spring_damping_nm_s_per_rad,
         )?;
         c.all_positive("actuators.torque_limit_nm", &a.torque_limit_nm)?;
         let e = &self.esp;

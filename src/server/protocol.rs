@@ -56,7 +56,9 @@
 //! - events to everyone: `recording` (`{"active", "file", "rows"}`), `fitted` (`{"recording",
 //!   "trajectory", "omega0", "phases": […], "channels": […], "window": [from, to], "periods", "rmse_mean": […],
 //!   "rmse_raw": […]}`),
-//!   `replayed` (`{"trajectory", "metrics": {…telerun replay's JSON…}}`), `lists`
+//!   `replayed` (`{"trajectory", "metrics": {…telerun replay's JSON…}, "ghost": {"dt_s",
+//!   "frames": [[strip, …], …]}}`: the replayed robot drawn every `dt_s` of the episode, each
+//!   frame its strips in W as in `state`), `lists`
 //!   (`{"recordings": […], "trajectories": […]}`, newest last), `control` (`{"controller"}`),
 //!   `optimizing` (after each trial: `{"trajectory", "trial", "total", "cost", "best_cost",
 //!   "done": false}`), `optimized` (`{"trajectory", "best", "report": {…telerun optimize's
@@ -225,6 +227,8 @@ pub enum ServerMessage {
         trajectory: String,
         /// What it measured.
         metrics: serde_json::Value,
+        /// The replayed robot, for the page's ghost.
+        ghost: Ghost,
     },
     /// The recordings and trajectories, newest last.
     Lists {
@@ -429,6 +433,15 @@ pub struct LoopStatus {
     pub compute_us: f64,
     /// Why the loop stopped, if it did.
     pub error: Option<String>,
+}
+
+/// The replayed robot drawn at intervals, for the page to play beside the live one.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Ghost {
+    /// The interval between frames, s of the episode.
+    pub dt_s: f64,
+    /// Each frame's strips in W, m (as `State::strips`).
+    pub frames: Vec<Vec<Vec<[f64; 2]>>>,
 }
 
 /// `fitted`.

@@ -114,7 +114,17 @@ try {
     .waitForFunction(() => document.getElementById("replay-metrics").textContent.includes("CoT"), null, { timeout: 60000 })
     .catch(async () => fail("replay", await page.evaluate(() => document.getElementById("log").textContent)));
   result.replay_metrics = await page.textContent("#replay-metrics");
-  result.replayed = await page.evaluate(() => window.telerun.replayed);
+  // The ghost's frames summed up (all of them would overflow the pipe the test reads).
+  result.replayed = await page.evaluate(() => {
+    const r = window.telerun.replayed;
+    const strips = [...new Set(r.ghost.frames.map((f) => f.length))];
+    return { ...r, ghost: { dt_s: r.ghost.dt_s, frames: r.ghost.frames.length, strips } };
+  });
+  // The replayed robot walks beside the live one as a ghost.
+  await page
+    .waitForFunction(() => window.telerun.ghostFrames > 10, null, { timeout: 5000 })
+    .catch(() => fail("ghost", "the replay's ghost is not drawn"));
+  result.ghost_frames_drawn = await page.evaluate(() => window.telerun.ghostFrames);
   result.trajectories = await page.evaluate(() => window.telerun.lists.trajectories);
 
   if (screenshot) await page.screenshot({ path: screenshot });

@@ -19,6 +19,9 @@ use telerun::app::teleop::LoopSpec;
 use telerun::app::{ClockKind, OperatorSpec};
 use telerun::config::{DeviceDescription, RobotDescription};
 use telerun::robot::figure::Figure;
+use telerun::robot::RobotCommand;
+
+use crate::common::ringing_rms;
 use telerun::teleop::sample::Sample;
 
 /// Seconds each track plays (the issue's 20 s).
@@ -277,4 +280,44 @@ fn the_issues_diverging_tracks_play_through() {
         );
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The ankle's torque over the last 2 of 6 s after the left leg's targets step from standing
+/// to a deeply bent knee (the first targets of a study's trial, held from the standing pose):
+/// its ringing RMS, or the divergence.
+fn ringing_after_a_step(robot: &RobotDescription) -> Result<f64, String> {
+    let mut sim = telerun::robot::sim::simulate(robot);
+    let standing = sim.state().q_a;
+    let mut q = standing;
+    q[..3].copy_from_slice(&[0.52, -1.49, 0.97]);
+    sim.command(&RobotCommand::targets(&q[..6]));
+    let mut tau = Vec::new();
+    for k in 0..6000 {
+        let s = sim.step().map_err(|e| e.to_string())?;
+        if k >= 4000 {
+            tau.push(s.tau_j[2]);
+        }
+    }
+    Ok(ringing_rms(&tau))
+}
+
+/// Regression: the foot rang on its ankle spring at 30 Hz (√(K/I) of 423 N m/rad against the
+/// foot's 0.012 kg m²), a mode the 1.6 kg m² motor cannot follow and ESπ therefore cannot
+/// damp; a step of the targets set it ringing at ±300 N m for good, and random Θ of a study
+/// diverged within seconds (qd_u_3 ≈ 1000 rad/s). With the springs' own damping (biped.toml)
+/// the ringing dies out; without it, it does not.
+#[test]
+fn a_step_of_the_targets_rings_down() {
+    let (robot, _) = biped();
+    let damped = ringing_after_a_step(&robot).expect("the damped biped never diverges");
+    println!("ankle ringing 4–6 s after the step: {damped:.4} N m RMS");
+    assert!(damped < 0.5, "{damped} N m RMS");
+    let RobotDescription::Biped(mut undamped) = robot else {
+        unreachable!()
+    };
+    undamped.actuators.spring_damping_nm_s_per_rad = [0.0; 6];
+    match ringing_after_a_step(&RobotDescription::Biped(undamped)) {
+        Ok(rms) => assert!(rms > 20.0, "undamped: {rms} N m RMS"),
+        Err(diverged) => println!("undamped: {diverged}"),
+    }
 }

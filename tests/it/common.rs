@@ -1,4 +1,5 @@
-//! What the test modules share: running the `telerun` binary as a user would.
+//! What the test modules share: running the `telerun` binary as a user would, and measuring
+//! ringing.
 
 use std::process::{Command, Output};
 
@@ -22,4 +23,18 @@ pub fn telerun_ok(args: &[&str]) -> Output {
         String::from_utf8_lossy(&out.stderr)
     );
     out
+}
+
+/// The RMS of `tau`'s content above 10 Hz, N m: the signal less its 50 ms centred moving
+/// average.
+pub fn ringing_rms(tau: &[f64]) -> f64 {
+    let half = 25;
+    let n = tau.len() - 2 * half;
+    let sum: f64 = (half..tau.len() - half)
+        .map(|k| {
+            let mean = tau[k - half..=k + half].iter().sum::<f64>() / (2 * half + 1) as f64;
+            (tau[k] - mean).powi(2)
+        })
+        .sum();
+    (sum / n as f64).sqrt()
 }

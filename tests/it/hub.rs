@@ -10,7 +10,7 @@ use telerun::record::rerun_stream::RerunTarget;
 use telerun::server::protocol::{ClientMessage, ReplyDetail, ServerMessage, State};
 use telerun::table::Columns;
 
-use crate::common::telerun;
+use crate::common::{ringing_rms, telerun};
 
 fn dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("telerun-hub-{}-{name}", std::process::id()));
@@ -257,6 +257,7 @@ fn fit_and_replay_run_on_workers_one_at_a_time() {
     let ServerMessage::Replayed {
         trajectory,
         metrics,
+        ..
     } = replayed
     else {
         unreachable!()
@@ -264,6 +265,63 @@ fn fit_and_replay_run_on_workers_one_at_a_time() {
     assert_eq!(trajectory, "demo.json");
     assert!(metrics["v_m_s"].as_f64().unwrap() > 0.2, "{metrics}");
     assert_eq!(metrics["hops"], 20);
+    hub.shutdown().unwrap();
+}
+
+/// The page's fit and replay on the biped: a walking demonstration (the biped's scripted
+/// operator, 0.8 Hz) fitted over its hips and knees, replayed on the biped the page drives,
+/// two steps in each of the 20 measured periods, and its ghost: every 40 ms of the 25 periods
+/// played (31.25 s: 781 frames), each the torso and both legs.
+#[test]
+fn the_biped_is_fitted_and_replayed_with_its_ghost() {
+    let dir = dir("biped-jobs");
+    let mut hub = Hub::new(HubConfig {
+        robot: "biped".into(),
+        ..hub_config(&dir)
+    })
+    .unwrap();
+    hub.handle(Event::Connect(1));
+    let csv = dir.join("recordings").join("walk.csv");
+    let recorded = telerun(&[
+        "record",
+        "--robot",
+        "biped",
+        "--seconds",
+        "20",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(recorded.status.success());
+    say(&mut hub, 1, ClientMessage::Fit { recording: None });
+    let ServerMessage::Fitted(f) = until(&mut hub, |m| matches!(m, ServerMessage::Fitted(_)))
+    else {
+        unreachable!()
+    };
+    assert_eq!(f.channels, ["q_da_1", "q_da_2", "q_da_4", "q_da_5"]);
+    assert!(
+        (f.omega0 / (2.0 * std::f64::consts::PI) - 0.8).abs() < 0.01,
+        "{f:?}"
+    );
+    say(
+        &mut hub,
+        1,
+        ClientMessage::Replay {
+            trajectory: None,
+            theta: Default::default(),
+        },
+    );
+    let replayed = until(&mut hub, |m| matches!(m, ServerMessage::Replayed { .. }));
+    let ServerMessage::Replayed { metrics, ghost, .. } = replayed else {
+        unreachable!()
+    };
+    assert_eq!(metrics["hops"], 40, "{metrics}");
+    assert!(metrics["v_m_s"].as_f64().unwrap() > 0.2, "{metrics}");
+    assert!(
+        (ghost.frames.len() as i64 - 781).abs() <= 1,
+        "{}",
+        ghost.frames.len()
+    );
+    assert!(ghost.frames.iter().all(|f| f.len() == 3));
     hub.shutdown().unwrap();
 }
 
@@ -364,9 +422,9 @@ const RINGING_NM: f64 = 2.0;
 /// The page's drag of a biped's foot, as the page sends it (a pointer event every 1/60 s, in
 /// real time): the left foot 20 cm forward and 10 cm up in the view over a second (4 and 2 cm
 /// on the Falcon), held, and back; recorded by the hub at 1 kHz. The left ankle's spring
-/// torque carries no ringing: its content above the drag's band (the torque less its 50 ms
-/// centred moving average) stays below [`RINGING_NM`] RMS, through the hand's impedance, the
-/// force feedback and the ESπ controller together.
+/// torque carries no ringing: its content above 10 Hz (`ringing_rms`) stays below
+/// [`RINGING_NM`] RMS, through the hand's impedance, the force feedback and the ESπ
+/// controller together.
 #[test]
 fn a_dragged_biped_foot_does_not_ring_the_ankle() {
     let dir = dir("ringing");
@@ -410,20 +468,10 @@ fn a_dragged_biped_foot_does_not_ring_the_ankle() {
     let csv = dir.join("recordings").join(&file);
     let tau = Columns::read(&csv, &["tau_j_3"]).unwrap().columns.remove(0);
     assert!(tau.len() > 3000, "{} rows in 5 s", tau.len());
-    let half = 25;
-    let ringing: Vec<f64> = (half..tau.len() - half)
-        .map(|k| tau[k] - tau[k - half..=k + half].iter().sum::<f64>() / (2 * half + 1) as f64)
-        .collect();
-    let rms = (ringing.iter().map(|r| r * r).sum::<f64>() / ringing.len() as f64).sqrt();
-    let peak = ringing.iter().fold(0.0_f64, |m, r| m.max(r.abs()));
+    let rms = ringing_rms(&tau);
     let range = tau.iter().fold(0.0_f64, |m, t| m.max(t.abs()));
-    println!(
-        "ankle τ_j: |τ| ≤ {range:.2} N m; above the band: RMS {rms:.3} N m, peak {peak:.3} N m"
-    );
-    assert!(
-        rms < RINGING_NM,
-        "ankle ringing RMS {rms} N m, peak {peak} N m"
-    );
+    println!("ankle τ_j: |τ| ≤ {range:.2} N m; above 10 Hz: RMS {rms:.3} N m");
+    assert!(rms < RINGING_NM, "ankle ringing RMS {rms} N m");
 }
 
 /// Values a client may not send: a drag that is not finite, a study of no or too many trials.

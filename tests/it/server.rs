@@ -466,6 +466,12 @@ fn the_page_records_fits_and_replays_in_chromium() {
     assert!(metrics["time_s"].as_f64().unwrap() > 0.0, "{metrics}");
     assert!(metrics["cot"].as_f64().unwrap().is_finite());
     assert!(result["replay_metrics"].as_str().unwrap().contains("CoT"));
+    // The ghost: the replayed hopper every 40 ms of its 25 periods (at ~2 Hz, about 12.5 s:
+    // ~310 frames), each its base and its leg, drawn beside the live robot.
+    let ghost = &result["replayed"]["ghost"];
+    assert!(ghost["frames"].as_u64().unwrap() > 250, "{ghost}");
+    assert_eq!(ghost["strips"], serde_json::json!([2]), "{ghost}");
+    assert!(result["ghost_frames_drawn"].as_u64().unwrap() > 10);
     // The study survived the reload and ended with a best trajectory in the list.
     assert!(
         result["study_after_reload"]

@@ -194,7 +194,7 @@ impl BipedSim {
         let params = std::array::from_fn(|j| MotorParams {
             inertia: a.motor_inertia_kg_m2[j],
             stiffness: a.spring_stiffness_nm_per_rad[j],
-            damping: 0.0,
+            damping: a.spring_damping_nm_s_per_rad[j],
             coulomb: 0.0,
             smoothing: 1.0,
             viscous: 0.0,
