@@ -5,11 +5,13 @@ n_startup_trials=5)`, the period T sampled uniformly (ω = 2π/T), CoT_v0.
 Usage:
     python -m venv /tmp/optuna && /tmp/optuna/bin/pip install -r scripts/optuna-requirements.txt
     /tmp/optuna/bin/python scripts/optuna_compare.py TRAJ.json [--trials 50] [--seed 0]
-        [--telerun target/release/telerun] [--transient 5] [--periods 20]
+        [--telerun target/release/telerun] [--robot hopper] [--transient 5] [--periods 20]
 
 Each trial plays one episode with `telerun replay TRAJ --theta …` and scores it with the
-replay's `cot_v0` (eq. 3.10), within the trajectory's bounds (ω's as bounds of T). Prints one
-JSON object: the best cost and Θ, and every trial's cost.
+replay's `cot_v0` (eq. 3.10), within the trajectory's bounds (`telerun.trajectory/2`: a gain,
+offset and phase per channel, channel 1's phase fixed at 0; ω's as bounds of T), in the order
+`telerun optimize` searches them (A1…An, d1…dn, T, phi2…phin). Prints one JSON object: the
+best cost and Θ, and every trial's cost.
 """
 
 import argparse
@@ -20,7 +22,16 @@ import time
 
 import optuna
 
-PARAMETERS = ["A1", "A2", "d1", "d2", "omega", "phi"]
+
+def parameters(bounds: dict) -> list:
+    """(name, [low, high]) of Θ's free parameters, `omega` with ω's bounds."""
+    n = len(bounds["gain"])
+    return (
+        [(f"A{j + 1}", bounds["gain"][j]) for j in range(n)]
+        + [(f"d{j + 1}", bounds["offset"][j]) for j in range(n)]
+        + [("omega", bounds["omega"])]
+        + [(f"phi{j + 1}", bounds["phase"][j]) for j in range(1, n)]
+    )
 
 
 def main() -> None:
@@ -29,24 +40,24 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--telerun", default="telerun")
+    parser.add_argument("--robot", default="hopper")
     parser.add_argument("--transient", type=int, default=5)
     parser.add_argument("--periods", type=int, default=20)
     args = parser.parse_args()
     with open(args.trajectory) as f:
-        bounds = json.load(f)["bounds"]
+        space = parameters(json.load(f)["bounds"])
 
     def objective(trial: optuna.Trial) -> float:
         theta = {}
-        for p in PARAMETERS:
+        for p, (low, high) in space:
             if p == "omega":
-                low, high = bounds["omega"]
                 theta[p] = 2.0 * math.pi / trial.suggest_float("T", 2.0 * math.pi / high, 2.0 * math.pi / low)
             else:
-                theta[p] = trial.suggest_float(p, bounds[p][0], bounds[p][1])
+                theta[p] = trial.suggest_float(p, low, high)
         out = subprocess.run(
             [
-                args.telerun, "replay", args.trajectory,
-                "--theta", ",".join(f"{p}={theta[p]!r}" for p in PARAMETERS),
+                args.telerun, "replay", args.trajectory, "--robot", args.robot,
+                "--theta", ",".join(f"{p}={v!r}" for p, v in theta.items()),
                 "--transient", str(args.transient), "--periods", str(args.periods),
             ],
             capture_output=True, text=True, check=False,

@@ -1,5 +1,5 @@
 //! Speed figures (`telerun bench`): each simulated robot's real-time factor, the wall-clock
-//! loop's jitter, the default study's wall time, and what a WebSocket client of `telerun
+//! loop's jitter, the default study's wall time on each robot, and what a WebSocket client of `telerun
 //! serve` receives (the binary starts the server and device processes these need). Repeated
 //! figures are quoted as medians (the machines are shared and noisy); none of them is
 //! asserted in a test.
@@ -101,6 +101,8 @@ pub struct LoopFigure {
 /// A study's wall time.
 #[derive(Debug, Serialize)]
 pub struct OptimizeFigure {
+    /// The robot.
+    pub robot: &'static str,
     /// The sampler.
     pub sampler: Kind,
     /// Trials per study.
@@ -248,50 +250,54 @@ pub fn sim_figures(seconds: f64, repeats: usize) -> Result<Vec<SimFigure>, Bench
 }
 
 /// The default study (TRIALS trials on JOBS threads) of the trajectory fitted to a 30 s
-/// scripted demonstration, with TPE and with CMA-ES, `repeats` times each; its files go to
-/// `dir`.
+/// scripted demonstration of each robot (the hopper hopping, the biped walking), with TPE and
+/// with CMA-ES, `repeats` times each; its files go to `dir`.
 pub fn optimize_figures(dir: &Path, repeats: usize) -> Result<Vec<OptimizeFigure>, BenchError> {
-    let recorded = record(
-        &RecordRequest {
-            out: Some(dir.join("demo.csv")),
-            force: true,
-            ..RecordRequest::scripted("hopper", 30.0)
-        },
-        |_| {},
-    )?;
-    let fitted = fit_recording(&FitRequest {
-        force: true,
-        ..FitRequest::new(recorded.path)
-    })?;
     let stop = AtomicBool::new(false);
     let mut figures = Vec::new();
-    for sampler in [Kind::Tpe, Kind::Cmaes] {
-        let mut wall = Vec::new();
-        let (mut baseline, mut best) = (f64::NAN, f64::NAN);
-        for i in 0..repeats {
-            let plan = StudyPlan::New(NewStudy {
+    for robot in ["hopper", "biped"] {
+        let recorded = record(
+            &RecordRequest {
+                out: Some(dir.join(format!("{robot}.csv"))),
+                force: true,
+                ..RecordRequest::scripted(robot, 30.0)
+            },
+            |_| {},
+        )?;
+        let fitted = fit_recording(&FitRequest {
+            force: true,
+            ..FitRequest::new(recorded.path)
+        })?;
+        for sampler in [Kind::Tpe, Kind::Cmaes] {
+            let mut wall = Vec::new();
+            let (mut baseline, mut best) = (f64::NAN, f64::NAN);
+            for i in 0..repeats {
+                let plan = StudyPlan::New(NewStudy {
+                    sampler,
+                    robot: robot.into(),
+                    ..NewStudy::new(
+                        fitted.out.clone(),
+                        Some(dir.join(format!("{robot}-{sampler:?}-{i}"))),
+                    )
+                });
+                let report = run_study(&plan, JOBS, &stop, &mut |_, _, _| {})?;
+                wall.push(report.wall_s);
+                baseline = report.baseline.cost.unwrap_or(f64::NAN);
+                best = report.best.and_then(|b| b.cost).unwrap_or(f64::NAN);
+            }
+            let episode = NewStudy::new(fitted.out.clone(), None);
+            figures.push(OptimizeFigure {
+                robot,
                 sampler,
-                ..NewStudy::new(
-                    fitted.out.clone(),
-                    Some(dir.join(format!("{sampler:?}-{i}"))),
-                )
+                trials: TRIALS,
+                periods: episode.transient + episode.periods,
+                jobs: JOBS,
+                wall_seconds_median: median(&wall),
+                wall_seconds: wall,
+                baseline_cost: baseline,
+                best_cost: best,
             });
-            let report = run_study(&plan, JOBS, &stop, &mut |_, _, _| {})?;
-            wall.push(report.wall_s);
-            baseline = report.baseline.cost.unwrap_or(f64::NAN);
-            best = report.best.and_then(|b| b.cost).unwrap_or(f64::NAN);
         }
-        let episode = NewStudy::new(fitted.out.clone(), None);
-        figures.push(OptimizeFigure {
-            sampler,
-            trials: TRIALS,
-            periods: episode.transient + episode.periods,
-            jobs: JOBS,
-            wall_seconds_median: median(&wall),
-            wall_seconds: wall,
-            baseline_cost: baseline,
-            best_cost: best,
-        });
     }
     Ok(figures)
 }

@@ -15,8 +15,9 @@
 //!   latency from the loop tick that made them (its CLOCK_MONOTONIC wake time, `tick_ns`) to
 //!   their arrival at the client.
 //! - `optimize`: `telerun optimize`'s default study (50 trials of 5 + 20 periods on 2 jobs) of
-//!   the trajectory fitted to a 30 s scripted demonstration (as `telerun demo` makes it), with
-//!   TPE and with CMA-ES, each `--repeats` times: the study's wall time (target ≤ 15 s).
+//!   the trajectory fitted to a 30 s scripted demonstration (as `telerun demo` makes it) of
+//!   each robot, the hopper and the biped, with TPE and with CMA-ES, each `--repeats` times:
+//!   the study's wall time (target ≤ 15 s for the hopper).
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};

@@ -78,17 +78,25 @@ fn bench_reports_loop_jitter_and_round_trips() {
     }
 }
 
-/// The optimisation section runs the default study with both samplers, and each improves on
-/// the demonstrated gait Θ0.
+/// The optimisation section runs the default study on each robot with both samplers, and
+/// each improves on the demonstrated gait Θ0.
 #[test]
 fn bench_times_a_study_per_sampler() {
     let report = bench(&["--sections", "optimize", "--repeats", "1"]);
     let figures = report["optimize"].as_array().unwrap();
-    let samplers: Vec<&str> = figures
+    let studies: Vec<(&str, &str)> = figures
         .iter()
-        .map(|f| f["sampler"].as_str().unwrap())
+        .map(|f| (f["robot"].as_str().unwrap(), f["sampler"].as_str().unwrap()))
         .collect();
-    assert_eq!(samplers, ["tpe", "cmaes"]);
+    assert_eq!(
+        studies,
+        [
+            ("hopper", "tpe"),
+            ("hopper", "cmaes"),
+            ("biped", "tpe"),
+            ("biped", "cmaes")
+        ]
+    );
     for f in figures {
         assert_eq!(f["trials"], 50);
         assert_eq!(f["periods"], 25);
