@@ -124,6 +124,18 @@ pub enum TargetsError {
         /// What would fix it.
         hint: &'static str,
     },
+    /// Θ has not one gain, offset and phase per channel.
+    #[error("Θ has {gains} gains, {offsets} offsets and {phases} phases for {channels} channels")]
+    Theta {
+        /// Θ's gains.
+        gains: usize,
+        /// Its offsets.
+        offsets: usize,
+        /// Its phases.
+        phases: usize,
+        /// The trajectory's channels.
+        channels: usize,
+    },
     /// A channel drives a joint the robot does not have.
     #[error("the trajectory drives joint {joint}; the {robot} has {joints}")]
     NoSuchJoint {
@@ -144,6 +156,18 @@ impl<'a> Targets<'a> {
         theta: &'a Theta,
         description: &RobotDescription,
     ) -> Result<Self, TargetsError> {
+        let channels = trajectory.channels.len();
+        if [&theta.gain, &theta.offset, &theta.phase]
+            .iter()
+            .any(|list| list.len() != channels)
+        {
+            return Err(TargetsError::Theta {
+                gains: theta.gain.len(),
+                offsets: theta.offset.len(),
+                phases: theta.phase.len(),
+                channels,
+            });
+        }
         let joints = description.joints();
         let robot = description.name().to_string();
         let driven: Vec<usize> = trajectory.joints().collect();
@@ -179,11 +203,6 @@ impl<'a> Targets<'a> {
             theta,
             parallel,
         })
-    }
-
-    /// Θ played.
-    pub fn theta(&self) -> &Theta {
-        self.theta
     }
 
     /// The targets at trajectory time `t` with the base pitched by `gamma`.

@@ -88,7 +88,7 @@ impl Columns {
         let mut lines = text.lines().enumerate();
         let header: Vec<&str> = lines
             .next()
-            .map(|(_, h)| h.split(',').map(str::trim).collect())
+            .map(|(_, h)| split_header(h).collect())
             .unwrap_or_default();
         let index = wanted
             .iter()
@@ -131,4 +131,11 @@ impl Columns {
         }
         Ok(Self { columns, truncated })
     }
+}
+
+/// A header line's column names.
+fn split_header(line: &str) -> impl Iterator<Item = &str> {
+    line.trim_end_matches(['\r', '\n'])
+        .split(',')
+        .map(str::trim)
 }

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::fit::periods::index_range;
 use crate::fit::plot::{chart, Band, Line};
-use crate::fit::trajectory::Trajectory;
+use crate::fit::trajectory::{joint_of, Trajectory, MAX_CHANNELS};
 use crate::fit::{fit, Fit, FitError};
 use crate::kinematics::{TwoLink, Vec2};
 use crate::table::{Columns, ReadError};
@@ -59,6 +59,34 @@ pub fn default_channels(columns: &[String]) -> Vec<String> {
         .filter(|c| !(biped && (c.as_str() == "q_da_3" || c.as_str() == "q_da_6")))
         .cloned()
         .collect()
+}
+
+/// The channels make a trajectory: 1 to 6 different ones, each on its own joint
+/// (`trajectory::joint_of`).
+fn check_channels(channels: &[String]) -> Result<(), String> {
+    if channels.is_empty() {
+        return Err("none to fit (the recording has no `q_da_j`: name them)".into());
+    }
+    if channels.len() > MAX_CHANNELS {
+        return Err(format!("{} given, at most {MAX_CHANNELS}", channels.len()));
+    }
+    for (k, channel) in channels.iter().enumerate() {
+        if channels[..k].contains(channel) {
+            return Err(format!("`{channel}` given twice"));
+        }
+        let joint = joint_of(channel, k);
+        if let Some(other) = channels[..k]
+            .iter()
+            .enumerate()
+            .find(|(i, c)| joint_of(c, *i) == joint)
+        {
+            return Err(format!(
+                "`{}` and `{channel}` would both drive joint {joint}",
+                other.1
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// What a fit wrote.
@@ -121,6 +149,14 @@ pub enum FitRecordingError {
     /// The order is out of range.
     #[error("order {0}: must lie in 1..=12")]
     Order(usize),
+    /// The channels cannot make a trajectory: none, too many, or two driving one joint.
+    #[error("{}: channels: {message}", recording.display())]
+    Channels {
+        /// The recording.
+        recording: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// The recording could not be read.
     #[error(transparent)]
     Read(#[from] ReadError),
@@ -157,6 +193,10 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
     } else {
         request.channels.clone()
     };
+    check_channels(&channels).map_err(|message| FitRecordingError::Channels {
+        recording: request.recording.clone(),
+        message,
+    })?;
     let mut names: Vec<&str> = vec!["t"];
     names.extend(channels.iter().map(String::as_str));
     let read = Columns::read(&request.recording, &names)?;

@@ -21,6 +21,7 @@ use crate::optimize::sampler::Kind;
 use crate::optimize::{self, Objective, OptimizeError, Outcome, Player, Settings, State, Trial};
 use crate::replay::{Episode, Metrics, Targets};
 use crate::robot::sim::simulate;
+use crate::robot::Robot;
 use crate::shm::ShmError;
 
 /// The thesis's number of trials (3.4.3).
@@ -152,7 +153,7 @@ pub enum StudyError {
     /// The trajectory could not be read.
     #[error(transparent)]
     Trajectory(#[from] TrajectoryError),
-    /// The robot could not be loaded or is no hopper.
+    /// The robot could not be loaded, or the trajectory does not fit its joints.
     #[error(transparent)]
     Robot(#[from] ReplayError),
     /// No v0 given and the trajectory's recording had none.
@@ -206,6 +207,15 @@ pub fn run_study(
 ) -> Result<StudyReport, StudyError> {
     let (dir, study, finished) = open(plan)?;
     let trajectory = Trajectory::open(&study.trajectory)?;
+    // A resumed study's trajectory may have been fitted again since, over other channels.
+    if study.bounds.channels() != Some(trajectory.channels.len()) {
+        return Err(StudyError::Recorded(format!(
+            "study.json's bounds are for {} channels; {} has {}",
+            study.bounds.gain.len(),
+            study.trajectory.display(),
+            trajectory.channels.len()
+        )));
+    }
     let settings = study
         .set
         .iter()
@@ -231,19 +241,15 @@ pub fn run_study(
         })
         .transpose()?;
     // Every Θ drives the joints Θ0 does (checked by `robot_of`).
-    let simulated = |theta: &Theta| -> Outcome {
-        let mut robot = simulate(&description);
+    let play = |robot: &mut dyn Robot, theta: &Theta| -> Outcome {
         let targets = Targets::new(&trajectory, theta, &description).map_err(|e| e.to_string())?;
         episode
-            .run(robot.as_mut(), &targets, |_, _, _| {})
+            .run(robot, &targets, |_, _, _| {})
             .map_err(|e| e.to_string())
     };
+    let simulated = |theta: &Theta| -> Outcome { play(simulate(&description).as_mut(), theta) };
     let mut external_episode = |theta: &Theta| -> Outcome {
-        let robot = robot.as_mut().ok_or("no external robot")?;
-        let targets = Targets::new(&trajectory, theta, &description).map_err(|e| e.to_string())?;
-        episode
-            .run(robot.as_mut(), &targets, |_, _, _| {})
-            .map_err(|e| e.to_string())
+        play(robot.as_mut().ok_or("no external robot")?.as_mut(), theta)
     };
     let started = Instant::now();
     let baseline_outcome = if external {

@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::bail;
 use telerun::app::fit::{fit_recording, FitRecordingError, FitRequest, Fitted};
 use telerun::config::RobotDescription;
 
@@ -62,13 +61,6 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 
 /// Fits the recording `args` name; notes go to stderr.
 fn execute(args: &Args) -> anyhow::Result<Fitted> {
-    if args.channels.len() > telerun::fit::trajectory::MAX_CHANNELS {
-        bail!(
-            "--channels: at most {} channels (got {})",
-            telerun::fit::trajectory::MAX_CHANNELS,
-            args.channels.len()
-        );
-    }
     // The foot path of the plots (two channels) is drawn with the hopper's leg.
     let leg = match args
         .plots

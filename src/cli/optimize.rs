@@ -26,7 +26,7 @@ use telerun::optimize::{Objective, Trial};
 /// Arguments of `telerun optimize`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The trajectory to optimise (telerun.trajectory/1, or `thesis`); its bounds bound the
+    /// The trajectory to optimise (telerun.trajectory/2 or /1, or `thesis`); its bounds bound the
     /// search. Not needed with --resume.
     trajectory: Option<PathBuf>,
     /// What to minimise.

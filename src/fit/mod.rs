@@ -25,6 +25,9 @@ use fourier::Series;
 /// Why a recording could not be fitted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FitError {
+    /// No channel to fit.
+    #[error("no channel to fit")]
+    NoChannels,
     /// Fewer samples than a fit needs.
     #[error("only {0} samples: a fit needs at least 64")]
     TooShort(usize),
@@ -115,8 +118,11 @@ pub struct Fit {
     pub psd: Vec<(f64, f64)>,
 }
 
-/// Checks that `t` increases strictly and every value is finite.
+/// Checks that there is a channel, `t` increases strictly and every value is finite.
 pub fn validate(t: &[f64], channels: &[(&str, &[f64])]) -> Result<(), FitError> {
+    if channels.is_empty() {
+        return Err(FitError::NoChannels);
+    }
     if t.len() < 64 {
         return Err(FitError::TooShort(t.len()));
     }

@@ -121,18 +121,31 @@ impl Bounds {
 
     /// The bounds of the free parameters, in [`Theta::names`]' order.
     pub fn free(&self) -> Vec<[f64; 2]> {
-        let mut out = Vec::with_capacity(3 * self.gain.len());
-        out.extend(&self.gain);
-        out.extend(&self.offset);
-        out.push(self.omega);
-        out.extend(self.phase.iter().skip(1));
-        out
+        in_order(&self.gain, &self.offset, self.omega, &self.phase)
+    }
+
+    /// The number of channels the bounds are for, when they agree on it (gains, offsets and
+    /// phases alike).
+    pub fn channels(&self) -> Option<usize> {
+        let n = self.gain.len();
+        (self.offset.len() == n && self.phase.len() == n).then_some(n)
     }
 }
 
+/// Θ's free parameters in their order, from per-channel lists (a phase each, channel 1's not
+/// free) and ω: A1…An, d1…dn, ω, φ2…φn.
+fn in_order<T: Clone>(gain: &[T], offset: &[T], omega: T, phase: &[T]) -> Vec<T> {
+    let mut out = Vec::with_capacity(3 * gain.len());
+    out.extend_from_slice(gain);
+    out.extend_from_slice(offset);
+    out.push(omega);
+    out.extend_from_slice(phase.get(1..).unwrap_or_default());
+    out
+}
+
 impl Theta {
-    /// Θ0 of `channels` channels at `omega` with the phases `phase` (channel 1's first, 0):
-    /// gains 1, offsets 0.
+    /// Θ0 at `omega` with the phases `phase`, one per channel (channel 1's first, 0): gains 1,
+    /// offsets 0.
     pub fn nominal(omega: f64, phase: Vec<f64>) -> Self {
         let n = phase.len();
         Self {
@@ -151,35 +164,47 @@ impl Theta {
     /// The free parameters' names: A1…An, d1…dn, omega, phi2…phin.
     pub fn names(&self) -> Vec<String> {
         let n = self.channels();
-        (1..=n)
-            .map(|j| format!("A{j}"))
-            .chain((1..=n).map(|j| format!("d{j}")))
-            .chain(std::iter::once("omega".into()))
-            .chain((2..=n).map(|j| format!("phi{j}")))
-            .collect()
+        let numbered = |prefix: &str| (1..=n).map(|j| format!("{prefix}{j}")).collect::<Vec<_>>();
+        in_order(
+            &numbered("A"),
+            &numbered("d"),
+            "omega".into(),
+            &numbered("phi"),
+        )
+    }
+
+    /// Where each free parameter stands in the trajectory file, in [`Theta::names`]' order:
+    /// `gain[0]`, …, `offset[0]`, …, `omega`, `phase[1]`, …
+    pub fn keys(&self) -> Vec<String> {
+        let n = self.channels();
+        let indexed = |list: &str| (0..n).map(|j| format!("{list}[{j}]")).collect::<Vec<_>>();
+        in_order(
+            &indexed("gain"),
+            &indexed("offset"),
+            "omega".into(),
+            &indexed("phase"),
+        )
     }
 
     /// The free parameters' values, in [`Theta::names`]' order.
     pub fn values(&self) -> Vec<f64> {
-        let mut out = Vec::with_capacity(3 * self.channels());
-        out.extend(&self.gain);
-        out.extend(&self.offset);
-        out.push(self.omega);
-        out.extend(self.phase.iter().skip(1));
-        out
+        in_order(&self.gain, &self.offset, self.omega, &self.phase)
     }
 
-    /// Θ of `n` channels from its free parameters in [`Theta::names`]' order (`values` holds
-    /// 3n of them).
-    pub fn from_values(n: usize, values: &[f64]) -> Self {
-        Self {
+    /// Θ of `n` channels from its free parameters in [`Theta::names`]' order; `None` unless
+    /// `values` holds 3n of them, n ≥ 1.
+    pub fn from_values(n: usize, values: &[f64]) -> Option<Self> {
+        if n == 0 || values.len() != 3 * n {
+            return None;
+        }
+        Some(Self {
             gain: values[..n].to_vec(),
             offset: values[n..2 * n].to_vec(),
             omega: values[2 * n],
             phase: std::iter::once(0.0)
-                .chain(values[2 * n + 1..3 * n].iter().copied())
+                .chain(values[2 * n + 1..].iter().copied())
                 .collect(),
-        }
+        })
     }
 
     /// Sets the parameter called `name` ([`Theta::names`]; `phi` is `phi2`) to `value`;
@@ -208,11 +233,6 @@ impl Theta {
         };
         *slot = value;
         Some(())
-    }
-
-    /// Θ as (name, value) in [`Theta::names`]' order.
-    pub fn named(&self) -> Vec<(String, f64)> {
-        self.names().into_iter().zip(self.values()).collect()
     }
 }
 
@@ -523,10 +543,16 @@ impl Trajectory {
             ("phase", t.phase.len(), b.phase.len()),
         ];
         for (name, values, bounds) in lists {
-            if values != n || bounds != n {
+            if values != n {
                 return Err((
                     format!("theta.{name}"),
-                    format!("{values} values and {bounds} bounds for {n} channels"),
+                    format!("{values} values for {n} channels"),
+                ));
+            }
+            if bounds != n {
+                return Err((
+                    format!("bounds.{name}"),
+                    format!("{bounds} bounds for {n} channels"),
                 ));
             }
         }
@@ -536,13 +562,19 @@ impl Trajectory {
                 "channel 1 is the time reference: its phase is 0, bounds [0, 0]".into(),
             ));
         }
-        for ((name, [low, high]), value) in t.names().iter().zip(b.free()).zip(t.values()) {
+        let names = t.names();
+        for ((key, name), ([low, high], value)) in t
+            .keys()
+            .iter()
+            .zip(&names)
+            .zip(b.free().into_iter().zip(t.values()))
+        {
             let positive = name != "omega" || low > 0.0;
             if !(low.is_finite() && high.is_finite() && low < high && positive) {
                 return Err((
-                    format!("bounds.{name}"),
+                    format!("bounds.{key}"),
                     format!(
-                        "[{low}, {high}] is not a finite, non-empty interval{}",
+                        "[{low}, {high}] ({name}) is not a finite, non-empty interval{}",
                         if name == "omega" {
                             " of positive frequencies"
                         } else {
@@ -553,8 +585,8 @@ impl Trajectory {
             }
             if !(value.is_finite() && (low..=high).contains(&value)) {
                 return Err((
-                    format!("theta.{name}"),
-                    format!("{value} lies outside its bounds [{low}, {high}]"),
+                    format!("theta.{key}"),
+                    format!("{value} ({name}) lies outside its bounds [{low}, {high}]"),
                 ));
             }
         }

@@ -68,10 +68,11 @@ pub fn search_bounds(b: &Bounds) -> Vec<[f64; 2]> {
     x
 }
 
-/// Θ of `n` channels at a point of the search space ([`search_bounds`]).
-pub fn from_search(n: usize, x: &[f64]) -> Theta {
+/// Θ of `n` channels at a point of the search space ([`search_bounds`]); `None` unless the
+/// point has Θ's 3n parameters.
+pub fn from_search(n: usize, x: &[f64]) -> Option<Theta> {
     let mut values = x.to_vec();
-    values[2 * n] = TAU / x[2 * n];
+    *values.get_mut(2 * n)? = TAU / x[2 * n];
     Theta::from_values(n, &values)
 }
 
@@ -164,6 +165,14 @@ pub enum OptimizeError {
         /// Its upper bound.
         high: f64,
     },
+    /// The bounds are for another number of channels than Θ0.
+    #[error("the bounds hold {bounds} parameters; Θ0 of {channels} channels has {}", 3 * channels)]
+    Channels {
+        /// The parameters the bounds hold.
+        bounds: usize,
+        /// Θ0's channels.
+        channels: usize,
+    },
     /// A recorded trial is not what the seed proposes (edited, or another study).
     #[error("trial {number}: the recorded Θ is not the one this study's seed proposes (another seed, an edited file, or another telerun version)")]
     Diverged {
@@ -222,6 +231,13 @@ pub fn run(
     on_trial: &mut dyn FnMut(&Trial) -> Result<(), OptimizeError>,
 ) -> Result<Vec<Trial>, OptimizeError> {
     let channels = settings.theta0.channels();
+    let free = settings.bounds.free().len();
+    if settings.bounds.channels() != Some(channels) || channels == 0 || free != 3 * channels {
+        return Err(OptimizeError::Channels {
+            bounds: free,
+            channels,
+        });
+    }
     for (parameter, [low, high]) in settings
         .theta0
         .names()
@@ -257,7 +273,9 @@ pub fn run(
         let mut round: Vec<Option<Trial>> = Vec::with_capacity(proposed.len());
         for (n, x) in numbers.clone().zip(&proposed) {
             round.push(match finished.get(n) {
-                Some(done) if done.theta == from_search(channels, x) => Some(done.clone()),
+                Some(done) if Some(&done.theta) == from_search(channels, x).as_ref() => {
+                    Some(done.clone())
+                }
                 Some(_) => return Err(OptimizeError::Diverged { number: n }),
                 None => None,
             });
@@ -309,10 +327,10 @@ fn play(
     stop: &AtomicBool,
     first: usize,
 ) -> Vec<(usize, Trial)> {
-    let trial = |i: usize, outcome: Outcome| {
-        let theta = from_search(channels, &proposed[i]);
-        (i, Trial::scored(first + i, theta, objective, outcome))
-    };
+    // `run` checked that the bounds, and so every proposal, hold Θ's 3n parameters.
+    let theta = |i: usize| from_search(channels, &proposed[i]).expect("3n parameters");
+    let trial =
+        |i: usize, outcome: Outcome| (i, Trial::scored(first + i, theta(i), objective, outcome));
     match player {
         Player::Sequential(play) => {
             let mut done = Vec::with_capacity(missing.len());
@@ -320,7 +338,7 @@ fn play(
                 if stop.load(Ordering::Relaxed) {
                     break;
                 }
-                done.push(trial(i, play(&from_search(channels, &proposed[i]))));
+                done.push(trial(i, play(&theta(i))));
             }
             done
         }
@@ -333,7 +351,7 @@ fn play(
                     break;
                 }
                 let i = missing[k];
-                let done = trial(i, play(&from_search(channels, &proposed[i])));
+                let done = trial(i, play(&theta(i)));
                 if let Ok(mut r) = results.lock() {
                     r.push(done);
                 }
@@ -368,9 +386,9 @@ pub fn best(trials: &[Trial]) -> Option<&Trial> {
 /// Optuna's fANOVA, fair for the 50 trials of a study. Zeros when fewer than 8 trials are
 /// complete or the cost does not vary.
 pub fn importance(trials: &[Trial]) -> Vec<f64> {
-    let done: Vec<(&Trial, f64)> = trials
+    let done: Vec<(Vec<f64>, f64)> = trials
         .iter()
-        .filter_map(|t| t.cost.map(|c| (t, c)))
+        .filter_map(|t| t.cost.map(|c| (t.theta.values(), c)))
         .collect();
     let n = done.len();
     let mut eta = vec![0.0; trials.first().map_or(0, |t| t.theta.values().len())];
@@ -383,10 +401,7 @@ pub fn importance(trials: &[Trial]) -> Vec<f64> {
         return eta;
     }
     for (p, e) in eta.iter_mut().enumerate() {
-        let mut order: Vec<(f64, f64)> = done
-            .iter()
-            .map(|(t, c)| (t.theta.values()[p], *c))
-            .collect();
+        let mut order: Vec<(f64, f64)> = done.iter().map(|(x, c)| (x[p], *c)).collect();
         order.sort_by(|a, b| a.0.total_cmp(&b.0));
         let between: f64 = order
             .chunks(n.div_ceil(4))

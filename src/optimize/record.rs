@@ -141,6 +141,16 @@ impl StudyFile {
                 message: format!("format `{}` is not `{FORMAT}`", study.format),
             });
         }
+        if !matches!(
+            study.bounds.channels(),
+            Some(1..=crate::fit::trajectory::MAX_CHANNELS)
+        ) {
+            return Err(RecordError::Parse {
+                path: path.display().to_string(),
+                message: "bounds: gain, offset and phase must have one bound per channel, 1 to 6"
+                    .into(),
+            });
+        }
         Ok(study)
     }
 
@@ -287,7 +297,8 @@ pub fn read_trials(dir: &Path, channels: usize, v0: f64) -> Result<Vec<Trial>, R
             ));
         }
         let x = (2..m).map(number).collect::<Result<Vec<f64>, _>>()?;
-        let theta = Theta::from_values(channels, &x);
+        let theta = Theta::from_values(channels, &x)
+            .ok_or_else(|| bad(i + 2, format!("Θ of {channels} channels")))?;
         let trial = match cells[1] {
             "complete" => Trial {
                 number: trial_number,

@@ -21,7 +21,7 @@
 //! - `{"type": "fit", "recording": name?}`: fit a recording (the newest when not given) into
 //!   `trajectories/<recording stem>.json`.
 //! - `{"type": "replay", "trajectory": name?, "theta": {"A1": …, …}?}`: replay a trajectory
-//!   (the newest when not given) on a simulated hopper and measure it.
+//!   (the newest when not given) on the simulated robot the page drives and measure it.
 //! - `{"type": "optimize", "trajectory": name?, "trials": n?}`: a study over Θ for the lowest
 //!   CoT_v0 (`telerun optimize`, 50 trials by default, at most [`MAX_TRIALS`]) into
 //!   `studies/<stem>/`; the best

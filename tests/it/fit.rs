@@ -349,7 +349,7 @@ fn a_trajectory_outside_its_bounds_is_refused_by_key() {
     write(&t);
     let e = Trajectory::load(&path).unwrap_err().to_string();
     assert!(
-        e.contains("theta.phi2") && e.contains("outside its bounds [0, 0.24]"),
+        e.contains("theta.phase[1]") && e.contains("(phi2) lies outside its bounds [0, 0.24]"),
         "{e}"
     );
     let mut t = Trajectory::thesis();
@@ -373,4 +373,76 @@ fn a_trajectory_outside_its_bounds_is_refused_by_key() {
     write(&Trajectory::thesis());
     assert_eq!(Trajectory::load(&path).unwrap(), Trajectory::thesis());
     std::fs::remove_file(&path).ok();
+}
+
+/// A `telerun.trajectory/1` file (two `joints`, Θ and bounds by name, `phi0`) reads as the same
+/// gait as version 2: the thesis's trajectory written in version 1 by hand loads equal to it.
+#[test]
+fn a_version_1_trajectory_reads_as_the_same_gait() {
+    let t = Trajectory::thesis();
+    let joint = |k: usize| {
+        let c = &t.channels[k];
+        serde_json::json!({"channel": c.channel, "a0": c.a0, "a": c.a, "b": c.b})
+    };
+    let b = Bounds::table_3_3();
+    let v1 = serde_json::json!({
+        "format": "telerun.trajectory/1",
+        "omega0": t.omega0,
+        "phi0": 0.195,
+        "order": 4,
+        "joints": [joint(0), joint(1)],
+        "theta": {"A1": 1.0, "A2": 1.0, "d1": 0.0, "d2": 0.0, "omega": t.omega0, "phi": 0.195},
+        "bounds": {"A1": b.gain[0], "A2": b.gain[1], "d1": b.offset[0], "d2": b.offset[1],
+                   "omega": b.omega, "phi": b.phase[1]},
+        "fit": t.fit,
+        "source": t.source,
+    });
+    let path = std::env::temp_dir().join(format!("telerun-v1-{}.json", std::process::id()));
+    std::fs::write(&path, v1.to_string()).unwrap();
+    assert_eq!(Trajectory::load(&path).unwrap(), t);
+    std::fs::remove_file(&path).ok();
+}
+
+/// Four channels (a biped's hips and knees, the right leg half a period behind the left):
+/// the fit finds the common ω and each channel's phase against channel 1, and the trajectory
+/// drives the joints the channel names give (1, 2, 4, 5) with Θ of 3 · 4 parameters.
+#[test]
+fn four_channels_fit_with_a_phase_each() {
+    let (t, _, noisy) = synthetic_of(truth());
+    let period = 2.0 * PI / truth().2;
+    // The right leg: the left's signals half a period later.
+    let shift = (period / 2.0 / (t[1] - t[0])).round() as usize;
+    let n = t.len() - shift;
+    let (left1, left2) = (&noisy[0][shift..], &noisy[1][shift..]);
+    let (right1, right2) = (&noisy[0][..n], &noisy[1][..n]);
+    let f = fit(
+        &t[..n],
+        &[
+            ("q_da_1", left1),
+            ("q_da_2", left2),
+            ("q_da_4", right1),
+            ("q_da_5", right2),
+        ],
+        None,
+        4,
+    )
+    .unwrap();
+    assert!((f.omega0 - truth().2).abs() < 0.01, "ω0 {}", f.omega0);
+    let wrap = |x: f64| x - period * (x / period).round();
+    let half = period / 2.0;
+    let dt = t[1] - t[0];
+    assert!(
+        (wrap(f.phases[2] - half)).abs() < 2.0 * dt,
+        "{:?}",
+        f.phases
+    );
+    assert!(
+        (wrap(f.phases[3] - f.phases[1] - half)).abs() < 2.0 * dt,
+        "{:?}",
+        f.phases
+    );
+    let trajectory = Trajectory::from_fit(&f, "synthetic", None);
+    assert_eq!(trajectory.joints().collect::<Vec<_>>(), [0, 1, 3, 4]);
+    assert_eq!(trajectory.theta.names().len(), 12);
+    assert_eq!(trajectory.validate(), Ok(()));
 }

@@ -417,3 +417,27 @@ fn the_parzen_estimator_matches_hand_computed_densities() {
     let below = draws.iter().filter(|x| **x < 0.35).count() as f64 / draws.len() as f64;
     assert!((below - 0.3324).abs() < 0.015, "{below}");
 }
+
+/// Bounds for another number of channels than Θ0 are refused before any trial (a study
+/// resumed after its trajectory was fitted again over other channels).
+#[test]
+fn bounds_of_other_channels_are_refused() {
+    let mut s = settings(8, Kind::Tpe, 0);
+    s.bounds.gain.push([0.8, 1.2]);
+    let stop = AtomicBool::new(false);
+    let e = optimize::run(
+        &s,
+        &[],
+        Player::Parallel {
+            jobs: 1,
+            play: &bowl,
+        },
+        &stop,
+        &mut |_| Ok(()),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, optimize::OptimizeError::Channels { channels: 2, .. }),
+        "{e}"
+    );
+}

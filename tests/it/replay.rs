@@ -269,3 +269,92 @@ fn a_biped_handle_track_demonstration_replays_walking_at_its_speed() {
     assert!((step * steps - m["distance_m"].as_f64().unwrap()).abs() < 1e-9);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A trajectory that leaves a joint without a target is refused before anything plays, naming
+/// the joint: a biped's ankles may follow eq. 4.1/4.2, its hips and knees may not; a hopper's
+/// joints all need channels; Θ needs a gain, offset and phase per channel.
+#[test]
+fn a_trajectory_must_drive_the_robots_joints() {
+    use telerun::config::RobotDescription;
+    use telerun::replay::{Targets, TargetsError};
+    let thesis = telerun::fit::trajectory::Trajectory::thesis();
+    let biped = RobotDescription::load("biped").unwrap();
+    let hopper = RobotDescription::load("hopper").unwrap();
+    // Joints 1 and 2 on the biped: the right leg has no hip or knee.
+    let e = Targets::new(&thesis, &thesis.theta, &biped).unwrap_err();
+    assert!(matches!(e, TargetsError::Undriven { joint: 4, .. }), "{e}");
+    // Only the left ankle driven on the hopper's joint 2's place: joint 1 is left out.
+    let mut ankle = thesis.clone();
+    ankle.channels.remove(0);
+    ankle.channels[0].joint = 2;
+    let mut theta = thesis.theta.clone();
+    for list in [&mut theta.gain, &mut theta.offset, &mut theta.phase] {
+        list.truncate(1);
+    }
+    let e = Targets::new(&ankle, &theta, &hopper).unwrap_err();
+    assert!(matches!(e, TargetsError::Undriven { joint: 1, .. }), "{e}");
+    // A channel on the hopper's joint 3, which it does not have.
+    let mut third = thesis.clone();
+    third.channels[1].joint = 3;
+    let e = Targets::new(&third, &thesis.theta, &hopper).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            TargetsError::NoSuchJoint {
+                joint: 3,
+                joints: 2,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    // Θ of one channel for two.
+    let e = Targets::new(&thesis, &theta, &hopper).unwrap_err();
+    assert!(matches!(e, TargetsError::Theta { channels: 2, .. }), "{e}");
+    assert!(Targets::new(&thesis, &thesis.theta, &hopper).is_ok());
+}
+
+/// `fit` refuses channels that cannot make a trajectory, naming them: none in the recording,
+/// or two on one joint.
+#[test]
+fn fit_refuses_channels_without_a_joint_of_their_own() {
+    let dir = std::env::temp_dir().join(format!("telerun-fit-channels-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("other.csv");
+    let mut text = String::from("t,hip,knee\n");
+    for i in 0..2000 {
+        let t = f64::from(i) / 100.0;
+        text.push_str(&format!("{t},{},{}\n", (6.0 * t).sin(), (6.0 * t).cos()));
+    }
+    std::fs::write(&csv, text).unwrap();
+    let out = telerun(&["fit", csv.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("channels: none to fit"),
+        "{stderr}"
+    );
+    let out = telerun(&["fit", csv.to_str().unwrap(), "--channels", "hip,hip"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("`hip` given twice"), "{stderr}");
+    // `hip` as channel 1 drives joint 1, which `q_da_1` names too.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    std::fs::write(&csv, text.replacen("knee", "q_da_1", 1)).unwrap();
+    let out = telerun(&["fit", csv.to_str().unwrap(), "--channels", "hip,q_da_1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("`hip` and `q_da_1` would both drive joint 1"),
+        "{stderr}"
+    );
+    let traj = dir.join("other-traj.json");
+    crate::common::telerun_ok(&[
+        "fit",
+        csv.to_str().unwrap(),
+        "--channels",
+        "q_da_1,hip",
+        "--out",
+        traj.to_str().unwrap(),
+    ]);
+    let t = telerun::fit::trajectory::Trajectory::load(&traj).unwrap();
+    assert_eq!(t.joints().collect::<Vec<_>>(), [0, 1]);
+    std::fs::remove_dir_all(&dir).ok();
+}
