@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use telerun::app::hub::{Event, Hub, HubConfig, Outgoing, Recipient};
 use telerun::record::rerun_stream::RerunTarget;
-use telerun::server::protocol::{ClientMessage, ReplyDetail, ServerMessage, State};
+use telerun::server::protocol::{ClientMessage, Fitted, Ghost, ReplyDetail, ServerMessage, State};
 use telerun::table::Columns;
 
 use crate::common::{ringing_rms, telerun};
@@ -60,6 +60,34 @@ fn until(hub: &mut Hub, wanted: impl Fn(&ServerMessage) -> bool) -> ServerMessag
         }
         assert!(Instant::now() < deadline, "no such message within 90 s");
         std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// The next fit's result.
+fn fitted(hub: &mut Hub) -> Fitted {
+    match until(hub, |m| matches!(m, ServerMessage::Fitted(_))) {
+        ServerMessage::Fitted(f) => f,
+        _ => unreachable!("until matched a fit"),
+    }
+}
+
+/// Replays the newest trajectory as client 1: its name, metrics and ghost.
+fn replay_newest(hub: &mut Hub) -> (String, serde_json::Value, Ghost) {
+    say(
+        hub,
+        1,
+        ClientMessage::Replay {
+            trajectory: None,
+            theta: Default::default(),
+        },
+    );
+    match until(hub, |m| matches!(m, ServerMessage::Replayed { .. })) {
+        ServerMessage::Replayed {
+            trajectory,
+            metrics,
+            ghost,
+        } => (trajectory, metrics, ghost),
+        _ => unreachable!("until matched a replay"),
     }
 }
 
@@ -233,10 +261,7 @@ fn fit_and_replay_run_on_workers_one_at_a_time() {
         },
     );
     assert!(error_to(&out, 1).unwrap().1.contains("a fit is running"));
-    let fitted = until(&mut hub, |m| matches!(m, ServerMessage::Fitted(_)));
-    let ServerMessage::Fitted(f) = fitted else {
-        unreachable!()
-    };
+    let f = fitted(&mut hub);
     assert_eq!(
         (f.recording.as_str(), f.trajectory.as_str()),
         ("demo.csv", "demo.json")
@@ -245,23 +270,7 @@ fn fit_and_replay_run_on_workers_one_at_a_time() {
         (f.omega0 / (2.0 * std::f64::consts::PI) - 2.0).abs() < 0.04,
         "{f:?}"
     );
-    say(
-        &mut hub,
-        1,
-        ClientMessage::Replay {
-            trajectory: None,
-            theta: Default::default(),
-        },
-    );
-    let replayed = until(&mut hub, |m| matches!(m, ServerMessage::Replayed { .. }));
-    let ServerMessage::Replayed {
-        trajectory,
-        metrics,
-        ..
-    } = replayed
-    else {
-        unreachable!()
-    };
+    let (trajectory, metrics, _) = replay_newest(&mut hub);
     assert_eq!(trajectory, "demo.json");
     assert!(metrics["v_m_s"].as_f64().unwrap() > 0.2, "{metrics}");
     assert_eq!(metrics["hops"], 20);
@@ -293,27 +302,13 @@ fn the_biped_is_fitted_and_replayed_with_its_ghost() {
     ]);
     assert!(recorded.status.success());
     say(&mut hub, 1, ClientMessage::Fit { recording: None });
-    let ServerMessage::Fitted(f) = until(&mut hub, |m| matches!(m, ServerMessage::Fitted(_)))
-    else {
-        unreachable!()
-    };
+    let f = fitted(&mut hub);
     assert_eq!(f.channels, ["q_da_1", "q_da_2", "q_da_4", "q_da_5"]);
     assert!(
         (f.omega0 / (2.0 * std::f64::consts::PI) - 0.8).abs() < 0.01,
         "{f:?}"
     );
-    say(
-        &mut hub,
-        1,
-        ClientMessage::Replay {
-            trajectory: None,
-            theta: Default::default(),
-        },
-    );
-    let replayed = until(&mut hub, |m| matches!(m, ServerMessage::Replayed { .. }));
-    let ServerMessage::Replayed { metrics, ghost, .. } = replayed else {
-        unreachable!()
-    };
+    let (_, metrics, ghost) = replay_newest(&mut hub);
     assert_eq!(metrics["hops"], 40, "{metrics}");
     assert!(metrics["v_m_s"].as_f64().unwrap() > 0.2, "{metrics}");
     assert!(
