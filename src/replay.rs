@@ -338,8 +338,8 @@ impl Episode {
 
 /// One foot's phase: a swing since it took off (its highest clearance so far, and the ankle's
 /// x at the touchdown and lift-off of the stance before it), or a stance since it touched down
-/// (the ankle's x there). A swing shorter than [`MIN_FLIGHT_S`] or lower than
-/// [`MIN_CLEARANCE_M`] is chatter: the stance goes on.
+/// (the ankle's x there, unless it stood when the measurement began). A swing shorter than
+/// [`MIN_FLIGHT_S`] or lower than [`MIN_CLEARANCE_M`] is chatter: the stance goes on.
 #[derive(Debug, Clone, Copy)]
 enum Phase {
     Swing {
@@ -348,7 +348,7 @@ enum Phase {
         stance: Option<[f64; 2]>,
     },
     Stance {
-        down: f64,
+        down: Option<f64>,
     },
 }
 
@@ -391,7 +391,7 @@ impl Gait {
                     took_off: s.t,
                     peak: foot.clearance,
                     stance: match stance {
-                        Some(Phase::Stance { down }) => Some([down, x]),
+                        Some(Phase::Stance { down: Some(down) }) => Some([down, x]),
                         _ => None,
                     },
                 },
@@ -410,15 +410,16 @@ impl Gait {
                             self.stances += 1;
                             self.slip_sum += (up - down).abs();
                         }
-                        Phase::Stance { down: x }
+                        Phase::Stance { down: Some(x) }
                     } else {
                         Phase::Stance {
-                            down: stance.map_or(x, |[down, _]| down),
+                            down: Some(stance.map_or(x, |[down, _]| down)),
                         }
                     }
                 }
                 (true, Some(stance)) => stance,
-                (true, None) => Phase::Stance { down: x },
+                // Standing when the measurement starts: where it touched down is not known.
+                (true, None) => Phase::Stance { down: None },
             });
         }
     }

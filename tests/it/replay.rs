@@ -358,3 +358,102 @@ fn fit_refuses_channels_without_a_joint_of_their_own() {
     assert_eq!(t.joints().collect::<Vec<_>>(), [0, 1]);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A scripted biped for the gait metrics: its base moves at 0.5 m/s, each foot stands for
+/// 0.6 s and swings for 0.4 s of a 1 s period (2 cm up at mid-swing), the right half a period
+/// after the left, and a standing foot slides 1 cm forward over its stance. It ignores its
+/// commands.
+struct Scripted {
+    state: telerun::robot::RobotState,
+    tick: u64,
+}
+
+impl Scripted {
+    const DT: f64 = 0.001;
+
+    fn new() -> Self {
+        let mut s = Self {
+            state: telerun::robot::RobotState {
+                joints: 6,
+                feet: 2,
+                ..Default::default()
+            },
+            tick: 0,
+        };
+        s.set();
+        s
+    }
+
+    /// The state at the current tick.
+    fn set(&mut self) {
+        let t = self.tick as f64 * Self::DT;
+        self.state.t = t;
+        self.state.base.position[0] = 0.5 * t;
+        for (k, foot) in self.state.foot.iter_mut().enumerate() {
+            // The phase in the foot's own period: stance in [0, 0.6), swing in [0.6, 1).
+            let phase = (t - 0.5 * k as f64).rem_euclid(1.0);
+            let step = (t - 0.5 * k as f64).div_euclid(1.0);
+            foot.contact = phase < 0.6;
+            foot.clearance = if foot.contact {
+                0.0
+            } else {
+                0.02 * (std::f64::consts::PI * (phase - 0.6) / 0.4).sin()
+            };
+            // Where it touched down this period, plus the slide while it stands.
+            foot.in_world[0] = step + 0.01 * (phase.min(0.6) / 0.6);
+        }
+    }
+}
+
+impl telerun::robot::Robot for Scripted {
+    fn joints(&self) -> usize {
+        6
+    }
+    fn period(&self) -> f64 {
+        Self::DT
+    }
+    fn command(&mut self, _: &telerun::robot::RobotCommand) {}
+    fn step(&mut self) -> Result<&telerun::robot::RobotState, telerun::robot::RobotError> {
+        self.tick += 1;
+        self.set();
+        Ok(&self.state)
+    }
+    fn state(&self) -> &telerun::robot::RobotState {
+        &self.state
+    }
+}
+
+/// The gait metrics against the script's own numbers: 2 steps a second (120 per minute),
+/// 0.25 m each (0.5 m/s over 2 steps/s), both feet standing 0.2 of the time (two overlaps of
+/// 0.1 s in each second: stances of 0.6 s half a period apart), 2 cm of clearance and 1 cm of
+/// slip per stance; 20 periods of 1 s measured after 5 (the biped trajectory's period is set
+/// to 1 s).
+#[test]
+fn the_gait_metrics_match_a_scripted_walk() {
+    use telerun::replay::{Episode, Targets};
+    let biped = telerun::config::RobotDescription::load("biped").unwrap();
+    let mut trajectory = telerun::fit::trajectory::Trajectory::thesis();
+    trajectory.channels[1].joint = 2;
+    let mut right = trajectory.channels.clone();
+    right[0].joint = 4;
+    right[1].joint = 5;
+    trajectory.channels.extend(right);
+    let theta = telerun::fit::trajectory::Theta::nominal(2.0 * std::f64::consts::PI, vec![0.0; 4]);
+    let targets = Targets::new(&trajectory, &theta, &biped).unwrap();
+    let episode = Episode {
+        hold_s: 0.0,
+        ..Episode::thesis(69.0, 0.5)
+    };
+    let m = episode
+        .run(&mut Scripted::new(), &targets, |_, _, _| {})
+        .unwrap();
+    let close =
+        |a: f64, b: f64, tol: f64, what: &str| assert!((a - b).abs() <= tol, "{what}: {a} vs {b}");
+    close(m.v_m_s, 0.5, 1e-3, "v");
+    close(f64::from(m.hops), 40.0, 1.0, "steps");
+    close(m.cadence_per_min, 120.0, 3.0, "cadence");
+    close(m.step_length_m, 0.25, 0.01, "step length");
+    close(m.double_support, 0.2, 0.002, "double support");
+    close(m.clearance_m, 0.02, 1e-4, "clearance");
+    close(m.slip_m, 0.01, 1e-4, "slip");
+}

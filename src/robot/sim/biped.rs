@@ -183,13 +183,12 @@ impl BipedSim {
                 pad(3 + 3 * side, corner(1.0, 1.0), None),
             ]
         };
-        let mut pads = [torso_pads[0]; PADS];
-        for (slot, p) in pads
-            .iter_mut()
-            .zip(torso_pads.into_iter().chain(leg_pads(0)).chain(leg_pads(1)))
-        {
-            *slot = p;
-        }
+        let [left, right] = [0, 1].map(leg_pads);
+        let pads: [Pad; PADS] = std::array::from_fn(|k| match k {
+            0..4 => torso_pads[k],
+            4..9 => left[k - 4],
+            _ => right[k - 9],
+        });
         let a = &d.actuators;
         let params = std::array::from_fn(|j| MotorParams {
             inertia: a.motor_inertia_kg_m2[j],
