@@ -27,8 +27,20 @@ use telerun::teleop::sample::Sample;
 /// Seconds each track plays (the 20 s).
 const SECONDS: f64 = 20.0;
 
-/// Runs in the property test.
-const RUNS: u64 = 16;
+/// Runs in the property test: a third each stepping in antiphase, with independent feet, and
+/// with both feet on one track (jumping).
+const RUNS: u64 = 18;
+
+/// How the second foot's track relates to the first's.
+#[derive(Debug, Clone, Copy)]
+enum Feet {
+    /// The first foot's track half a period later (stepping).
+    Antiphase,
+    /// A track of its own.
+    Independent,
+    /// The first foot's track (both feet together).
+    Together,
+}
 
 /// How deep a body's point may sink into the compliant ground, m: the pads' k = 1e5 N/m
 /// carries the whole robot's weight (677 N) on one point at 6.8 mm; three times that for
@@ -72,9 +84,8 @@ fn speed_bound(robot: &RobotDescription) -> [f64; 3] {
 /// A smooth random track per foot inside the device's workspace: per axis (x, z) the sum of
 /// two sines of random frequency in 0.3–2 Hz and random phase, amplitudes summing up to at
 /// most the workspace's half width, faded in over the first second (the handle rests at its
-/// zero when the loop starts). The second foot takes the first foot's track half a period
-/// later when `antiphase` (stepping), else its own.
-fn track(rng: &mut StdRng, half_width: f64, antiphase: bool) -> Vec<[[f64; 2]; 2]> {
+/// zero when the loop starts). The second foot's track follows `feet`.
+fn track(rng: &mut StdRng, half_width: f64, feet: Feet) -> Vec<[[f64; 2]; 2]> {
     let axis = |rng: &mut StdRng| {
         let total: f64 = rng.random_range(0.2..1.0) * half_width;
         let share: f64 = rng.random_range(0.5..1.0);
@@ -87,10 +98,14 @@ fn track(rng: &mut StdRng, half_width: f64, antiphase: bool) -> Vec<[[f64; 2]; 2
         })
     };
     let left = [axis(rng), axis(rng)];
-    let right = if antiphase {
-        left
+    let right = match feet {
+        Feet::Independent => [axis(rng), axis(rng)],
+        Feet::Antiphase | Feet::Together => left,
+    };
+    let shift = if matches!(feet, Feet::Antiphase) {
+        PI
     } else {
-        [axis(rng), axis(rng)]
+        0.0
     };
     let at = |sines: &[(f64, f64, f64); 2], t: f64, shift: f64| {
         let fade = (t.min(1.0) * PI / 2.0).sin().powi(2);
@@ -102,7 +117,6 @@ fn track(rng: &mut StdRng, half_width: f64, antiphase: bool) -> Vec<[[f64; 2]; 2
     (0..=(SECONDS * 1000.0) as usize)
         .map(|k| {
             let t = k as f64 / 1000.0;
-            let shift = if antiphase { PI } else { 0.0 };
             [
                 [at(&left[0], t, 0.0), at(&left[1], t, 0.0)],
                 [at(&right[0], t, shift), at(&right[1], t, shift)],
@@ -184,7 +198,7 @@ fn play(operator: OperatorSpec) -> Result<Run, String> {
 }
 
 /// Random smooth two-foot tracks (0.3–2 Hz, amplitudes up to the Falcon's workspace) for 20 s
-/// each, half of them stepping in antiphase: every run ends without divergence, every body
+/// each, stepping, with independent feet or with the feet together: every run ends without divergence, every body
 /// above the ground (within the pads' compliance), every joint slower than the energy bound.
 /// Prints each run's figures.
 #[test]
@@ -199,7 +213,8 @@ fn random_smooth_operators_never_break_the_biped() {
     let (mut walked, mut fell) = (0, 0);
     for k in 0..RUNS {
         let path = dir.join(format!("track-{k}.csv"));
-        write_track(&path, &track(&mut rng, half_width, k % 2 == 0));
+        let feet = [Feet::Antiphase, Feet::Independent, Feet::Together][k as usize % 3];
+        write_track(&path, &track(&mut rng, half_width, feet));
         let run = play(OperatorSpec::File(path.clone()))
             .unwrap_or_else(|e| panic!("run {k} ({}): {e}", path.display()));
         // Standing height of the hip is 0.84 m less the bent knee: below half, it fell.
@@ -213,7 +228,7 @@ fn random_smooth_operators_never_break_the_biped() {
             "stood"
         };
         println!(
-            "run {k:2}: {outcome:6} {:+6.2} m, lowest point {:+.4} m, hip ≥ {:.3} m, |q̇| hip {:.1} knee {:.1} ankle {:.1} rad/s",
+            "run {k:2} ({feet:?}): {outcome:6} {:+6.2} m, lowest point {:+.4} m, hip ≥ {:.3} m, |q̇| hip {:.1} knee {:.1} ankle {:.1} rad/s",
             run.distance, run.lowest, run.lowest_hip, run.speed[0], run.speed[1], run.speed[2]
         );
         assert!(
@@ -304,8 +319,9 @@ fn ringing_after_a_step(robot: &RobotDescription) -> Result<f64, String> {
 /// Regression: the foot rang on its ankle spring at 30 Hz (√(K/I) of 423 N m/rad against the
 /// foot's 0.012 kg m²), a mode the 1.6 kg m² motor cannot follow and ESπ therefore cannot
 /// damp; a step of the targets set it ringing at ±300 N m for good, and random Θ of a study
-/// diverged within seconds (qd_u_3 ≈ 1000 rad/s). With the springs' own damping (biped.toml)
-/// the ringing dies out; without it, it does not.
+/// diverged within seconds (qd_u_3 ≈ 1000 rad/s; the ringing folded the ankle past ±π, where
+/// the wrapped link angle stepped the spring torque by 2πK). With the springs' own damping
+/// (biped.toml) the ringing dies out; without it, it does not.
 #[test]
 fn a_step_of_the_targets_rings_down() {
     let (robot, _) = biped();
@@ -317,7 +333,48 @@ fn a_step_of_the_targets_rings_down() {
     };
     undamped.actuators.spring_damping_nm_s_per_rad = [0.0; 6];
     match ringing_after_a_step(&RobotDescription::Biped(undamped)) {
-        Ok(rms) => assert!(rms > 20.0, "undamped: {rms} N m RMS"),
+        Ok(rms) => {
+            println!("undamped: {rms:.1} N m RMS");
+            assert!(rms > 10.0, "undamped: {rms} N m RMS");
+        }
         Err(diverged) => println!("undamped: {diverged}"),
     }
+}
+
+/// A fall is a fall: with its knees folded as far as the targets go (the motors at their
+/// torque limits) the biped sinks onto its knees and stays there, every body above the ground
+/// within the pads' compliance, the knees carrying it (before the knees had colliders, a
+/// collapsed leg passed through the floor).
+#[test]
+fn a_collapsed_biped_rests_on_its_knees() {
+    let (robot, _) = biped();
+    let figure = Figure::new(&robot);
+    let mut sim = telerun::robot::sim::simulate(&robot);
+    let mut q = sim.state().q_a;
+    for leg in 0..2 {
+        q[3 * leg..3 * leg + 3].copy_from_slice(&[1.2, -2.6, 1.4]);
+    }
+    sim.command(&RobotCommand::targets(&q[..6]));
+    let mut lowest = f64::INFINITY;
+    let mut knee_down = false;
+    for _ in 0..5000 {
+        let s = sim.step().expect("a collapse does not diverge");
+        for strip in figure.draw(s).strips() {
+            for p in strip.points() {
+                lowest = lowest.min(p[1]);
+            }
+        }
+        // The knee is each leg strip's second point.
+        knee_down |= figure.draw(s).strips()[1..]
+            .iter()
+            .any(|leg| leg.points()[1][1] < 0.01);
+    }
+    let hip = sim.state().base.position[1];
+    println!("collapsed: hip at {hip:.3} m, lowest point {lowest:+.4} m");
+    assert!(
+        knee_down,
+        "the knees never reached the ground (hip at {hip} m)"
+    );
+    assert!(lowest > -SINK_M, "a body sank to {lowest} m");
+    assert!(hip > 0.1, "the hip came down to {hip} m");
 }

@@ -30,10 +30,10 @@ use rapier2d_f64::prelude::{Pose, RigidBodyHandle, Vector};
 use super::actuator::{Motor, MotorParams};
 use super::contact::{Compliance, Point};
 use super::world::{to_glam, Inertia, PlanarWorld};
-use super::{fill_joints, rotate, Diverge};
+use super::{fill_joints, follow_angle, rotate, Diverge};
 use crate::config::robot::BipedDescription;
 use crate::kinematics::Side;
-use crate::kinematics::{coupled_to_serial, wrap_angle, Vec2};
+use crate::kinematics::{coupled_to_serial, Vec2};
 use crate::mapping::ankle_parallel;
 use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState, MAX_JOINTS};
 
@@ -98,6 +98,8 @@ pub struct BipedSim {
     compliance: Compliance,
     /// Motor torques u for the current tick.
     u: [f64; MAX_JOINTS],
+    /// The serial link angles q_u, continuous ([`BipedSim::track_links`]).
+    q_u: [f64; MAX_JOINTS],
     command: RobotCommand,
     physics_steps: usize,
     period: f64,
@@ -242,6 +244,7 @@ impl BipedSim {
             pads,
             compliance: Compliance::from(&d.contact),
             u: [0.0; MAX_JOINTS],
+            q_u: start,
             command: RobotCommand::targets(&start),
             physics_steps: (d.simulation.physics_rate_hz / d.control_rate_hz).round() as usize,
             period: 1.0 / d.control_rate_hz,
@@ -253,19 +256,30 @@ impl BipedSim {
         sim
     }
 
-    /// Serial link angles and rates, hip, knee, ankle left then right.
+    /// Serial link angles (as last tracked, [`BipedSim::track_links`]) and rates, hip, knee,
+    /// ankle left then right.
     fn links(&self) -> ([f64; MAX_JOINTS], [f64; MAX_JOINTS]) {
-        let mut q = [0.0; MAX_JOINTS];
         let mut qd = [0.0; MAX_JOINTS];
         for (side, leg) in self.legs.iter().enumerate() {
             let chain = leg.chain(self.torso);
             for i in 0..3 {
                 let (parent, child) = (chain[i], chain[i + 1]);
-                q[3 * side + i] = wrap_angle(self.world.pose(child).1 - self.world.pose(parent).1);
                 qd[3 * side + i] = self.world.velocity(child).1 - self.world.velocity(parent).1;
             }
         }
-        (q, qd)
+        (self.q_u, qd)
+    }
+
+    /// Follows the link angles from the bodies' rotations, continuously ([`follow_angle`]).
+    fn track_links(&mut self) {
+        for (side, leg) in self.legs.iter().enumerate() {
+            let chain = leg.chain(self.torso);
+            for i in 0..3 {
+                let (parent, child) = (chain[i], chain[i + 1]);
+                let wrapped = self.world.pose(child).1 - self.world.pose(parent).1;
+                follow_angle(&mut self.q_u[3 * side + i], wrapped);
+            }
+        }
     }
 
     /// Eq. 4.3–4.6: the motor torques for this tick from the link state and the targets.
@@ -394,6 +408,7 @@ impl Robot for BipedSim {
     }
 
     fn step(&mut self) -> Result<&RobotState, RobotError> {
+        self.track_links();
         let (q_u, qd_u) = self.links();
         self.esp_torques(&q_u, &qd_u);
         let h = self.world.physics.integration_parameters.dt;
@@ -402,6 +417,7 @@ impl Robot for BipedSim {
         let mut flows = self.flows;
         let velocity = self.world.velocity(self.torso).0;
         for _ in 0..self.physics_steps {
+            self.track_links();
             let (q_u, qd_u) = self.links();
             let mut tau = [0.0; MAX_JOINTS];
             for j in 0..MAX_JOINTS {
@@ -469,6 +485,7 @@ impl Robot for BipedSim {
                 std::array::from_fn(|k| (bodies[k], self.inertia_of(k), &motion[k]));
             flows.joints -= self.world.joint_work(&parts, applied);
         }
+        self.track_links();
         self.tick += 1;
         self.flows = flows;
         let n = self.physics_steps as f64;

@@ -15,9 +15,9 @@ use rapier2d_f64::prelude::{Pose, RigidBodyHandle};
 use super::actuator::{Motor, MotorParams, PositionServo};
 use super::contact::{Compliance, Point};
 use super::world::{to_glam, Inertia, PlanarWorld};
-use super::{fill_joints, rotate, Diverge};
+use super::{fill_joints, follow_angle, rotate, Diverge};
 use crate::config::robot::HopperDescription;
-use crate::kinematics::{wrap_angle, SolveError, TwoLink, Vec2};
+use crate::kinematics::{SolveError, TwoLink, Vec2};
 use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState};
 
 /// Where the hopper starts.
@@ -59,6 +59,8 @@ pub struct HopperSim {
     leg: TwoLink,
     foot_radius: f64,
     motors: [Motor; 2],
+    /// The link angles q_u, continuous ([`HopperSim::track_links`]).
+    q_u: [f64; 2],
     params: [MotorParams; 2],
     servo: PositionServo,
     command: RobotCommand,
@@ -145,21 +147,27 @@ impl HopperSim {
             tick: 0,
             state: RobotState::default(),
             flows: Ledger::default(),
+            q_u: [0.0; 2],
         };
+        sim.track_links();
         sim.state = sim.observe(None, Vec2::zeros());
         Ok(sim)
     }
 
-    /// Link angles and rates in coupled coordinates (each link against the base).
+    /// Link angles (as last tracked, [`HopperSim::track_links`]) and rates in coupled
+    /// coordinates (each link against the base).
     fn links(&self) -> ([f64; 2], [f64; 2]) {
-        let (_, gamma) = self.world.pose(self.base);
         let (_, gamma_rate) = self.world.velocity(self.base);
-        let angle = |b| wrap_angle(self.world.pose(b).1 - gamma);
         let rate = |b| self.world.velocity(b).1 - gamma_rate;
-        (
-            [angle(self.thigh), angle(self.shank)],
-            [rate(self.thigh), rate(self.shank)],
-        )
+        (self.q_u, [rate(self.thigh), rate(self.shank)])
+    }
+
+    /// Follows the link angles from the bodies' rotations, continuously ([`follow_angle`]).
+    fn track_links(&mut self) {
+        let (_, gamma) = self.world.pose(self.base);
+        for (q, body) in self.q_u.iter_mut().zip([self.thigh, self.shank]) {
+            follow_angle(q, self.world.pose(body).1 - gamma);
+        }
     }
 
     /// The centre of the round foot in the world, m.
@@ -273,6 +281,7 @@ impl Robot for HopperSim {
         let mut flows = self.flows;
         let velocity = self.world.velocity(self.base).0;
         for _ in 0..self.physics_steps {
+            self.track_links();
             let (q_u, qd_u) = self.links();
             let mut tau = [0.0; 2];
             for _ in 0..self.motor_steps {
@@ -318,9 +327,7 @@ impl Robot for HopperSim {
                         .torque_work(tau[j], link, (self.base, &motion[0]))
                 })
                 .sum();
-            let parts: Vec<_> = (0..3)
-                .map(|i| (bodies[i], &self.inertia[i], &motion[i]))
-                .collect();
+            let parts: [_; 3] = std::array::from_fn(|i| (bodies[i], &self.inertia[i], &motion[i]));
             flows.joints -= self
                 .world
                 .joint_work(&parts, springs + ground[0] + ground[1]);
@@ -329,6 +336,7 @@ impl Robot for HopperSim {
                 touched = true;
             }
         }
+        self.track_links();
         self.tick += 1;
         let force = touched.then(|| impulse / self.physics_steps as f64);
         let acceleration = (self.world.velocity(self.base).0 - velocity) / self.period;

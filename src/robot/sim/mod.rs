@@ -16,7 +16,7 @@ pub use biped::BipedSim;
 pub use hopper::{HopperSim, HopperStart};
 
 use crate::config::RobotDescription;
-use crate::kinematics::Vec2;
+use crate::kinematics::{wrap_angle, Vec2};
 use crate::robot::{Robot, RobotError, RobotState};
 
 /// The simulated robot a description stands for.
@@ -42,6 +42,14 @@ pub(crate) fn fill_joints(
         state.qd_u[j] = qd_u[j];
         state.tau_j[j] = p.spring_torque(motor, q_u[j], qd_u[j]);
     }
+}
+
+/// Moves the continuous angle `q` to `wrapped` (an angle known only modulo 2π, as rapier's
+/// rotations are), by the shortest way: link angles stay continuous across ±π, so that a
+/// spring's deflection q_a − q_u never steps by 2π (a biped's leg folded past π once met a
+/// 2πK ≈ 3500 N m step of its spring torque and flew apart).
+pub(crate) fn follow_angle(q: &mut f64, wrapped: f64) {
+    *q += wrap_angle(wrapped - *q);
 }
 
 /// Rotates a vector by `angle` (rad, counter-clockwise in the x–z plane).
