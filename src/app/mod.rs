@@ -2,6 +2,7 @@
 //! of what to build ([`spec`]) and the one place each part is opened. The CLI (`src/cli/`)
 //! only parses arguments into these and prints what they return.
 
+pub mod balance;
 pub mod bench;
 pub mod fit;
 pub mod hub;

@@ -6,6 +6,7 @@
 
 mod common;
 
+mod balance;
 mod biped_operator;
 mod cli_bench;
 mod cli_demo;
