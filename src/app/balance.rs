@@ -121,11 +121,7 @@ impl BalanceEnv {
         Targets::new(&task.trajectory, &task.theta, &description)?;
         let robot = HopperSim::new(&task.hopper);
         let t = task.start_s;
-        Ok(Self {
-            task,
-            robot,
-            t,
-        })
+        Ok(Self { task, robot, t })
     }
 
     /// Starts a new episode: a fresh hopper standing at its start pose; the first
