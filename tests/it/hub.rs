@@ -63,6 +63,19 @@ fn until(hub: &mut Hub, wanted: impl Fn(&ServerMessage) -> bool) -> ServerMessag
     }
 }
 
+/// The file a `record` request's reply names.
+fn recording_file(out: &[Outgoing]) -> String {
+    out.iter()
+        .find_map(|o| match &o.message {
+            ServerMessage::Reply {
+                re: "record",
+                detail: ReplyDetail::File { file },
+            } => Some(file.clone()),
+            _ => None,
+        })
+        .expect("the recording's file")
+}
+
 /// The next fit's result.
 fn fitted(hub: &mut Hub) -> Fitted {
     match until(hub, |m| matches!(m, ServerMessage::Fitted(_))) {
@@ -180,16 +193,7 @@ fn a_recording_holds_what_the_hub_reports() {
     let out = say(&mut hub, 1, ClientMessage::Stop {});
     assert_eq!(error_to(&out, 1).unwrap().1, "not recording");
     let out = say(&mut hub, 1, ClientMessage::Record {});
-    let file = out
-        .iter()
-        .find_map(|o| match &o.message {
-            ServerMessage::Reply {
-                re: "record",
-                detail: ReplyDetail::File { file },
-            } => Some(file.clone()),
-            _ => None,
-        })
-        .expect("the recording's file");
+    let file = recording_file(&out);
     let out = say(&mut hub, 1, ClientMessage::Record {});
     assert_eq!(error_to(&out, 1).unwrap().1, "already recording");
     let until_rows = Instant::now() + Duration::from_millis(500);
@@ -431,16 +435,7 @@ fn a_dragged_biped_foot_does_not_ring_the_ankle() {
     hub.handle(Event::Connect(1));
     say(&mut hub, 1, ClientMessage::TakeControl {});
     let out = say(&mut hub, 1, ClientMessage::Record {});
-    let file = out
-        .iter()
-        .find_map(|o| match &o.message {
-            ServerMessage::Reply {
-                re: "record",
-                detail: ReplyDetail::File { file },
-            } => Some(file.clone()),
-            _ => None,
-        })
-        .expect("the recording's file");
+    let file = recording_file(&out);
     let event = Duration::from_secs_f64(1.0 / 60.0);
     // Held, forward and up, held, back, held: 60 events each.
     for phase in [0.0, 1.0, 0.0, -1.0, 0.0] {

@@ -408,7 +408,6 @@ impl Robot for BipedSim {
     }
 
     fn step(&mut self) -> Result<&RobotState, RobotError> {
-        self.track_links();
         let (q_u, qd_u) = self.links();
         self.esp_torques(&q_u, &qd_u);
         let h = self.world.physics.integration_parameters.dt;
@@ -417,7 +416,6 @@ impl Robot for BipedSim {
         let mut flows = self.flows;
         let velocity = self.world.velocity(self.torso).0;
         for _ in 0..self.physics_steps {
-            self.track_links();
             let (q_u, qd_u) = self.links();
             let mut tau = [0.0; MAX_JOINTS];
             for j in 0..MAX_JOINTS {
@@ -455,6 +453,8 @@ impl Robot for BipedSim {
                 pads[k] = (point, force);
             }
             self.world.step();
+            // The bodies moved: follow their angles (q_u stays continuous and current).
+            self.track_links();
             let mut applied = 0.0;
             for (pad, (point, force)) in self.pads.iter().zip(pads) {
                 let body = bodies[pad.body];
@@ -485,7 +485,6 @@ impl Robot for BipedSim {
                 std::array::from_fn(|k| (bodies[k], self.inertia_of(k), &motion[k]));
             flows.joints -= self.world.joint_work(&parts, applied);
         }
-        self.track_links();
         self.tick += 1;
         self.flows = flows;
         let n = self.physics_steps as f64;

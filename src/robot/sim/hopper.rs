@@ -281,7 +281,6 @@ impl Robot for HopperSim {
         let mut flows = self.flows;
         let velocity = self.world.velocity(self.base).0;
         for _ in 0..self.physics_steps {
-            self.track_links();
             let (q_u, qd_u) = self.links();
             let mut tau = [0.0; 2];
             for _ in 0..self.motor_steps {
@@ -315,6 +314,8 @@ impl Robot for HopperSim {
             let pad = self.pad.force(&self.compliance, point, v, dt);
             self.world.apply_force(self.shank, pad.force, point);
             self.world.step();
+            // The bodies moved: follow their angles (q_u stays continuous and current).
+            self.track_links();
             let normal = Vec2::new(0.0, pad.force[1]);
             let ground =
                 [normal, pad.force - normal].map(|f| self.world.work(self.shank, shank, point, f));
@@ -336,7 +337,6 @@ impl Robot for HopperSim {
                 touched = true;
             }
         }
-        self.track_links();
         self.tick += 1;
         let force = touched.then(|| impulse / self.physics_steps as f64);
         let acceleration = (self.world.velocity(self.base).0 - velocity) / self.period;
