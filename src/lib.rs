@@ -23,12 +23,17 @@
 //! - [`time`]: the monotonic clock and histograms of durations.
 //! - [`replay`]: a trajectory played on a robot, measured (v, E, CoT, CoT_v0, clearance).
 //! - [`fit`]: a periodic gait fitted to a demonstration (PSD, sine, mean period, Fourier).
-//! - [`server`]: HTTP and WebSocket for the web page, and its protocol.
+//! - `server`: HTTP and WebSocket for the web page, and its protocol (feature `server`).
 //! - [`optimize`]: studies over Θ for the lowest cost of transport (TPE, CMA-ES).
+//! - [`policy`]: a learned policy (an MLP from safetensors) acting inside the loop.
 //! - [`app`]: the application as a library: typed specs and the composition the commands use.
 //!
 //! The `telerun` command itself (`src/main.rs`, `src/cli/`) is a thin binary over this
 //! library; it alone uses `anyhow`, the library's errors are `thiserror` enums.
+//!
+//! Features (both default; the binary needs both): `rerun` (the rerun stream and `.rrd`
+//! files) and `server` (the web page's server, its hub and the bench's WebSocket client). The
+//! Python extension (`python/`) builds without them: they are most of the build.
 
 pub mod app;
 pub mod config;
@@ -38,9 +43,11 @@ pub mod fit;
 pub mod kinematics;
 pub mod mapping;
 pub mod optimize;
+pub mod policy;
 pub mod record;
 pub mod replay;
 pub mod robot;
+#[cfg(feature = "server")]
 pub mod server;
 pub mod shm;
 pub mod table;

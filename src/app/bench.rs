@@ -20,7 +20,7 @@ use crate::optimize::sampler::Kind;
 use crate::robot::sim::{exercise, BipedSim, HopperSim};
 use crate::robot::{Robot, RobotCommand, RobotError};
 use crate::teleop::stats::LoopReport;
-use crate::time::{monotonic_ns, Histogram, Quantiles};
+use crate::time::Quantiles;
 
 /// Why a figure could not be measured.
 #[derive(Debug, thiserror::Error)]
@@ -303,6 +303,7 @@ pub fn optimize_figures(dir: &Path, repeats: usize) -> Result<Vec<OptimizeFigure
 }
 
 /// What one WebSocket client of `telerun serve` received.
+#[cfg(feature = "server")]
 #[derive(Debug, Serialize)]
 pub struct WebFigure {
     /// How long it listened, s.
@@ -317,6 +318,7 @@ pub struct WebFigure {
 }
 
 /// Why the web figure could not be measured.
+#[cfg(feature = "server")]
 #[derive(Debug, thiserror::Error)]
 pub enum WebBenchError {
     /// The async runtime could not start.
@@ -338,7 +340,9 @@ pub enum WebBenchError {
 
 /// Listens on the server's WebSocket `url` for `seconds` as one client, without Nagle as a
 /// browser, and measures the `state` messages.
+#[cfg(feature = "server")]
 pub fn web_states(url: &str, seconds: f64) -> Result<WebFigure, WebBenchError> {
+    use crate::time::{monotonic_ns, Histogram};
     use futures_util::StreamExt;
     use tokio_tungstenite::tungstenite::Message;
     let socket_error = |source| WebBenchError::Socket {

@@ -5,6 +5,7 @@
 pub mod balance;
 pub mod bench;
 pub mod fit;
+#[cfg(feature = "server")]
 pub mod hub;
 pub mod map;
 pub mod record;

@@ -309,14 +309,19 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
     })
 }
 
-/// The start of a varied episode: dropped from up to 1 cm, pushed by up to ±0.05 m/s
-/// forwards or backwards, the trajectory entered at any phase.
-fn varied(rng: &mut StdRng, d: &HopperDescription) -> (HopperStart, f64) {
-    let start = HopperStart {
+/// `start` varied: dropped from up to 1 cm, pushed by up to ±0.05 m/s forwards or backwards.
+pub fn vary(rng: &mut StdRng, start: HopperStart) -> HopperStart {
+    HopperStart {
         height: rng.random_range(0.0..0.01),
         velocity: Vec2::new(rng.random_range(-0.05..0.05), 0.0),
-        ..HopperStart::standing(Vec2::from(d.mapping.x0_m))
-    };
+        ..start
+    }
+}
+
+/// The start of a varied episode: standing at x_0, [`vary`]-ed, the trajectory entered at any
+/// phase.
+fn varied(rng: &mut StdRng, d: &HopperDescription) -> (HopperStart, f64) {
+    let start = vary(rng, HopperStart::standing(Vec2::from(d.mapping.x0_m)));
     (start, rng.random_range(0.0..1.0))
 }
 

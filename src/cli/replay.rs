@@ -5,10 +5,18 @@
 //! slip_m, the energy ledger (simulation), the theta used; with `--episodes N` the spread over
 //! N varied starts (the hopper); for the built-in `thesis` trajectory, table 3.5's Θ0 row
 //! beside it.
+//!
+//! With `--policy FILE` it plays the balance task of thesis 3.5 instead (`app::balance`): the
+//! hopper with γ free, the trajectory (`thesis`: 3.5.2's gait, Θ0 with d2 = −0.3 in the
+//! thesis's convention) from `--start-s`, the learned policy adding its offsets at 66.6 Hz, in
+//! Rust; `--episodes N` episodes (N > 1: from varied starts seeded `--seed`, `--seed` + 1, …,
+//! as the Python environment's `reset(seed=…)` with `vary_start=True`). It prints each
+//! episode's seconds, fall, distance, speed and return, and how many stayed up.
 
 use std::path::PathBuf;
 
 use anyhow::{bail, Context};
+use telerun::app::balance::{play_policy, ActionMode, PolicyRequest, TaskSpec};
 use telerun::app::replay::{replay, ReplayError, ReplayReport, ReplayRequest};
 use telerun::app::RobotBackend;
 use telerun::config::Setting;
@@ -58,6 +66,12 @@ pub struct Args {
     /// Live rerun stream: `spawn`, `connect[=HOST:PORT]`, `save=PATH` or `off`.
     #[arg(long, default_value = "off")]
     rerun: RerunTarget,
+    /// Play the balance task (γ free) with this learned policy (`telerun.policy/1`).
+    #[arg(long)]
+    policy: Option<PathBuf>,
+    /// With --policy: the trajectory time the episodes start at, s.
+    #[arg(long, default_value_t = 0.75, requires = "policy")]
+    start_s: f64,
 }
 
 /// `--theta NAME=VALUE,…` as (name, value) pairs.
@@ -79,6 +93,28 @@ fn parse_theta(pairs: &[String]) -> anyhow::Result<Vec<(String, f64)>> {
 
 /// Runs `telerun replay`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    if let Some(policy) = &args.policy {
+        if args.robot_backend != RobotBackend::Sim || args.record.is_some() {
+            bail!("--policy plays the simulated hopper only, without --record");
+        }
+        let request = PolicyRequest {
+            task: TaskSpec {
+                trajectory: args.trajectory.clone(),
+                theta: parse_theta(&args.theta)?,
+                start_s: Some(args.start_s),
+                action: ActionMode::Joints,
+                vary_start: args.episodes > 1,
+                robot: args.robot.clone(),
+                set: args.set.clone(),
+            },
+            policy: Some(policy.clone()),
+            episodes: args.episodes,
+            seed: args.seed,
+        };
+        let report = play_policy(&request)?;
+        println!("{}", serde_json::to_string(&report)?);
+        return Ok(());
+    }
     let request = ReplayRequest {
         theta: parse_theta(&args.theta)?,
         transient: args.transient,

@@ -1,12 +1,17 @@
 //! Where a loop command's samples go: a recording (the CSV with its JSON sidecar, and the
 //! rerun `.rrd` beside them) and a live rerun stream. `run`, `record`, `replay` and `serve`
 //! all feed their samples through one [`Outputs`], on a thread of their own, never the loop's.
+//! A build without the `rerun` feature (the Python extension) writes no `.rrd` and refuses a
+//! live stream.
 
 use std::path::{Path, PathBuf};
 
 use super::recorder::{Metadata, RecordError, Recorder};
-use super::rerun_stream::{RerunError, RerunStream, RerunTarget};
+#[cfg(feature = "rerun")]
+use super::rerun_stream::RerunStream;
+use super::rerun_stream::{RerunError, RerunTarget};
 use crate::config::RobotDescription;
+#[cfg(feature = "rerun")]
 use crate::robot::figure::Figure;
 use crate::teleop::sample::Sample;
 
@@ -24,6 +29,7 @@ pub enum OutputError {
 /// A recording and a live stream being written (either may be absent).
 pub struct Outputs {
     recorder: Option<Recorder>,
+    #[cfg(feature = "rerun")]
     rerun: Option<RerunStream>,
 }
 
@@ -45,22 +51,33 @@ impl Outputs {
         live: &RerunTarget,
         force: bool,
     ) -> Result<Self, OutputError> {
+        #[cfg(feature = "rerun")]
         let rrd = recording.map(|(csv, _)| csv.with_extension("rrd"));
+        #[cfg(feature = "rerun")]
         if let Some(rrd) = rrd.as_deref().filter(|p| p.exists() && !force) {
             return Err(RerunError::Exists(rrd.display().to_string()).into());
+        }
+        #[cfg(not(feature = "rerun"))]
+        let _ = robot;
+        #[cfg(not(feature = "rerun"))]
+        if *live != RerunTarget::Off {
+            return Err(RerunError::NotBuilt.into());
         }
         let recorder = recording
             .map(|(csv, metadata)| Recorder::create(csv, metadata, force))
             .transpose()?;
-        let rerun = RerunStream::open(
-            rrd.as_deref(),
-            live,
-            force,
-            Figure::new(robot),
-            robot.joints(),
-            robot.legs(),
-        )?;
-        Ok(Self { recorder, rerun })
+        Ok(Self {
+            recorder,
+            #[cfg(feature = "rerun")]
+            rerun: RerunStream::open(
+                rrd.as_deref(),
+                live,
+                force,
+                Figure::new(robot),
+                robot.joints(),
+                robot.legs(),
+            )?,
+        })
     }
 
     /// Writes one sample to every output.
@@ -68,6 +85,7 @@ impl Outputs {
         if let Some(r) = self.recorder.as_mut() {
             r.write(sample)?;
         }
+        #[cfg(feature = "rerun")]
         if let Some(r) = self.rerun.as_mut() {
             r.log(sample)?;
         }
@@ -89,6 +107,7 @@ impl Outputs {
 
     /// Flushes and closes everything; what the recording wrote, if there was one.
     pub fn finish(self) -> Result<Option<Written>, OutputError> {
+        #[cfg(feature = "rerun")]
         if let Some(r) = self.rerun {
             r.finish()?;
         }

@@ -21,16 +21,11 @@
 //! until the files are complete. A file cut by SIGKILL keeps what rerun had written (the CSV,
 //! flushed every 100 ms, is the record that promises a bound).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::str::FromStr;
 
-use rerun::external::re_uri;
-use rerun::sink::{FileSink, GrpcSink, LogSink};
-use rerun::{Arrows2D, LineStrips2D, RecordingStream, RecordingStreamBuilder, Scalars, TimeColumn};
-
-use super::recorder::{columns, for_each_value};
-use crate::robot::figure::Figure;
-use crate::teleop::sample::Sample;
+#[cfg(feature = "rerun")]
+pub use stream::RerunStream;
 
 /// Samples per batch of scalar columns.
 pub const BATCH: usize = 250;
@@ -45,9 +40,11 @@ pub const FORCE_SCALE_M_PER_N: f64 = 0.005;
 pub const LIVE_FLUSH: std::time::Duration = std::time::Duration::from_secs(1);
 
 /// How long opening a live stream waits for the viewer to accept a connection.
+#[cfg(feature = "rerun")]
 const VIEWER_PROBE: std::time::Duration = std::time::Duration::from_secs(1);
 
 /// The rerun viewer's default gRPC port.
+#[cfg(feature = "rerun")]
 const DEFAULT_PORT: u16 = 9876;
 
 /// Where a live rerun stream goes (`--rerun`).
@@ -96,6 +93,9 @@ pub enum RerunError {
     /// Rerun refused the data or the stream.
     #[error("rerun: {0}")]
     Stream(String),
+    /// A live stream was asked of a build without the `rerun` feature (the Python extension).
+    #[error("this build of telerun has no rerun stream (the `rerun` feature is off)")]
+    NotBuilt,
 }
 
 impl FromStr for RerunTarget {
@@ -113,221 +113,239 @@ impl FromStr for RerunTarget {
     }
 }
 
-/// A rerun recording fed with samples, to files and/or a live viewer.
-pub struct RerunStream {
-    /// The `.rrd` files, if any.
-    files: Option<RecordingStream>,
-    /// The live viewer, if any.
-    live: Option<RecordingStream>,
-    figure: Figure,
-    joints: usize,
-    devices: usize,
-    /// `signals/<column>` for every column but `t`.
-    entities: Vec<String>,
-    times: Vec<f64>,
-    /// One buffer per entity.
-    values: Vec<Vec<f64>>,
-    next_drawing: f64,
-}
+/// The stream itself, built with the `rerun` feature (the default; the Python extension
+/// leaves it out).
+#[cfg(feature = "rerun")]
+mod stream {
+    use std::path::Path;
 
-impl RerunStream {
-    /// Opens a stream to `file` (an `.rrd`, refused if it exists unless `force`) and to the
-    /// live `target`; `None` when both are off.
-    pub fn open(
-        file: Option<&Path>,
-        target: &RerunTarget,
-        force: bool,
+    use rerun::external::re_uri;
+    use rerun::sink::{FileSink, GrpcSink, LogSink};
+    use rerun::{
+        Arrows2D, LineStrips2D, RecordingStream, RecordingStreamBuilder, Scalars, TimeColumn,
+    };
+
+    use super::*;
+    use crate::record::recorder::{columns, for_each_value};
+    use crate::robot::figure::Figure;
+    use crate::teleop::sample::Sample;
+
+    /// A rerun recording fed with samples, to files and/or a live viewer.
+    pub struct RerunStream {
+        /// The `.rrd` files, if any.
+        files: Option<RecordingStream>,
+        /// The live viewer, if any.
+        live: Option<RecordingStream>,
         figure: Figure,
         joints: usize,
         devices: usize,
-    ) -> Result<Option<Self>, RerunError> {
-        let mut files: Vec<Box<dyn LogSink>> = Vec::new();
-        let saved = match target {
-            RerunTarget::Save(path) => Some(path.as_path()),
-            _ => None,
-        };
-        for path in file.into_iter().chain(saved) {
-            if path.exists() && !force {
-                return Err(RerunError::Exists(path.display().to_string()));
-            }
-            let sink = FileSink::new(path).map_err(|e| RerunError::File {
-                path: path.display().to_string(),
-                message: e.to_string(),
-            })?;
-            files.push(Box::new(sink));
-        }
-        let live = match target {
-            RerunTarget::Off | RerunTarget::Save(_) => None,
-            RerunTarget::Spawn => {
-                let info = rerun::spawn(&rerun::SpawnOptions::default())
-                    .map_err(|e| RerunError::Spawn(e.to_string()))?;
-                Some(grpc(&format!("127.0.0.1:{}", info.port))?)
-            }
-            RerunTarget::Connect(address) => Some(grpc(
-                address
-                    .as_deref()
-                    .unwrap_or(&format!("127.0.0.1:{DEFAULT_PORT}")),
-            )?),
-        };
-        let stream = |sinks: Vec<Box<dyn LogSink>>| -> Result<RecordingStream, RerunError> {
-            let rec = RecordingStreamBuilder::new("telerun")
-                .set_sinks(sinks)
-                .map_err(|e| RerunError::Stream(e.to_string()))?;
-            rec.log_static(
-                "world/ground",
-                &LineStrips2D::new([[[-1000.0_f32, 0.0], [1000.0, 0.0]]]),
-            )
-            .map_err(|e| RerunError::Stream(e.to_string()))?;
-            Ok(rec)
-        };
-        let files = (!files.is_empty()).then(|| stream(files)).transpose()?;
-        let live = live
-            .map(|sink| stream(vec![Box::new(sink) as Box<dyn LogSink>]))
-            .transpose()?;
-        if files.is_none() && live.is_none() {
-            return Ok(None);
-        }
-        let entities: Vec<String> = columns(joints, devices)
-            .into_iter()
-            .skip(1)
-            .map(|c| format!("signals/{c}"))
-            .collect();
-        Ok(Some(Self {
-            files,
-            live,
-            figure,
-            joints,
-            devices,
-            values: vec![Vec::with_capacity(BATCH); entities.len()],
-            entities,
-            times: Vec::with_capacity(BATCH),
-            next_drawing: f64::NEG_INFINITY,
-        }))
+        /// `signals/<column>` for every column but `t`.
+        entities: Vec<String>,
+        times: Vec<f64>,
+        /// One buffer per entity.
+        values: Vec<Vec<f64>>,
+        next_drawing: f64,
     }
 
-    /// Logs one sample: its values now (batched), the drawings when one is due.
-    pub fn log(&mut self, s: &Sample) -> Result<(), RerunError> {
-        let mut column = 0;
-        let values = &mut self.values;
-        for_each_value(s, self.joints, self.devices, |v| {
-            // The first value is t, kept as the time column.
-            if column > 0 {
-                values[column - 1].push(v);
+    impl RerunStream {
+        /// Opens a stream to `file` (an `.rrd`, refused if it exists unless `force`) and to the
+        /// live `target`; `None` when both are off.
+        pub fn open(
+            file: Option<&Path>,
+            target: &RerunTarget,
+            force: bool,
+            figure: Figure,
+            joints: usize,
+            devices: usize,
+        ) -> Result<Option<Self>, RerunError> {
+            let mut files: Vec<Box<dyn LogSink>> = Vec::new();
+            let saved = match target {
+                RerunTarget::Save(path) => Some(path.as_path()),
+                _ => None,
+            };
+            for path in file.into_iter().chain(saved) {
+                if path.exists() && !force {
+                    return Err(RerunError::Exists(path.display().to_string()));
+                }
+                let sink = FileSink::new(path).map_err(|e| RerunError::File {
+                    path: path.display().to_string(),
+                    message: e.to_string(),
+                })?;
+                files.push(Box::new(sink));
             }
-            column += 1;
-        });
-        self.times.push(s.t);
-        if self.times.len() >= BATCH {
-            self.send_scalars()?;
-        }
-        if s.t >= self.next_drawing {
-            self.next_drawing = s.t + 1.0 / DRAW_HZ;
-            self.draw(s)?;
-        }
-        Ok(())
-    }
-
-    fn streams(&self) -> impl Iterator<Item = &RecordingStream> {
-        self.files.iter().chain(self.live.iter())
-    }
-
-    fn draw(&self, s: &Sample) -> Result<(), RerunError> {
-        let failed = |e: rerun::RecordingStreamError| RerunError::Stream(e.to_string());
-        let drawing = self.figure.draw(&s.robot);
-        let robot = LineStrips2D::new(drawing.strips().iter().map(|strip| {
-            strip
-                .points()
-                .iter()
-                .map(|p| [p[0] as f32, p[1] as f32])
-                .collect::<Vec<_>>()
-        }));
-        let arrows: Vec<_> = s.device[..self.devices]
-            .iter()
-            .map(|d| {
-                let handle = [d.position[0] as f32, d.position[2] as f32];
-                let force = [
-                    (d.force[0] * FORCE_SCALE_M_PER_N) as f32,
-                    (d.force[2] * FORCE_SCALE_M_PER_N) as f32,
-                ];
-                (
-                    Arrows2D::from_vectors([handle]).with_origins([[0.0_f32, 0.0]]),
-                    Arrows2D::from_vectors([force]).with_origins([handle]),
-                )
-            })
-            .collect();
-        for rec in self.streams() {
-            rec.set_duration_secs("time", s.t);
-            rec.log("world/robot", &robot).map_err(failed)?;
-            for (i, (position, force)) in arrows.iter().enumerate() {
-                rec.log(format!("device/{i}/position"), position)
-                    .map_err(failed)?;
-                rec.log(format!("device/{i}/force"), force)
-                    .map_err(failed)?;
-            }
-        }
-        Ok(())
-    }
-
-    fn send_scalars(&mut self) -> Result<(), RerunError> {
-        if self.times.is_empty() {
-            return Ok(());
-        }
-        let time = TimeColumn::new_duration_secs("time", self.times.drain(..));
-        for (entity, values) in self.entities.iter().zip(&mut self.values) {
-            let column: Vec<_> = Scalars::new(values.drain(..))
-                .columns_of_unit_batches()
-                .map_err(|e| RerunError::Stream(e.to_string()))?
-                .collect();
-            for rec in self.files.iter().chain(self.live.iter()) {
-                rec.send_columns(entity.as_str(), [time.clone()], column.iter().cloned())
+            let live = match target {
+                RerunTarget::Off | RerunTarget::Save(_) => None,
+                RerunTarget::Spawn => {
+                    let info = rerun::spawn(&rerun::SpawnOptions::default())
+                        .map_err(|e| RerunError::Spawn(e.to_string()))?;
+                    Some(grpc(&format!("127.0.0.1:{}", info.port))?)
+                }
+                RerunTarget::Connect(address) => Some(grpc(
+                    address
+                        .as_deref()
+                        .unwrap_or(&format!("127.0.0.1:{DEFAULT_PORT}")),
+                )?),
+            };
+            let stream = |sinks: Vec<Box<dyn LogSink>>| -> Result<RecordingStream, RerunError> {
+                let rec = RecordingStreamBuilder::new("telerun")
+                    .set_sinks(sinks)
                     .map_err(|e| RerunError::Stream(e.to_string()))?;
+                rec.log_static(
+                    "world/ground",
+                    &LineStrips2D::new([[[-1000.0_f32, 0.0], [1000.0, 0.0]]]),
+                )
+                .map_err(|e| RerunError::Stream(e.to_string()))?;
+                Ok(rec)
+            };
+            let files = (!files.is_empty()).then(|| stream(files)).transpose()?;
+            let live = live
+                .map(|sink| stream(vec![Box::new(sink) as Box<dyn LogSink>]))
+                .transpose()?;
+            if files.is_none() && live.is_none() {
+                return Ok(None);
+            }
+            let entities: Vec<String> = columns(joints, devices)
+                .into_iter()
+                .skip(1)
+                .map(|c| format!("signals/{c}"))
+                .collect();
+            Ok(Some(Self {
+                files,
+                live,
+                figure,
+                joints,
+                devices,
+                values: vec![Vec::with_capacity(BATCH); entities.len()],
+                entities,
+                times: Vec::with_capacity(BATCH),
+                next_drawing: f64::NEG_INFINITY,
+            }))
+        }
+
+        /// Logs one sample: its values now (batched), the drawings when one is due.
+        pub fn log(&mut self, s: &Sample) -> Result<(), RerunError> {
+            let mut column = 0;
+            let values = &mut self.values;
+            for_each_value(s, self.joints, self.devices, |v| {
+                // The first value is t, kept as the time column.
+                if column > 0 {
+                    values[column - 1].push(v);
+                }
+                column += 1;
+            });
+            self.times.push(s.t);
+            if self.times.len() >= BATCH {
+                self.send_scalars()?;
+            }
+            if s.t >= self.next_drawing {
+                self.next_drawing = s.t + 1.0 / DRAW_HZ;
+                self.draw(s)?;
+            }
+            Ok(())
+        }
+
+        fn streams(&self) -> impl Iterator<Item = &RecordingStream> {
+            self.files.iter().chain(self.live.iter())
+        }
+
+        fn draw(&self, s: &Sample) -> Result<(), RerunError> {
+            let failed = |e: rerun::RecordingStreamError| RerunError::Stream(e.to_string());
+            let drawing = self.figure.draw(&s.robot);
+            let robot = LineStrips2D::new(drawing.strips().iter().map(|strip| {
+                strip
+                    .points()
+                    .iter()
+                    .map(|p| [p[0] as f32, p[1] as f32])
+                    .collect::<Vec<_>>()
+            }));
+            let arrows: Vec<_> = s.device[..self.devices]
+                .iter()
+                .map(|d| {
+                    let handle = [d.position[0] as f32, d.position[2] as f32];
+                    let force = [
+                        (d.force[0] * FORCE_SCALE_M_PER_N) as f32,
+                        (d.force[2] * FORCE_SCALE_M_PER_N) as f32,
+                    ];
+                    (
+                        Arrows2D::from_vectors([handle]).with_origins([[0.0_f32, 0.0]]),
+                        Arrows2D::from_vectors([force]).with_origins([handle]),
+                    )
+                })
+                .collect();
+            for rec in self.streams() {
+                rec.set_duration_secs("time", s.t);
+                rec.log("world/robot", &robot).map_err(failed)?;
+                for (i, (position, force)) in arrows.iter().enumerate() {
+                    rec.log(format!("device/{i}/position"), position)
+                        .map_err(failed)?;
+                    rec.log(format!("device/{i}/force"), force)
+                        .map_err(failed)?;
+                }
+            }
+            Ok(())
+        }
+
+        fn send_scalars(&mut self) -> Result<(), RerunError> {
+            if self.times.is_empty() {
+                return Ok(());
+            }
+            let time = TimeColumn::new_duration_secs("time", self.times.drain(..));
+            for (entity, values) in self.entities.iter().zip(&mut self.values) {
+                let column: Vec<_> = Scalars::new(values.drain(..))
+                    .columns_of_unit_batches()
+                    .map_err(|e| RerunError::Stream(e.to_string()))?
+                    .collect();
+                for rec in self.files.iter().chain(self.live.iter()) {
+                    rec.send_columns(entity.as_str(), [time.clone()], column.iter().cloned())
+                        .map_err(|e| RerunError::Stream(e.to_string()))?;
+                }
+            }
+            Ok(())
+        }
+
+        /// Sends what is batched, waits until the files are complete and gives the live stream
+        /// [`LIVE_FLUSH`] to drain (best effort: its failure is not an error).
+        pub fn finish(mut self) -> Result<(), RerunError> {
+            self.send_scalars()?;
+            if let Some(live) = &self.live {
+                let _ = live.flush_with_timeout(LIVE_FLUSH);
+            }
+            match &self.files {
+                Some(files) => files
+                    .flush_blocking()
+                    .map_err(|e| RerunError::Stream(e.to_string())),
+                None => Ok(()),
             }
         }
-        Ok(())
     }
 
-    /// Sends what is batched, waits until the files are complete and gives the live stream
-    /// [`LIVE_FLUSH`] to drain (best effort: its failure is not an error).
-    pub fn finish(mut self) -> Result<(), RerunError> {
-        self.send_scalars()?;
-        if let Some(live) = &self.live {
-            let _ = live.flush_with_timeout(LIVE_FLUSH);
+    /// A gRPC sink to `address` (`HOST:PORT` or a full `rerun+http://…/proxy` URL).
+    fn grpc(address: &str) -> Result<GrpcSink, RerunError> {
+        let url = if address.contains("://") {
+            address.to_string()
+        } else {
+            format!("rerun+http://{address}/proxy")
+        };
+        let bad = |message: String| RerunError::BadAddress {
+            address: address.into(),
+            message,
+        };
+        let uri = match url.parse::<re_uri::RedapUri>() {
+            Ok(re_uri::RedapUri::Proxy(uri)) => uri,
+            Ok(_) => return Err(bad("not a proxy address (…/proxy)".into())),
+            Err(e) => return Err(bad(e.to_string())),
+        };
+        // Rerun's gRPC client retries a viewer that is not there forever, and once its queue is
+        // full every log call and the final flush wait for it: so look first.
+        let authority = format!("{}:{}", uri.origin.host, uri.origin.port);
+        let reachable = std::net::ToSocketAddrs::to_socket_addrs(&authority)
+            .map_err(|e| bad(e.to_string()))?
+            .any(|a| std::net::TcpStream::connect_timeout(&a, VIEWER_PROBE).is_ok());
+        if !reachable {
+            return Err(bad(format!(
+                "no rerun viewer listens at {authority} (start one with `rerun`, or spawn one)"
+            )));
         }
-        match &self.files {
-            Some(files) => files
-                .flush_blocking()
-                .map_err(|e| RerunError::Stream(e.to_string())),
-            None => Ok(()),
-        }
+        Ok(GrpcSink::new(uri))
     }
-}
-
-/// A gRPC sink to `address` (`HOST:PORT` or a full `rerun+http://…/proxy` URL).
-fn grpc(address: &str) -> Result<GrpcSink, RerunError> {
-    let url = if address.contains("://") {
-        address.to_string()
-    } else {
-        format!("rerun+http://{address}/proxy")
-    };
-    let bad = |message: String| RerunError::BadAddress {
-        address: address.into(),
-        message,
-    };
-    let uri = match url.parse::<re_uri::RedapUri>() {
-        Ok(re_uri::RedapUri::Proxy(uri)) => uri,
-        Ok(_) => return Err(bad("not a proxy address (…/proxy)".into())),
-        Err(e) => return Err(bad(e.to_string())),
-    };
-    // Rerun's gRPC client retries a viewer that is not there forever, and once its queue is
-    // full every log call and the final flush wait for it: so look first.
-    let authority = format!("{}:{}", uri.origin.host, uri.origin.port);
-    let reachable = std::net::ToSocketAddrs::to_socket_addrs(&authority)
-        .map_err(|e| bad(e.to_string()))?
-        .any(|a| std::net::TcpStream::connect_timeout(&a, VIEWER_PROBE).is_ok());
-    if !reachable {
-        return Err(bad(format!(
-            "no rerun viewer listens at {authority} (start one with `rerun`, or spawn one)"
-        )));
-    }
-    Ok(GrpcSink::new(uri))
 }

@@ -1,9 +1,17 @@
 //! The balance task of thesis 3.5 (`telerun::app::balance`): eq. 3.15 by hand, the
-//! observation's layout, and the feedforward gait alone tipping the hopper over as the thesis
-//! reports (2–3 jumps).
+//! observation's layout, the feedforward gait alone tipping the hopper over as the thesis
+//! reports (2–3 jumps), the action modes, the vector form's autoreset, and the policy's MLP
+//! (`telerun::policy`) against a forward pass by hand.
 
-use telerun::app::balance::{reward, BalanceEnv, BalanceTask, MAX_GAMMA_RAD, OBSERVATION};
+use std::collections::HashMap;
+use std::path::Path;
+
+use telerun::app::balance::{
+    reward, roll_out, ActionMode, BalanceEnv, BalanceTask, BalanceVec, VecStepOut, MAX_GAMMA_RAD,
+    OBSERVATION,
+};
 use telerun::config::RobotDescription;
+use telerun::policy::{Policy, PolicyError};
 
 fn task() -> BalanceTask {
     let RobotDescription::Hopper(hopper) = RobotDescription::load("hopper").unwrap() else {
@@ -27,7 +35,7 @@ fn the_reward_is_eq_3_15() {
 fn the_first_observation_is_the_hopper_at_rest() {
     let t = task();
     let mut env = BalanceEnv::new(t.clone()).unwrap();
-    let o = env.reset();
+    let o = env.reset(None);
     assert_eq!(o.len(), OBSERVATION);
     let mut q = [0.0; 2];
     t.trajectory.targets(0.75, &t.theta, &mut q);
@@ -38,6 +46,8 @@ fn the_first_observation_is_the_hopper_at_rest() {
         [s.q_u[0], s.q_u[1], s.q_a[0], s.q_a[1]]
     );
     assert_eq!([o[4], o[5], o[8], o[9]], [0.0; 4]);
+    // It stands at the trajectory's pose: the motors start at the first targets.
+    assert!((o[6] - q[0]).abs() < 1e-12 && (o[7] - q[1]).abs() < 1e-12);
     assert_eq!(o[10], s.base.position[1]);
     assert_eq!([o[15], o[16]], [0.0, 0.0]);
 }
@@ -47,10 +57,10 @@ fn the_first_observation_is_the_hopper_at_rest() {
 #[test]
 fn without_the_agent_the_hopper_tips_over() {
     let mut env = BalanceEnv::new(task()).unwrap();
-    env.reset();
+    env.reset(None);
     let mut seconds = 0.0;
     loop {
-        let step = env.step([0.0, 0.0]).unwrap();
+        let step = env.step(&[0.0, 0.0]).unwrap();
         seconds += 0.015;
         if step.terminated || step.truncated {
             println!(
@@ -59,10 +69,144 @@ fn without_the_agent_the_hopper_tips_over() {
                 env.state().base.position[1]
             );
             assert!(step.terminated, "still upright after {seconds} s");
-            assert!(seconds < 5.0, "fell only after {seconds} s");
+            assert!(seconds < 3.0, "fell only after {seconds} s");
             let s = env.state();
             assert!(s.base.gamma.abs() >= MAX_GAMMA_RAD || s.base.position[1] <= 0.05);
             break;
         }
     }
+}
+
+/// Eq. 3.13/3.14's offsets are the action times 0.2 rad, clipped to ±0.2; the polar variant
+/// turns both absolute link angles by the same angle (the whole leg about the hip).
+#[test]
+fn actions_scale_clip_and_turn_the_leg() {
+    assert_eq!(ActionMode::Joints.offsets(&[2.0, -0.5]), Some([0.2, -0.1]));
+    assert_eq!(ActionMode::Polar.offsets(&[0.5]), Some([0.1, 0.1]));
+    assert_eq!(ActionMode::Polar.offsets(&[0.5, 0.5]), None);
+    let mut env = BalanceEnv::new(task()).unwrap();
+    env.reset(None);
+    let e = env.step(&[0.0]).unwrap_err().to_string();
+    assert!(e.contains("1 values") && e.contains("have 2"), "{e}");
+    let e = env.step(&[f64::NAN, 0.0]).unwrap_err().to_string();
+    assert!(e.contains("action[0] = NaN"), "{e}");
+}
+
+/// Without the agent the episode is the same however it is played: a `BalanceVec` of two steps
+/// both as `roll_out` does, and the step after one's end resets it (Gymnasium's next-step
+/// autoreset): its first observation again, reward 0, neither flag.
+#[test]
+fn the_vector_form_autoresets_on_the_next_step() {
+    let t = task();
+    let mut alone = BalanceEnv::new(t.clone()).unwrap();
+    let rollout = roll_out(&mut alone, None, None).unwrap();
+    assert!(rollout.fell);
+    let first = BalanceEnv::new(t.clone()).unwrap().reset(None);
+    let mut envs = BalanceVec::new(&t, 2).unwrap();
+    let mut o = vec![0.0; 2 * OBSERVATION];
+    envs.reset(Some(0), &mut o);
+    assert_eq!(&o[..OBSERVATION], &first[..]);
+    let (mut r, mut term, mut trunc) = ([0.0; 2], [false; 2], [false; 2]);
+    let mut steps = 0;
+    let mut total = 0.0;
+    loop {
+        let out = VecStepOut {
+            observations: &mut o,
+            rewards: &mut r,
+            terminated: &mut term,
+            truncated: &mut trunc,
+        };
+        envs.step(&[0.0; 4], out).unwrap();
+        steps += 1;
+        total += r[0];
+        if term[0] {
+            break;
+        }
+        assert!(steps < 10_000, "never fell");
+    }
+    assert_eq!(steps, rollout.steps);
+    assert!((total - rollout.return_).abs() < 1e-9);
+    let out = VecStepOut {
+        observations: &mut o,
+        rewards: &mut r,
+        terminated: &mut term,
+        truncated: &mut trunc,
+    };
+    envs.step(&[1.0; 4], out).unwrap();
+    assert_eq!(&o[..OBSERVATION], &first[..]);
+    assert_eq!((r[0], term[0], trunc[0]), (0.0, false, false));
+}
+
+/// Writes a `telerun.policy/1` file of `layers` ((weight rows, bias)) with `format`.
+fn policy_file(path: &Path, layers: &[(Vec<Vec<f32>>, Vec<f32>)], format: &str) {
+    let mut data: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+    for (i, (w, b)) in layers.iter().enumerate() {
+        let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let flat: Vec<f32> = w.iter().flatten().copied().collect();
+        data.push((
+            format!("layers.{i}.weight"),
+            vec![w.len(), w[0].len()],
+            bytes(&flat),
+        ));
+        data.push((format!("layers.{i}.bias"), vec![b.len()], bytes(b)));
+    }
+    let views: Vec<(String, safetensors::tensor::TensorView<'_>)> = data
+        .iter()
+        .map(|(name, shape, bytes)| {
+            let view =
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
+                    .unwrap();
+            (name.clone(), view)
+        })
+        .collect();
+    let metadata = HashMap::from([("format".to_string(), format.to_string())]);
+    safetensors::serialize_to_file(views, Some(metadata), path).unwrap();
+}
+
+/// A two-layer MLP by hand: W1 = [[1, −1], [0.5, 2]], b1 = [0, −1], W2 = [[1, 1]], b2 = [0.1];
+/// at o = (0.3, 0.2): h = ReLU(0.1, −0.45) = (0.1, 0), a = tanh(0.2).
+#[test]
+fn a_policy_is_its_mlp() {
+    let dir = std::env::temp_dir().join(format!("telerun-policy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("p.safetensors");
+    let layers = [
+        (vec![vec![1.0, -1.0], vec![0.5, 2.0]], vec![0.0, -1.0]),
+        (vec![vec![1.0, 1.0]], vec![0.1]),
+    ];
+    policy_file(&path, &layers, "telerun.policy/1");
+    let mut p = Policy::open(&path).unwrap();
+    assert_eq!((p.observation_size(), p.action_size()), (2, 1));
+    let mut a = [0.0];
+    p.act(&[0.3, 0.2], &mut a).unwrap();
+    assert!((a[0] - 0.2f64.tanh()).abs() < 1e-6, "{a:?}");
+    let e = p.act(&[0.3], &mut a).unwrap_err();
+    assert!(matches!(
+        e,
+        PolicyError::Observation {
+            got: 1,
+            expected: 2
+        }
+    ));
+
+    policy_file(&path, &layers, "other/1");
+    let e = Policy::open(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("p.safetensors") && e.contains("\"other/1\""),
+        "{e}"
+    );
+    let chained = [
+        (vec![vec![1.0, -1.0]], vec![0.0]),
+        (vec![vec![1.0, 1.0]], vec![0.1]),
+    ];
+    policy_file(&path, &chained, "telerun.policy/1");
+    let e = Policy::open(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("layers.1.weight") && e.contains("takes 2 inputs"),
+        "{e}"
+    );
+    std::fs::write(&path, b"not a policy").unwrap();
+    let e = Policy::open(&path).unwrap_err().to_string();
+    assert!(e.contains("not a safetensors file"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,0 +1,170 @@
+"""The thesis's balance agent (section 3.5): Soft Actor-Critic from stable-baselines3 on
+`telerun/HopperBalance-v0`, exported as a `telerun.policy/1` file that telerun plays in Rust.
+
+    pip install -e python[train]      # (or the pinned python/requirements-train.txt)
+    python examples/train_balance.py --timesteps 300000 --seed 0 \
+        --out policies/hopper_balance.safetensors [--checkpoints runs/balance] [--vary-start]
+
+Hyperparameters: stable-baselines3's SAC defaults (lr 3e-4, batch 256, buffer 1e6, gamma
+0.99, tau 0.005, automatic entropy) with appendix E's `learning_starts=600`, `train_freq=1`,
+and hidden layers of 64-64 instead of 256-256 (`--net`: a gradient step of the smaller
+networks costs a fraction, and on a 2-core machine the gradient steps are the training's
+wall time); appendix E's other keys (`qf_learning_rate`, `policy_delay`,
+`gradient_steps=10`, layer norm and dropout) are DroQ's of sbx, the JAX port the thesis used on
+hardware, and not options of stable-baselines3's SAC. The policy is trained without the action
+filter and the history (section 3.5.2 trained the simulated hopper without them; they are
+`telerun.wrappers.ActionFilter` and `History`), so that the exported MLP maps the environment's
+observation to its action directly.
+
+Checkpoints (the model and its replay buffer) every 50,000 steps into `--checkpoints`; a
+progress bar. At the end: stable-baselines3's `check_env` result, the export, the largest
+difference between PyTorch's deterministic actions and telerun's (Rust) on observations of
+the evaluation, and the evaluation over 10 seeded varied starts, as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import gymnasium
+import numpy as np
+import safetensors.numpy
+import stable_baselines3
+import torch
+from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+from stable_baselines3.common.env_checker import check_env
+
+import telerun
+
+ENV = "telerun/HopperBalance-v0"
+
+
+def export(model: SAC, path: str, metadata: dict[str, str]) -> None:
+    """The actor's MLP (latent_pi's Linear layers, then mu) as `telerun.policy/1`."""
+    actor = model.policy.actor
+    linears = [m for m in actor.latent_pi if isinstance(m, torch.nn.Linear)] + [actor.mu]
+    assert all(isinstance(m, torch.nn.ReLU) for m in actor.latent_pi if not isinstance(m, torch.nn.Linear))
+    tensors = {}
+    for i, layer in enumerate(linears):
+        tensors[f"layers.{i}.weight"] = layer.weight.detach().cpu().numpy().astype(np.float32)
+        tensors[f"layers.{i}.bias"] = layer.bias.detach().cpu().numpy().astype(np.float32)
+    safetensors.numpy.save_file(tensors, path, metadata={"format": "telerun.policy/1", **metadata})
+
+
+def evaluate(policy: telerun.Policy, starts: int = 10) -> list[dict]:
+    """`policy` over `starts` varied starts seeded 0, 1, …, played in Rust."""
+    env = gymnasium.make(ENV, vary_start=True).unwrapped
+    return [env.roll_out(policy, seed=s) for s in range(starts)]
+
+
+class Progress(BaseCallback):
+    """Every `every` steps: the actor exported into the checkpoints and evaluated, one JSON
+    line on stderr (how the training's progress is followed without TensorBoard)."""
+
+    def __init__(self, every: int, folder: str, metadata: dict[str, str]):
+        super().__init__()
+        self.every, self.folder, self.metadata = every, folder, metadata
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.every == 0:
+            path = os.path.join(self.folder, f"policy_{self.num_timesteps}.safetensors")
+            export(self.model, path, {**self.metadata, "timesteps": str(self.num_timesteps)})
+            episodes = evaluate(telerun.load_policy(path))
+            line = {
+                "timesteps": self.num_timesteps,
+                "upright": sum(not e["fell"] for e in episodes),
+                "seconds": [round(e["seconds"], 2) for e in episodes],
+                "distance_m": [round(e["distance_m"], 2) for e in episodes],
+            }
+            print(json.dumps(line), file=sys.stderr, flush=True)
+        return True
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--timesteps", type=int, default=300_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default="policies/hopper_balance.safetensors")
+    parser.add_argument("--checkpoints", default="runs/balance")
+    parser.add_argument("--vary-start", action="store_true", help="train from varied starts")
+    parser.add_argument("--threads", type=int, default=1, help="PyTorch threads")
+    parser.add_argument("--eval-every", type=int, default=20_000, help="steps between evaluations")
+    parser.add_argument(
+        "--net", default="64,64", help="hidden layers of actor and critics (SB3's default: 256,256)"
+    )
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    env = gymnasium.make(ENV, vary_start=args.vary_start)
+    check_env(env.unwrapped)
+    model = SAC(
+        "MlpPolicy",
+        env,
+        learning_starts=600,
+        train_freq=1,
+        seed=args.seed,
+        verbose=0,
+        device="cpu",
+        policy_kwargs={"net_arch": [int(n) for n in args.net.split(",")]},
+    )
+    checkpoints = CheckpointCallback(
+        save_freq=50_000,
+        save_path=args.checkpoints,
+        name_prefix="sac",
+        save_replay_buffer=True,
+    )
+    metadata = {
+        "env": ENV,
+        "command": " ".join(["python", *sys.argv]),
+        "seed": str(args.seed),
+        "vary_start": str(args.vary_start),
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+    }
+    os.makedirs(args.checkpoints, exist_ok=True)
+    progress = Progress(args.eval_every, args.checkpoints, metadata)
+    started = time.monotonic()
+    model.learn(
+        total_timesteps=args.timesteps, callback=[checkpoints, progress], progress_bar=True
+    )
+    wall = time.monotonic() - started
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    export(
+        model,
+        args.out,
+        {**metadata, "timesteps": str(args.timesteps), "wall_time_s": f"{wall:.0f}"},
+    )
+    policy = telerun.load_policy(args.out)
+    episodes = evaluate(policy)
+    evaluation = gymnasium.make(ENV, vary_start=True).unwrapped
+    # PyTorch's actor against telerun's on the observations of one episode.
+    o, _ = evaluation.reset(seed=0)
+    observations = []
+    for _ in range(1000):
+        observations.append(o)
+        o, _, terminated, truncated, _ = evaluation.step(policy(o))
+        if terminated or truncated:
+            break
+    observations = np.array(observations, dtype=np.float32)
+    theirs, _ = model.predict(observations, deterministic=True)
+    difference = float(np.abs(policy(observations) - theirs).max())
+    print(
+        json.dumps(
+            {
+                "out": args.out,
+                "timesteps": args.timesteps,
+                "wall_time_s": wall,
+                "torch_vs_telerun_max_abs": difference,
+                "upright": sum(not e["fell"] for e in episodes),
+                "episodes": episodes,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

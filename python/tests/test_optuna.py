@@ -1,0 +1,41 @@
+"""examples/optuna_study.py: two worker processes, ten trials each, into one journal file."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import optuna
+
+from conftest import ROOT, run_json
+
+
+def test_two_workers_share_one_study(tmp_path):
+    journal = tmp_path / "study.log"
+    out = subprocess.run(
+        [
+            sys.executable, str(ROOT / "examples" / "optuna_study.py"),
+            "--storage", str(journal), "--workers", "2", "--trials", "10",
+            "--transient", "2", "--periods", "6",
+        ],
+        capture_output=True, text=True, timeout=900, cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    printed = json.loads(out.stdout)
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
+    study = optuna.load_study(study_name="thesis", storage=storage)
+    trials = study.trials
+    assert len(trials) == 20
+    assert all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+    assert sorted(t.number for t in trials) == list(range(20))
+    # Both workers wrote: their samplers' seeds differ, so do their first trials.
+    assert len({json.dumps(t.params, sort_keys=True) for t in trials}) == 20
+    assert printed["best_value"] == study.best_value
+    # The best value is its Θ re-scored by the command, to the last bit.
+    theta = printed["best_theta"]
+    report = run_json(
+        "replay", "thesis", "--transient", "2", "--periods", "6",
+        "--theta", ",".join(f"{k}={v!r}" for k, v in theta.items()),
+    )
+    assert report["cot_v0"] == study.best_value
