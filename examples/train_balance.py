@@ -38,6 +38,7 @@ import torch
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.env_checker import check_env
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import telerun
 
@@ -45,14 +46,24 @@ ENV = "telerun/HopperBalance-v0"
 
 
 def export(model: SAC, path: str, metadata: dict[str, str]) -> None:
-    """The actor's MLP (latent_pi's Linear layers, then mu) as `telerun.policy/1`."""
+    """The actor's MLP (latent_pi's Linear layers, then mu) as `telerun.policy/1`, with the
+    observation normalisation folded into its first layer: W (o - μ)/s + b = (W/s) o + (b -
+    (W/s) μ), s = √(σ² + ε), so the file maps the environment's raw observation."""
     actor = model.policy.actor
     linears = [m for m in actor.latent_pi if isinstance(m, torch.nn.Linear)] + [actor.mu]
     assert all(isinstance(m, torch.nn.ReLU) for m in actor.latent_pi if not isinstance(m, torch.nn.Linear))
+    weights = [m.weight.detach().cpu().numpy().astype(np.float64) for m in linears]
+    biases = [m.bias.detach().cpu().numpy().astype(np.float64) for m in linears]
+    normalize = model.get_vec_normalize_env()
+    if normalize is not None:
+        rms = normalize.obs_rms
+        scale = 1.0 / np.sqrt(rms.var + normalize.epsilon)
+        biases[0] = biases[0] - weights[0] @ (rms.mean * scale)
+        weights[0] = weights[0] * scale
     tensors = {}
-    for i, layer in enumerate(linears):
-        tensors[f"layers.{i}.weight"] = layer.weight.detach().cpu().numpy().astype(np.float32)
-        tensors[f"layers.{i}.bias"] = layer.bias.detach().cpu().numpy().astype(np.float32)
+    for i, (w, b) in enumerate(zip(weights, biases)):
+        tensors[f"layers.{i}.weight"] = w.astype(np.float32)
+        tensors[f"layers.{i}.bias"] = b.astype(np.float32)
     safetensors.numpy.save_file(tensors, path, metadata={"format": "telerun.policy/1", **metadata})
 
 
@@ -95,12 +106,19 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="PyTorch threads")
     parser.add_argument("--eval-every", type=int, default=20_000, help="steps between evaluations")
     parser.add_argument(
+        "--normalize", action="store_true", help="normalise observations (folded into the export)"
+    )
+    parser.add_argument(
         "--net", default="64,64", help="hidden layers of actor and critics (SB3's default: 256,256)"
     )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    env = gymnasium.make(ENV, vary_start=args.vary_start)
-    check_env(env.unwrapped)
+    check_env(gymnasium.make(ENV, vary_start=args.vary_start).unwrapped)
+    env = DummyVecEnv([lambda: gymnasium.make(ENV, vary_start=args.vary_start)])
+    if args.normalize:
+        # Running mean and variance of the observation (base accelerations reach 100 m/s²,
+        # angles 1 rad); no clipping, so that export() can fold it into the MLP exactly.
+        env = VecNormalize(env, norm_obs=True, norm_reward=False, clip_obs=1e9)
     model = SAC(
         "MlpPolicy",
         env,
@@ -150,7 +168,9 @@ def main() -> None:
         if terminated or truncated:
             break
     observations = np.array(observations, dtype=np.float32)
-    theirs, _ = model.predict(observations, deterministic=True)
+    normalize = model.get_vec_normalize_env()
+    inputs = normalize.normalize_obs(observations) if normalize is not None else observations
+    theirs, _ = model.predict(inputs, deterministic=True)
     difference = float(np.abs(policy(observations) - theirs).max())
     print(
         json.dumps(

@@ -3,7 +3,7 @@ at equal trials, set up as the thesis's study (appendix C): `TPESampler(multivar
 n_startup_trials=5)`, the period T sampled uniformly (ω = 2π/T), CoT_v0.
 
 Usage:
-    python -m venv /tmp/optuna && /tmp/optuna/bin/pip install -r scripts/optuna-requirements.txt
+    python -m venv /tmp/optuna && /tmp/optuna/bin/pip install -r python/requirements-test.txt
     /tmp/optuna/bin/python scripts/optuna_compare.py TRAJ.json [--trials 50] [--seed 0]
         [--telerun target/release/telerun] [--robot hopper] [--transient 5] [--periods 20]
 

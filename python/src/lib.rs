@@ -505,7 +505,7 @@ impl BalanceVec {
 
     /// Environments.
     fn __len__(&self) -> usize {
-        self.envs.lock().map_or(0, |e| e.len())
+        self.envs.lock().unwrap_or_else(|p| p.into_inner()).len()
     }
 
     /// Resets all; observations `n × 17` (environment i seeded `seed + i`).

@@ -22,7 +22,10 @@
 //!   negated, see `fit::trajectory::Trajectory::thesis`), started at t = 0.75 s.
 //! - Reset: the hopper stands still on its foot at the trajectory's pose at the start time, so
 //!   the first targets hold it where it is (a pose off the trajectory would start every
-//!   episode with a kick the agent has not caused). With `vary_start`, the seeded variation of
+//!   episode with a kick the agent has not caused), turned about the hip so that its centre of
+//!   mass is above the foot, as the thesis's operator places the hopper on its foot (3.5.3).
+//!   (Upright instead, the foot 2 cm ahead of the centre of mass, it tips over as an inverted
+//!   pendulum within 0.4 s, before its first hop.) With `vary_start`, the seeded variation of
 //!   `replay --episodes` (`app::replay::vary`): dropped from up to 1 cm and pushed by up to
 //!   ±0.05 m/s.
 
@@ -318,10 +321,18 @@ impl BalanceEnv {
         let mut q = [0.0; 2];
         task.trajectory.targets(task.start_s, &task.theta, &mut q);
         let foot = task.hopper.leg.two_link().foot(Vec2::from(q));
-        let start = HopperStart::standing(foot);
         let source = |source| BalanceError::Start {
             t: task.start_s,
             source,
+        };
+        // Balanced on the foot: the robot turned about the hip until its centre of mass is
+        // above the round foot's centre (so above the contact).
+        let upright =
+            HopperSim::with_start(&task.hopper, HopperStart::standing(foot)).map_err(source)?;
+        let lever = upright.state().com_in_base - upright.state().foot[0].in_base;
+        let start = HopperStart {
+            pitch: lever[0].atan2(lever[1]),
+            ..HopperStart::standing(foot)
         };
         let robot = HopperSim::with_start(&task.hopper, start).map_err(source)?;
         let t = task.start_s;
@@ -442,6 +453,7 @@ pub struct Rollout {
     /// `distance_m` over `seconds`, m/s.
     pub speed_m_s: f64,
     /// The sum of the rewards (eq. 3.15).
+    #[serde(rename = "return")]
     pub return_: f64,
     /// Agent steps played.
     pub steps: u64,

@@ -30,7 +30,7 @@ fn the_reward_is_eq_3_15() {
 }
 
 /// The first observation: the feedforward targets at t = 0.75 s, the hopper at rest at its
-/// start pose (links at their motor targets, no velocities), upright.
+/// start pose (links at their motor targets, no velocities), balanced on its foot.
 #[test]
 fn the_first_observation_is_the_hopper_at_rest() {
     let t = task();
@@ -49,7 +49,20 @@ fn the_first_observation_is_the_hopper_at_rest() {
     // It stands at the trajectory's pose: the motors start at the first targets.
     assert!((o[6] - q[0]).abs() < 1e-12 && (o[7] - q[1]).abs() < 1e-12);
     assert_eq!(o[10], s.base.position[1]);
-    assert_eq!([o[15], o[16]], [0.0, 0.0]);
+    // Balanced on its foot: the centre of mass straight above the round foot's centre (the
+    // contact), the base pitched for it (≈ −0.1 rad: the gait's foot is ahead of the hip), at rest.
+    let foot = s.foot[0].in_world;
+    assert!(
+        (s.com[0] - foot[0]).abs() < 1e-9,
+        "com {:?}, foot {foot:?}",
+        s.com
+    );
+    assert!(
+        o[15] < -0.05 && o[15] > -0.2 && o[15] == s.base.gamma,
+        "γ {}",
+        o[15]
+    );
+    assert_eq!(o[16], 0.0);
 }
 
 /// Without the agent (zero actions) the feedforward gait of 3.5.2 tips the free hopper over
@@ -138,7 +151,7 @@ fn the_vector_form_autoresets_on_the_next_step() {
 }
 
 /// Writes a `telerun.policy/1` file of `layers` ((weight rows, bias)) with `format`.
-fn policy_file(path: &Path, layers: &[(Vec<Vec<f32>>, Vec<f32>)], format: &str) {
+pub fn policy_file(path: &Path, layers: &[(Vec<Vec<f32>>, Vec<f32>)], format: &str) {
     let mut data: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
     for (i, (w, b)) in layers.iter().enumerate() {
         let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
@@ -209,4 +222,28 @@ fn a_policy_is_its_mlp() {
     let e = Policy::open(&path).unwrap_err().to_string();
     assert!(e.contains("not a safetensors file"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `telerun replay --policy`'s refusals name what is wrong: a missing file, a recording asked
+/// of it, `--start-s` without it.
+#[test]
+fn replay_with_a_policy_refuses_what_it_cannot_play() {
+    let err = |args: &[&str]| {
+        let out = crate::common::telerun(args);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let e = err(&["replay", "thesis", "--policy", "no-such-policy.safetensors"]);
+    assert!(e.contains("no-such-policy.safetensors"), "{e}");
+    let e = err(&[
+        "replay",
+        "thesis",
+        "--policy",
+        "p.safetensors",
+        "--record",
+        "x.csv",
+    ]);
+    assert!(e.contains("without --record"), "{e}");
+    let e = err(&["replay", "thesis", "--start-s", "0.5"]);
+    assert!(e.contains("--policy"), "{e}");
 }

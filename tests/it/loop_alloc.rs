@@ -5,7 +5,8 @@
 //! does allocate (six small blocks per physics step, rapier's own bookkeeping) and is
 //! therefore excluded by a wrapper; and the shared-memory path end to end — a shm device and a
 //! shm robot served by threads of this process — where the only allocations are iceoryx2's
-//! own, one per published sample.
+//! own, one per published sample. A learned policy's action (`telerun replay --policy`, at
+//! 66.6 Hz inside the balance task's steps) allocates nothing either.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -193,4 +194,29 @@ fn the_tick_allocates_nothing_over_shared_memory() {
         2 * 2000,
         "{counted} allocations in 2000 ticks over shared memory"
     );
+}
+
+#[test]
+fn a_policy_acts_without_allocating() {
+    let dir = std::env::temp_dir().join(format!("telerun-alloc-policy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("p.safetensors");
+    let hidden = vec![vec![0.01f32; 17]; 64];
+    let layers = [
+        (hidden, vec![0.0; 64]),
+        (vec![vec![0.01f32; 64]; 64], vec![0.0; 64]),
+        (vec![vec![0.01f32; 64]; 2], vec![0.0; 2]),
+    ];
+    crate::balance::policy_file(&path, &layers, "telerun.policy/1");
+    let mut policy = telerun::policy::Policy::open(&path).unwrap();
+    let observation = [0.5; 17];
+    let mut action = [0.0; 2];
+    policy.act(&observation, &mut action).unwrap();
+    let counted = allocations_in(|| {
+        for _ in 0..1000 {
+            policy.act(&observation, &mut action).unwrap();
+        }
+    });
+    assert_eq!(counted, 0, "{counted} allocations in 1000 actions");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -140,7 +140,7 @@ impl BipedSim {
         let dt = 1.0 / d.simulation.physics_rate_hz;
         let mut world = PlanarWorld::new(dt);
         let hip = Vec2::new(0.0, -leg.foot(q_abs)[1] + b.ankle_height_m);
-        let torso = world.add_base(&torso_inertia, hip, b.gamma_locked);
+        let torso = world.add_base(&torso_inertia, hip, 0.0, b.gamma_locked);
         let torso_pose = Pose::new(to_glam(hip), 0.0);
         let legs = Side::BOTH.map(|_| {
             let thigh =

@@ -31,6 +31,9 @@ pub struct HopperStart {
     pub x: f64,
     /// The base's velocity at the start (a push), m/s, world x–z.
     pub velocity: Vec2,
+    /// The base's pitch γ at the start, rad (the whole robot turned about the hip; only with
+    /// γ free: a locked base starts upright).
+    pub pitch: f64,
 }
 
 impl HopperStart {
@@ -41,6 +44,7 @@ impl HopperStart {
             height: 0.0,
             x: 0.0,
             velocity: Vec2::zeros(),
+            pitch: 0.0,
         }
     }
 }
@@ -96,17 +100,19 @@ impl HopperSim {
         let shank_inertia = Inertia::rod(b.shank_mass_kg, leg.l2);
         let dt = 1.0 / d.simulation.physics_rate_hz;
         let mut world = PlanarWorld::new(dt);
-        let hip = Vec2::new(start.x, -leg.foot(q)[1] + b.foot_radius_m + start.height);
-        let base = world.add_base(&base_inertia, hip, b.gamma_locked);
-        let base_pose = Pose::new(to_glam(hip), 0.0);
-        let thigh = world.add_hinged(base, base_pose, Vec2::zeros(), &thigh_inertia, q[0]);
-        let thigh_pose = Pose::new(to_glam(hip), q[0]);
+        let pitch = if b.gamma_locked { 0.0 } else { start.pitch };
+        let foot = rotate(leg.foot(q), pitch);
+        let hip = Vec2::new(start.x, -foot[1] + b.foot_radius_m + start.height);
+        let base = world.add_base(&base_inertia, hip, pitch, b.gamma_locked);
+        let base_pose = Pose::new(to_glam(hip), pitch);
+        let thigh = world.add_hinged(base, base_pose, Vec2::zeros(), &thigh_inertia, q[0] + pitch);
+        let thigh_pose = Pose::new(to_glam(hip), q[0] + pitch);
         let shank = world.add_hinged(
             thigh,
             thigh_pose,
             Vec2::new(0.0, -leg.l1),
             &shank_inertia,
-            q[1],
+            q[1] + pitch,
         );
         for body in [base, thigh, shank] {
             world.push(body, start.velocity);

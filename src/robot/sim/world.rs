@@ -112,14 +112,15 @@ impl PlanarWorld {
     }
 
     /// The base: free to move in x and z, its pitch locked or free, starting at `position`
-    /// with zero pitch.
+    /// and `pitch` (rad).
     pub fn add_base(
         &mut self,
         inertia: &Inertia,
         position: Vec2,
+        pitch: f64,
         pitch_locked: bool,
     ) -> RigidBodyHandle {
-        let mut body = Self::body(inertia, Pose::new(to_glam(position), 0.0));
+        let mut body = Self::body(inertia, Pose::new(to_glam(position), pitch));
         if pitch_locked {
             body = body.lock_rotations();
         }
