@@ -16,10 +16,12 @@ filter and the history (section 3.5.2 trained the simulated hopper without them;
 `telerun.wrappers.ActionFilter` and `History`), so that the exported MLP maps the environment's
 observation to its action directly.
 
-Checkpoints (the model and its replay buffer) every 50,000 steps into `--checkpoints`; a
-progress bar. At the end: stable-baselines3's `check_env` result, the export, the largest
-difference between PyTorch's deterministic actions and telerun's (Rust) on observations of
-the evaluation, and the evaluation over 10 seeded varied starts, as JSON.
+Checkpoints (the model, its replay buffer and the normalisation) every 50,000 steps into
+`--checkpoints`, and every `--eval-every` steps the actor exported there and evaluated (a JSON
+line on stderr); a progress bar. At the end: the export, the largest difference between
+PyTorch's deterministic actions and telerun's (Rust) on the observations of one episode, and
+the evaluation over 10 seeded varied starts, as JSON. stable-baselines3's `check_env` runs
+first.
 """
 
 from __future__ import annotations
@@ -134,6 +136,7 @@ def main() -> None:
         save_path=args.checkpoints,
         name_prefix="sac",
         save_replay_buffer=True,
+        save_vecnormalize=True,
     )
     metadata = {
         "env": ENV,

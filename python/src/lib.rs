@@ -6,7 +6,7 @@
 
 use std::collections::HashMap;
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::{Mutex, MutexGuard};
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::create_exception;
@@ -33,6 +33,12 @@ create_exception!(
     PyValueError,
     "An error of telerun: a bad file, key or value (the message names it)."
 );
+
+/// The value behind `mutex` (a panic while it was held poisons nothing that matters: every
+/// method leaves its value whole or fails before changing it).
+fn locked<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
+    mutex.lock().unwrap_or_else(|p| p.into_inner())
+}
 
 /// Any of telerun's errors as a `TelerunError` with its causes.
 fn error(e: impl std::error::Error) -> PyErr {
@@ -99,12 +105,6 @@ struct Robot {
     robot: Mutex<Box<dyn RobotTrait + Send>>,
 }
 
-impl Robot {
-    fn lock(&self) -> std::sync::MutexGuard<'_, Box<dyn RobotTrait + Send>> {
-        self.robot.lock().unwrap_or_else(|p| p.into_inner())
-    }
-}
-
 #[pymethods]
 impl Robot {
     /// A robot description by name (`hopper`, `biped`) or path, with `set` keys changed
@@ -137,7 +137,7 @@ impl Robot {
 
     /// A fresh robot standing at its start.
     fn reset(&self) {
-        *self.lock() = simulate(&self.description);
+        *locked(&self.robot) = simulate(&self.description);
     }
 
     /// One control tick with motor targets `targets` (rad, one per joint); `ticks` of them.
@@ -154,7 +154,7 @@ impl Robot {
         if let Some(bad) = q.iter().find(|v| !v.is_finite()) {
             return Err(TelerunError::new_err(format!("a target of {bad}")));
         }
-        let mut guard = self.lock();
+        let mut guard = locked(&self.robot);
         let robot: &mut Box<dyn RobotTrait + Send> = &mut guard;
         py.detach(|| {
             robot.command(&RobotCommand::targets(&q));
@@ -167,7 +167,7 @@ impl Robot {
     /// `base_velocity`, `base_acceleration`, `gamma`, `gamma_rate`, `foot_contact`,
     /// `foot_force`, `foot_in_base`, `foot_in_world`, `com` (SI units, rad).
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        state_dict(py, self.lock().state())
+        state_dict(py, locked(&self.robot).state())
     }
 }
 
@@ -380,12 +380,6 @@ struct BalanceEnv {
     action_size: usize,
 }
 
-impl BalanceEnv {
-    fn lock(&self) -> std::sync::MutexGuard<'_, Env> {
-        self.env.lock().unwrap_or_else(|p| p.into_inner())
-    }
-}
-
 #[pymethods]
 impl BalanceEnv {
     /// The task: `trajectory` (a file, or `thesis`: 3.5.2's gait), Θ changed by `theta`
@@ -420,7 +414,7 @@ impl BalanceEnv {
     /// A new episode; its first observation (eq. 3.12).
     #[pyo3(signature = (seed = None))]
     fn reset<'py>(&self, py: Python<'py>, seed: Option<u64>) -> Bound<'py, PyArray1<f64>> {
-        let o = self.lock().reset(seed);
+        let o = locked(&self.env).reset(seed);
         PyArray1::from_slice(py, &o)
     }
 
@@ -431,7 +425,7 @@ impl BalanceEnv {
         action: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, bool)> {
         let (a, _) = floats(action)?;
-        let mut guard = self.lock();
+        let mut guard = locked(&self.env);
         let env: &mut Env = &mut guard;
         let step = py.detach(|| env.step(&a)).map_err(error)?;
         Ok((
@@ -444,7 +438,7 @@ impl BalanceEnv {
 
     /// The hopper's state (as `Robot.state`).
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        state_dict(py, self.lock().state())
+        state_dict(py, locked(&self.env).state())
     }
 
     /// Plays one episode from `reset(seed)` with `policy` (none: zero actions), in Rust:
@@ -456,9 +450,9 @@ impl BalanceEnv {
         policy: Option<&Policy>,
         seed: Option<u64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let mut guard = self.lock();
+        let mut guard = locked(&self.env);
         let env: &mut Env = &mut guard;
-        let mut policy_guard = policy.map(|p| p.lock());
+        let mut policy_guard = policy.map(|p| locked(&p.mlp));
         let mlp: Option<&mut Mlp> = policy_guard.as_deref_mut();
         let r = py
             .detach(|| balance::roll_out(env, mlp, seed))
@@ -505,7 +499,7 @@ impl BalanceVec {
 
     /// Environments.
     fn __len__(&self) -> usize {
-        self.envs.lock().unwrap_or_else(|p| p.into_inner()).len()
+        locked(&self.envs).len()
     }
 
     /// Resets all; observations `n × 17` (environment i seeded `seed + i`).
@@ -515,7 +509,7 @@ impl BalanceVec {
         py: Python<'py>,
         seed: Option<u64>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let mut envs = self.envs.lock().unwrap_or_else(|p| p.into_inner());
+        let mut envs = locked(&self.envs);
         let mut o = vec![0.0; envs.len() * OBSERVATION];
         envs.reset(seed, &mut o);
         let n = envs.len();
@@ -536,7 +530,7 @@ impl BalanceVec {
         Bound<'py, PyArray1<bool>>,
     )> {
         let (a, _) = floats(actions)?;
-        let mut guard = self.envs.lock().unwrap_or_else(|p| p.into_inner());
+        let mut guard = locked(&self.envs);
         let envs: &mut Vec_ = &mut guard;
         let n = envs.len();
         let mut o = vec![0.0; n * OBSERVATION];
@@ -577,12 +571,6 @@ struct Policy {
     mlp: Mutex<Mlp>,
 }
 
-impl Policy {
-    fn lock(&self) -> std::sync::MutexGuard<'_, Mlp> {
-        self.mlp.lock().unwrap_or_else(|p| p.into_inner())
-    }
-}
-
 #[pymethods]
 impl Policy {
     /// Reads the policy file at `path`.
@@ -597,19 +585,19 @@ impl Policy {
     /// The file's metadata.
     #[getter]
     fn metadata(&self) -> HashMap<String, String> {
-        self.lock().metadata().clone()
+        locked(&self.mlp).metadata().clone()
     }
 
     /// Values in an observation.
     #[getter]
     fn observation_size(&self) -> usize {
-        self.lock().observation_size()
+        locked(&self.mlp).observation_size()
     }
 
     /// Values in an action.
     #[getter]
     fn action_size(&self) -> usize {
-        self.lock().action_size()
+        locked(&self.mlp).action_size()
     }
 
     fn __call__<'py>(
@@ -617,7 +605,7 @@ impl Policy {
         py: Python<'py>,
         observation: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let mut mlp = self.lock();
+        let mut mlp = locked(&self.mlp);
         let (inputs, actions) = (mlp.observation_size(), mlp.action_size());
         let (o, shape) = floats(observation)?;
         let rows = match shape.as_slice() {

@@ -31,6 +31,13 @@ from telerun._telerun import OBSERVATION, BalanceEnv, BalanceVec
 _OBSERVATION_SPACE = spaces.Box(-np.inf, np.inf, shape=(OBSERVATION,), dtype=np.float32)
 
 
+def _options(trajectory, theta, start_s, action, vary_start, robot, set, render_mode) -> tuple:
+    """The Rust core's arguments from an environment's options."""
+    if render_mode is not None:
+        raise ValueError(f"render_mode={render_mode!r}: this environment does not render")
+    return (os.fspath(trajectory), dict(theta) if theta else None, start_s, action, vary_start, robot, set)
+
+
 def _action_space(size: int) -> spaces.Box:
     return spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
 
@@ -61,17 +68,7 @@ class HopperBalanceEnv(gymnasium.Env):
         set: list[str] | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode={render_mode!r}: this environment does not render")
-        self._env = BalanceEnv(
-            os.fspath(trajectory),
-            dict(theta) if theta else None,
-            start_s,
-            action,
-            vary_start,
-            robot,
-            set,
-        )
+        self._env = BalanceEnv(*_options(trajectory, theta, start_s, action, vary_start, robot, set, render_mode))
         self.observation_space = _OBSERVATION_SPACE
         self.action_space = _action_space(self._env.action_size)
         self._t0 = 0.0
@@ -123,17 +120,8 @@ class HopperBalanceVectorEnv(VectorEnv):
         set: list[str] | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode={render_mode!r}: this environment does not render")
         self._envs = BalanceVec(
-            num_envs,
-            os.fspath(trajectory),
-            dict(theta) if theta else None,
-            start_s,
-            action,
-            vary_start,
-            robot,
-            set,
+            num_envs, *_options(trajectory, theta, start_s, action, vary_start, robot, set, render_mode)
         )
         self.num_envs = num_envs
         self.single_observation_space = _OBSERVATION_SPACE

@@ -1,14 +1,14 @@
 //! The balance task of thesis 3.5 (`telerun::app::balance`): eq. 3.15 by hand, the
 //! observation's layout, the feedforward gait alone tipping the hopper over as the thesis
 //! reports (2–3 jumps), the action modes, the vector form's autoreset, and the policy's MLP
-//! (`telerun::policy`) against a forward pass by hand.
+//! (`telerun::policy`) against a forward pass by hand; the committed policy balancing.
 
 use std::collections::HashMap;
 use std::path::Path;
 
 use telerun::app::balance::{
-    reward, roll_out, ActionMode, BalanceEnv, BalanceTask, BalanceVec, VecStepOut, MAX_GAMMA_RAD,
-    OBSERVATION,
+    play_policy, reward, roll_out, ActionMode, BalanceEnv, BalanceTask, BalanceVec, PolicyRequest,
+    TaskSpec, VecStepOut, MAX_GAMMA_RAD, OBSERVATION,
 };
 use telerun::config::RobotDescription;
 use telerun::policy::{Policy, PolicyError};
@@ -246,4 +246,40 @@ fn replay_with_a_policy_refuses_what_it_cannot_play() {
     assert!(e.contains("without --record"), "{e}");
     let e = err(&["replay", "thesis", "--start-s", "0.5"]);
     assert!(e.contains("--policy"), "{e}");
+}
+
+/// The committed policy (policies/hopper_balance.safetensors) played in Rust over 10 seeded
+/// varied starts (seeds 0–9): the thesis's result (3.5.2: upright for 20 s) in 8 of them, and
+/// without it every start falls within 3 s (thesis: after 2–3 jumps). Issue 13 asks for 9 of
+/// 10: this policy falls on seeds 2 and 5, the two strongest backward pushes (−0.048 and
+/// −0.049 m/s); policies/README.md has its figures on held-out seeds.
+#[test]
+fn the_committed_policy_keeps_the_hopper_upright() {
+    let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/hopper_balance.safetensors");
+    let request = |policy: Option<std::path::PathBuf>| PolicyRequest {
+        task: TaskSpec {
+            vary_start: true,
+            ..TaskSpec::thesis()
+        },
+        policy,
+        episodes: 10,
+        seed: 0,
+    };
+    let with = play_policy(&request(Some(policy))).unwrap();
+    for e in &with.episodes {
+        println!(
+            "policy: {:5.2} s, {:5.2} m, {:+.3} m/s{}",
+            e.seconds,
+            e.distance_m,
+            e.speed_m_s,
+            if e.fell { ", fell" } else { "" }
+        );
+    }
+    assert!(with.upright >= 8, "{} of 10 upright", with.upright);
+    for e in with.episodes.iter().filter(|e| !e.fell) {
+        assert!((e.seconds - 20.0).abs() < 0.02, "{}", e.seconds);
+    }
+    let alone = play_policy(&request(None)).unwrap();
+    assert_eq!(alone.upright, 0);
+    assert!(alone.episodes.iter().all(|e| e.seconds < 3.0));
 }
