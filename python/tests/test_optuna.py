@@ -1,4 +1,5 @@
-"""examples/optuna_study.py: two worker processes, ten trials each, into one journal file."""
+"""examples/optuna_study.py: two worker processes, ten trials each, into one study (a journal
+file, and an RDB: SQLite)."""
 
 from __future__ import annotations
 
@@ -7,23 +8,28 @@ import subprocess
 import sys
 
 import optuna
+import pytest
 
 from conftest import ROOT, run_json
 
 
-def test_two_workers_share_one_study(tmp_path):
-    journal = tmp_path / "study.log"
+@pytest.mark.parametrize("kind", ["journal", "sqlite"])
+def test_two_workers_share_one_study(tmp_path, kind):
+    if kind == "journal":
+        text = str(tmp_path / "study.log")
+        storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(text))
+    else:
+        text = storage = f"sqlite:///{tmp_path / 'study.db'}"
     out = subprocess.run(
         [
             sys.executable, str(ROOT / "examples" / "optuna_study.py"),
-            "--storage", str(journal), "--workers", "2", "--trials", "10",
+            "--storage", text, "--workers", "2", "--trials", "10",
             "--transient", "2", "--periods", "6",
         ],
         capture_output=True, text=True, timeout=900, cwd=tmp_path,
     )
     assert out.returncode == 0, out.stderr
     printed = json.loads(out.stdout)
-    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
     study = optuna.load_study(study_name="thesis", storage=storage)
     trials = study.trials
     assert len(trials) == 20
