@@ -76,7 +76,7 @@ def replay(
 ) -> dict[str, Any]:
     """Plays ``trajectory`` (a file, or ``"thesis"``) at Θ (the file's with ``theta`` changed)
     on the simulated robot and measures it: the same report, key for key, as
-    ``telerun replay --json`` prints (v_m_s, cot, cot_v0, clearance_m, hops, ...)."""
+    ``telerun replay`` prints (v_m_s, cot, cot_v0, clearance_m, hops, ...)."""
     text = replay_json(
         os.fspath(trajectory),
         dict(theta) if theta else None,

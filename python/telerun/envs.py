@@ -12,8 +12,12 @@ Action (eq. 3.13/3.14): in [-1, 1], scaled to ±0.2 rad and added to the traject
 1 kHz (66.6 Hz; the motors run at 8 kHz within).
 
 Reward (eq. 3.15): exp(-½ (γ/σ)²) / (σ √(2π)), σ = 0.4. Terminated when the base comes down to
-5 cm or |γ| ≥ 40°; truncated after 20 s. ``info`` holds the trajectory time ``t`` (s) and the
+5 cm or |γ| ≥ 40°; truncated after 20 s. ``info`` holds the episode's time ``t`` (s) and the
 base's x (m).
+
+Reset: the hopper at rest at the trajectory's pose at the start time, balanced on its foot
+(turned about the hip until its centre of mass is above the foot: γ ≈ -0.11 rad for the
+default gait).
 """
 
 from __future__ import annotations
@@ -71,7 +75,6 @@ class HopperBalanceEnv(gymnasium.Env):
         self._env = BalanceEnv(*_options(trajectory, theta, start_s, action, vary_start, robot, set, render_mode))
         self.observation_space = _OBSERVATION_SPACE
         self.action_space = _action_space(self._env.action_size)
-        self._t0 = 0.0
 
     def _info(self) -> dict[str, Any]:
         s = self._env.state()

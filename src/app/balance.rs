@@ -1,7 +1,7 @@
 //! The thesis's balance task (3.5) as an environment, in Rust: the hopper with its pitch γ
 //! free replays a trajectory, and an agent adds an offset to its two motor targets at 66.6 Hz
-//! to keep it upright. It is the core that a Gymnasium environment of the Python package is to
-//! wrap, and it steps the same simulator as every other command.
+//! to keep it upright. It is the core of the Python package's Gymnasium environments and of
+//! `telerun replay --policy`, and it steps the same simulator as every other command.
 //!
 //! - Observation, eq. 3.12, [`OBSERVATION`] values in this order (rad, rad/s, m, m/s, m/s²):
 //!   traj(t) (2, the feedforward motor targets), q_u (2), q̇_u (2), q_a (2), q̇_a (2), the base
@@ -306,7 +306,8 @@ pub enum BalanceError {
 pub struct BalanceEnv {
     task: BalanceTask,
     robot: HopperSim,
-    /// The start without variation: standing at the trajectory's pose at `start_s`.
+    /// The start without variation: at the trajectory's pose at `start_s`, balanced on the
+    /// foot.
     start: HopperStart,
     rng: StdRng,
     /// Trajectory time, s.

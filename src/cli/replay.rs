@@ -51,7 +51,8 @@ pub struct Args {
     /// v0 of eq. 3.10, m/s (the trajectory's source velocity when not given).
     #[arg(long)]
     v0: Option<f64>,
-    /// Also play N episodes from varied starts (the simulated hopper) and report their spread.
+    /// Also play N episodes from varied starts (the simulated hopper) and report their spread;
+    /// with --policy: N episodes, from varied starts when N > 1.
     #[arg(long, default_value_t = 1)]
     episodes: u32,
     /// The seed of the varied starts.

@@ -3,12 +3,13 @@
 //!
 //! What is logged, on the duration timeline `time` (loop time, s):
 //! - `signals/<column>`: `Scalars`, one entity per CSV column of
-//!   [`columns`] (the same names and values as the CSV), at the loop
-//!   rate. They are sent in column batches of [`BATCH`] samples, which costs far less than one
-//!   log call per value.
+//!   [`columns`](crate::record::recorder::columns) (the same names and values as the CSV), at
+//!   the loop rate. They are sent in column batches of [`BATCH`] samples, which costs far less
+//!   than one log call per value.
 //! - `world/robot`: `LineStrips2D`, the robot drawn in W (x forwards, z up, m) by
-//!   [`Figure`], and `world/ground` (static) the line z = 0; at [`DRAW_HZ`] (a viewer shows no
-//!   more, and 1 kHz drawings would make the file ten times larger).
+//!   [`Figure`](crate::robot::figure::Figure), and `world/ground` (static) the line z = 0; at
+//!   [`DRAW_HZ`] (a viewer shows no more, and 1 kHz drawings would make the file ten times
+//!   larger).
 //! - `device/<i>/position` and `device/<i>/force`: `Arrows2D` in the device's x–z plane: from
 //!   the device origin to the handle (m), and the force sent, from the handle, at
 //!   [`FORCE_SCALE_M_PER_N`]; also at [`DRAW_HZ`].
