@@ -160,6 +160,12 @@ impl Policy {
             let (shape, w) = read(&weight_name, 2)?;
             let (bias_shape, b) = read(&bias_name, 1)?;
             let (rows, cols) = (shape[0], shape[1]);
+            if rows == 0 || cols == 0 {
+                return Err(tensor_error(
+                    &weight_name,
+                    format!("shape {shape:?} is empty"),
+                ));
+            }
             if bias_shape[0] != rows {
                 return Err(tensor_error(
                     &bias_name,

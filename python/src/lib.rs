@@ -34,8 +34,10 @@ create_exception!(
     "An error of telerun: a bad file, key or value (the message names it)."
 );
 
-/// The value behind `mutex` (a panic while it was held poisons nothing that matters: every
-/// method leaves its value whole or fails before changing it).
+/// The value behind `mutex` (a panic while it was held poisons nothing that matters: the
+/// simulations check their inputs before they step). Methods that release the GIL lock inside
+/// the released section, so a second Python thread waiting for the lock never holds the GIL
+/// the first needs back.
 fn locked<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
     mutex.lock().unwrap_or_else(|p| p.into_inner())
 }
@@ -154,9 +156,8 @@ impl Robot {
         if let Some(bad) = q.iter().find(|v| !v.is_finite()) {
             return Err(TelerunError::new_err(format!("a target of {bad}")));
         }
-        let mut guard = locked(&self.robot);
-        let robot: &mut Box<dyn RobotTrait + Send> = &mut guard;
         py.detach(|| {
+            let mut robot = locked(&self.robot);
             robot.command(&RobotCommand::targets(&q));
             (0..ticks).try_for_each(|_| robot.step().map(|_| ()))
         })
@@ -366,8 +367,12 @@ fn floats(array: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, Vec<usize>)> {
         let values = a.as_array().iter().map(|&v| f64::from(v)).collect();
         return Ok((values, a.shape().to_vec()));
     }
+    if let Ok(values) = array.extract::<Vec<f64>>() {
+        let n = values.len();
+        return Ok((values, vec![n]));
+    }
     Err(TelerunError::new_err(format!(
-        "expected a numpy array of float64 or float32, got {}",
+        "expected a numpy array of float64 or float32, or a list of numbers, got {}",
         array.get_type().name()?
     )))
 }
@@ -425,9 +430,7 @@ impl BalanceEnv {
         action: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, bool)> {
         let (a, _) = floats(action)?;
-        let mut guard = locked(&self.env);
-        let env: &mut Env = &mut guard;
-        let step = py.detach(|| env.step(&a)).map_err(error)?;
+        let step = py.detach(|| locked(&self.env).step(&a)).map_err(error)?;
         Ok((
             PyArray1::from_slice(py, &step.observation),
             step.reward,
@@ -450,12 +453,12 @@ impl BalanceEnv {
         policy: Option<&Policy>,
         seed: Option<u64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let mut guard = locked(&self.env);
-        let env: &mut Env = &mut guard;
-        let mut policy_guard = policy.map(|p| locked(&p.mlp));
-        let mlp: Option<&mut Mlp> = policy_guard.as_deref_mut();
         let r = py
-            .detach(|| balance::roll_out(env, mlp, seed))
+            .detach(|| {
+                let mut env = locked(&self.env);
+                let mut mlp = policy.map(|p| locked(&p.mlp));
+                balance::roll_out(&mut env, mlp.as_deref_mut(), seed)
+            })
             .map_err(error)?;
         rollout_dict(py, &r)
     }
@@ -485,9 +488,6 @@ impl BalanceVec {
         robot: &str,
         set: Option<Vec<String>>,
     ) -> PyResult<Self> {
-        if n == 0 {
-            return Err(TelerunError::new_err("n = 0: a vector of no environments"));
-        }
         let task = task(trajectory, theta, start_s, action, vary_start, robot, set)?;
         let action_size = task.action.size();
         let envs = Vec_::new(&task, n).map_err(error)?;
@@ -530,15 +530,13 @@ impl BalanceVec {
         Bound<'py, PyArray1<bool>>,
     )> {
         let (a, _) = floats(actions)?;
-        let mut guard = locked(&self.envs);
-        let envs: &mut Vec_ = &mut guard;
-        let n = envs.len();
+        let n = locked(&self.envs).len();
         let mut o = vec![0.0; n * OBSERVATION];
         let mut r = vec![0.0; n];
         let mut term = vec![false; n];
         let mut trunc = vec![false; n];
         py.detach(|| {
-            envs.step(
+            locked(&self.envs).step(
                 &a,
                 VecStepOut {
                     observations: &mut o,

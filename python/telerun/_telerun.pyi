@@ -1,9 +1,12 @@
-"""Type stubs of the Rust extension ``telerun._telerun`` (python/src/lib.rs)."""
+"""Type stubs of the Rust extension ``telerun._telerun`` (python/src/lib.rs). Arrays in are
+numpy float64 or float32 arrays, or lists of numbers (one dimension)."""
 
-from typing import Any
+from typing import Any, Union
 
 import numpy as np
 import numpy.typing as npt
+
+Floats = Union[npt.NDArray[np.float64], npt.NDArray[np.float32], list[float]]
 
 OBSERVATION: int
 ACTION_RAD: float
@@ -28,7 +31,7 @@ class Robot:
     def period(self) -> float:
         """The control period, s."""
     def reset(self) -> None: ...
-    def step(self, targets: npt.ArrayLike, ticks: int = 1) -> None:
+    def step(self, targets: Floats, ticks: int = 1) -> None:
         """``ticks`` control ticks with motor targets ``targets`` (rad, one per joint)."""
     def state(self) -> dict[str, Any]:
         """``t``, ``q_a``, ``qd_a``, ``q_u``, ``qd_u``, ``tau_j``, ``energy``,
@@ -50,7 +53,7 @@ class Trajectory:
     def joints(self) -> list[int]:
         """The joints the channels drive, 1-based."""
     def evaluate(
-        self, t: float | npt.ArrayLike, theta: dict[str, float] | None = None
+        self, t: float | Floats, theta: dict[str, float] | None = None
     ) -> npt.NDArray[np.float64]:
         """Motor targets at times ``t``: ``len(t) × channels``."""
     def to_json(self) -> str: ...
@@ -71,7 +74,7 @@ class BalanceEnv:
     @property
     def action_size(self) -> int: ...
     def reset(self, seed: int | None = None) -> npt.NDArray[np.float64]: ...
-    def step(self, action: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], float, bool, bool]: ...
+    def step(self, action: Floats) -> tuple[npt.NDArray[np.float64], float, bool, bool]: ...
     def state(self) -> dict[str, Any]: ...
     def roll_out(self, policy: Policy | None = None, seed: int | None = None) -> dict[str, Any]: ...
 
@@ -94,7 +97,7 @@ class BalanceVec:
     def action_size(self) -> int: ...
     def reset(self, seed: int | None = None) -> npt.NDArray[np.float64]: ...
     def step(
-        self, actions: npt.ArrayLike
+        self, actions: Floats
     ) -> tuple[
         npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.bool_]
     ]: ...
@@ -109,7 +112,7 @@ class Policy:
     def observation_size(self) -> int: ...
     @property
     def action_size(self) -> int: ...
-    def __call__(self, observation: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+    def __call__(self, observation: Floats) -> npt.NDArray[np.float64]: ...
 
 def fit(
     csv: str,

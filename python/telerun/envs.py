@@ -148,6 +148,10 @@ class HopperBalanceVectorEnv(VectorEnv):
                 raise ValueError(f"seed={seed}: seeds must be consecutive (s, s + 1, ...)")
             seed = first
         super().reset(seed=seed)
+        if seed is None and not hasattr(self, "_seeded"):
+            # As the single environment: the first reset without a seed draws one.
+            seed = int(self.np_random.integers(2**62))
+        self._seeded = True
         o = self._envs.reset(seed)
         return o.astype(np.float32), {}
 

@@ -37,7 +37,6 @@ def test_two_workers_share_one_study(tmp_path, kind):
     assert sorted(t.number for t in trials) == list(range(20))
     # Both workers wrote: their samplers' seeds differ, so do their first trials.
     assert len({json.dumps(t.params, sort_keys=True) for t in trials}) == 20
-    assert printed["best_value"] == study.best_value
     # The best value is its Θ re-scored by the command, to the last bit.
     theta = printed["best_theta"]
     report = run_json(

@@ -76,6 +76,7 @@ def test_the_policy_keeps_the_hopper_upright_and_the_gait_alone_does_not():
 def test_replay_with_the_policy_in_rust_gives_the_python_evaluation():
     python = episodes(telerun.load_policy(POLICY))
     rust = run_json("replay", "thesis", "--policy", str(POLICY), "--episodes", "10", "--seed", "0")
+    assert len(rust["episodes"]) == len(python) == 10
     assert rust["upright"] == sum(not e["fell"] for e in python)
     for p, r in zip(python, rust["episodes"]):
         assert r["fell"] == p["fell"]

@@ -256,6 +256,9 @@ pub enum BalanceError {
     /// No episodes were asked for.
     #[error("episodes must be at least 1")]
     NoEpisodes,
+    /// A vector of no environments was asked for.
+    #[error("a vector of no environments")]
+    NoEnvironments,
     /// The trajectory does not drive the hopper's two joints.
     #[error(transparent)]
     Targets(#[from] TargetsError),
@@ -531,11 +534,18 @@ pub struct VecStepOut<'a> {
 }
 
 impl BalanceVec {
-    /// `n` environments of `task`.
+    /// `n` environments of `task`, environment i's variation seeded i until a seeded reset.
     pub fn new(task: &BalanceTask, n: usize) -> Result<Self, BalanceError> {
+        if n == 0 {
+            return Err(BalanceError::NoEnvironments);
+        }
         let envs = (0..n)
-            .map(|_| BalanceEnv::new(task.clone()))
-            .collect::<Result<Vec<_>, _>>()?;
+            .map(|i| {
+                let mut env = BalanceEnv::new(task.clone())?;
+                env.rng = StdRng::seed_from_u64(i as u64);
+                Ok(env)
+            })
+            .collect::<Result<Vec<_>, BalanceError>>()?;
         Ok(Self {
             envs,
             ended: vec![false; n],
@@ -565,7 +575,7 @@ impl BalanceVec {
             .zip(observations.chunks_exact_mut(OBSERVATION))
             .enumerate()
         {
-            row.copy_from_slice(&env.reset(seed.map(|s| s + i as u64)));
+            row.copy_from_slice(&env.reset(seed.map(|s| s.wrapping_add(i as u64))));
         }
         self.ended.fill(false);
     }
@@ -578,6 +588,10 @@ impl BalanceVec {
                 got: actions.len(),
                 expected: self.envs.len() * size,
             });
+        }
+        // Checked before any environment steps, so a bad value leaves them all as they were.
+        if let Some((index, &value)) = actions.iter().enumerate().find(|(_, a)| !a.is_finite()) {
+            return Err(BalanceError::ActionValue { index, value });
         }
         for (i, env) in self.envs.iter_mut().enumerate() {
             let row = &mut out.observations[i * OBSERVATION..(i + 1) * OBSERVATION];
@@ -644,9 +658,12 @@ pub fn play_policy(request: &PolicyRequest) -> Result<PolicyReport, BalanceError
     }
     let mut env = BalanceEnv::new(task)?;
     let episodes = (0..request.episodes)
-        .map(|i| roll_out(&mut env, policy.as_mut(), Some(request.seed + u64::from(i))))
+        .map(|i| {
+            let seed = request.seed.wrapping_add(u64::from(i));
+            roll_out(&mut env, policy.as_mut(), Some(seed))
+        })
         .collect::<Result<Vec<_>, _>>()?;
-    let n = episodes.len().max(1) as f64;
+    let n = episodes.len() as f64;
     Ok(PolicyReport {
         policy: request.policy.clone(),
         upright: episodes.iter().filter(|e| !e.fell).count() as u32,

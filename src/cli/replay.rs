@@ -67,7 +67,8 @@ pub struct Args {
     /// Live rerun stream: `spawn`, `connect[=HOST:PORT]`, `save=PATH` or `off`.
     #[arg(long, default_value = "off")]
     rerun: RerunTarget,
-    /// Play the balance task (γ free) with this learned policy (`telerun.policy/1`).
+    /// Play the balance task (γ free) with this learned policy (`telerun.policy/1`);
+    /// --transient, --periods and --v0 do not apply to it.
     #[arg(long)]
     policy: Option<PathBuf>,
     /// With --policy: the trajectory time the episodes start at, s.
@@ -95,8 +96,11 @@ fn parse_theta(pairs: &[String]) -> anyhow::Result<Vec<(String, f64)>> {
 /// Runs `telerun replay`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     if let Some(policy) = &args.policy {
-        if args.robot_backend != RobotBackend::Sim || args.record.is_some() {
-            bail!("--policy plays the simulated hopper only, without --record");
+        if args.robot_backend != RobotBackend::Sim
+            || args.record.is_some()
+            || args.rerun != RerunTarget::Off
+        {
+            bail!("--policy plays the simulated hopper only, without --record or --rerun");
         }
         let request = PolicyRequest {
             task: TaskSpec {

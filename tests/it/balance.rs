@@ -243,7 +243,7 @@ fn replay_with_a_policy_refuses_what_it_cannot_play() {
         "--record",
         "x.csv",
     ]);
-    assert!(e.contains("without --record"), "{e}");
+    assert!(e.contains("without --record or --rerun"), "{e}");
     let e = err(&["replay", "thesis", "--start-s", "0.5"]);
     assert!(e.contains("--policy"), "{e}");
 }
