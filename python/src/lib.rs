@@ -382,7 +382,6 @@ fn floats(array: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, Vec<usize>)> {
 #[pyclass(module = "telerun._telerun")]
 struct BalanceEnv {
     env: Mutex<Env>,
-    action_size: usize,
 }
 
 #[pymethods]
@@ -402,18 +401,16 @@ impl BalanceEnv {
         set: Option<Vec<String>>,
     ) -> PyResult<Self> {
         let task = task(trajectory, theta, start_s, action, vary_start, robot, set)?;
-        let action_size = task.action.size();
         let env = Env::new(task).map_err(error)?;
         Ok(Self {
             env: Mutex::new(env),
-            action_size,
         })
     }
 
     /// Values in an action.
     #[getter]
     fn action_size(&self) -> usize {
-        self.action_size
+        locked(&self.env).task().action.size()
     }
 
     /// A new episode; its first observation (eq. 3.12).
@@ -469,7 +466,6 @@ impl BalanceEnv {
 #[pyclass(module = "telerun._telerun")]
 struct BalanceVec {
     envs: Mutex<Vec_>,
-    action_size: usize,
 }
 
 #[pymethods]
@@ -489,11 +485,9 @@ impl BalanceVec {
         set: Option<Vec<String>>,
     ) -> PyResult<Self> {
         let task = task(trajectory, theta, start_s, action, vary_start, robot, set)?;
-        let action_size = task.action.size();
         let envs = Vec_::new(&task, n).map_err(error)?;
         Ok(Self {
             envs: Mutex::new(envs),
-            action_size,
         })
     }
 
@@ -558,7 +552,7 @@ impl BalanceVec {
     /// Values in one environment's action.
     #[getter]
     fn action_size(&self) -> usize {
-        self.action_size
+        locked(&self.envs).task().action.size()
     }
 }
 
