@@ -75,6 +75,24 @@ def evaluate(policy: telerun.Policy, starts: int = 10) -> list[dict]:
     return [env.roll_out(policy, seed=s) for s in range(starts)]
 
 
+class StrongPushes(gymnasium.Wrapper):
+    """With probability `p`, a reset is drawn again until the start's push is at least
+    `threshold` m/s either way: the varied starts' strongest pushes (up to ±0.05 m/s) are the
+    ones a policy trained on the uniform draw fails, and they are rare in it."""
+
+    def __init__(self, env: gymnasium.Env, p: float, threshold: float = 0.03):
+        super().__init__(env)
+        self.p, self.threshold = p, threshold
+        self.velocity = telerun.observation_names().index("xd_b_x")
+
+    def reset(self, **kwargs):
+        o, info = self.env.reset(**kwargs)
+        if self.np_random.random() < self.p:
+            while abs(o[self.velocity]) < self.threshold:
+                o, info = self.env.reset()
+        return o, info
+
+
 class Progress(BaseCallback):
     """Every `every` steps: the actor exported into the checkpoints and evaluated, one JSON
     line on stderr (how the training's progress is followed without TensorBoard)."""
@@ -111,12 +129,22 @@ def main() -> None:
         "--normalize", action="store_true", help="normalise observations (folded into the export)"
     )
     parser.add_argument(
+        "--strong-pushes",
+        type=float,
+        default=0.0,
+        help="probability that a training start is one of the strongest pushes (with --vary-start)",
+    )
+    parser.add_argument(
         "--net", default="64,64", help="hidden layers of actor and critics (SB3's default: 256,256)"
     )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     check_env(gymnasium.make(ENV, vary_start=args.vary_start).unwrapped)
-    env = DummyVecEnv([lambda: gymnasium.make(ENV, vary_start=args.vary_start)])
+    def make() -> gymnasium.Env:
+        env = gymnasium.make(ENV, vary_start=args.vary_start)
+        return StrongPushes(env, args.strong_pushes) if args.strong_pushes > 0 else env
+
+    env = DummyVecEnv([make])
     if args.normalize:
         # Running mean and variance of the observation (base accelerations reach 100 m/s²,
         # angles 1 rad); no clipping, so that export() can fold it into the MLP exactly.
@@ -143,6 +171,7 @@ def main() -> None:
         "command": " ".join(["python", *sys.argv]),
         "seed": str(args.seed),
         "vary_start": str(args.vary_start),
+        "strong_pushes": str(args.strong_pushes),
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
     }
