@@ -20,6 +20,7 @@
 //! - [`shm`]: the shared-memory transport for devices and robots, and its wire format.
 //! - [`teleop`]: the control loop: clocks, the tick, statistics.
 //! - [`record`]: the recorder and the rerun stream; [`table`]: the reader of recordings.
+//! - [`formats`]: recordings as MCAP (ROS 2, Foxglove) and LeRobot v3 datasets.
 //! - [`time`]: the monotonic clock and histograms of durations.
 //! - [`replay`]: a trajectory played on a robot, measured (v, E, CoT, CoT_v0, clearance).
 //! - [`fit`]: a periodic gait fitted to a demonstration (PSD, sine, mean period, Fourier).
@@ -31,15 +32,17 @@
 //! The `telerun` command itself (`src/main.rs`, `src/cli/`) is a thin binary over this
 //! library; it alone uses `anyhow`, the library's errors are `thiserror` enums.
 //!
-//! Features (both default; the binary needs both): `rerun` (the rerun stream and `.rrd`
-//! files) and `server` (the web page's server, its hub and the bench's WebSocket client). The
-//! Python extension (`python/`) builds without them: they are most of the build.
+//! Features (all default; the binary needs `rerun` and `server`): `rerun` (the rerun stream
+//! and `.rrd` files), `server` (the web page's server, its hub and the bench's WebSocket
+//! client) and `lerobot` (LeRobot datasets, parquet). The Python extension (`python/`) builds
+//! without them: they are most of the build.
 
 pub mod app;
 pub mod config;
 pub mod device;
 pub mod feedback;
 pub mod fit;
+pub mod formats;
 pub mod kinematics;
 pub mod mapping;
 pub mod optimize;

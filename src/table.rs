@@ -2,7 +2,8 @@
 //! numbers. A last row without its newline (a recorder killed mid-write) is dropped and
 //! reported in [`Columns::truncated`]; any other bad value is an error naming the line and
 //! column. Files
-//! from other tools read the same way: only the wanted columns must exist.
+//! from other tools read the same way: only the wanted columns must exist. A file ending in
+//! `.mcap` is read as telerun's MCAP recording (`crate::formats::mcap`), into the same columns.
 
 use std::path::Path;
 
@@ -37,6 +38,14 @@ pub enum ReadError {
         /// What stood there.
         text: String,
     },
+    /// The file is not a recording of its kind (an MCAP file telerun cannot read).
+    #[error("{path}: {message}")]
+    Format {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
     /// The file has a header but no whole row.
     #[error("{path}: no data rows")]
     Empty {
@@ -58,6 +67,9 @@ impl Columns {
     /// The column names of the CSV file at `path` (its first line).
     pub fn header(path: &Path) -> Result<Vec<String>, ReadError> {
         use std::io::BufRead as _;
+        if is_mcap(path) {
+            return Ok(crate::formats::mcap::read_rows(path)?.columns);
+        }
         let io = |error| ReadError::Io {
             path: path.display().to_string(),
             error,
@@ -75,6 +87,9 @@ impl Columns {
 
     /// Reads the columns `wanted` of the CSV file at `path`.
     pub fn read(path: &Path, wanted: &[&str]) -> Result<Self, ReadError> {
+        if is_mcap(path) {
+            return crate::formats::mcap::read(path, wanted);
+        }
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|error| ReadError::Io {
             path: name.clone(),
@@ -131,6 +146,12 @@ impl Columns {
         }
         Ok(Self { columns, truncated })
     }
+}
+
+/// Whether `path` names an MCAP file.
+fn is_mcap(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
 }
 
 /// A header line's column names.

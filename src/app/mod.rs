@@ -4,6 +4,7 @@
 
 pub mod balance;
 pub mod bench;
+pub mod export;
 pub mod fit;
 #[cfg(feature = "server")]
 pub mod hub;

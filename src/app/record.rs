@@ -36,6 +36,8 @@ pub struct RecordRequest {
     pub force: bool,
     /// A live rerun stream besides the recording's own .rrd.
     pub rerun: RerunTarget,
+    /// Also write the recording live as MCAP (`.mcap` beside the CSV).
+    pub mcap: bool,
     /// Set to end the recording early (what was recorded is kept).
     pub stop: Arc<AtomicBool>,
 }
@@ -54,6 +56,7 @@ impl RecordRequest {
             dir: PathBuf::from("recordings"),
             force: false,
             rerun: RerunTarget::Off,
+            mcap: false,
             stop: Arc::new(AtomicBool::new(false)),
         }
     }
@@ -147,6 +150,10 @@ pub fn record(
         &request.rerun,
         request.force,
     )
+    .and_then(|o| match request.mcap {
+        true => o.with_mcap(&path.with_extension("mcap"), &metadata, request.force),
+        false => Ok(o),
+    })
     .map_err(RecordingError::Output)?;
     let outcome = spec.start(announce)?.drain(|samples| {
         for sample in samples {
@@ -190,7 +197,7 @@ pub fn metadata(
 /// `dir/<UTC time>-<robot>.csv`, made unique by [`free_path`] (with its sidecar and .rrd).
 pub fn new_recording_path(dir: &Path, robot: &RobotDescription) -> PathBuf {
     let stem = format!("{}-{}", utc_now().1, robot.name());
-    free_path(dir, &stem, "csv", &["json", "rrd"])
+    free_path(dir, &stem, "csv", &["json", "rrd", "mcap"])
 }
 
 /// `dir/stem.ext`, or `stem-2.ext`, `stem-3.ext`, …: the first for which neither it nor a file

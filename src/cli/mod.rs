@@ -3,6 +3,7 @@
 mod bench;
 mod demo;
 mod device_sim;
+mod export;
 mod fit;
 mod map;
 mod optimize;
@@ -36,6 +37,8 @@ enum Command {
     Record(record::Args),
     /// Fit a periodic gait to a recording and write it as a trajectory.
     Fit(fit::Args),
+    /// Export recordings as MCAP (ROS 2, Foxglove) or as a LeRobot v3 dataset.
+    Export(export::Args),
     /// Play a trajectory on the hopper and measure it (v, energy, CoT, CoT_v0, clearance).
     Replay(replay::Args),
     /// Search Θ for the lowest CoT or CoT_v0 (TPE, CMA-ES or random), in simulation or on an
@@ -108,6 +111,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Run(args) => run::run(args),
         Command::Demo(args) => demo::run(&args),
         Command::Fit(args) => fit::run(&args),
+        Command::Export(args) => export::run(&args),
         Command::Record(args) => record::run(&args),
         Command::Replay(args) => replay::run(&args),
         Command::RobotSim(args) => robot_sim::run(&args),

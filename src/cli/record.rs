@@ -38,6 +38,9 @@ pub struct Args {
     /// `save=PATH` or `off`.
     #[arg(long, default_value = "off")]
     rerun: RerunTarget,
+    /// Also write the recording live as MCAP (ROS 2 messages, zstd), `.mcap` beside the CSV.
+    #[arg(long)]
+    mcap: bool,
 }
 
 /// Runs `telerun record`.
@@ -51,6 +54,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         out: args.out.clone(),
         force: args.force,
         rerun: args.rerun.clone(),
+        mcap: args.mcap,
         ..RecordRequest::scripted(&args.robot, args.seconds)
     };
     stop_on_signals(&request.stop)?;

@@ -2,15 +2,16 @@
 //! rerun `.rrd` beside them) and a live rerun stream. `run`, `record`, `replay` and `serve`
 //! all feed their samples through one [`Outputs`], on a thread of their own, never the loop's.
 //! A build without the `rerun` feature (the Python extension) writes no `.rrd` and refuses a
-//! live stream.
+//! live stream. A recording may also be written live as MCAP ([`Outputs::with_mcap`]).
 
 use std::path::{Path, PathBuf};
 
-use super::recorder::{Metadata, RecordError, Recorder};
+use super::recorder::{for_each_value, unix_ns, Metadata, RecordError, Recorder};
 #[cfg(feature = "rerun")]
 use super::rerun_stream::RerunStream;
 use super::rerun_stream::{RerunError, RerunTarget};
 use crate::config::RobotDescription;
+use crate::formats::mcap::{McapError, McapRecorder};
 #[cfg(feature = "rerun")]
 use crate::robot::figure::Figure;
 use crate::teleop::sample::Sample;
@@ -24,13 +25,25 @@ pub enum OutputError {
     /// The rerun file or stream.
     #[error(transparent)]
     Rerun(#[from] RerunError),
+    /// The MCAP recording.
+    #[error(transparent)]
+    Mcap(#[from] McapError),
 }
 
 /// A recording and a live stream being written (either may be absent).
 pub struct Outputs {
     recorder: Option<Recorder>,
+    mcap: Option<LiveMcap>,
     #[cfg(feature = "rerun")]
     rerun: Option<RerunStream>,
+}
+
+/// An MCAP recording written beside the CSV, and the row it is given.
+struct LiveMcap {
+    recorder: McapRecorder,
+    row: Vec<f64>,
+    joints: usize,
+    devices: usize,
 }
 
 /// What a finished recording wrote.
@@ -68,6 +81,7 @@ impl Outputs {
             .transpose()?;
         Ok(Self {
             recorder,
+            mcap: None,
             #[cfg(feature = "rerun")]
             rerun: RerunStream::open(
                 rrd.as_deref(),
@@ -80,10 +94,34 @@ impl Outputs {
         })
     }
 
+    /// Also writes the recording live as the MCAP file `path` (`crate::formats::mcap`),
+    /// refused if it exists unless `force`.
+    pub fn with_mcap(
+        mut self,
+        path: &Path,
+        metadata: &Metadata,
+        force: bool,
+    ) -> Result<Self, OutputError> {
+        let count = |f: fn(&String) -> bool| metadata.columns.iter().filter(|c| f(c)).count();
+        let start_ns = unix_ns(&metadata.start_utc).unwrap_or(0);
+        self.mcap = Some(LiveMcap {
+            recorder: McapRecorder::create(path, metadata, start_ns, true, force)?,
+            row: Vec::with_capacity(metadata.columns.len()),
+            joints: count(|c| c.starts_with("q_da_")),
+            devices: count(|c| c.ends_with("_live")),
+        });
+        Ok(self)
+    }
+
     /// Writes one sample to every output.
     pub fn write(&mut self, sample: &Sample) -> Result<(), OutputError> {
         if let Some(r) = self.recorder.as_mut() {
             r.write(sample)?;
+        }
+        if let Some(m) = self.mcap.as_mut() {
+            m.row.clear();
+            for_each_value(sample, m.joints, m.devices, |v| m.row.push(v));
+            m.recorder.write(&m.row)?;
         }
         #[cfg(feature = "rerun")]
         if let Some(r) = self.rerun.as_mut() {
@@ -97,6 +135,9 @@ impl Outputs {
         if let Some(r) = self.recorder.as_mut() {
             r.flush_when_due()?;
         }
+        if let Some(m) = self.mcap.as_mut() {
+            m.recorder.flush_when_due()?;
+        }
         Ok(())
     }
 
@@ -107,6 +148,9 @@ impl Outputs {
 
     /// Flushes and closes everything; what the recording wrote, if there was one.
     pub fn finish(self) -> Result<Option<Written>, OutputError> {
+        if let Some(m) = self.mcap {
+            m.recorder.finish()?;
+        }
         #[cfg(feature = "rerun")]
         if let Some(r) = self.rerun {
             r.finish()?;

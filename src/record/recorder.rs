@@ -15,9 +15,9 @@ use std::fmt::Write as _;
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::Source;
 use crate::robot::BaseState;
@@ -43,10 +43,10 @@ pub enum RecordError {
 }
 
 /// What the sidecar says about the recording.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metadata {
     /// `telerun.recording/1`.
-    pub format: &'static str,
+    pub format: String,
     /// The robot's name.
     pub robot: String,
     /// Where the robot description came from, and its text.
@@ -58,7 +58,7 @@ pub struct Metadata {
     /// Start of the recording, UTC, ISO 8601.
     pub start_utc: String,
     /// The telerun version that wrote it.
-    pub telerun_version: &'static str,
+    pub telerun_version: String,
     /// The git revision of the working directory, if it is a checkout.
     pub git_revision: Option<String>,
     /// The CSV's columns, in order.
@@ -77,13 +77,13 @@ impl Metadata {
         devices: usize,
     ) -> Self {
         Self {
-            format: "telerun.recording/1",
+            format: "telerun.recording/1".into(),
             robot: robot.into(),
             robot_file: (robot_file.name, robot_file.text),
             device_files: device_files.into_iter().map(|s| (s.name, s.text)).collect(),
             rate_hz,
             start_utc: utc_now().0,
-            telerun_version: env!("CARGO_PKG_VERSION"),
+            telerun_version: env!("CARGO_PKG_VERSION").into(),
             git_revision: git_revision(),
             columns: columns(joints, devices),
         }
@@ -284,25 +284,18 @@ impl Recorder {
 
 /// Now as an ISO 8601 UTC time, and as a file-name stamp (`20261214T054112Z`).
 pub fn utc_now() -> (String, String) {
-    let secs = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs()) as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    let (h, m, s) = (rem / 3600, rem % 3600 / 60, rem % 60);
+    let now = jiff::Timestamp::now();
     (
-        format!("{year:04}-{month:02}-{day:02}T{h:02}:{m:02}:{s:02}Z"),
-        format!("{year:04}{month:02}{day:02}T{h:02}{m:02}{s:02}Z"),
+        now.strftime("%Y-%m-%dT%H:%M:%SZ").to_string(),
+        now.strftime("%Y%m%dT%H%M%SZ").to_string(),
     )
+}
+
+/// An ISO 8601 time (a sidecar's `start_utc`) as ns since the epoch; `None` if it is not one
+/// or lies before the epoch.
+pub fn unix_ns(utc: &str) -> Option<u64> {
+    let t: jiff::Timestamp = utc.parse().ok()?;
+    u64::try_from(t.as_nanosecond()).ok()
 }
 
 /// The git revision of the current directory's checkout, if any.

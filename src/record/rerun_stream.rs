@@ -4,7 +4,7 @@
 //! What is logged, on the duration timeline `time` (loop time, s):
 //! - `signals/<column>`: `Scalars`, one entity per CSV column of
 //!   [`columns`](crate::record::recorder::columns) (the same names and values as the CSV), at
-//!   the loop rate. They are sent in column batches of [`BATCH`] samples, which costs far less
+//!   [`SIGNAL_HZ`] (the loop's samples, one in four at 1 kHz). They are sent in column batches of [`BATCH`] samples, which costs far less
 //!   than one log call per value.
 //! - `world/robot`: `LineStrips2D`, the robot drawn in W (x forwards, z up, m) by
 //!   [`Figure`](crate::robot::figure::Figure), and `world/ground` (static) the line z = 0; at
@@ -28,7 +28,13 @@ use std::str::FromStr;
 #[cfg(feature = "rerun")]
 pub use stream::RerunStream;
 
-/// Samples per batch of scalar columns.
+/// Rate of the scalar signals, Hz: what a viewer plots (a 2 Hz gait's contacts are 4 ms
+/// apart at it); every loop sample of a 1 kHz loop made the `.rrd` half again as large as the
+/// CSV, 30 bytes a value (rerun gives each row a 16-byte id). The CSV and MCAP keep every
+/// sample.
+pub const SIGNAL_HZ: f64 = 250.0;
+
+/// Samples per batch of scalar columns (one second of [`SIGNAL_HZ`]).
 pub const BATCH: usize = 250;
 
 /// Rate of the drawings (robot, device arrows), Hz.
@@ -146,6 +152,7 @@ mod stream {
         /// One buffer per entity.
         values: Vec<Vec<f64>>,
         next_drawing: f64,
+        next_signal: f64,
     }
 
     impl RerunStream {
@@ -220,11 +227,22 @@ mod stream {
                 entities,
                 times: Vec::with_capacity(BATCH),
                 next_drawing: f64::NEG_INFINITY,
+                next_signal: f64::NEG_INFINITY,
             }))
         }
 
-        /// Logs one sample: its values now (batched), the drawings when one is due.
+        /// Logs one sample: its values when they are due (batched), the drawings when one is
+        /// due.
         pub fn log(&mut self, s: &Sample) -> Result<(), RerunError> {
+            if s.t >= self.next_drawing {
+                self.next_drawing = s.t + 1.0 / DRAW_HZ;
+                self.draw(s)?;
+            }
+            if s.t < self.next_signal {
+                return Ok(());
+            }
+            // A microsecond early, so that loop times summed from periods do not skip one.
+            self.next_signal = s.t + 1.0 / SIGNAL_HZ - 1e-6;
             let mut column = 0;
             let values = &mut self.values;
             for_each_value(s, self.joints, self.devices, |v| {
@@ -237,10 +255,6 @@ mod stream {
             self.times.push(s.t);
             if self.times.len() >= BATCH {
                 self.send_scalars()?;
-            }
-            if s.t >= self.next_drawing {
-                self.next_drawing = s.t + 1.0 / DRAW_HZ;
-                self.draw(s)?;
             }
             Ok(())
         }

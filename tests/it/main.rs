@@ -18,6 +18,7 @@ mod devices;
 mod feedback;
 mod figure;
 mod fit;
+mod formats;
 mod hub;
 mod kinematics;
 mod loop_alloc;

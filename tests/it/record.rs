@@ -16,13 +16,13 @@ fn temp(name: &str) -> std::path::PathBuf {
 
 fn metadata(joints: usize, devices: usize) -> Metadata {
     Metadata {
-        format: "telerun.recording/1",
+        format: "telerun.recording/1".into(),
         robot: "hopper".into(),
         robot_file: ("test".into(), String::new()),
         device_files: vec![],
         rate_hz: 1000.0,
         start_utc: "2026-12-14T00:00:00Z".into(),
-        telerun_version: "test",
+        telerun_version: "test".into(),
         git_revision: None,
         columns: columns(joints, devices),
     }

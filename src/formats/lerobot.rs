@@ -1,0 +1,463 @@
+//! Recordings as one LeRobot v3 dataset (`codebase_version` `v3.0`, LeRobot 0.4 and later),
+//! an episode per recording, written with arrow-rs and its parquet writer:
+//!
+//! ```text
+//! DATASET/meta/info.json                          fps, features (dtype, shape, names), paths
+//! DATASET/meta/stats.json                         min, max, mean, std, count, q01…q99 per feature
+//! DATASET/meta/tasks.parquet                      task_index, the task text as pandas' index
+//! DATASET/meta/episodes/chunk-000/file-000.parquet  one row per episode: length, rows, file
+//! DATASET/data/chunk-000/file-000.parquet         one row per frame, every episode
+//! ```
+//!
+//! Features, all `float64` so that every value is the recording's own (LeRobot's default
+//! `float32` would round them): `observation.state` (per joint the motor and link angles and
+//! rates `q_a_j`, `qd_a_j`, `q_u_j`, `qd_u_j`, then the base `base_x` … `gamma_rate`, named by
+//! the recording's columns), `action` (the joint targets `q_da_j`),
+//! `observation.device.position` (`dev<d>_x,y,z`, m) and `observation.device.force` (the force
+//! sent, `dev<d>_fx,fy,fz`, N); then LeRobot's own `timestamp` (`float32`, s from the episode's
+//! start), `frame_index`, `episode_index`, `index` and `task_index` (`int64`).
+//!
+//! Resampling: frame k of an episode is at k / fps after its first row and holds the last
+//! loop sample at or before that time (no interpolation: every value in the dataset is one
+//! the loop had); an episode has ⌊duration · fps⌋ + 1 frames. The tasks file carries the
+//! pandas metadata that makes the task text the index, as pandas writes it
+//! (`__index_level_0__`), which both LeRobot and rerun read. Per-episode statistics are not
+//! written (LeRobot drops them on load); the dataset's are.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use arrow_array::builder::{ListBuilder, StringBuilder};
+use arrow_array::{
+    ArrayRef, FixedSizeListArray, Float32Array, Float64Array, Int64Array, RecordBatch, StringArray,
+};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::properties::WriterProperties;
+use serde_json::{json, Value};
+
+use super::Recording;
+
+/// The data files' path template (LeRobot's).
+pub const DATA_PATH: &str = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet";
+
+/// Why a dataset could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum LerobotError {
+    /// The frame rate is not positive or higher than a recording's loop rate.
+    #[error("--fps {fps}: must be positive and at most the loop rate ({rate_hz} Hz)")]
+    Fps {
+        /// The rate asked for.
+        fps: f64,
+        /// The lowest loop rate among the recordings.
+        rate_hz: f64,
+    },
+    /// The recordings are of different robots or device counts.
+    #[error("{path}: its columns differ from the first recording's; one dataset holds one robot")]
+    Mixed {
+        /// The recording that differs.
+        path: String,
+    },
+    /// A recording lacks a column a feature needs.
+    #[error("{path}: no column `{column}`")]
+    MissingColumn {
+        /// The recording.
+        path: String,
+        /// The column.
+        column: String,
+    },
+    /// The dataset folder exists and overwriting was not asked for.
+    #[error("{0}: exists")]
+    Exists(String),
+    /// A file could not be written.
+    #[error("{path}: {error}")]
+    Write {
+        /// The file.
+        path: String,
+        /// Why.
+        error: String,
+    },
+}
+
+/// The dataset's settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    /// Frames per second.
+    pub fps: f64,
+    /// The task of every episode.
+    pub task: String,
+}
+
+/// A feature: its key and the recording columns it holds.
+struct Feature {
+    key: &'static str,
+    columns: Vec<String>,
+}
+
+/// The features of recordings with these columns (the module doc's list).
+fn features(columns: &[String]) -> Vec<Feature> {
+    let has = |c: &String| columns.contains(c);
+    let numbered = |prefix: &str| -> Vec<String> {
+        (1..)
+            .map(|j| format!("{prefix}{j}"))
+            .take_while(|c| has(c))
+            .collect()
+    };
+    let joints = numbered("q_da_").len();
+    let mut state = Vec::new();
+    for j in 1..=joints {
+        for s in ["q_a", "qd_a", "q_u", "qd_u"] {
+            state.push(format!("{s}_{j}"));
+        }
+    }
+    state.extend(crate::robot::BaseState::COLUMNS.map(String::from));
+    let devices = (0..).take_while(|d| has(&format!("dev{d}_live"))).count();
+    let device = |s: &str| -> Vec<String> {
+        (0..devices)
+            .flat_map(|d| ["x", "y", "z"].map(|a| format!("dev{d}_{s}{a}")))
+            .collect()
+    };
+    vec![
+        Feature {
+            key: "observation.state",
+            columns: state,
+        },
+        Feature {
+            key: "action",
+            columns: numbered("q_da_"),
+        },
+        Feature {
+            key: "observation.device.position",
+            columns: device(""),
+        },
+        Feature {
+            key: "observation.device.force",
+            columns: device("f"),
+        },
+    ]
+}
+
+/// The rows of `recording` at `fps`: frame k holds the last row at or before t0 + k / fps.
+pub fn resample(t: &[f64], fps: f64) -> Vec<usize> {
+    let Some((&t0, &end)) = t.first().zip(t.last()) else {
+        return Vec::new();
+    };
+    // Loop times are sums of periods: allow them a nanosecond of rounding against k / fps.
+    let frames = ((end - t0) * fps + 1e-6).floor() as usize + 1;
+    let mut row = 0;
+    (0..frames)
+        .map(|k| {
+            let at = t0 + k as f64 / fps + 1e-9;
+            while row + 1 < t.len() && t[row + 1] <= at {
+                row += 1;
+            }
+            row
+        })
+        .collect()
+}
+
+/// Statistics of one feature over every frame, per dimension: LeRobot's keys.
+fn stats(values: &[Vec<f64>]) -> Value {
+    let dims = values.first().map_or(0, Vec::len);
+    let mut out = serde_json::Map::new();
+    let column = |i: usize| -> Vec<f64> { values.iter().map(|v| v[i]).collect() };
+    let per_dim = |f: &dyn Fn(&[f64]) -> f64| -> Value {
+        (0..dims).map(|i| f(&column(i))).collect::<Vec<_>>().into()
+    };
+    let n = values.len() as f64;
+    let mean = |c: &[f64]| c.iter().sum::<f64>() / n;
+    out.insert(
+        "min".into(),
+        per_dim(&|c| c.iter().copied().fold(f64::INFINITY, f64::min)),
+    );
+    out.insert(
+        "max".into(),
+        per_dim(&|c| c.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
+    );
+    out.insert("mean".into(), per_dim(&mean));
+    out.insert(
+        "std".into(),
+        per_dim(&|c| (c.iter().map(|v| (v - mean(c)).powi(2)).sum::<f64>() / n).sqrt()),
+    );
+    out.insert("count".into(), json!([values.len()]));
+    for (key, q) in [
+        ("q01", 0.01),
+        ("q10", 0.1),
+        ("q50", 0.5),
+        ("q90", 0.9),
+        ("q99", 0.99),
+    ] {
+        out.insert(key.into(), per_dim(&|c| quantile(c, q)));
+    }
+    Value::Object(out)
+}
+
+/// The `q` quantile of `values`, linear between order statistics (numpy's default).
+fn quantile(values: &[f64], q: f64) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let at = q * (v.len() - 1) as f64;
+    let (lo, hi) = (at.floor() as usize, at.ceil() as usize);
+    v[lo] + (v[hi] - v[lo]) * (at - lo as f64)
+}
+
+impl Dataset {
+    /// Writes `recordings` (one episode each, in order) as the dataset `dir`; the files
+    /// written.
+    pub fn write(
+        &self,
+        recordings: &[Recording],
+        dir: &Path,
+        force: bool,
+    ) -> Result<Vec<PathBuf>, LerobotError> {
+        let Some(first) = recordings.first() else {
+            return Ok(Vec::new());
+        };
+        let rate_hz = recordings
+            .iter()
+            .map(|r| r.metadata.rate_hz)
+            .fold(f64::INFINITY, f64::min);
+        if !(self.fps > 0.0 && self.fps <= rate_hz) {
+            return Err(LerobotError::Fps {
+                fps: self.fps,
+                rate_hz,
+            });
+        }
+        if let Some(r) = recordings
+            .iter()
+            .find(|r| r.metadata.columns != first.metadata.columns)
+        {
+            return Err(LerobotError::Mixed {
+                path: r.path.display().to_string(),
+            });
+        }
+        if dir.join("meta").exists() && !force {
+            return Err(LerobotError::Exists(dir.display().to_string()));
+        }
+        let features = features(&first.metadata.columns);
+        let index = |column: &String| {
+            first
+                .metadata
+                .columns
+                .iter()
+                .position(|c| c == column)
+                .ok_or_else(|| LerobotError::MissingColumn {
+                    path: first.path.display().to_string(),
+                    column: column.clone(),
+                })
+        };
+        let places: Vec<Vec<usize>> = features
+            .iter()
+            .map(|f| f.columns.iter().map(index).collect())
+            .collect::<Result<_, _>>()?;
+
+        // Every frame of every episode, in order.
+        let mut values: Vec<Vec<Vec<f64>>> = vec![Vec::new(); features.len()];
+        let (mut timestamp, mut frame, mut episode) = (Vec::new(), Vec::new(), Vec::new());
+        let mut episodes = Vec::new();
+        for (e, r) in recordings.iter().enumerate() {
+            let t: Vec<f64> = r.rows.iter().map(|row| row[0]).collect();
+            let rows = resample(&t, self.fps);
+            let from = frame.len();
+            for (k, &row) in rows.iter().enumerate() {
+                for (v, p) in values.iter_mut().zip(&places) {
+                    v.push(p.iter().map(|&i| r.rows[row][i]).collect());
+                }
+                timestamp.push((k as f64 / self.fps) as f32);
+                frame.push(k as i64);
+                episode.push(e as i64);
+            }
+            episodes.push((from, frame.len()));
+        }
+        let total = frame.len();
+        let mut written = Vec::new();
+        let write = |path: PathBuf, batch: RecordBatch, written: &mut Vec<PathBuf>| {
+            write_parquet(&dir.join(&path), &batch)?;
+            written.push(dir.join(path));
+            Ok::<_, LerobotError>(())
+        };
+
+        // The frames.
+        let mut fields = Vec::new();
+        let mut arrays: Vec<ArrayRef> = Vec::new();
+        for (f, v) in features.iter().zip(&values) {
+            let item = Arc::new(Field::new("item", DataType::Float64, true));
+            let flat = Float64Array::from(v.iter().flatten().copied().collect::<Vec<_>>());
+            let n = f.columns.len() as i32;
+            let list = FixedSizeListArray::try_new(item.clone(), n, Arc::new(flat), None)
+                .map_err(|e| bad(dir, e))?;
+            fields.push(Field::new(f.key, DataType::FixedSizeList(item, n), true));
+            arrays.push(Arc::new(list));
+        }
+        let ints =
+            |name: &str, v: Vec<i64>, fields: &mut Vec<Field>, arrays: &mut Vec<ArrayRef>| {
+                fields.push(Field::new(name, DataType::Int64, true));
+                arrays.push(Arc::new(Int64Array::from(v)));
+            };
+        fields.push(Field::new("timestamp", DataType::Float32, true));
+        arrays.push(Arc::new(Float32Array::from(timestamp.clone())));
+        ints("frame_index", frame.clone(), &mut fields, &mut arrays);
+        ints("episode_index", episode.clone(), &mut fields, &mut arrays);
+        ints(
+            "index",
+            (0..total as i64).collect(),
+            &mut fields,
+            &mut arrays,
+        );
+        ints("task_index", vec![0; total], &mut fields, &mut arrays);
+        let batch =
+            RecordBatch::try_new(Arc::new(Schema::new(fields)), arrays).map_err(|e| bad(dir, e))?;
+        let data = PathBuf::from("data/chunk-000/file-000.parquet");
+        write(data, batch, &mut written)?;
+
+        // The tasks, with the task text as pandas' index.
+        let pandas = json!({
+            "index_columns": ["__index_level_0__"],
+            "column_indexes": [{"name": null, "field_name": null, "pandas_type": "unicode",
+                                "numpy_type": "object", "metadata": {"encoding": "UTF-8"}}],
+            "columns": [
+                {"name": "task_index", "field_name": "task_index", "pandas_type": "int64",
+                 "numpy_type": "int64", "metadata": null},
+                {"name": null, "field_name": "__index_level_0__", "pandas_type": "unicode",
+                 "numpy_type": "object", "metadata": null}],
+            "creator": {"library": "telerun", "version": env!("CARGO_PKG_VERSION")},
+            "pandas_version": "2.2.3",
+        });
+        let schema = Schema::new_with_metadata(
+            vec![
+                Field::new("task_index", DataType::Int64, true),
+                Field::new("__index_level_0__", DataType::Utf8, true),
+            ],
+            HashMap::from([("pandas".to_string(), pandas.to_string())]),
+        );
+        let tasks = RecordBatch::try_new(
+            Arc::new(schema),
+            vec![
+                Arc::new(Int64Array::from(vec![0])),
+                Arc::new(StringArray::from(vec![self.task.as_str()])),
+            ],
+        )
+        .map_err(|e| bad(dir, e))?;
+        write("meta/tasks.parquet".into(), tasks, &mut written)?;
+
+        // The episodes.
+        let mut task_lists = ListBuilder::new(StringBuilder::new());
+        for _ in &episodes {
+            task_lists.values().append_value(&self.task);
+            task_lists.append(true);
+        }
+        let n = episodes.len();
+        let column = |f: &dyn Fn(usize, (usize, usize)) -> i64| -> ArrayRef {
+            Arc::new(Int64Array::from(
+                episodes
+                    .iter()
+                    .enumerate()
+                    .map(|(e, r)| f(e, *r))
+                    .collect::<Vec<_>>(),
+            ))
+        };
+        let tasks_list: ArrayRef = Arc::new(task_lists.finish());
+        let columns: Vec<(&str, ArrayRef)> = vec![
+            ("episode_index", column(&|e, _| e as i64)),
+            ("tasks", tasks_list),
+            ("length", column(&|_, (a, b)| (b - a) as i64)),
+            ("data/chunk_index", column(&|_, _| 0)),
+            ("data/file_index", column(&|_, _| 0)),
+            ("dataset_from_index", column(&|_, (a, _)| a as i64)),
+            ("dataset_to_index", column(&|_, (_, b)| b as i64)),
+            ("meta/episodes/chunk_index", column(&|_, _| 0)),
+            ("meta/episodes/file_index", column(&|_, _| 0)),
+        ];
+        let schema = Schema::new(
+            columns
+                .iter()
+                .map(|(name, a)| Field::new(*name, a.data_type().clone(), true))
+                .collect::<Vec<_>>(),
+        );
+        let batch =
+            RecordBatch::try_new(Arc::new(schema), columns.into_iter().map(|c| c.1).collect())
+                .map_err(|e| bad(dir, e))?;
+        write(
+            "meta/episodes/chunk-000/file-000.parquet".into(),
+            batch,
+            &mut written,
+        )?;
+
+        // info.json and stats.json.
+        let vector = |f: &Feature| json!({"dtype": "float64", "shape": [f.columns.len()], "names": f.columns});
+        let scalar = |dtype: &str| json!({"dtype": dtype, "shape": [1], "names": null});
+        let mut feature_info = serde_json::Map::new();
+        for f in &features {
+            feature_info.insert(f.key.into(), vector(f));
+        }
+        feature_info.insert("timestamp".into(), scalar("float32"));
+        for k in ["frame_index", "episode_index", "index", "task_index"] {
+            feature_info.insert(k.into(), scalar("int64"));
+        }
+        let info = json!({
+            "codebase_version": "v3.0",
+            "robot_type": first.metadata.robot,
+            "total_episodes": n,
+            "total_frames": total,
+            "total_tasks": 1,
+            "chunks_size": 1000,
+            "data_files_size_in_mb": 100,
+            "video_files_size_in_mb": 200,
+            "fps": self.fps,
+            "splits": {"train": format!("0:{n}")},
+            "data_path": DATA_PATH,
+            "video_path": null,
+            "features": feature_info,
+        });
+        let mut stat = serde_json::Map::new();
+        for (f, v) in features.iter().zip(&values) {
+            stat.insert(f.key.into(), stats(v));
+        }
+        let scalars = |v: &[f64]| v.iter().map(|x| vec![*x]).collect::<Vec<_>>();
+        let as_f64 = |v: &[i64]| v.iter().map(|x| *x as f64).collect::<Vec<_>>();
+        let timestamps: Vec<f64> = timestamp.iter().map(|t| f64::from(*t)).collect();
+        stat.insert("timestamp".into(), stats(&scalars(&timestamps)));
+        stat.insert("frame_index".into(), stats(&scalars(&as_f64(&frame))));
+        stat.insert("episode_index".into(), stats(&scalars(&as_f64(&episode))));
+        let index: Vec<f64> = (0..total).map(|i| i as f64).collect();
+        stat.insert("index".into(), stats(&scalars(&index)));
+        stat.insert("task_index".into(), stats(&scalars(&vec![0.0; total])));
+        for (name, value) in [
+            ("meta/info.json", info),
+            ("meta/stats.json", Value::Object(stat)),
+        ] {
+            let path = dir.join(name);
+            let text = serde_json::to_string_pretty(&value).map_err(|e| bad(&path, e))?;
+            std::fs::write(&path, text + "\n").map_err(|e| bad(&path, e))?;
+            written.push(path);
+        }
+        Ok(written)
+    }
+}
+
+/// A write error on `path`.
+fn bad(path: &Path, error: impl std::fmt::Display) -> LerobotError {
+    LerobotError::Write {
+        path: path.display().to_string(),
+        error: error.to_string(),
+    }
+}
+
+/// Writes `batch` as the zstd-compressed parquet file `path` (its folder made).
+fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<(), LerobotError> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| bad(dir, e))?;
+    }
+    let file = File::create(path).map_err(|e| bad(path, e))?;
+    let properties = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::default()))
+        .build();
+    let mut writer =
+        ArrowWriter::try_new(file, batch.schema(), Some(properties)).map_err(|e| bad(path, e))?;
+    writer.write(batch).map_err(|e| bad(path, e))?;
+    writer.close().map_err(|e| bad(path, e))?;
+    Ok(())
+}
