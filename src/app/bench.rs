@@ -10,6 +10,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use super::export::{export, ExportError, ExportRequest, Format};
 use super::fit::{fit_recording, FitRecordingError, FitRequest};
 use super::record::{record, RecordRequest, RecordingError};
 use super::spec::{ClockKind, DeviceSpec};
@@ -46,6 +47,17 @@ pub enum BenchError {
     /// The study failed.
     #[error(transparent)]
     Study(#[from] StudyError),
+    /// An export failed.
+    #[error(transparent)]
+    Export(#[from] ExportError),
+    /// A written file could not be measured.
+    #[error("{path}: {error}")]
+    Size {
+        /// The file or folder.
+        path: String,
+        /// Why.
+        error: std::io::Error,
+    },
 }
 
 impl From<DrainError<std::convert::Infallible>> for BenchError {
@@ -119,6 +131,118 @@ pub struct OptimizeFigure {
     pub baseline_cost: f64,
     /// The study's best cost.
     pub best_cost: f64,
+}
+
+/// A recording format's cost: how long writing it took and how large it is.
+#[derive(Debug, Serialize)]
+pub struct FormatFigure {
+    /// The format and how it was written.
+    pub format: &'static str,
+    /// Loop time recorded, s.
+    pub seconds: f64,
+    /// Wall time of each writing, s.
+    pub write_seconds: Vec<f64>,
+    /// Their median, s.
+    pub write_seconds_median: f64,
+    /// The file's (or dataset folder's) size, bytes.
+    pub bytes: u64,
+    /// `bytes` over the CSV's.
+    pub of_csv: f64,
+}
+
+/// The bytes under `path` (a file, or a folder's files).
+fn size(path: &Path) -> Result<u64, BenchError> {
+    let failed = |error| BenchError::Size {
+        path: path.display().to_string(),
+        error,
+    };
+    let meta = std::fs::metadata(path).map_err(failed)?;
+    if !meta.is_dir() {
+        return Ok(meta.len());
+    }
+    let mut total = 0;
+    for entry in std::fs::read_dir(path).map_err(failed)? {
+        total += size(&entry.map_err(failed)?.path())?;
+    }
+    Ok(total)
+}
+
+/// A `seconds` scripted hopper demonstration at 1 kHz (sim clock) in every format, `repeats`
+/// times each, into `dir`: `record` (the CSV with its sidecar and `.rrd`), `record --mcap`
+/// (also the live MCAP file), `export --to mcap` and `export --to lerobot` (50 fps).
+pub fn format_figures(
+    dir: &Path,
+    seconds: f64,
+    repeats: usize,
+) -> Result<Vec<FormatFigure>, BenchError> {
+    let csv = dir.join("demo.csv");
+    let timed = |run: &mut dyn FnMut() -> Result<(), BenchError>| -> Result<Vec<f64>, BenchError> {
+        (0..repeats)
+            .map(|_| {
+                let started = Instant::now();
+                run()?;
+                Ok(started.elapsed().as_secs_f64())
+            })
+            .collect()
+    };
+    let record_to = |mcap: bool| -> Result<(), BenchError> {
+        let request = RecordRequest {
+            out: Some(csv.clone()),
+            force: true,
+            mcap,
+            ..RecordRequest::scripted("hopper", seconds)
+        };
+        record(&request, |_| {})?;
+        Ok(())
+    };
+    let export_to = |to: Format, out: &Path| -> Result<(), BenchError> {
+        export(&ExportRequest {
+            recordings: vec![csv.clone()],
+            to,
+            out: out.to_path_buf(),
+            fps: 50.0,
+            task: "teleoperated hopping".into(),
+            force: true,
+        })?;
+        Ok(())
+    };
+    let plain = timed(&mut || record_to(false))?;
+    let with_mcap = timed(&mut || record_to(true))?;
+    let (mcap, dataset) = (dir.join("exported.mcap"), dir.join("dataset"));
+    let exported = timed(&mut || export_to(Format::Mcap, &mcap))?;
+    let lerobot = timed(&mut || export_to(Format::Lerobot, &dataset))?;
+    let csv_bytes = size(&csv)?;
+    let figure =
+        |format, write_seconds: Vec<f64>, path: &Path| -> Result<FormatFigure, BenchError> {
+            let bytes = size(path)?;
+            Ok(FormatFigure {
+                format,
+                seconds,
+                write_seconds_median: median(&write_seconds),
+                write_seconds,
+                bytes,
+                of_csv: bytes as f64 / csv_bytes as f64,
+            })
+        };
+    Ok(vec![
+        figure(
+            "csv (record: the loop, CSV, sidecar and .rrd)",
+            plain.clone(),
+            &csv,
+        )?,
+        figure(
+            "rrd (written with the CSV)",
+            plain,
+            &csv.with_extension("rrd"),
+        )?,
+        figure(
+            "mcap live (record --mcap: the loop and every file)",
+            with_mcap,
+            &csv.with_extension("mcap"),
+        )?,
+        figure("mcap (export)", exported, &mcap)?,
+        figure("lerobot 50 fps (export)", lerobot, &dataset)?,
+    ])
 }
 
 /// The median of `values` (NaN when empty).

@@ -13,8 +13,10 @@ use crate::table::{Columns, ReadError};
 /// What to fit and where to write it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FitRequest {
-    /// The recording (CSV with `t` and the channels).
+    /// The recording (CSV with `t` and the channels, an MCAP file or a LeRobot dataset).
     pub recording: PathBuf,
+    /// A LeRobot dataset's episode (default 0).
+    pub episode: Option<usize>,
     /// The channels to fit, the first the time reference; empty: [`default_channels`].
     pub channels: Vec<String>,
     /// The window, s (clipped to the recording); found automatically when `None`.
@@ -37,6 +39,7 @@ impl FitRequest {
     pub fn new(recording: PathBuf) -> Self {
         Self {
             recording,
+            episode: None,
             channels: Vec::new(),
             window: None,
             order: 4,
@@ -124,15 +127,17 @@ impl Demonstration {
 
     /// Measures `recording` over `window`; `None` without a `base_x` column or with fewer
     /// than two rows in the window.
-    pub fn measure(recording: &Path, window: (f64, f64)) -> Option<Self> {
-        let c = Columns::read(recording, &["t", "base_x"]).ok()?.columns;
+    pub fn measure(recording: &Path, episode: Option<usize>, window: (f64, f64)) -> Option<Self> {
+        let c = Columns::read_of(recording, episode, &["t", "base_x"])
+            .ok()?
+            .columns;
         let (t, x) = (&c[0], &c[1]);
         let rows = index_range(t, window.0, window.1);
         let (from, to) = (rows.start, rows.end.checked_sub(1)?);
         if to <= from {
             return None;
         }
-        let energy = Columns::read(recording, &["energy"])
+        let energy = Columns::read_of(recording, episode, &["energy"])
             .ok()
             .and_then(|e| Some(e.columns[0].get(to)? - e.columns[0].get(from)?));
         Some(Self {
@@ -189,7 +194,7 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
         return Err(FitRecordingError::Order(request.order));
     }
     let channels = if request.channels.is_empty() {
-        default_channels(&Columns::header(&request.recording)?)
+        default_channels(&Columns::header_of(&request.recording, request.episode)?)
     } else {
         request.channels.clone()
     };
@@ -199,7 +204,7 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
     })?;
     let mut names: Vec<&str> = vec!["t"];
     names.extend(channels.iter().map(String::as_str));
-    let read = Columns::read(&request.recording, &names)?;
+    let read = Columns::read_of(&request.recording, request.episode, &names)?;
     let mut notes = Vec::new();
     if read.truncated {
         notes.push(format!(
@@ -238,7 +243,7 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
     if out.exists() && !request.force {
         return Err(FitRecordingError::Exists(out));
     }
-    let demonstration = Demonstration::measure(&request.recording, f.window);
+    let demonstration = Demonstration::measure(&request.recording, request.episode, f.window);
     let trajectory = Trajectory::from_fit(
         &f,
         &request.recording.display().to_string(),

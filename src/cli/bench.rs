@@ -18,6 +18,9 @@
 //!   the trajectory fitted to a 30 s scripted demonstration (as `telerun demo` makes it) of
 //!   each robot, the hopper and the biped, with TPE and with CMA-ES, each `--repeats` times:
 //!   the study's wall time (target ≤ 15 s for the hopper).
+//! - `formats`: a `--format-seconds` (60 by default) scripted hopper demonstration at 1 kHz
+//!   written as CSV (with its `.rrd`), live MCAP, exported MCAP and a LeRobot dataset, each
+//!   `--repeats` times: wall time and size, and the size over the CSV's.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -25,8 +28,8 @@ use std::process::{Command, Stdio};
 use anyhow::Context;
 use serde::Serialize;
 use telerun::app::bench::{
-    hopper_loop, loop_figures, optimize_figures, run_loop, sim_figures, web_states, LoopFigure,
-    OptimizeFigure, SimFigure, WebFigure,
+    format_figures, hopper_loop, loop_figures, optimize_figures, run_loop, sim_figures, web_states,
+    FormatFigure, LoopFigure, OptimizeFigure, SimFigure, WebFigure,
 };
 use telerun::app::DeviceSpec;
 
@@ -48,12 +51,15 @@ pub struct Args {
     /// Wall time of the web run, s.
     #[arg(long, default_value_t = 20.0)]
     web_seconds: f64,
+    /// Loop time of the formats' recording, s.
+    #[arg(long, default_value_t = 60.0)]
+    format_seconds: f64,
     /// Which sections to run.
     #[arg(
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "sim,loop,round-trip,web,optimize"
+        default_value = "sim,loop,round-trip,web,optimize,formats"
     )]
     sections: Vec<Section>,
 }
@@ -66,6 +72,7 @@ enum Section {
     RoundTrip,
     Web,
     Optimize,
+    Formats,
 }
 
 #[derive(Debug, Serialize)]
@@ -90,6 +97,8 @@ struct Report {
     web: Option<WebFigure>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     optimize: Vec<OptimizeFigure>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    formats: Vec<FormatFigure>,
 }
 
 fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
@@ -175,7 +184,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             && args.repeats > 0
             && args.loop_seconds > 0.0
             && args.round_trip_seconds > 0.0
-            && args.web_seconds > 0.0,
+            && args.web_seconds > 0.0
+            && args.format_seconds > 0.0,
         "--seconds, --repeats and every --*-seconds must be positive"
     );
     let mut report = Report::default();
@@ -198,6 +208,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         // Best effort: the figures stand whether or not the scratch files go.
         let _ = std::fs::remove_dir_all(&dir);
         report.optimize = figures?;
+    }
+    if args.sections.contains(&Section::Formats) {
+        let dir = std::env::temp_dir().join(format!("telerun-formats-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let figures = format_figures(&dir, args.format_seconds, args.repeats);
+        let _ = std::fs::remove_dir_all(&dir);
+        report.formats = figures?;
     }
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())

@@ -9,8 +9,12 @@ use telerun::config::RobotDescription;
 /// Arguments of `telerun fit`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The recording (CSV with `t` and the channels).
+    /// The recording: a CSV with `t` and the channels, an MCAP recording, or a LeRobot v3
+    /// dataset's folder (with --episode).
     recording: PathBuf,
+    /// The LeRobot dataset's episode.
+    #[arg(long)]
+    episode: Option<usize>,
     /// The channels to fit, the first the time reference (default: every `q_da_j`, a biped's
     /// ankles left to eq. 4.1/4.2; name all six to fit them too).
     #[arg(long, value_delimiter = ',')]
@@ -79,6 +83,7 @@ fn execute(args: &Args) -> anyhow::Result<Fitted> {
         force: args.force,
         plots: args.plots.clone(),
         leg,
+        episode: args.episode,
         ..FitRequest::new(args.recording.clone())
     };
     let fitted = fit_recording(&request).map_err(|e| match e {

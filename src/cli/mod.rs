@@ -75,8 +75,25 @@ pub fn hint(error: &anyhow::Error) -> &'static str {
             _ => e.downcast_ref::<RecordError>(),
         }
     }
+    use telerun::app::export::ExportError;
+    use telerun::formats::mcap::McapError;
+    let mcap_exists = |e: &(dyn std::error::Error + 'static)| {
+        matches!(e.downcast_ref::<McapError>(), Some(McapError::Exists(_)))
+            || matches!(
+                e.downcast_ref::<OutputError>(),
+                Some(OutputError::Mcap(McapError::Exists(_)))
+            )
+            || matches!(
+                e.downcast_ref::<ExportError>(),
+                Some(ExportError::Mcap(McapError::Exists(_)))
+                    | Some(ExportError::Lerobot(
+                        telerun::formats::lerobot::LerobotError::Exists(_)
+                    ))
+            )
+    };
     let exists = error.chain().any(|e| {
-        matches!(record_error(e), Some(RecordError::Exists(_)))
+        mcap_exists(e)
+            || matches!(record_error(e), Some(RecordError::Exists(_)))
             || matches!(rerun_error(e), Some(RerunError::Exists(_)))
             || matches!(
                 e.downcast_ref::<telerun::app::fit::FitRecordingError>(),

@@ -23,6 +23,10 @@
 //! pandas metadata that makes the task text the index, as pandas writes it
 //! (`__index_level_0__`), which both LeRobot and rerun read. Per-episode statistics are not
 //! written (LeRobot drops them on load); the dataset's are.
+//!
+//! Read back ([`read_episode`], what `telerun fit DATASET --episode N` fits): an episode's
+//! `float64` vector features as columns named by their `names`, `t` = `frame_index` / fps.
+//! Any v3 dataset with such features reads so, not only telerun's.
 
 use std::collections::HashMap;
 use std::fs::File;
@@ -30,16 +34,21 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use arrow_array::builder::{ListBuilder, StringBuilder};
+use arrow_array::cast::AsArray;
+use arrow_array::types::{Float64Type, Int64Type};
 use arrow_array::{
-    ArrayRef, FixedSizeListArray, Float32Array, Float64Array, Int64Array, RecordBatch, StringArray,
+    Array, ArrayRef, FixedSizeListArray, Float32Array, Float64Array, Int64Array, RecordBatch,
+    StringArray,
 };
 use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 use serde_json::{json, Value};
 
-use super::Recording;
+use super::{Recording, Rows};
+use crate::table::ReadError;
 
 /// The data files' path template (LeRobot's).
 pub const DATA_PATH: &str = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet";
@@ -460,4 +469,107 @@ fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<(), LerobotError> {
     writer.write(batch).map_err(|e| bad(path, e))?;
     writer.close().map_err(|e| bad(path, e))?;
     Ok(())
+}
+
+/// Episode `episode` of the LeRobot v3 dataset `dir`: every `float64` vector feature with
+/// names, one column per name, and `t` = frame_index / fps.
+pub fn read_episode(dir: &Path, episode: usize) -> Result<Rows, ReadError> {
+    let name = dir.display().to_string();
+    let bad = |message: String| ReadError::Format {
+        path: name.clone(),
+        message,
+    };
+    let info_path = dir.join("meta/info.json");
+    let text = std::fs::read_to_string(&info_path).map_err(|error| ReadError::Io {
+        path: info_path.display().to_string(),
+        error,
+    })?;
+    let info: Value =
+        serde_json::from_str(&text).map_err(|e| bad(format!("meta/info.json: {e}")))?;
+    let fps = info["fps"]
+        .as_f64()
+        .ok_or_else(|| bad("meta/info.json has no fps".into()))?;
+    let features: Vec<(String, Vec<String>)> = info["features"]
+        .as_object()
+        .ok_or_else(|| bad("meta/info.json has no features".into()))?
+        .iter()
+        .filter(|(_, f)| {
+            f["dtype"] == "float64" && f["shape"].as_array().is_some_and(|s| s.len() == 1)
+        })
+        .filter_map(|(key, f)| {
+            let names = f["names"]
+                .as_array()?
+                .iter()
+                .map(|n| n.as_str().map(String::from));
+            Some((key.clone(), names.collect::<Option<Vec<_>>>()?))
+        })
+        .collect();
+    let mut columns = vec!["t".to_string()];
+    columns.extend(features.iter().flat_map(|(_, n)| n.iter().cloned()));
+    let mut rows = Vec::new();
+    let data = dir.join("data");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&data)
+        .map_err(|error| ReadError::Io {
+            path: data.display().to_string(),
+            error,
+        })?
+        .filter_map(Result::ok)
+        .flat_map(|chunk| std::fs::read_dir(chunk.path()).into_iter().flatten())
+        .filter_map(Result::ok)
+        .map(|f| f.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
+        .collect();
+    files.sort();
+    for file in files {
+        let failed = |e: &dyn std::fmt::Display| bad(format!("{}: {e}", file.display()));
+        let opened = File::open(&file).map_err(|e| failed(&e))?;
+        let reader = ParquetRecordBatchReaderBuilder::try_new(opened)
+            .and_then(|b| b.build())
+            .map_err(|e| failed(&e))?;
+        for batch in reader {
+            let batch = batch.map_err(|e| failed(&e))?;
+            let int = |key: &str| {
+                batch
+                    .column_by_name(key)
+                    .and_then(|c| c.as_primitive_opt::<Int64Type>())
+                    .ok_or_else(|| failed(&format!("no int64 column `{key}`")))
+            };
+            let (episodes, frames) = (int("episode_index")?, int("frame_index")?);
+            let vectors = features
+                .iter()
+                .map(|(key, names)| {
+                    let list = batch
+                        .column_by_name(key)
+                        .and_then(|c| c.as_fixed_size_list_opt())
+                        .filter(|l| l.value_length() as usize == names.len())
+                        .ok_or_else(|| {
+                            failed(&format!("`{key}` is not a list of {}", names.len()))
+                        })?;
+                    let values = list
+                        .values()
+                        .as_primitive_opt::<Float64Type>()
+                        .ok_or_else(|| failed(&format!("`{key}` is not float64")))?;
+                    Ok((values.values().to_vec(), names.len()))
+                })
+                .collect::<Result<Vec<_>, ReadError>>()?;
+            for r in 0..batch.num_rows() {
+                if episodes.value(r) != episode as i64 {
+                    continue;
+                }
+                let mut row = vec![frames.value(r) as f64 / fps];
+                for (values, n) in &vectors {
+                    row.extend_from_slice(&values[r * n..(r + 1) * n]);
+                }
+                rows.push(row);
+            }
+        }
+    }
+    if rows.is_empty() {
+        return Err(bad(format!("no episode {episode}")));
+    }
+    Ok(Rows {
+        columns,
+        rows,
+        truncated: false,
+    })
 }

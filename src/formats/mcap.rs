@@ -13,7 +13,7 @@
 //!
 //! Written live ([`McapRecorder`] on a recording's writer thread), a chunk is closed and
 //! flushed at least every [`FLUSH`]: a recorder killed mid-run leaves a file without its
-//! summary that [`read`] (and the `mcap` tools' recovery) reads up to its last whole chunk.
+//! summary that [`read_rows`] (and the `mcap` tools' recovery) reads up to its last whole chunk.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -26,8 +26,9 @@ use ::mcap::records::MessageHeader;
 use ::mcap::{Attachment, MessageStream, WriteOptions, Writer};
 
 use super::ros2::{channels, Layout};
+use super::Rows;
 use crate::record::recorder::{columns as recorder_columns, Metadata};
-use crate::table::{Columns, ReadError};
+use crate::table::ReadError;
 
 /// The longest a live recording's messages wait before their chunk is written.
 pub const FLUSH: Duration = Duration::from_secs(1);
@@ -241,17 +242,6 @@ fn sidecar_keys(m: &Metadata) -> BTreeMap<String, String> {
     ])
 }
 
-/// An MCAP recording read back: its columns (`t` first) and rows.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Rows {
-    /// The recording's columns, in the channels' order.
-    pub columns: Vec<String>,
-    /// One vector per row, in `columns` order.
-    pub rows: Vec<Vec<f64>>,
-    /// Whether the file ended before its summary (a recorder killed mid-run).
-    pub truncated: bool,
-}
-
 /// Reads every row of the MCAP recording at `path`; rows every channel has a message for,
 /// up to the last whole chunk of a cut file.
 pub fn read_rows(path: &Path) -> Result<Rows, ReadError> {
@@ -354,32 +344,4 @@ fn in_csv_order(columns: Vec<String>) -> Vec<String> {
     } else {
         std::iter::once("t".to_string()).chain(columns).collect()
     }
-}
-
-/// The columns `wanted` of the MCAP recording at `path` (as [`Columns::read`] reads a CSV).
-pub fn read(path: &Path, wanted: &[&str]) -> Result<Columns, ReadError> {
-    let r = read_rows(path)?;
-    let name = path.display().to_string();
-    let index = wanted
-        .iter()
-        .map(|w| {
-            r.columns
-                .iter()
-                .position(|c| c == w)
-                .ok_or_else(|| ReadError::MissingColumn {
-                    path: name.clone(),
-                    column: (*w).to_string(),
-                })
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    if r.rows.is_empty() {
-        return Err(ReadError::Empty { path: name });
-    }
-    Ok(Columns {
-        columns: index
-            .iter()
-            .map(|&i| r.rows.iter().map(|row| row[i]).collect())
-            .collect(),
-        truncated: r.truncated,
-    })
 }

@@ -92,3 +92,44 @@ impl Recording {
         Some(self.rows.iter().map(|r| r[i]).collect())
     }
 }
+
+/// A recording read back from another format: its columns (`t` first) and rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rows {
+    /// The recording's columns.
+    pub columns: Vec<String>,
+    /// One vector per row, in `columns` order.
+    pub rows: Vec<Vec<f64>>,
+    /// Whether the file ended early (a recorder killed mid-run).
+    pub truncated: bool,
+}
+
+impl Rows {
+    /// The columns `wanted` (as [`Columns::read`] reads a CSV); `path` names the file in
+    /// errors.
+    pub fn select(self, path: &Path, wanted: &[&str]) -> Result<Columns, ReadError> {
+        let name = path.display().to_string();
+        let index = wanted
+            .iter()
+            .map(|w| {
+                self.columns
+                    .iter()
+                    .position(|c| c == w)
+                    .ok_or_else(|| ReadError::MissingColumn {
+                        path: name.clone(),
+                        column: (*w).to_string(),
+                    })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        if self.rows.is_empty() {
+            return Err(ReadError::Empty { path: name });
+        }
+        Ok(Columns {
+            columns: index
+                .iter()
+                .map(|&i| self.rows.iter().map(|row| row[i]).collect())
+                .collect(),
+            truncated: self.truncated,
+        })
+    }
+}

@@ -260,3 +260,47 @@ fn lerobot_export_refuses_what_it_cannot_write() {
     assert!(String::from_utf8_lossy(&mixed.stderr).contains("biped.csv"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `fit DATASET --episode N` fits a LeRobot dataset's episode: the gait of the recording it
+/// was made from (50 frames a second instead of 1000 samples); a missing episode is named.
+#[test]
+fn fit_reads_a_lerobot_episode() {
+    let dir = temp("lerobot-fit");
+    let (short, long) = (dir.join("short.csv"), dir.join("long.csv"));
+    telerun_ok(&["record", "--seconds", "2", "--out", short.to_str().unwrap()]);
+    telerun_ok(&["record", "--seconds", "8", "--out", long.to_str().unwrap()]);
+    let dataset = dir.join("dataset");
+    telerun_ok(&[
+        "export",
+        short.to_str().unwrap(),
+        long.to_str().unwrap(),
+        "--to",
+        "lerobot",
+        "--out",
+        dataset.to_str().unwrap(),
+    ]);
+    let omega = |args: &[&str]| -> f64 {
+        let printed = telerun_ok(args);
+        let text = String::from_utf8_lossy(&printed.stdout).to_string();
+        text.split_whitespace().nth(1).unwrap().parse().unwrap()
+    };
+    let out = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let from_csv = omega(&["fit", long.to_str().unwrap(), "--out", &out("a.json")]);
+    let dataset_text = dataset.to_str().unwrap();
+    let from_dataset = omega(&[
+        "fit",
+        dataset_text,
+        "--episode",
+        "1",
+        "--out",
+        &out("b.json"),
+    ]);
+    assert!(
+        (from_csv - from_dataset).abs() <= 1e-3 * from_csv,
+        "omega0 {from_csv} from the CSV, {from_dataset} from the dataset's episode"
+    );
+    let missing = crate::common::telerun(&["fit", dataset_text, "--episode", "2"]);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no episode 2"));
+    std::fs::remove_dir_all(&dir).ok();
+}
