@@ -75,20 +75,22 @@ def evaluate(policy: telerun.Policy, starts: int = 10) -> list[dict]:
     return [env.roll_out(policy, seed=s) for s in range(starts)]
 
 
-class StrongPushes(gymnasium.Wrapper):
-    """With probability `p`, a reset is drawn again until the start's push is at least
-    `threshold` m/s either way: the varied starts' strongest pushes (up to ±0.05 m/s) are the
-    ones a policy trained on the uniform draw fails, and they are rare in it."""
+class HardStarts(gymnasium.Wrapper):
+    """With probability `p`, a reset is drawn again until its start is a hard one: pushed
+    backwards by at least `push` m/s (against the gait's direction). The varied starts push by
+    up to ±0.05 m/s; the policies trained on the uniform draw fail those pushed backwards by
+    more than 0.047 m/s from a low drop (held-out seed 121, test seeds 2 and 5), which the
+    uniform draw rarely gives."""
 
-    def __init__(self, env: gymnasium.Env, p: float, threshold: float = 0.03):
+    def __init__(self, env: gymnasium.Env, p: float, push: float = 0.04):
         super().__init__(env)
-        self.p, self.threshold = p, threshold
+        self.p, self.push = p, push
         self.velocity = telerun.observation_names().index("xd_b_x")
 
     def reset(self, **kwargs):
         o, info = self.env.reset(**kwargs)
         if self.np_random.random() < self.p:
-            while abs(o[self.velocity]) < self.threshold:
+            while o[self.velocity] > -self.push:
                 o, info = self.env.reset()
         return o, info
 
@@ -129,10 +131,14 @@ def main() -> None:
         "--normalize", action="store_true", help="normalise observations (folded into the export)"
     )
     parser.add_argument(
-        "--strong-pushes",
+        "--hard-starts",
         type=float,
         default=0.0,
-        help="probability that a training start is one of the strongest pushes (with --vary-start)",
+        help="probability that a training start is pushed backwards by 0.04 m/s or more (with --vary-start)",
+    )
+    parser.add_argument(
+        "--resume",
+        help="go on from a checkpoint (CHECKPOINTS/sac_N_steps.zip, its replay buffer and normalisation beside it)",
     )
     parser.add_argument(
         "--net", default="64,64", help="hidden layers of actor and critics (SB3's default: 256,256)"
@@ -142,23 +148,31 @@ def main() -> None:
     check_env(gymnasium.make(ENV, vary_start=args.vary_start).unwrapped)
     def make() -> gymnasium.Env:
         env = gymnasium.make(ENV, vary_start=args.vary_start)
-        return StrongPushes(env, args.strong_pushes) if args.strong_pushes > 0 else env
+        return HardStarts(env, args.hard_starts) if args.hard_starts > 0 else env
 
     env = DummyVecEnv([make])
-    if args.normalize:
-        # Running mean and variance of the observation (base accelerations reach 100 m/s²,
-        # angles 1 rad); no clipping, so that export() can fold it into the MLP exactly.
-        env = VecNormalize(env, norm_obs=True, norm_reward=False, clip_obs=1e9)
-    model = SAC(
-        "MlpPolicy",
-        env,
-        learning_starts=600,
-        train_freq=1,
-        seed=args.seed,
-        verbose=0,
-        device="cpu",
-        policy_kwargs={"net_arch": [int(n) for n in args.net.split(",")]},
-    )
+    if args.resume:
+        folder, name = os.path.split(args.resume)
+        steps = name.removeprefix("sac_").removesuffix("_steps.zip")
+        if args.normalize:
+            env = VecNormalize.load(os.path.join(folder, f"sac_vecnormalize_{steps}_steps.pkl"), env)
+        model = SAC.load(args.resume, env=env, device="cpu")
+        model.load_replay_buffer(os.path.join(folder, f"sac_replay_buffer_{steps}_steps.pkl"))
+    else:
+        if args.normalize:
+            # Running mean and variance of the observation (base accelerations reach 100
+            # m/s², angles 1 rad); no clipping, so that export() can fold it into the MLP.
+            env = VecNormalize(env, norm_obs=True, norm_reward=False, clip_obs=1e9)
+        model = SAC(
+            "MlpPolicy",
+            env,
+            learning_starts=600,
+            train_freq=1,
+            seed=args.seed,
+            verbose=0,
+            device="cpu",
+            policy_kwargs={"net_arch": [int(n) for n in args.net.split(",")]},
+        )
     checkpoints = CheckpointCallback(
         save_freq=50_000,
         save_path=args.checkpoints,
@@ -171,7 +185,8 @@ def main() -> None:
         "command": " ".join(["python", *sys.argv]),
         "seed": str(args.seed),
         "vary_start": str(args.vary_start),
-        "strong_pushes": str(args.strong_pushes),
+        "hard_starts": str(args.hard_starts),
+        "resumed_from": args.resume or "",
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
     }
@@ -179,14 +194,17 @@ def main() -> None:
     progress = Progress(args.eval_every, args.checkpoints, metadata)
     started = time.monotonic()
     model.learn(
-        total_timesteps=args.timesteps, callback=[checkpoints, progress], progress_bar=True
+        total_timesteps=args.timesteps,
+        callback=[checkpoints, progress],
+        progress_bar=True,
+        reset_num_timesteps=not args.resume,
     )
     wall = time.monotonic() - started
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     export(
         model,
         args.out,
-        {**metadata, "timesteps": str(args.timesteps), "wall_time_s": f"{wall:.0f}"},
+        {**metadata, "timesteps": str(model.num_timesteps), "wall_time_s": f"{wall:.0f}"},
     )
     policy = telerun.load_policy(args.out)
     episodes = evaluate(policy)

@@ -8,8 +8,8 @@
 //! What else the file holds: the profile `ros2`; a metadata record `telerun.recording` (the
 //! sidecar's keys: format, robot, rate, start, version, git revision); in each channel's
 //! metadata its recording columns (`columns`, comma-separated) and the start (`t0_ns`), so the
-//! file reads back into the CSV's columns without its sidecar; the robot and device description files as attachments
-//! (`application/toml`).
+//! file reads back into the CSV's columns without its sidecar; the robot and device
+//! description files as attachments (`application/toml`).
 //!
 //! Written live ([`McapRecorder`] on a recording's writer thread), a chunk is closed and
 //! flushed at least every [`FLUSH`]: a recorder killed mid-run leaves a file without its
@@ -36,8 +36,8 @@ pub const FLUSH: Duration = Duration::from_secs(1);
 /// The zstd level of a live recording: fast enough to keep up with the loop beside it.
 pub const LIVE_LEVEL: u32 = 3;
 
-/// The zstd level of an export: a tenth smaller than [`LIVE_LEVEL`]'s, at half a core-second
-/// per second of a 1 kHz hopper recording.
+/// The zstd level of an export: a file a tenth smaller than [`LIVE_LEVEL`]'s, at about 0.4
+/// core-seconds per second of a 1 kHz hopper recording.
 pub const EXPORT_LEVEL: u32 = 19;
 
 /// The uncompressed size at which a chunk is closed (larger chunks compress better).
@@ -307,6 +307,10 @@ pub fn read_rows(path: &Path) -> Result<Rows, ReadError> {
             continue;
         };
         let row = m.sequence as usize;
+        // A row's messages are one per channel: a sequence number past them is not a row.
+        if row >= messages.len() {
+            return Err(bad(format!("{} message numbered {row}", m.channel.topic)));
+        }
         if row >= rows.len() {
             rows.resize(row + 1, vec![f64::NAN; columns.len()]);
         }
