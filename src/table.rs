@@ -178,7 +178,12 @@ fn other_format(
         return Some(crate::formats::mcap::read_rows(path));
     }
     if !path.is_dir() {
-        return None;
+        return episode.map(|e| {
+            Err(ReadError::Format {
+                path: path.display().to_string(),
+                message: format!("episode {e}: only a LeRobot dataset's folder has episodes"),
+            })
+        });
     }
     #[cfg(feature = "lerobot")]
     return Some(crate::formats::lerobot::read_episode(

@@ -1,5 +1,6 @@
 """telerun's recordings in other tools' formats, read by those tools' official readers: MCAP by
-the `mcap` package with its ROS 2 decoder and by `rerun mcap convert`; the LeRobot v3 dataset
+the `mcap` package with its ROS 2 decoder, by `@mcap/core` (Foxglove's reader, run with node
+from tests/e2e) and by `rerun mcap convert`; the LeRobot v3 dataset
 by pyarrow, by rerun's LeRobot loader and by LeRobot itself (`LeRobotDataset`, in the
 environment of its own that scripts/test installs, named by TELERUN_LEROBOT_PYTHON). Values
 are compared with the CSV the recorder wrote."""
@@ -54,6 +55,17 @@ def f32(x: np.ndarray) -> np.ndarray:
     return x.astype(np.float32).astype(np.float64)
 
 
+def flat(message) -> list[float]:
+    """A decoded message's values in field order (not its header, not names)."""
+    out = []
+    for field in message.__slots__:
+        value = getattr(message, field)
+        if field in ("header", "name"):
+            continue
+        out.extend(float(v) for v in value) if isinstance(value, (list, tuple)) else out.append(float(value))
+    return out
+
+
 @pytest.mark.parametrize("name", ["a", "c"])
 @pytest.mark.parametrize("made", ["live", "export"])
 def test_mcap_decodes_with_the_official_reader(recordings, tmp_path, name, made):
@@ -73,6 +85,8 @@ def test_mcap_decodes_with_the_official_reader(recordings, tmp_path, name, made)
         summary = reader.get_summary()
         counts = Counter()
         values: dict[str, list] = {}
+        flats: dict[str, list] = {}
+        columns: dict[str, list[str]] = {}
         t0 = None
         for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
             assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
@@ -81,6 +95,8 @@ def test_mcap_decodes_with_the_official_reader(recordings, tmp_path, name, made)
             counts[channel.topic] += 1
             t0 = int(channel.metadata["t0_ns"])
             values.setdefault(channel.topic, []).append(decoded)
+            flats.setdefault(channel.topic, []).append(flat(decoded))
+            columns[channel.topic] = channel.metadata["columns"].split(",")
             assert abs((message.log_time - t0) / 1e9 - col["t"][k]) <= 1e-9
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
         attachments = {a.name: a.data for a in reader.iter_attachments()}
@@ -93,6 +109,13 @@ def test_mcap_decodes_with_the_official_reader(recordings, tmp_path, name, made)
     assert metadata["telerun.recording"]["robot"] == sidecar["robot"]
     assert float(metadata["telerun.recording"]["rate_hz"]) == sidecar["rate_hz"]
     assert attachments[sidecar["robot_file"][0]].decode() == sidecar["robot_file"][1]
+
+    # Every field of every message is its CSV column's value, rounded to float32: the fields
+    # in schema order are the columns the channel's metadata names.
+    assert sorted(c for cs in columns.values() for c in cs) == sorted(header[1:])
+    for topic, names in columns.items():
+        want = np.stack([f32(col[n]) for n in names], axis=1)
+        np.testing.assert_array_equal(np.array(flats[topic]), want, err_msg=topic)
 
     joints = sum(1 for c in header if c.startswith("q_da_"))
     js = values["/joint_states"]
@@ -229,3 +252,22 @@ def test_lerobot_loads_and_iterates_the_dataset(dataset, recordings):
     # LeRobot hands out float32 tensors.
     np.testing.assert_allclose(got["state0"], [table[0, header.index(n)] for n in names], rtol=1e-6, atol=1e-7)
     assert got["next_action"] == got["action11"]
+
+
+def test_foxglove_reads_the_mcap(recordings, tmp_path):
+    """@mcap/core's indexed reader, which Foxglove opens files with (tests/e2e, installed by
+    scripts/test with npm), reads every message of both files in log-time order."""
+    reader = ROOT / "tests/e2e/read_mcap.mjs"
+    assert (ROOT / "tests/e2e/node_modules/@mcap/core").is_dir(), "run scripts/test (npm ci --prefix tests/e2e)"
+    exported = tmp_path / "exported.mcap"
+    telerun("export", str(recordings["c"]), "--to", "mcap", "--out", str(exported))
+    rows = len(read_csv(recordings["c"])[1])
+    for mcap in [recordings["c"].with_suffix(".mcap"), exported]:
+        out = subprocess.run(["node", str(reader), str(mcap)], capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr[-2000:]
+        got = json.loads(out.stdout)
+        assert got["profile"] == "ros2" and got["ordered"]
+        assert got["topics"]["/joint_states"]["schema"] == "sensor_msgs/msg/JointState"
+        assert {t["encoding"] for t in got["topics"].values()} == {"ros2msg"}
+        assert len(got["topics"]) == 3 + 3 * 2  # the biped: two devices, mappings and feet
+        assert all(t["messages"] == rows for t in got["topics"].values()), got

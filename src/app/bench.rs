@@ -169,7 +169,8 @@ fn size(path: &Path) -> Result<u64, BenchError> {
 
 /// A `seconds` scripted hopper demonstration at 1 kHz (sim clock) in every format, `repeats`
 /// times each, into `dir`: `record` (the CSV with its sidecar and `.rrd`), `record --mcap`
-/// (also the live MCAP file), `export --to mcap` and `export --to lerobot` (50 fps).
+/// (also the live MCAP file), `export --to mcap` (with and without `--compact`) and `export
+/// --to lerobot` (50 fps).
 pub fn format_figures(
     dir: &Path,
     seconds: f64,
@@ -195,13 +196,14 @@ pub fn format_figures(
         record(&request, |_| {})?;
         Ok(())
     };
-    let export_to = |to: Format, out: &Path| -> Result<(), BenchError> {
+    let export_to = |to: Format, out: &Path, compact: bool| -> Result<(), BenchError> {
         export(&ExportRequest {
             recordings: vec![csv.clone()],
             to,
             out: out.to_path_buf(),
             fps: 50.0,
             task: "teleoperated hopping".into(),
+            compact,
             force: true,
         })?;
         Ok(())
@@ -209,8 +211,10 @@ pub fn format_figures(
     let plain = timed(&mut || record_to(false))?;
     let with_mcap = timed(&mut || record_to(true))?;
     let (mcap, dataset) = (dir.join("exported.mcap"), dir.join("dataset"));
-    let exported = timed(&mut || export_to(Format::Mcap, &mcap))?;
-    let lerobot = timed(&mut || export_to(Format::Lerobot, &dataset))?;
+    let compact = dir.join("compact.mcap");
+    let exported = timed(&mut || export_to(Format::Mcap, &mcap, false))?;
+    let compacted = timed(&mut || export_to(Format::Mcap, &compact, true))?;
+    let lerobot = timed(&mut || export_to(Format::Lerobot, &dataset, false))?;
     let csv_bytes = size(&csv)?;
     let figure =
         |format, write_seconds: Vec<f64>, path: &Path| -> Result<FormatFigure, BenchError> {
@@ -241,6 +245,7 @@ pub fn format_figures(
             &csv.with_extension("mcap"),
         )?,
         figure("mcap (export)", exported, &mcap)?,
+        figure("mcap (export --compact)", compacted, &compact)?,
         figure("lerobot 50 fps (export)", lerobot, &dataset)?,
     ])
 }

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::formats::mcap::{McapError, McapRecorder};
+use crate::formats::mcap::{McapError, McapRecorder, Writing};
 use crate::formats::{LoadError, Recording};
 
 /// What a recording is exported to.
@@ -41,6 +41,8 @@ pub struct ExportRequest {
     pub fps: f64,
     /// LeRobot: the task of every episode.
     pub task: String,
+    /// MCAP: leave out the message indexes (a third smaller; Foxglove cannot open it).
+    pub compact: bool,
     /// Overwrite existing files.
     pub force: bool,
 }
@@ -54,6 +56,9 @@ pub enum ExportError {
     /// A recording could not be loaded.
     #[error(transparent)]
     Load(#[from] LoadError),
+    /// Two recordings would be written to one MCAP file.
+    #[error("{0} and {1} would both be written to {2}")]
+    SameName(String, String, String),
     /// An MCAP file could not be written.
     #[error(transparent)]
     Mcap(#[from] McapError),
@@ -75,6 +80,16 @@ pub fn export(request: &ExportRequest) -> Result<Vec<PathBuf>, ExportError> {
     match request.to {
         Format::Mcap => {
             let several = request.recordings.len() > 1;
+            for (k, a) in request.recordings.iter().enumerate() {
+                if let Some(b) = request.recordings[..k]
+                    .iter()
+                    .find(|b| mcap_name(b) == mcap_name(a))
+                {
+                    let out = request.out.join(mcap_name(a));
+                    let show = |p: &Path| p.display().to_string();
+                    return Err(ExportError::SameName(show(b), show(a), show(&out)));
+                }
+            }
             request
                 .recordings
                 .iter()
@@ -84,7 +99,11 @@ pub fn export(request: &ExportRequest) -> Result<Vec<PathBuf>, ExportError> {
                     } else {
                         request.out.clone()
                     };
-                    to_mcap(&Recording::load(csv)?, &out, request.force)
+                    let writing = match request.compact {
+                        true => Writing::Compact,
+                        false => Writing::Export,
+                    };
+                    to_mcap(&Recording::load(csv)?, &out, writing, request.force)
                 })
                 .collect()
         }
@@ -112,8 +131,19 @@ fn mcap_name(csv: &Path) -> PathBuf {
 }
 
 /// Writes `recording` as the MCAP file `out`.
-pub fn to_mcap(recording: &Recording, out: &Path, force: bool) -> Result<PathBuf, ExportError> {
-    let mut w = McapRecorder::create(out, &recording.metadata, recording.start_ns(), false, force)?;
+pub fn to_mcap(
+    recording: &Recording,
+    out: &Path,
+    writing: Writing,
+    force: bool,
+) -> Result<PathBuf, ExportError> {
+    let mut w = McapRecorder::create(
+        out,
+        &recording.metadata,
+        recording.start_ns(),
+        writing,
+        force,
+    )?;
     for row in &recording.rows {
         w.write(row)?;
     }

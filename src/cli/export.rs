@@ -23,6 +23,10 @@ pub struct Args {
     /// LeRobot: what the operator was doing, the task of every episode.
     #[arg(long, default_value = "teleoperated hopping")]
     task: String,
+    /// MCAP: without message indexes, a third smaller (the `mcap` libraries, rerun and
+    /// telerun read it; Foxglove does not).
+    #[arg(long)]
+    compact: bool,
     /// Overwrite existing files.
     #[arg(long)]
     force: bool,
@@ -36,6 +40,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         out: args.out.clone(),
         fps: args.fps,
         task: args.task.clone(),
+        compact: args.compact,
         force: args.force,
     })?;
     for path in written {

@@ -86,11 +86,21 @@ pub fn hint(error: &anyhow::Error) -> &'static str {
             || matches!(
                 e.downcast_ref::<ExportError>(),
                 Some(ExportError::Mcap(McapError::Exists(_)))
-                    | Some(ExportError::Lerobot(
-                        telerun::formats::lerobot::LerobotError::Exists(_)
-                    ))
             )
+            || lerobot_exists(e)
     };
+    #[cfg(feature = "lerobot")]
+    fn lerobot_exists(e: &(dyn std::error::Error + 'static)) -> bool {
+        use telerun::formats::lerobot::LerobotError;
+        matches!(
+            e.downcast_ref::<ExportError>(),
+            Some(ExportError::Lerobot(LerobotError::Exists(_)))
+        )
+    }
+    #[cfg(not(feature = "lerobot"))]
+    fn lerobot_exists(_: &(dyn std::error::Error + 'static)) -> bool {
+        false
+    }
     let exists = error.chain().any(|e| {
         mcap_exists(e)
             || matches!(record_error(e), Some(RecordError::Exists(_)))

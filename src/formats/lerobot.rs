@@ -25,8 +25,8 @@
 //! written (LeRobot drops them on load); the dataset's are.
 //!
 //! Read back ([`read_episode`], what `telerun fit DATASET --episode N` fits): an episode's
-//! `float64` vector features as columns named by their `names`, `t` = `frame_index` / fps.
-//! Any v3 dataset with such features reads so, not only telerun's.
+//! `float64` or `float32` vector features with names, as columns so named, and `t` =
+//! `frame_index` / fps: any v3 dataset's (whose channels to fit are then its own names).
 
 use std::collections::HashMap;
 use std::fs::File;
@@ -35,7 +35,7 @@ use std::sync::Arc;
 
 use arrow_array::builder::{ListBuilder, StringBuilder};
 use arrow_array::cast::AsArray;
-use arrow_array::types::{Float64Type, Int64Type};
+use arrow_array::types::{Float32Type, Float64Type, Int64Type};
 use arrow_array::{
     Array, ArrayRef, FixedSizeListArray, Float32Array, Float64Array, Int64Array, RecordBatch,
     StringArray,
@@ -154,7 +154,8 @@ pub fn resample(t: &[f64], fps: f64) -> Vec<usize> {
     let Some((&t0, &end)) = t.first().zip(t.last()) else {
         return Vec::new();
     };
-    // Loop times are sums of periods: allow them a nanosecond of rounding against k / fps.
+    // Loop times are sums of periods: allow them some rounding against k / fps (a millionth
+    // of a frame in the count, a nanosecond in the times).
     let frames = ((end - t0) * fps + 1e-6).floor() as usize + 1;
     let mut row = 0;
     (0..frames)
@@ -171,36 +172,38 @@ pub fn resample(t: &[f64], fps: f64) -> Vec<usize> {
 /// Statistics of one feature over every frame, per dimension: LeRobot's keys.
 fn stats(values: &[Vec<f64>]) -> Value {
     let dims = values.first().map_or(0, Vec::len);
-    let mut out = serde_json::Map::new();
-    let column = |i: usize| -> Vec<f64> { values.iter().map(|v| v[i]).collect() };
-    let per_dim = |f: &dyn Fn(&[f64]) -> f64| -> Value {
-        (0..dims).map(|i| f(&column(i))).collect::<Vec<_>>().into()
-    };
     let n = values.len() as f64;
-    let mean = |c: &[f64]| c.iter().sum::<f64>() / n;
-    out.insert(
-        "min".into(),
-        per_dim(&|c| c.iter().copied().fold(f64::INFINITY, f64::min)),
-    );
-    out.insert(
-        "max".into(),
-        per_dim(&|c| c.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
-    );
-    out.insert("mean".into(), per_dim(&mean));
-    out.insert(
-        "std".into(),
-        per_dim(&|c| (c.iter().map(|v| (v - mean(c)).powi(2)).sum::<f64>() / n).sqrt()),
-    );
-    out.insert("count".into(), json!([values.len()]));
-    for (key, q) in [
-        ("q01", 0.01),
-        ("q10", 0.1),
-        ("q50", 0.5),
-        ("q90", 0.9),
-        ("q99", 0.99),
-    ] {
-        out.insert(key.into(), per_dim(&|c| quantile(c, q)));
+    let mut per_dim: Vec<[f64; 9]> = Vec::with_capacity(dims);
+    for i in 0..dims {
+        let c: Vec<f64> = values.iter().map(|v| v[i]).collect();
+        let mean = c.iter().sum::<f64>() / n;
+        let std = (c.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let q = |p| quantile(&c, p);
+        let min = c.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = c.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        per_dim.push([
+            min,
+            max,
+            mean,
+            std,
+            q(0.01),
+            q(0.1),
+            q(0.5),
+            q(0.9),
+            q(0.99),
+        ]);
     }
+    let mut out = serde_json::Map::new();
+    let keys = [
+        "min", "max", "mean", "std", "q01", "q10", "q50", "q90", "q99",
+    ];
+    for (k, key) in keys.iter().enumerate() {
+        out.insert(
+            (*key).into(),
+            per_dim.iter().map(|d| d[k]).collect::<Vec<_>>().into(),
+        );
+    }
+    out.insert("count".into(), json!([values.len()]));
     Value::Object(out)
 }
 
@@ -243,8 +246,17 @@ impl Dataset {
                 path: r.path.display().to_string(),
             });
         }
-        if dir.join("meta").exists() && !force {
-            return Err(LerobotError::Exists(dir.display().to_string()));
+        if dir.join("meta").exists() {
+            if !force {
+                return Err(LerobotError::Exists(dir.display().to_string()));
+            }
+            // A dataset's files are all read (data/*/*.parquet): none of the old may stay.
+            for part in ["meta", "data"] {
+                let old = dir.join(part);
+                if old.exists() {
+                    std::fs::remove_dir_all(&old).map_err(|e| bad(&old, e))?;
+                }
+            }
         }
         let features = features(&first.metadata.columns);
         let index = |column: &String| {
@@ -415,7 +427,8 @@ impl Dataset {
             "chunks_size": 1000,
             "data_files_size_in_mb": 100,
             "video_files_size_in_mb": 200,
-            "fps": self.fps,
+            // LeRobot's own datasets give an integer rate.
+            "fps": if self.fps.fract() == 0.0 { json!(self.fps as u64) } else { json!(self.fps) },
             "splits": {"train": format!("0:{n}")},
             "data_path": DATA_PATH,
             "video_path": null,
@@ -488,7 +501,8 @@ pub fn read_episode(dir: &Path, episode: usize) -> Result<Rows, ReadError> {
         serde_json::from_str(&text).map_err(|e| bad(format!("meta/info.json: {e}")))?;
     let fps = info["fps"]
         .as_f64()
-        .ok_or_else(|| bad("meta/info.json has no fps".into()))?;
+        .filter(|f| f.is_finite() && *f > 0.0)
+        .ok_or_else(|| bad("meta/info.json has no positive fps".into()))?;
     let features: Vec<(String, Vec<String>)> = info["features"]
         .as_object()
         .ok_or_else(|| bad("meta/info.json has no features".into()))?
@@ -545,11 +559,18 @@ pub fn read_episode(dir: &Path, episode: usize) -> Result<Rows, ReadError> {
                         .ok_or_else(|| {
                             failed(&format!("`{key}` is not a list of {}", names.len()))
                         })?;
-                    let values = list
-                        .values()
-                        .as_primitive_opt::<Float64Type>()
-                        .ok_or_else(|| failed(&format!("`{key}` is not float64")))?;
-                    Ok((values.values().to_vec(), names.len()))
+                    let values = list.values();
+                    let values: Vec<f64> = match values.as_primitive_opt::<Float64Type>() {
+                        Some(v) => v.values().to_vec(),
+                        None => values
+                            .as_primitive_opt::<Float32Type>()
+                            .ok_or_else(|| failed(&format!("`{key}` is not float64 or float32")))?
+                            .values()
+                            .iter()
+                            .map(|v| f64::from(*v))
+                            .collect(),
+                    };
+                    Ok((values, names.len()))
                 })
                 .collect::<Result<Vec<_>, ReadError>>()?;
             for r in 0..batch.num_rows() {

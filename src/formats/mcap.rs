@@ -2,8 +2,10 @@
 //! official `mcap` crate: one channel per signal group, messages in ROS 2's CDR with `ros2msg`
 //! schemas ([`super::ros2`]), one message per channel per loop tick, the message's sequence
 //! number the row's index and its log and publish time the recording's start plus the loop
-//! time (rounded to the ns). Chunks of up to [`CHUNK`] are zstd-compressed; no message
-//! indexes (a third of the file; readers use the chunk indexes).
+//! time (rounded to the ns). Chunks of up to [`CHUNK`] are zstd-compressed, each followed by
+//! its message indexes: 16 uncompressed bytes a message, more than a third of the file, but
+//! Foxglove's reader (`@mcap/core`'s indexed reader) refuses chunks without them
+//! ([`Writing::Compact`] leaves them out, for archives).
 //!
 //! What else the file holds: the profile `ros2`; a metadata record `telerun.recording` (the
 //! sidecar's keys: format, robot, rate, start, version, git revision); in each channel's
@@ -81,17 +83,30 @@ pub struct McapRecorder {
     pub rows: u64,
 }
 
+/// How an MCAP file is written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Writing {
+    /// Live beside a running loop: zstd [`LIVE_LEVEL`], a chunk closed at least every
+    /// [`FLUSH`], message indexes.
+    Live,
+    /// An export: zstd [`EXPORT_LEVEL`], chunks of [`CHUNK`], message indexes.
+    Export,
+    /// An export without message indexes: a third smaller, read by the `mcap` libraries'
+    /// linear readers, rerun and telerun, but not by Foxglove's indexed reader.
+    Compact,
+}
+
 impl McapRecorder {
     /// Creates `path` for rows of `metadata.columns`, the first row at `start_ns` (ns since
-    /// the epoch); `live`: close a chunk at least every [`FLUSH`]. Refuses to overwrite
-    /// unless `force`.
+    /// the epoch), written as `writing` says. Refuses to overwrite unless `force`.
     pub fn create(
         path: &Path,
         metadata: &Metadata,
         start_ns: u64,
-        live: bool,
+        writing: Writing,
         force: bool,
     ) -> Result<Self, McapError> {
+        let live = writing == Writing::Live;
         let name = path.display().to_string();
         let failed = |error: String| McapError::Write {
             path: name.clone(),
@@ -122,9 +137,7 @@ impl McapRecorder {
             .compression(Some(::mcap::Compression::Zstd))
             .compression_level(if live { LIVE_LEVEL } else { EXPORT_LEVEL })
             .chunk_size(Some(CHUNK))
-            // 16 uncompressed bytes a message, a third of the file: readers find the messages
-            // through the chunk indexes alone.
-            .emit_message_indexes(false)
+            .emit_message_indexes(writing != Writing::Compact)
             .create(BufWriter::new(file))
             .map_err(mcap)?;
         writer
@@ -224,7 +237,7 @@ impl McapRecorder {
 
 /// The log time of a row at loop time `t` (s) of a recording started at `start_ns`.
 fn log_time(start_ns: u64, t: f64) -> u64 {
-    start_ns + (t.max(0.0) * 1e9).round() as u64
+    start_ns.saturating_add((t.max(0.0) * 1e9).round() as u64)
 }
 
 /// The sidecar's scalar keys as MCAP metadata (the files go as attachments).
@@ -261,34 +274,42 @@ pub fn read_rows(path: &Path) -> Result<Rows, ReadError> {
     for m in stream {
         match m {
             Ok(m) => messages.push(m),
-            // A cut file ends in a broken record; what came before it stands.
-            Err(_) if !messages.is_empty() => {
+            // A cut file ends in a record that runs past its end; what came before it stands.
+            Err(
+                ::mcap::McapError::UnexpectedEof
+                | ::mcap::McapError::UnexpectedEoc
+                | ::mcap::McapError::BadChunkLength { .. }
+                | ::mcap::McapError::RecordTooLarge { .. },
+            ) if !messages.is_empty() => {
                 truncated = true;
                 break;
             }
             Err(e) => return Err(bad(e.to_string())),
         }
     }
+    // telerun's channels, by their metadata; others (a camera merged in) are left out.
     let mut topics: Vec<(String, Vec<String>)> = Vec::new();
     let mut t0_ns = None;
     for m in &messages {
         let c = &m.channel;
+        let (Some(columns), Some(t0)) = (c.metadata.get("columns"), c.metadata.get("t0_ns")) else {
+            continue;
+        };
         if !topics.iter().any(|(t, _)| *t == c.topic) {
-            let meta = |key: &str| {
-                c.metadata.get(key).ok_or_else(|| {
-                    bad(format!(
-                        "channel {} has no `{key}` (not telerun's)",
-                        c.topic
-                    ))
-                })
-            };
-            let t0: u64 = meta("t0_ns")?
+            let t0: u64 = t0
                 .parse()
                 .map_err(|_| bad(format!("channel {}: `t0_ns` is not a number", c.topic)))?;
             t0_ns.get_or_insert(t0);
-            let columns = meta("columns")?.split(',').map(String::from);
-            topics.push((c.topic.clone(), columns.collect()));
+            topics.push((
+                c.topic.clone(),
+                columns.split(',').map(String::from).collect(),
+            ));
         }
+    }
+    if topics.is_empty() {
+        return Err(bad(
+            "no channel of telerun's (with `columns` and `t0_ns`)".into()
+        ));
     }
     let t0_ns = t0_ns.unwrap_or(0);
     let columns = in_csv_order(topics.iter().flat_map(|(_, c)| c.clone()).collect());
@@ -297,6 +318,8 @@ pub fn read_rows(path: &Path) -> Result<Rows, ReadError> {
         .filter(|c| topics.iter().any(|(t, _)| *t == c.topic))
         .map(|c| Layout::new(c, &columns).map_err(|c| bad(format!("no column `{c}`"))))
         .collect::<Result<_, _>>()?;
+    // Row k is each channel's k-th message (the writer sends one per channel per row, in
+    // order), whatever their sequence numbers say.
     let mut rows: Vec<Vec<f64>> = Vec::new();
     let mut counts = vec![0usize; layouts.len()];
     for m in &messages {
@@ -306,13 +329,9 @@ pub fn read_rows(path: &Path) -> Result<Rows, ReadError> {
         else {
             continue;
         };
-        let row = m.sequence as usize;
-        // A row's messages are one per channel: a sequence number past them is not a row.
-        if row >= messages.len() {
-            return Err(bad(format!("{} message numbered {row}", m.channel.topic)));
-        }
-        if row >= rows.len() {
-            rows.resize(row + 1, vec![f64::NAN; columns.len()]);
+        let row = counts[k];
+        if row == rows.len() {
+            rows.push(vec![f64::NAN; columns.len()]);
         }
         rows[row][0] = m.log_time.saturating_sub(t0_ns) as f64 / 1e9;
         layouts[k]

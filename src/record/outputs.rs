@@ -11,7 +11,7 @@ use super::recorder::{for_each_value, unix_ns, Metadata, RecordError, Recorder};
 use super::rerun_stream::RerunStream;
 use super::rerun_stream::{RerunError, RerunTarget};
 use crate::config::RobotDescription;
-use crate::formats::mcap::{McapError, McapRecorder};
+use crate::formats::mcap::{McapError, McapRecorder, Writing};
 #[cfg(feature = "rerun")]
 use crate::robot::figure::Figure;
 use crate::teleop::sample::Sample;
@@ -105,7 +105,7 @@ impl Outputs {
         let count = |f: fn(&String) -> bool| metadata.columns.iter().filter(|c| f(c)).count();
         let start_ns = unix_ns(&metadata.start_utc).unwrap_or(0);
         self.mcap = Some(LiveMcap {
-            recorder: McapRecorder::create(path, metadata, start_ns, true, force)?,
+            recorder: McapRecorder::create(path, metadata, start_ns, Writing::Live, force)?,
             row: Vec::with_capacity(metadata.columns.len()),
             joints: count(|c| c.starts_with("q_da_")),
             devices: count(|c| c.ends_with("_live")),

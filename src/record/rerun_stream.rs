@@ -152,7 +152,7 @@ mod stream {
         /// One buffer per entity.
         values: Vec<Vec<f64>>,
         next_drawing: f64,
-        next_signal: f64,
+        last_slot: f64,
     }
 
     impl RerunStream {
@@ -227,7 +227,7 @@ mod stream {
                 entities,
                 times: Vec::with_capacity(BATCH),
                 next_drawing: f64::NEG_INFINITY,
-                next_signal: f64::NEG_INFINITY,
+                last_slot: f64::NEG_INFINITY,
             }))
         }
 
@@ -238,11 +238,13 @@ mod stream {
                 self.next_drawing = s.t + 1.0 / DRAW_HZ;
                 self.draw(s)?;
             }
-            if s.t < self.next_signal {
+            // One sample per slot of 1/SIGNAL_HZ on a fixed grid (a microsecond early, so that
+            // loop times summed from periods do not skip one): SIGNAL_HZ at any faster rate.
+            let slot = (s.t * SIGNAL_HZ + 1e-6).floor();
+            if slot <= self.last_slot {
                 return Ok(());
             }
-            // A microsecond early, so that loop times summed from periods do not skip one.
-            self.next_signal = s.t + 1.0 / SIGNAL_HZ - 1e-6;
+            self.last_slot = slot;
             let mut column = 0;
             let values = &mut self.values;
             for_each_value(s, self.joints, self.devices, |v| {

@@ -89,6 +89,7 @@ fn a_joint_state_is_the_cdr_ros_2_writes() {
         }
     }
     assert_eq!(bytes, expected);
+    assert_eq!(bytes.len(), 4 + 112, "the message ends at 112");
     let mut back = [0.0; 7];
     layout.decode(&bytes, &mut back).unwrap();
     assert_eq!(back[1..], row[1..]);
@@ -124,6 +125,23 @@ fn mcap_recordings_read_back_as_the_csv() {
             exported.to_str().unwrap(),
         ]);
         assert_eq!(read_rows(&exported).unwrap(), read_rows(&live).unwrap());
+        // --compact leaves out the message indexes: 16 bytes (log time, offset) for each of
+        // the file's messages, one per channel per row, and reads the same.
+        let compact = dir.join(format!("{robot}-compact.mcap"));
+        telerun_ok(&[
+            "export",
+            csv.to_str().unwrap(),
+            "--to",
+            "mcap",
+            "--compact",
+            "--out",
+            compact.to_str().unwrap(),
+        ]);
+        let rows = read_rows(&compact).unwrap();
+        assert_eq!(rows, read_rows(&live).unwrap());
+        let messages = rows.rows.len() * channels(&rows.columns).len();
+        let size = |p: &Path| std::fs::metadata(p).unwrap().len() as usize;
+        assert!(size(&exported) >= size(&compact) + 16 * messages);
     }
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -302,5 +320,19 @@ fn fit_reads_a_lerobot_episode() {
     let missing = crate::common::telerun(&["fit", dataset_text, "--episode", "2"]);
     assert!(!missing.status.success());
     assert!(String::from_utf8_lossy(&missing.stderr).contains("no episode 2"));
+    // Written again with --force from one recording: nothing of the old dataset stays.
+    telerun_ok(&[
+        "export",
+        short.to_str().unwrap(),
+        "--to",
+        "lerobot",
+        "--force",
+        "--out",
+        dataset_text,
+    ]);
+    let gone = crate::common::telerun(&["fit", dataset_text, "--episode", "1"]);
+    assert!(String::from_utf8_lossy(&gone.stderr).contains("no episode 1"));
+    let on_a_csv = crate::common::telerun(&["fit", long.to_str().unwrap(), "--episode", "1"]);
+    assert!(String::from_utf8_lossy(&on_a_csv.stderr).contains("only a LeRobot dataset"));
     std::fs::remove_dir_all(&dir).ok();
 }
