@@ -108,14 +108,7 @@ struct Feature {
 
 /// The features of recordings with these columns (the module doc's list).
 fn features(columns: &[String]) -> Vec<Feature> {
-    let has = |c: &String| columns.contains(c);
-    let numbered = |prefix: &str| -> Vec<String> {
-        (1..)
-            .map(|j| format!("{prefix}{j}"))
-            .take_while(|c| has(c))
-            .collect()
-    };
-    let joints = numbered("q_da_").len();
+    let (joints, devices) = crate::record::recorder::shape(columns);
     let mut state = Vec::new();
     for j in 1..=joints {
         for s in ["q_a", "qd_a", "q_u", "qd_u"] {
@@ -123,7 +116,6 @@ fn features(columns: &[String]) -> Vec<Feature> {
         }
     }
     state.extend(crate::robot::BaseState::COLUMNS.map(String::from));
-    let devices = (0..).take_while(|d| has(&format!("dev{d}_live"))).count();
     let device = |s: &str| -> Vec<String> {
         (0..devices)
             .flat_map(|d| ["x", "y", "z"].map(|a| format!("dev{d}_{s}{a}")))
@@ -136,7 +128,7 @@ fn features(columns: &[String]) -> Vec<Feature> {
         },
         Feature {
             key: "action",
-            columns: numbered("q_da_"),
+            columns: (1..=joints).map(|j| format!("q_da_{j}")).collect(),
         },
         Feature {
             key: "observation.device.position",

@@ -29,7 +29,7 @@ use ::mcap::{Attachment, MessageStream, WriteOptions, Writer};
 
 use super::ros2::{channels, Layout};
 use super::Rows;
-use crate::record::recorder::{columns as recorder_columns, Metadata};
+use crate::record::recorder::{columns as recorder_columns, shape, Metadata};
 use crate::table::ReadError;
 
 /// The longest a live recording's messages wait before their chunk is written.
@@ -352,11 +352,8 @@ pub fn read_rows(path: &Path) -> Result<Rows, ReadError> {
 /// `t` and the channels' `columns`, in the order of the recorder's CSV when they are its
 /// (`crate::record::recorder::columns`), else in the channels' order.
 fn in_csv_order(columns: Vec<String>) -> Vec<String> {
-    let count = |f: fn(&String) -> bool| columns.iter().filter(|c| f(c)).count();
-    let csv = recorder_columns(
-        count(|c| c.starts_with("q_da_")),
-        count(|c| c.ends_with("_live")),
-    );
+    let (joints, devices) = shape(&columns);
+    let csv = recorder_columns(joints, devices);
     let mut sorted = columns.clone();
     sorted.push("t".into());
     sorted.sort();

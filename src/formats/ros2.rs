@@ -21,12 +21,16 @@
 //! A row's loop time is its messages' MCAP log time (ns since the epoch) less the recording's
 //! start (`t0_ns` in each channel's metadata): no message of its own. The signals are
 //! `float32` (7 significant digits, finer than any sensor telerun reads, and what keeps a
-//! zstd-compressed file under a fifth of the CSV: the low bits of a double are noise no
-//! compressor removes); the joint states are `float64`, as ROS defines them, holding the same
-//! `float32`-rounded values (their low bits zero, so they compress like the rest). The CSV
-//! stays the record with every bit. The `cdr` crate encodes serde types known at compile time; these messages
-//! are made from a recording's columns at run time (one field list per robot), so the few
-//! lines of CDR below are written out instead.
+//! zstd-compressed file without message indexes under a fifth of the CSV: the low bits of a
+//! double are noise no compressor removes); the joint states are `float64`, as ROS defines
+//! them, holding the same `float32`-rounded values (their low bits zero, so they compress like
+//! the rest). The CSV stays the record with every bit.
+//!
+//! The `cdr` crate encodes serde types known at compile time; these messages are made from a
+//! recording's columns at run time (one field list per robot), so the few lines of CDR below
+//! are written out instead.
+
+use crate::record::recorder::shape;
 
 /// What a field holds, and so its ROS 2 type.
 #[derive(Debug, Clone, PartialEq)]
@@ -111,13 +115,9 @@ impl Channel {
 /// The channels of a recording with these `columns` (the recorder's): the table in the
 /// module doc, for the devices, legs and joints the columns have; `t` is in none of them.
 pub fn channels(columns: &[String]) -> Vec<Channel> {
-    let has = |c: &str| columns.iter().any(|k| k == c);
-    let numbered = |prefix: &str| -> Vec<String> {
-        (1..)
-            .map(|j| format!("{prefix}{j}"))
-            .take_while(|c| has(c))
-            .collect()
-    };
+    let (joints, devices) = shape(columns);
+    let numbered =
+        |prefix: &str| -> Vec<String> { (1..=joints).map(|j| format!("{prefix}{j}")).collect() };
     let each = |d: usize, names: &[&str]| -> Vec<String> {
         names
             .iter()
@@ -129,7 +129,6 @@ pub fn channels(columns: &[String]) -> Vec<Channel> {
         kind,
         columns,
     };
-    let devices = (0..).take_while(|d| has(&format!("dev{d}_live"))).count();
     let mut out = Vec::new();
     for d in 0..devices {
         let axes = |s: &str| ["x", "y", "z"].map(|a| format!("dev{d}_{s}{a}")).to_vec();
@@ -174,15 +173,14 @@ pub fn channels(columns: &[String]) -> Vec<Channel> {
             ],
         });
     }
-    let q_u = numbered("q_u_");
-    let names = (1..=q_u.len()).map(|j| format!("joint_{j}")).collect();
+    let names = numbered("joint_");
     out.push(Channel {
         topic: "/joint_states".into(),
         schema: "sensor_msgs/msg/JointState",
         header: Some(""),
         fields: vec![
             field("name", Kind::Names(names), Vec::new()),
-            field("position", Kind::F64Seq, q_u),
+            field("position", Kind::F64Seq, numbered("q_u_")),
             field("velocity", Kind::F64Seq, numbered("qd_u_")),
             field("effort", Kind::F64Seq, numbered("tau_j_")),
         ],

@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::recorder::{for_each_value, unix_ns, Metadata, RecordError, Recorder};
+use super::recorder::{for_each_value, shape, unix_ns, Metadata, RecordError, Recorder};
 #[cfg(feature = "rerun")]
 use super::rerun_stream::RerunStream;
 use super::rerun_stream::{RerunError, RerunTarget};
@@ -102,13 +102,13 @@ impl Outputs {
         metadata: &Metadata,
         force: bool,
     ) -> Result<Self, OutputError> {
-        let count = |f: fn(&String) -> bool| metadata.columns.iter().filter(|c| f(c)).count();
+        let (joints, devices) = shape(&metadata.columns);
         let start_ns = unix_ns(&metadata.start_utc).unwrap_or(0);
         self.mcap = Some(LiveMcap {
             recorder: McapRecorder::create(path, metadata, start_ns, Writing::Live, force)?,
             row: Vec::with_capacity(metadata.columns.len()),
-            joints: count(|c| c.starts_with("q_da_")),
-            devices: count(|c| c.ends_with("_live")),
+            joints,
+            devices,
         });
         Ok(self)
     }

@@ -143,6 +143,15 @@ pub fn columns(joints: usize, devices: usize) -> Vec<String> {
     c
 }
 
+/// The joints and devices of a recording with these `columns` (the inverse of [`columns`]):
+/// the joints `q_da_1`, `q_da_2`, … and the devices `dev0_live`, `dev1_live`, … it has.
+pub fn shape(columns: &[String]) -> (usize, usize) {
+    let has = |c: String| columns.contains(&c);
+    let joints = (1..).take_while(|j| has(format!("q_da_{j}"))).count();
+    let devices = (0..).take_while(|d| has(format!("dev{d}_live"))).count();
+    (joints, devices)
+}
+
 /// Calls `put` with each value of a sample in [`columns`] order.
 pub fn for_each_value(s: &Sample, joints: usize, devices: usize, mut put: impl FnMut(f64)) {
     put(s.t);
@@ -212,16 +221,7 @@ impl Recorder {
             .map_err(io(path))?;
         let mut out = BufWriter::new(file);
         writeln!(out, "{}", metadata.columns.join(",")).map_err(io(path))?;
-        let joints = metadata
-            .columns
-            .iter()
-            .filter(|c| c.starts_with("q_da_"))
-            .count();
-        let devices = metadata
-            .columns
-            .iter()
-            .filter(|c| c.ends_with("_live"))
-            .count();
+        let (joints, devices) = shape(&metadata.columns);
         Ok(Self {
             path: path.to_path_buf(),
             out,

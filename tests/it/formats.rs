@@ -54,7 +54,7 @@ fn assert_rows_match(csv: &Path, mcap: &Path, whole: bool) {
 #[test]
 fn a_joint_state_is_the_cdr_ros_2_writes() {
     let columns: Vec<String> = [
-        "t", "q_u_1", "q_u_2", "qd_u_1", "qd_u_2", "tau_j_1", "tau_j_2",
+        "t", "q_u_1", "q_u_2", "qd_u_1", "qd_u_2", "tau_j_1", "tau_j_2", "q_da_1", "q_da_2",
     ]
     .map(String::from)
     .to_vec();
@@ -63,7 +63,7 @@ fn a_joint_state_is_the_cdr_ros_2_writes() {
         .find(|c| c.topic == "/joint_states")
         .unwrap();
     let layout = Layout::new(channel, &columns).unwrap();
-    let row = [0.0, 1.5, -2.0, 0.25, 0.0, 3.0, -0.5];
+    let row = [0.0, 1.5, -2.0, 0.25, 0.0, 3.0, -0.5, 0.0, 0.0];
     let mut bytes = Vec::new();
     layout.encode(&row, 7_000_000_003, &mut bytes);
     let mut expected: Vec<u8> = vec![0, 1, 0, 0];
@@ -90,9 +90,9 @@ fn a_joint_state_is_the_cdr_ros_2_writes() {
     }
     assert_eq!(bytes, expected);
     assert_eq!(bytes.len(), 4 + 112, "the message ends at 112");
-    let mut back = [0.0; 7];
+    let mut back = [0.0; 9];
     layout.decode(&bytes, &mut back).unwrap();
-    assert_eq!(back[1..], row[1..]);
+    assert_eq!(back[1..7], row[1..7]);
     assert!(layout.decode(&bytes[..bytes.len() - 3], &mut back).is_err());
 }
 
