@@ -85,12 +85,6 @@ impl Recording {
     pub fn start_ns(&self) -> u64 {
         unix_ns(&self.metadata.start_utc).unwrap_or(0)
     }
-
-    /// The values of column `name`, if the recording has it.
-    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
-        let i = self.metadata.columns.iter().position(|c| c == name)?;
-        Some(self.rows.iter().map(|r| r[i]).collect())
-    }
 }
 
 /// A recording read back from another format: its columns (`t` first) and rows.

@@ -1,7 +1,8 @@
 //! What the test modules share: running the `telerun` binary as a user would, and measuring
 //! ringing.
 
-use std::process::{Command, Output};
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Output, Stdio};
 
 /// `telerun ARGS` from the repository's root (so that `robots/` and `devices/` are found),
 /// waited for.
@@ -11,6 +12,28 @@ pub fn telerun(args: &[&str]) -> Output {
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .expect("telerun starts")
+}
+
+/// `telerun ARGS` started, returned once its loop runs (its stderr's readiness line).
+pub fn telerun_running(args: &[&str]) -> Child {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_telerun"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("telerun starts");
+    let mut stderr = BufReader::new(child.stderr.take().expect("piped")).lines();
+    loop {
+        match stderr.next() {
+            Some(Ok(line)) if line.starts_with("telerun: loop running") => return child,
+            Some(Ok(_)) => {}
+            other => panic!(
+                "telerun {}: its loop did not start: {other:?}",
+                args.join(" ")
+            ),
+        }
+    }
 }
 
 /// [`telerun`], asserted to succeed (its stderr in the failure).

@@ -5,9 +5,7 @@
 //! resampling. The official readers (the `mcap` package, pyarrow, rerun) are in
 //! `python/tests/test_formats.py`.
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use telerun::formats::lerobot::resample;
@@ -15,7 +13,7 @@ use telerun::formats::mcap::{read_rows, FLUSH};
 use telerun::formats::ros2::{channels, Layout};
 use telerun::table::Columns;
 
-use crate::common::telerun_ok;
+use crate::common::{telerun_ok, telerun_running};
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("telerun-formats-{}-{name}", std::process::id()));
@@ -152,22 +150,18 @@ fn mcap_recordings_read_back_as_the_csv() {
 fn a_killed_mcap_recorder_leaves_a_readable_file() {
     let dir = temp("killed");
     let csv = dir.join("killed.csv");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args(["record", "--clock", "wall", "--seconds", "30", "--mcap"])
-        .args(["--out", csv.to_str().unwrap()])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stderr(Stdio::piped())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut stderr = BufReader::new(child.stderr.take().unwrap()).lines();
-    loop {
-        match stderr.next() {
-            Some(Ok(line)) if line.starts_with("telerun: loop running") => break,
-            Some(Ok(_)) => {}
-            other => panic!("the recorder did not start: {other:?}"),
-        }
-    }
+    let out = csv.to_str().unwrap();
+    let args = [
+        "record",
+        "--clock",
+        "wall",
+        "--seconds",
+        "30",
+        "--mcap",
+        "--out",
+        out,
+    ];
+    let mut child = telerun_running(&args);
     let started = Instant::now();
     std::thread::sleep(Duration::from_millis(2500));
     let running_for = started.elapsed().as_secs_f64();

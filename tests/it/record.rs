@@ -1,9 +1,7 @@
 //! Recordings: the format keeps every value, `telerun record` writes what it says, a killed
 //! recorder leaves a readable file, nothing is overwritten without --force.
 
-use crate::common::{telerun, telerun_ok};
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use crate::common::{telerun, telerun_ok, telerun_running};
 use std::time::{Duration, Instant};
 
 use telerun::record::recorder::{columns, Metadata, Recorder};
@@ -153,29 +151,9 @@ fn telerun_record_writes_every_tick_and_refuses_to_overwrite() {
 #[test]
 fn a_killed_recorder_loses_at_most_the_last_100_ms() {
     let path = temp("killed.csv");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args([
-            "record",
-            "--clock",
-            "wall",
-            "--seconds",
-            "30",
-            "--out",
-            path.to_str().unwrap(),
-        ])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stderr(Stdio::piped())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut stderr = BufReader::new(child.stderr.take().unwrap()).lines();
-    loop {
-        match stderr.next() {
-            Some(Ok(line)) if line.starts_with("telerun: loop running") => break,
-            Some(Ok(_)) => {}
-            other => panic!("the recorder did not start: {other:?}"),
-        }
-    }
+    let out = path.to_str().unwrap();
+    let args = ["record", "--clock", "wall", "--seconds", "30", "--out", out];
+    let mut child = telerun_running(&args);
     let started = Instant::now();
     std::thread::sleep(Duration::from_millis(1500));
     let running_for = started.elapsed().as_secs_f64();
