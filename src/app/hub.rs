@@ -51,6 +51,8 @@ pub struct HubConfig {
     pub rate: Option<f64>,
     /// A live rerun stream of the loop.
     pub rerun: RerunTarget,
+    /// Also write each recording live as MCAP (`.mcap` beside its CSV).
+    pub mcap: bool,
     /// The folder of `recordings/`, `trajectories/` and `studies/`.
     pub dir: PathBuf,
     /// Called on the loop thread as each loop (the first, and after a reset or a switch)
@@ -635,12 +637,15 @@ impl Hub {
                     self.config.device_model.as_deref(),
                     self.rate(),
                 )?;
-                let outputs = Outputs::open(
+                let mut outputs = Outputs::open(
                     &self.description,
                     Some((&path, &meta)),
                     &RerunTarget::Off,
                     false,
                 )?;
+                if self.config.mcap {
+                    outputs = outputs.with_mcap(&path.with_extension("mcap"), &meta, false)?;
+                }
                 let file = file_name(&path);
                 self.recording = Some(Recording {
                     outputs,

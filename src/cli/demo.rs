@@ -36,6 +36,10 @@ pub struct Args {
     /// `save=PATH` or `off` (the recording's own .rrd is written either way).
     #[arg(long, default_value = "off")]
     rerun: RerunTarget,
+    /// Also write the demonstration live as MCAP (ROS 2 messages, zstd), `.mcap` beside the
+    /// CSV.
+    #[arg(long)]
+    mcap: bool,
 }
 
 /// Runs `telerun demo`.
@@ -44,11 +48,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         out: args.out.clone(),
         force: args.force,
         rerun: args.rerun.clone(),
+        mcap: args.mcap,
         ..RecordRequest::scripted(&args.robot, args.seconds)
     };
     let description = RobotDescription::load(&args.robot)?;
     stop_on_signals(&request.stop)?;
     let recorded = record(&request, announce)?;
+    if args.mcap {
+        eprintln!("wrote {}", recorded.path.with_extension("mcap").display());
+    }
     let fitted = fit_recording(&FitRequest {
         force: args.force,
         ..FitRequest::new(recorded.path.clone())

@@ -53,6 +53,9 @@ pub struct Args {
     /// Live rerun stream: `spawn`, `connect[=HOST:PORT]`, `save=PATH` or `off`.
     #[arg(long, default_value = "off")]
     rerun: RerunTarget,
+    /// Also write each recording live as MCAP (ROS 2 messages, zstd), `.mcap` beside its CSV.
+    #[arg(long)]
+    mcap: bool,
     /// Folder for recordings/, trajectories/ and studies/ (default: telerun's data directory,
     /// e.g. ~/.local/share/telerun).
     #[arg(long)]
@@ -94,6 +97,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         device_model: args.device_model.clone(),
         rate: args.rate,
         rerun: args.rerun.clone(),
+        mcap: args.mcap,
         dir: dir.clone(),
         announce: super::run::announce,
     })

@@ -26,6 +26,7 @@ fn hub_config(dir: &std::path::Path) -> HubConfig {
         device_model: None,
         rate: None,
         rerun: RerunTarget::Off,
+        mcap: false,
         dir: dir.to_path_buf(),
         announce: |_| {},
     }
@@ -215,6 +216,34 @@ fn a_recording_holds_what_the_hub_reports() {
     assert_eq!(read.columns[0].len() as u64, rows);
     assert!(out.iter().any(|o| matches!(&o.message,
         ServerMessage::Lists { recordings, .. } if recordings == &vec![file.clone()])));
+    hub.shutdown().unwrap();
+}
+
+/// With `mcap` (`serve --mcap`) a recording is also written as MCAP, row for row the CSV's.
+#[test]
+fn a_recording_is_also_written_as_mcap_when_asked() {
+    let dir = dir("record-mcap");
+    let mut hub = Hub::new(HubConfig {
+        mcap: true,
+        ..hub_config(&dir)
+    })
+    .unwrap();
+    hub.handle(Event::Connect(1));
+    let out = say(&mut hub, 1, ClientMessage::Record {});
+    let file = recording_file(&out);
+    let until_rows = Instant::now() + Duration::from_millis(300);
+    while Instant::now() < until_rows {
+        hub.poll(Instant::now());
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    say(&mut hub, 1, ClientMessage::Stop {});
+    let csv = dir.join("recordings").join(&file);
+    let t = Columns::read(&csv, &["t"]).unwrap().columns.remove(0);
+    let mcap = telerun::formats::mcap::read_rows(&csv.with_extension("mcap")).unwrap();
+    assert!(t.len() > 50 && !mcap.truncated);
+    let mcap_t: Vec<f64> = mcap.rows.iter().map(|r| r[0]).collect();
+    assert_eq!(mcap_t.len(), t.len());
+    assert!(mcap_t.iter().zip(&t).all(|(a, b)| (a - b).abs() <= 1e-9));
     hub.shutdown().unwrap();
 }
 
