@@ -122,18 +122,7 @@ impl Columns {
             .next()
             .map(|(_, h)| split_header(h).collect())
             .unwrap_or_default();
-        let index = wanted
-            .iter()
-            .map(|w| {
-                header
-                    .iter()
-                    .position(|h| h == w)
-                    .ok_or_else(|| ReadError::MissingColumn {
-                        path: name.to_string(),
-                        column: (*w).to_string(),
-                    })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let index = positions(name, &header, wanted)?;
         let ends_cleanly = text.ends_with('\n');
         let rows: Vec<(usize, &str)> = lines.filter(|(_, l)| !l.trim().is_empty()).collect();
         let mut columns = vec![Vec::with_capacity(rows.len()); wanted.len()];
@@ -163,6 +152,27 @@ impl Columns {
         }
         Ok(Self { columns, truncated })
     }
+}
+
+/// Where each of the columns `wanted` stands in `header` (of the file `path`); the first
+/// missing one is the error.
+pub fn positions(
+    path: &str,
+    header: &[impl AsRef<str>],
+    wanted: &[&str],
+) -> Result<Vec<usize>, ReadError> {
+    wanted
+        .iter()
+        .map(|w| {
+            header
+                .iter()
+                .position(|h| h.as_ref() == *w)
+                .ok_or_else(|| ReadError::MissingColumn {
+                    path: path.to_string(),
+                    column: (*w).to_string(),
+                })
+        })
+        .collect()
 }
 
 /// The rows of `path` if it is not a CSV file: an MCAP file, or a LeRobot dataset's folder

@@ -108,10 +108,7 @@ impl McapRecorder {
     ) -> Result<Self, McapError> {
         let live = writing == Writing::Live;
         let name = path.display().to_string();
-        let failed = |error: String| McapError::Write {
-            path: name.clone(),
-            error,
-        };
+        let failed = |error: String| write_error(path, error);
         if path.exists() && !force {
             return Err(McapError::Exists(name));
         }
@@ -202,10 +199,7 @@ impl McapRecorder {
             };
             self.writer
                 .write_to_known_channel(&header, &self.message)
-                .map_err(|e| McapError::Write {
-                    path: self.path.display().to_string(),
-                    error: e.to_string(),
-                })?;
+                .map_err(|e| write_error(&self.path, e))?;
         }
         self.rows += 1;
         self.flush_when_due()
@@ -216,10 +210,7 @@ impl McapRecorder {
         if let Some((every, last)) = self.flush.as_mut() {
             if last.elapsed() >= *every {
                 *last = Instant::now();
-                return self.writer.flush().map_err(|e| McapError::Write {
-                    path: self.path.display().to_string(),
-                    error: e.to_string(),
-                });
+                return self.writer.flush().map_err(|e| write_error(&self.path, e));
             }
         }
         Ok(())
@@ -227,11 +218,18 @@ impl McapRecorder {
 
     /// Writes the summary and closes the file.
     pub fn finish(mut self) -> Result<PathBuf, McapError> {
-        self.writer.finish().map_err(|e| McapError::Write {
-            path: self.path.display().to_string(),
-            error: e.to_string(),
-        })?;
+        self.writer
+            .finish()
+            .map_err(|e| write_error(&self.path, e))?;
         Ok(self.path)
+    }
+}
+
+/// The write error of `path`.
+fn write_error(path: &Path, error: impl std::fmt::Display) -> McapError {
+    McapError::Write {
+        path: path.display().to_string(),
+        error: error.to_string(),
     }
 }
 

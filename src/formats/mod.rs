@@ -14,7 +14,7 @@ pub mod ros2;
 use std::path::{Path, PathBuf};
 
 use crate::record::recorder::{unix_ns, Metadata};
-use crate::table::{Columns, ReadError};
+use crate::table::{positions, Columns, ReadError};
 
 /// Why a recording could not be loaded for export.
 #[derive(Debug, thiserror::Error)]
@@ -103,18 +103,7 @@ impl Rows {
     /// errors.
     pub fn select(self, path: &Path, wanted: &[&str]) -> Result<Columns, ReadError> {
         let name = path.display().to_string();
-        let index = wanted
-            .iter()
-            .map(|w| {
-                self.columns
-                    .iter()
-                    .position(|c| c == w)
-                    .ok_or_else(|| ReadError::MissingColumn {
-                        path: name.clone(),
-                        column: (*w).to_string(),
-                    })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let index = positions(&name, &self.columns, wanted)?;
         if self.rows.is_empty() {
             return Err(ReadError::Empty { path: name });
         }
