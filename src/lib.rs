@@ -18,6 +18,8 @@
 //! - [`robot`]: the robot interface and the simulated robots.
 //! - [`device`]: the device interface, its safety guard, the virtual device and its operators.
 //! - [`shm`]: the shared-memory transport for devices and robots, and its wire format.
+//! - `net`: the same devices and robots over Zenoh, and the relay (feature `net`).
+//! - [`passivity`]: force feedback that stays passive under delay (time-domain passivity).
 //! - [`teleop`]: the control loop: clocks, the tick, statistics.
 //! - [`record`]: the recorder and the rerun stream; [`table`]: the reader of recordings.
 //! - [`formats`]: recordings as MCAP (ROS 2, Foxglove) and LeRobot v3 datasets.
@@ -45,7 +47,10 @@ pub mod fit;
 pub mod formats;
 pub mod kinematics;
 pub mod mapping;
+#[cfg(feature = "net")]
+pub mod net;
 pub mod optimize;
+pub mod passivity;
 pub mod policy;
 pub mod record;
 pub mod replay;

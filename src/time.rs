@@ -17,6 +17,20 @@ pub fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// CLOCK_REALTIME now, ns since the Unix epoch: the network's send times, which only a
+/// clock the machines share (NTP, PTP) can compare across them.
+pub fn realtime_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: as in `monotonic_ns`; CLOCK_REALTIME always exists.
+    unsafe {
+        libc::clock_gettime(libc::CLOCK_REALTIME, &mut ts);
+    }
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
 /// A histogram of durations with 1 µs buckets up to a limit and exact maximum; allocated once,
 /// recording allocates nothing.
 #[derive(Debug, Clone)]

@@ -9,6 +9,7 @@ pub mod fit;
 #[cfg(feature = "server")]
 pub mod hub;
 pub mod map;
+pub mod press;
 pub mod record;
 pub mod replay;
 pub mod spec;
@@ -37,18 +38,34 @@ pub fn describe(error: &dyn std::error::Error) -> String {
     text
 }
 
+/// Why an external robot could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    /// Over shared memory.
+    #[error(transparent)]
+    Shm(#[from] ShmError),
+    /// Over the network.
+    #[cfg(feature = "net")]
+    #[error(transparent)]
+    Net(#[from] crate::net::NetError),
+    /// The network transport is not built in.
+    #[error("`{0}` needs telerun built with the `net` feature")]
+    NoNet(String),
+}
+
 /// How long an external robot has to answer its first query.
 pub const ROBOT_FIRST_ANSWER: Duration = Duration::from_secs(5);
 
 /// The robot `backend` names, stepping every `period` s: `description`'s simulator, or the
-/// external robot over shared memory, each of whose steps may wait `step_timeout` for its
-/// answer.
+/// external robot over shared memory or the network (this process's session,
+/// `crate::net::session`), each of whose steps may wait `step_timeout` for its answer. Call
+/// it on the thread that steps the robot.
 pub fn open_robot(
     backend: &RobotBackend,
     description: &RobotDescription,
     period: f64,
     step_timeout: Duration,
-) -> Result<Box<dyn Robot>, ShmError> {
+) -> Result<Box<dyn Robot>, OpenError> {
     Ok(match backend {
         RobotBackend::Sim => simulate(description),
         RobotBackend::Shm(name) => Box::new(ShmRobot::open(
@@ -57,5 +74,15 @@ pub fn open_robot(
             ROBOT_FIRST_ANSWER,
             step_timeout,
         )?),
+        #[cfg(feature = "net")]
+        RobotBackend::Zenoh(name) => Box::new(crate::net::NetRobot::open(
+            &crate::net::session()?,
+            name,
+            period,
+            ROBOT_FIRST_ANSWER,
+            step_timeout,
+        )?),
+        #[cfg(not(feature = "net"))]
+        RobotBackend::Zenoh(_) => return Err(OpenError::NoNet(backend.to_string())),
     })
 }

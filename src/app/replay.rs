@@ -21,7 +21,6 @@ use crate::record::rerun_stream::RerunTarget;
 use crate::replay::{Episode, Metrics, Spread, Targets, TargetsError};
 use crate::robot::sim::{HopperSim, HopperStart};
 use crate::robot::{RobotError, RobotState};
-use crate::shm::ShmError;
 use crate::teleop::sample::Sample;
 
 /// What to replay, on what, and how.
@@ -174,7 +173,7 @@ pub enum ReplayError {
     VariedExternal,
     /// The external robot could not be reached.
     #[error(transparent)]
-    Shm(#[from] ShmError),
+    Open(#[from] super::OpenError),
     /// The recording or the rerun stream failed.
     #[error("recording the replay")]
     Output(#[from] OutputError),

@@ -5,8 +5,8 @@
 //! | type | text |
 //! |------|------|
 //! | [`ClockKind`] | `wall`, `sim`, `device` |
-//! | [`RobotBackend`] | `sim`, `shm:NAME` |
-//! | [`DeviceSpec`] | `virtual`, `shm:NAME` |
+//! | [`RobotBackend`] | `sim`, `shm:NAME`, `zenoh:NAME` |
+//! | [`DeviceSpec`] | `virtual`, `shm:NAME`, `zenoh:NAME` |
 //! | [`OperatorSpec`] | `script`, `file:PATH`, `web` |
 
 use std::fmt;
@@ -23,10 +23,10 @@ pub struct SpecError {
     pub expected: &'static str,
 }
 
-/// `shm:NAME` with a non-empty NAME.
-fn shm_name(text: &str) -> Option<String> {
+/// `TRANSPORT:NAME` with a non-empty NAME.
+fn named<'a>(text: &'a str, transport: &str) -> Option<&'a str> {
     match text.split_once(':') {
-        Some(("shm", name)) if !name.is_empty() => Some(name.to_string()),
+        Some((t, name)) if t == transport && !name.is_empty() => Some(name),
         _ => None,
     }
 }
@@ -76,19 +76,25 @@ pub enum RobotBackend {
     /// Another process over shared memory (`telerun robot-sim --name NAME`, or a real robot's
     /// bridge).
     Shm(String),
+    /// Another machine over Zenoh (`telerun robot-sim --name NAME --zenoh`).
+    Zenoh(String),
 }
 
 impl FromStr for RobotBackend {
     type Err = SpecError;
 
     fn from_str(text: &str) -> Result<Self, SpecError> {
-        match (text, shm_name(text)) {
-            ("sim", _) => Ok(Self::Sim),
-            (_, Some(name)) => Ok(Self::Shm(name)),
-            _ => Err(SpecError {
+        if text == "sim" {
+            Ok(Self::Sim)
+        } else if let Some(name) = named(text, "shm") {
+            Ok(Self::Shm(name.into()))
+        } else if let Some(name) = named(text, "zenoh") {
+            Ok(Self::Zenoh(name.into()))
+        } else {
+            Err(SpecError {
                 text: text.into(),
-                expected: "`sim` or `shm:NAME`",
-            }),
+                expected: "`sim`, `shm:NAME` or `zenoh:NAME`",
+            })
         }
     }
 }
@@ -98,6 +104,7 @@ impl fmt::Display for RobotBackend {
         match self {
             Self::Sim => f.write_str("sim"),
             Self::Shm(name) => write!(f, "shm:{name}"),
+            Self::Zenoh(name) => write!(f, "zenoh:{name}"),
         }
     }
 }
@@ -109,19 +116,25 @@ pub enum DeviceSpec {
     Virtual,
     /// A device bridge over shared memory (services `telerun/device/NAME/…`).
     Shm(String),
+    /// A device on another machine over Zenoh (`telerun relay … --as NAME` there).
+    Zenoh(String),
 }
 
 impl FromStr for DeviceSpec {
     type Err = SpecError;
 
     fn from_str(text: &str) -> Result<Self, SpecError> {
-        match (text, shm_name(text)) {
-            ("virtual", _) => Ok(Self::Virtual),
-            (_, Some(name)) => Ok(Self::Shm(name)),
-            _ => Err(SpecError {
+        if text == "virtual" {
+            Ok(Self::Virtual)
+        } else if let Some(name) = named(text, "shm") {
+            Ok(Self::Shm(name.into()))
+        } else if let Some(name) = named(text, "zenoh") {
+            Ok(Self::Zenoh(name.into()))
+        } else {
+            Err(SpecError {
                 text: text.into(),
-                expected: "`virtual` or `shm:NAME`",
-            }),
+                expected: "`virtual`, `shm:NAME` or `zenoh:NAME`",
+            })
         }
     }
 }
@@ -131,6 +144,7 @@ impl fmt::Display for DeviceSpec {
         match self {
             Self::Virtual => f.write_str("virtual"),
             Self::Shm(name) => write!(f, "shm:{name}"),
+            Self::Zenoh(name) => write!(f, "zenoh:{name}"),
         }
     }
 }

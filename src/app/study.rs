@@ -22,7 +22,6 @@ use crate::optimize::{self, Objective, OptimizeError, Outcome, Player, Settings,
 use crate::replay::{Episode, Metrics, Targets};
 use crate::robot::sim::simulate;
 use crate::robot::Robot;
-use crate::shm::ShmError;
 
 /// The thesis's number of trials (3.4.3).
 pub const TRIALS: usize = 50;
@@ -187,7 +186,7 @@ pub enum StudyError {
     Recorded(String),
     /// The external robot could not be reached.
     #[error(transparent)]
-    Shm(#[from] ShmError),
+    Open(#[from] super::OpenError),
 }
 
 impl From<SpecError> for StudyError {

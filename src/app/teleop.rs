@@ -17,6 +17,7 @@ use super::open_robot;
 use super::spec::{ClockKind, DeviceSpec, OperatorSpec, RobotBackend};
 use crate::config::robot::RobotKind;
 use crate::config::{DeviceDescription, LoadError, RobotDescription};
+use crate::device::delayed::Delayed;
 use crate::device::operator::{Operator, Replay, Script, WebTarget};
 use crate::device::virtual_device::{Drive, Hand, VirtualDevice};
 use crate::device::Device;
@@ -49,6 +50,9 @@ pub enum StartError {
     /// The loop rate is out of range.
     #[error("loop rate {0} Hz: must lie in (0, 10000] Hz")]
     Rate(f64),
+    /// The simulated delay is out of range.
+    #[error("simulated round-trip delay {0} s: must lie in [0, 10] s")]
+    Delay(f64),
     /// The sim clock runs as fast as it computes: it needs an end.
     #[error("the sim clock needs a duration (it runs as fast as it computes)")]
     SimClockWithoutEnd,
@@ -72,9 +76,19 @@ pub enum StartError {
         #[source]
         source: ReadError,
     },
-    /// A shared-memory device, robot or event could not be opened.
+    /// A shared-memory device or event could not be opened.
     #[error(transparent)]
     Shm(#[from] ShmError),
+    /// The external robot could not be opened.
+    #[error(transparent)]
+    Robot(#[from] super::OpenError),
+    /// A network device could not be opened.
+    #[cfg(feature = "net")]
+    #[error(transparent)]
+    Net(#[from] crate::net::NetError),
+    /// A network device was named, and the network transport is not built in.
+    #[error("`{0}` needs telerun built with the `net` feature")]
+    NoNet(String),
     /// The mapping or feedback could not be set up for this robot and device.
     #[error(transparent)]
     Setup(#[from] SetupError),
@@ -110,6 +124,12 @@ pub struct LoopSpec {
     /// Set to stop the loop after its current tick (give signal handlers this before the
     /// start).
     pub stop: Arc<AtomicBool>,
+    /// A simulated round-trip delay between every device and the loop, s, half each way in
+    /// whole ticks (`crate::device::delayed`); none: the devices as they are.
+    pub delay: Option<f64>,
+    /// Whether the passivity controllers act on delayed and network devices (their observers
+    /// always run); on by default.
+    pub passivity: bool,
 }
 
 /// A loop running on its own thread.
@@ -198,6 +218,8 @@ impl LoopSpec {
             duration: None,
             queue: QUEUE,
             stop: Arc::new(AtomicBool::new(false)),
+            delay: None,
+            passivity: true,
         }
     }
 
@@ -221,6 +243,12 @@ impl LoopSpec {
         }
         if !(self.rate.is_finite() && self.rate > 0.0 && self.rate <= 10_000.0) {
             return Err(StartError::Rate(self.rate));
+        }
+        if let Some(delay) = self
+            .delay
+            .filter(|d| !(d.is_finite() && (0.0..=10.0).contains(d)))
+        {
+            return Err(StartError::Delay(delay));
         }
         if self.clock == ClockKind::Sim && self.duration.is_none() {
             return Err(StartError::SimClockWithoutEnd);
@@ -323,7 +351,31 @@ impl LoopSpec {
                     Box::new(VirtualDevice::new(&self.model, operator, drive, period))
                 }
                 DeviceSpec::Shm(name) => Box::new(ShmDevice::open(node()?, name)?),
+                #[cfg(feature = "net")]
+                DeviceSpec::Zenoh(name) => Box::new(crate::net::NetDevice::open(
+                    &crate::net::session()?,
+                    name,
+                    period,
+                    self.passivity,
+                )?),
+                #[cfg(not(feature = "net"))]
+                DeviceSpec::Zenoh(_) => return Err(StartError::NoNet(spec.to_string())),
             });
+        }
+        if let Some(delay) = self.delay {
+            let each_way = (delay / 2.0 * self.rate).round() as usize;
+            devices = devices
+                .into_iter()
+                .map(|d| -> Box<dyn Device> {
+                    Box::new(Delayed::new(
+                        d,
+                        (each_way, each_way),
+                        period,
+                        self.passivity,
+                        self.model.force_limit(),
+                    ))
+                })
+                .collect();
         }
         // Lockstep on the sim clock may wait long; in real time a tick waits one period.
         let step_timeout = match self.clock {

@@ -8,6 +8,7 @@ mod fit;
 mod map;
 mod optimize;
 mod record;
+mod relay;
 mod replay;
 mod robot_sim;
 mod run;
@@ -22,6 +23,25 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    #[command(flatten)]
+    net: NetArgs,
+}
+
+/// Where the network devices and robots are (`zenoh:NAME`): the loop's side listens, `relay`
+/// and `robot-sim --zenoh` connect.
+#[derive(Debug, clap::Args)]
+struct NetArgs {
+    /// A Zenoh configuration file (JSON5): endpoints, TLS with mutual authentication, user
+    /// and password. Without it the loop's side listens on tcp/127.0.0.1:7447 only and the
+    /// others connect there.
+    #[arg(long, global = true)]
+    zenoh_config: Option<std::path::PathBuf>,
+    /// A Zenoh endpoint to listen on, e.g. `tcp/10.0.0.1:7447` (repeatable).
+    #[arg(long, global = true)]
+    listen: Vec<String>,
+    /// A Zenoh endpoint to connect to, e.g. `tcp/10.0.0.1:7447` (repeatable).
+    #[arg(long, global = true)]
+    connect: Vec<String>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -54,6 +74,9 @@ enum Command {
     RobotSim(robot_sim::Args),
     /// Emulate a shm device's bridge as a separate process (tests, round-trip figures).
     DeviceSim(device_sim::Args),
+    /// Put a local shm device on the network for a loop on another machine (`--device
+    /// zenoh:NAME` there), with the operator's end of the passivity scheme.
+    Relay(relay::Args),
 }
 
 /// What the user can do about `error`, as a suffix to its message: the library's errors do
@@ -130,7 +153,14 @@ pub fn hint(error: &anyhow::Error) -> &'static str {
 
 /// Parses the command line and runs the chosen subcommand.
 pub fn run() -> anyhow::Result<()> {
-    match Cli::parse().command {
+    let cli = Cli::parse();
+    let net = telerun::net::NetConfig {
+        file: cli.net.zenoh_config,
+        listen: cli.net.listen,
+        connect: cli.net.connect,
+    };
+    telerun::net::configure(net.clone());
+    match cli.command {
         Command::Serve(args) => serve::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Optimize(args) => optimize::run(&args),
@@ -141,7 +171,8 @@ pub fn run() -> anyhow::Result<()> {
         Command::Export(args) => export::run(&args),
         Command::Record(args) => record::run(&args),
         Command::Replay(args) => replay::run(&args),
-        Command::RobotSim(args) => robot_sim::run(&args),
+        Command::RobotSim(args) => robot_sim::run(&args, &net),
+        Command::Relay(args) => relay::run(&args, &net),
         Command::DeviceSim(args) => device_sim::run(&args),
     }
 }

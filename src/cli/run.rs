@@ -24,8 +24,9 @@ pub struct Args {
     /// Robot description: a name in robots/ (hopper, biped) or a path.
     #[arg(long, default_value = "hopper")]
     robot: String,
-    /// A device: `virtual` or `shm:NAME` (services telerun/device/NAME/…). Repeat it for the
-    /// biped, left foot first; one `virtual` per leg when not given.
+    /// A device: `virtual`, `shm:NAME` (services telerun/device/NAME/…) or `zenoh:NAME` (a
+    /// `telerun relay … --as NAME` on another machine). Repeat it for the biped, left foot
+    /// first; one `virtual` per leg when not given.
     #[arg(long = "device")]
     devices: Vec<DeviceSpec>,
     /// The device model (workspace, rated force, timeout): omega3, falcon, virtual or a path;
@@ -47,9 +48,18 @@ pub struct Args {
     /// (one tick per pose of the first shm device).
     #[arg(long, default_value = "wall")]
     clock: ClockKind,
-    /// The robot: `sim` (in this process) or `shm:NAME` (served by `telerun robot-sim --name NAME`).
+    /// The robot: `sim` (in this process), `shm:NAME` (served by `telerun robot-sim --name
+    /// NAME`) or `zenoh:NAME` (`telerun robot-sim --name NAME --zenoh`, on the network).
     #[arg(long, default_value = "sim")]
     robot_backend: RobotBackend,
+    /// Put a simulated round-trip delay between every device and the loop, ms (half each
+    /// way, in whole ticks): force feedback under delay without a network.
+    #[arg(long)]
+    delay_ms: Option<f64>,
+    /// Turn off the passivity controllers of delayed and network devices (their observers
+    /// still report): to see what the delay does without them.
+    #[arg(long)]
+    no_passivity: bool,
     /// Print one JSON object at the end instead of the text statistics.
     #[arg(long)]
     json: bool,
@@ -70,6 +80,8 @@ impl Args {
         spec.backend = self.robot_backend.clone();
         spec.rate = self.rate.unwrap_or(spec.rate);
         spec.duration = self.seconds;
+        spec.delay = self.delay_ms.map(|ms| ms * 1e-3);
+        spec.passivity = !self.no_passivity;
         Ok(spec)
     }
 }
@@ -101,6 +113,9 @@ pub(crate) fn start_error(e: StartError) -> anyhow::Error {
         }
         StartError::DeviceClockWithoutShm => {
             anyhow::anyhow!("--clock device needs a first --device shm:NAME")
+        }
+        StartError::Delay(delay) => {
+            anyhow::anyhow!("--delay-ms {}: must lie in [0, 10000] ms", delay * 1e3)
         }
         StartError::WebTargets { .. } => {
             anyhow::anyhow!("--operator web: only `telerun serve` has a page to follow")

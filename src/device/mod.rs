@@ -1,14 +1,19 @@
 //! Haptic devices: the [`Device`] trait the control loop reads poses from and sends forces to,
 //! the safety [`Guard`] every device's samples pass through, and the simulated kind,
-//! [`virtual_device`] (a handle pulled by an [`operator`]). A real device's bridge in another
-//! process is `crate::shm::ShmDevice`.
+//! [`virtual_device`] (a handle pulled by an [`operator`]), and a device behind a simulated
+//! delayed channel ([`delayed`]). A real device's bridge in another process is
+//! `crate::shm::ShmDevice`, or `crate::net::NetDevice` across the network.
 
+pub mod delayed;
 pub mod operator;
 pub mod virtual_device;
 
 use nalgebra::Vector3;
+use serde::Serialize;
 
 use crate::config::DeviceDescription;
+use crate::passivity::Energies;
+use crate::time::Quantiles;
 
 /// One pose sample of a device, in its frame Ω.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -47,6 +52,28 @@ pub trait Device {
     fn transport_errors(&self) -> u64 {
         0
     }
+    /// What the device's channel measured, if it has one (a network or a simulated delay).
+    fn link(&self) -> Option<LinkReport> {
+        None
+    }
+}
+
+/// What a device's channel reports at the end of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct LinkReport {
+    /// One-way delay of the poses, send time to the tick that polled them, µs (none when the
+    /// channel does not stamp them).
+    pub delay_us: Option<Quantiles>,
+    /// Interarrival jitter of the poses (RFC 3550: the smoothed change of delay), µs.
+    pub jitter_us: f64,
+    /// Poses that never arrived (gaps in their seq).
+    pub lost: u64,
+    /// Poses that arrived after a newer one and were dropped.
+    pub reordered: u64,
+    /// The operator port's energies, where this side can see them (in process only), J.
+    pub operator: Option<Energies>,
+    /// The robot port's energies, J.
+    pub robot: Energies,
 }
 
 /// What the guard makes of a device in one tick.

@@ -227,14 +227,15 @@ impl ShmDevice {
     }
 }
 
-impl Device for ShmDevice {
-    fn poll(&mut self) -> Option<DeviceSample> {
-        let mut newest = None;
+impl ShmDevice {
+    /// Hands every pose that arrived since the last call to `each`, oldest first (a relay
+    /// forwards them all; the loop only wants the newest).
+    pub fn receive_each(&mut self, mut each: impl FnMut(DeviceSample)) {
         loop {
             match self.poses.receive() {
                 Ok(Some(sample)) => {
                     let p: &DevicePose = &sample;
-                    newest = Some(DeviceSample {
+                    each(DeviceSample {
                         seq: p.seq,
                         stamp_ns: p.stamp_ns,
                         position: p.position.into(),
@@ -242,13 +243,21 @@ impl Device for ShmDevice {
                         buttons: p.buttons,
                     });
                 }
-                Ok(None) => return newest,
+                Ok(None) => return,
                 Err(_) => {
                     self.errors += 1;
-                    return newest;
+                    return;
                 }
             }
         }
+    }
+}
+
+impl Device for ShmDevice {
+    fn poll(&mut self) -> Option<DeviceSample> {
+        let mut newest = None;
+        self.receive_each(|s| newest = Some(s));
+        newest
     }
 
     fn send(&mut self, command: &ForceCommand) {

@@ -43,14 +43,33 @@
 //! The robot steps once per command and answers with the state after the step. `energy` is
 //! eq. 3.11's integral since the robot started (see `RobotState::energy`): a bridge integrates
 //! it at its servo rate.
+//!
+//! # Over the network (Zenoh, `zenoh:NAME`)
+//!
+//! The same four payloads travel as Zenoh samples on key expressions named like the services
+//! (`telerun/device/NAME/pose`, `…/force`, `telerun/robot/NAME/command`, `…/state`; no events:
+//! a sample's arrival is the event). A sample is the payload's bytes as above, little-endian,
+//! followed by a [`NetTrailer`]:
+//!
+//! ```text
+//! NetTrailer (16 bytes)  u64 sent_unix_ns | f64 e_in
+//! ```
+//!
+//! `sent_unix_ns` is the send time on `CLOCK_REALTIME` (the machines' shared time, NTP or
+//! PTP; the one-way delay the loop reports is only as good as their agreement), while the
+//! payload's `stamp_ns` stays the sender's `CLOCK_MONOTONIC`. `e_in` is the energy that
+//! entered the channel at the sender's port so far (J, `crate::passivity`): a pose carries
+//! the operator port's, a force the robot port's; robots send 0. A sample of another length is
+//! refused and counted.
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::kinematics::Vec2;
 use crate::robot::{BaseState, FootState, RobotCommand, RobotState, MAX_JOINTS};
 
 /// A device pose, bridge → telerun.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Pod, Zeroable)]
 #[type_name("DevicePose")]
 #[repr(C)]
 pub struct DevicePose {
@@ -69,7 +88,7 @@ pub struct DevicePose {
 }
 
 /// A force command, telerun → bridge.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Pod, Zeroable)]
 #[type_name("DeviceForce")]
 #[repr(C)]
 pub struct DeviceForce {
@@ -88,7 +107,7 @@ pub struct DeviceForce {
 }
 
 /// A robot command, telerun → robot.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("RobotCommand")]
 #[repr(C)]
 pub struct RobotCommandMsg {
@@ -103,7 +122,7 @@ pub struct RobotCommandMsg {
 }
 
 /// A robot state, robot → telerun.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("RobotState")]
 #[repr(C)]
 pub struct RobotStateMsg {
@@ -196,6 +215,16 @@ impl RobotStateMsg {
             com_in_base: Vec2::new(self.com[2], self.com[3]),
         }
     }
+}
+
+/// What a network sample carries after its payload.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+#[repr(C)]
+pub struct NetTrailer {
+    /// When the sample was sent, CLOCK_REALTIME ns.
+    pub sent_unix_ns: u64,
+    /// Energy that entered the channel at the sender's port, J.
+    pub e_in: f64,
 }
 
 /// The service names of device `name`.

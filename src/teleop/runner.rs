@@ -127,6 +127,7 @@ impl Loop {
                 dropped_samples: dropped,
                 robot_timeouts,
                 device_errors: self.devices.iter().map(|d| d.transport_errors()).sum(),
+                links: self.devices.iter().map(|d| d.link()).collect(),
             },
             error,
         }

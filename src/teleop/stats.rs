@@ -6,6 +6,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use serde::Serialize;
 
+use crate::device::LinkReport;
 use crate::time::Quantiles;
 
 /// Counters the loop updates every tick and any thread may read.
@@ -64,6 +65,8 @@ pub struct LoopReport {
     pub robot_timeouts: u64,
     /// The devices' transport errors (poses not received, forces not sent).
     pub device_errors: u64,
+    /// Each device's channel, in device order (`None`: no channel, e.g. shared memory).
+    pub links: Vec<Option<LinkReport>>,
 }
 
 impl std::fmt::Display for LoopReport {
@@ -96,6 +99,30 @@ impl std::fmt::Display for LoopReport {
             self.dropped_samples,
             self.robot_timeouts,
             self.device_errors
-        )
+        )?;
+        for (i, link) in self.links.iter().enumerate() {
+            let Some(link) = link else { continue };
+            write!(f, "\n  device {i} link:")?;
+            if let Some(d) = link.delay_us {
+                write!(
+                    f,
+                    " delay µs p50 {:.0} p99 {:.0} max {:.0}, jitter {:.0} µs, lost {}, reordered {};",
+                    d.p50, d.p99, d.max, link.jitter_us, link.lost, link.reordered
+                )?;
+            }
+            if let Some(op) = link.operator {
+                write!(
+                    f,
+                    " operator port in {:.4} J out {:.4} J dissipated {:.4} J;",
+                    op.e_in, op.e_out, op.dissipated
+                )?;
+            }
+            write!(
+                f,
+                " robot port in {:.4} J out {:.4} J dissipated {:.4} J",
+                link.robot.e_in, link.robot.e_out, link.robot.dissipated
+            )?;
+        }
+        Ok(())
     }
 }

@@ -80,7 +80,7 @@ fn inconsistent_arguments_are_refused_with_a_reason() {
                 "--seconds",
                 "1",
             ],
-            "expected `virtual` or `shm:NAME`",
+            "expected `virtual`, `shm:NAME` or `zenoh:NAME`",
         ),
         (
             vec![

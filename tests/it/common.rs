@@ -1,8 +1,12 @@
-//! What the test modules share: running the `telerun` binary as a user would, and measuring
-//! ringing.
+//! What the test modules share: running the `telerun` binary as a user would (waited for, or
+//! as a peer process whose lines arrive on channels), and measuring ringing.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Output, Stdio};
+use std::sync::mpsc::{channel, Receiver};
+use std::time::Duration;
+
+use serde_json::Value;
 
 /// `telerun ARGS` from the repository's root (so that `robots/` and `devices/` are found),
 /// waited for.
@@ -60,4 +64,117 @@ pub fn ringing_rms(tau: &[f64]) -> f64 {
         })
         .sum();
     (sum / n as f64).sqrt()
+}
+
+/// A telerun child process whose stdout and stderr lines arrive on channels.
+pub struct Peer {
+    pub child: Child,
+    pub stdout: Receiver<String>,
+    pub stderr: Receiver<String>,
+}
+
+pub fn spawn(args: &[&str]) -> Peer {
+    spawn_in(&[], args)
+}
+
+/// [`spawn`] under a wrapper command (`ip netns exec NS`), if any.
+pub fn spawn_in(wrapper: &[&str], args: &[&str]) -> Peer {
+    let bin = env!("CARGO_BIN_EXE_telerun");
+    let (program, rest): (&str, Vec<&str>) = match wrapper.split_first() {
+        Some((first, more)) => (
+            first,
+            more.iter()
+                .copied()
+                .chain([bin])
+                .chain(args.iter().copied())
+                .collect(),
+        ),
+        None => (bin, args.to_vec()),
+    };
+    let mut child = Command::new(program)
+        .args(rest)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("telerun starts");
+    let forward = |stream: Box<dyn std::io::Read + Send>| {
+        let (tx, rx) = channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        rx
+    };
+    let stdout = forward(Box::new(child.stdout.take().unwrap()));
+    let stderr = forward(Box::new(child.stderr.take().unwrap()));
+    Peer {
+        child,
+        stdout,
+        stderr,
+    }
+}
+
+impl Peer {
+    /// Waits (bounded) for a line on `stream` that starts with `prefix`.
+    pub fn wait_for(&self, on_stderr: bool, prefix: &str) -> String {
+        let rx = if on_stderr {
+            &self.stderr
+        } else {
+            &self.stdout
+        };
+        let mut seen = Vec::new();
+        loop {
+            match rx.recv_timeout(Duration::from_secs(20)) {
+                Ok(line) if line.starts_with(prefix) => return line,
+                Ok(line) => seen.push(line),
+                Err(e) => panic!("no line starting with `{prefix}` ({e}) after {seen:?}"),
+            }
+        }
+    }
+
+    /// Waits for the process to exit (bounded) and returns its last stdout line as JSON.
+    pub fn finish(mut self) -> (bool, Value) {
+        let mut waited = 0;
+        let status = loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                break status;
+            }
+            assert!(waited < 400, "the process did not exit");
+            std::thread::sleep(Duration::from_millis(50));
+            waited += 1;
+        };
+        let last = self.stdout.iter().last().unwrap_or_default();
+        let json = serde_json::from_str(&last).unwrap_or(Value::Null);
+        (status.success(), json)
+    }
+
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+
+    pub fn interrupt(&self) {
+        // SAFETY: kill(2) with a pid we spawned and SIGINT.
+        unsafe {
+            libc::kill(self.child.id() as libc::pid_t, libc::SIGINT);
+        }
+    }
+}
+
+/// The tests measure timing on a shared 2-core machine: one at a time.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+pub fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+pub fn name(what: &str) -> String {
+    format!("{what}-{}", std::process::id())
 }

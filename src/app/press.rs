@@ -1,0 +1,170 @@
+//! The stability experiment of force feedback under delay: a scripted operator presses the
+//! hopper's foot into the ground through a delayed channel (`crate::device::delayed`) and
+//! holds it there, with and without the passivity controllers. Deterministic: the sim clock,
+//! the simulated hopper and the virtual device with its hand, tick by tick.
+//!
+//! What it shows is what the operator would feel: the handle's height, the force rendered and
+//! the operator port's observer (the energy the channel may still hand out; below zero it has
+//! generated energy).
+
+use std::cell::Cell;
+use std::rc::Rc;
+
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use crate::config::{DeviceDescription, RobotDescription};
+use crate::device::delayed::Delayed;
+use crate::device::operator::Operator;
+use crate::device::virtual_device::{Drive, Hand, VirtualDevice};
+use crate::device::{Device, DeviceSample, ForceCommand};
+use crate::robot::sim::simulate;
+use crate::robot::RobotCommand;
+use crate::teleop::tick::{SetupError, Teleop};
+
+/// The hand's path: down by `depth` over `ramp` s from the device's zero, then held.
+#[derive(Debug, Clone, Copy)]
+struct Press {
+    depth: f64,
+    ramp: f64,
+}
+
+impl Operator for Press {
+    fn target(&mut self, t: f64) -> Vector3<f64> {
+        Vector3::new(0.0, 0.0, -self.depth * (t / self.ramp).min(1.0))
+    }
+}
+
+/// The operator's side of the channel, watched: the handle's height and the force it renders.
+struct Watched {
+    inner: VirtualDevice,
+    seen: Rc<Cell<(f64, f64)>>,
+}
+
+impl Device for Watched {
+    fn poll(&mut self) -> Option<DeviceSample> {
+        let sample = self.inner.poll();
+        if let Some(s) = &sample {
+            self.seen.set((s.position[2], self.seen.get().1));
+        }
+        sample
+    }
+
+    fn send(&mut self, command: &ForceCommand) {
+        self.seen.set((self.seen.get().0, command.force[2]));
+        self.inner.send(command);
+    }
+}
+
+/// One press.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PressSpec {
+    /// Round-trip delay, s (half each way).
+    pub delay: f64,
+    /// Whether the passivity controllers act.
+    pub passive: bool,
+    /// How far the hand goes down, m.
+    pub depth: f64,
+    /// Over how long, s.
+    pub ramp: f64,
+    /// Loop time, s.
+    pub seconds: f64,
+}
+
+/// What a press looked like, one row per tick.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct PressTrace {
+    /// Loop time, s.
+    pub t: Vec<f64>,
+    /// The handle's height z in Ω, m.
+    pub handle_z: Vec<f64>,
+    /// The force the loop computed, z, N.
+    pub force_z: Vec<f64>,
+    /// The force rendered on the handle (after the operator port), z, N.
+    pub rendered_z: Vec<f64>,
+    /// The operator port's observer after the tick, J.
+    pub observed: Vec<f64>,
+    /// The energy the whole channel has generated so far (out minus in at both ports), J.
+    pub generated: Vec<f64>,
+}
+
+impl PressTrace {
+    /// The handle's peak-to-peak height over the last `seconds`, m: how much it still moves.
+    pub fn swing(&self, seconds: f64) -> f64 {
+        let end = self.t.last().copied().unwrap_or(0.0);
+        let tail = self
+            .t
+            .iter()
+            .zip(&self.handle_z)
+            .filter(|(t, _)| **t >= end - seconds)
+            .map(|(_, z)| *z);
+        let (lo, hi) = tail.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), z| {
+            (lo.min(z), hi.max(z))
+        });
+        if hi >= lo {
+            hi - lo
+        } else {
+            0.0
+        }
+    }
+
+    /// The lowest the operator port's observer went, J.
+    pub fn observed_min(&self) -> f64 {
+        self.observed.iter().copied().fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// Runs one press of `robot` (a hopper) with a device of `model`.
+pub fn press(
+    robot: &RobotDescription,
+    model: &DeviceDescription,
+    spec: &PressSpec,
+) -> Result<PressTrace, SetupError> {
+    let rate = robot.control_rate_hz();
+    let dt = 1.0 / rate;
+    let hand = Press {
+        depth: spec.depth,
+        ramp: spec.ramp,
+    };
+    let seen = Rc::new(Cell::new((0.0, 0.0)));
+    let handle = Watched {
+        inner: VirtualDevice::new(model, Box::new(hand), Drive::Hand(Hand::default()), dt),
+        seen: Rc::clone(&seen),
+    };
+    let each_way = (spec.delay / 2.0 * rate).round() as usize;
+    let mut devices: Vec<Box<dyn Device>> = vec![Box::new(Delayed::new(
+        Box::new(handle),
+        (each_way, each_way),
+        dt,
+        spec.passive,
+        model.force_limit(),
+    ))];
+    let mut sim = simulate(robot);
+    let start = RobotCommand {
+        q_d: sim.state().q_a,
+        enabled: true,
+    };
+    let mut teleop = Teleop::new(robot, std::slice::from_ref(model), start)?;
+    let ticks = (spec.seconds * rate).round() as usize;
+    let mut trace = PressTrace::default();
+    for k in 0..ticks {
+        let t = k as f64 * dt;
+        let Ok(sample) = teleop.tick(t, dt, &mut devices, sim.as_mut()) else {
+            break;
+        };
+        let f = sample.device[0].force[2];
+        if let Some(link) = devices[0].link() {
+            let op = link.operator.unwrap_or_default();
+            let (z, rendered) = seen.get();
+            trace.t.push(t);
+            trace.handle_z.push(z);
+            trace.force_z.push(f);
+            trace.rendered_z.push(rendered);
+            trace.observed.push(op.observed);
+            trace
+                .generated
+                .push(op.e_out + link.robot.e_out - op.e_in - link.robot.e_in);
+        }
+    }
+    Ok(trace)
+}
