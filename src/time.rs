@@ -5,28 +5,24 @@ use serde::Serialize;
 
 /// CLOCK_MONOTONIC now, ns: the time base of the wire protocol's stamps.
 pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists
-    // on Linux, so it cannot fail.
-    unsafe {
-        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
-    }
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+    clock_ns(libc::CLOCK_MONOTONIC)
 }
 
 /// CLOCK_REALTIME now, ns since the Unix epoch: the network's send times, which only a
 /// clock the machines share (NTP, PTP) can compare across them.
 pub fn realtime_ns() -> u64 {
+    clock_ns(libc::CLOCK_REALTIME)
+}
+
+fn clock_ns(clock: libc::clockid_t) -> u64 {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
     };
-    // SAFETY: as in `monotonic_ns`; CLOCK_REALTIME always exists.
+    // SAFETY: clock_gettime writes into the timespec we own; both clocks always exist on
+    // Linux, so it cannot fail.
     unsafe {
-        libc::clock_gettime(libc::CLOCK_REALTIME, &mut ts);
+        libc::clock_gettime(clock, &mut ts);
     }
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }

@@ -13,7 +13,7 @@ use nalgebra::Vector3;
 
 use super::{Device, DeviceSample, ForceCommand, LinkReport};
 use crate::feedback::ForceLimit;
-use crate::passivity::{Energies, OperatorPort, RobotPort};
+use crate::passivity::{OperatorPort, RobotPort};
 
 /// A device whose poses and forces are delayed by whole ticks.
 pub struct Delayed {
@@ -53,16 +53,6 @@ impl Delayed {
             velocity: Vector3::zeros(),
             dt,
         }
-    }
-
-    /// The operator port's and the robot port's bookkeeping.
-    pub fn energies(&self) -> (Energies, Energies) {
-        (self.operator.energies(), self.robot.energies())
-    }
-
-    /// The robot port's drift: the position handed to the loop minus the device's, m.
-    pub fn drift(&self) -> Vector3<f64> {
-        self.robot.drift()
     }
 }
 

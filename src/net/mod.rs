@@ -27,7 +27,7 @@
 pub mod device;
 pub mod robot;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::thread::{JoinHandle, Thread};
@@ -164,11 +164,6 @@ impl NetConfig {
         zenoh::open(self.zenoh(role)?)
             .wait()
             .map_err(|e| NetError::Open(e.to_string()))
-    }
-
-    /// The configuration file, for messages.
-    pub fn file(&self) -> Option<&Path> {
-        self.file.as_deref()
     }
 }
 
