@@ -225,6 +225,9 @@ pub struct RelaySpec {
 pub struct RelayReport {
     /// Poses put on the network.
     pub poses_sent: u64,
+    /// Poses the relay never saw (gaps in the bridge's seq: its shared-memory buffer was
+    /// overwritten before the relay read it).
+    pub skipped: u64,
     /// Forces that arrived from the network.
     pub forces_received: u64,
     /// Poses the emulator dropped.
@@ -274,6 +277,7 @@ pub fn relay(
     let mut newest: Option<(DeviceForce, f64, u64)> = None;
     let mut timed_out = true;
     let mut last_render: Option<u64> = None;
+    let mut last_seq: Option<u64> = None;
     let timeout_ns = (spec.timeout * 1e9) as u64;
     while !stop.load(Ordering::Relaxed) {
         let now = monotonic_ns();
@@ -299,6 +303,10 @@ pub fn relay(
                 None => poses.push_stamped(payload, trailer),
             }
             report.poses_sent += 1;
+            if let Some(last) = last_seq {
+                report.skipped += sample.seq.saturating_sub(last + 1);
+            }
+            last_seq = Some(sample.seq);
             pose = Some(sample);
         });
         for (payload, trailer) in up.release(now) {

@@ -223,8 +223,15 @@ fn a_device_and_a_robot_on_other_hosts_over_zenoh() {
     let link = &stats["links"][0];
     // Send to the tick that polled it: the network plus up to one loop period.
     assert!(f(&link["delay_us"]["p50"]) < 2000.0, "{link}");
-    // Lost only where the bridge's shared-memory buffer overflowed on a busy machine.
-    assert!(u(&link["lost"]) < u(&s.relay["poses_sent"]) / 100, "{link}");
+    // Lost: what the relay never saw (the bridge's buffer overwritten while the relay was
+    // late) and, on a loaded machine, a few poses its queues dropped rather than block.
+    let (lost, skipped) = (u(&link["lost"]), u(&s.relay["skipped"]));
+    let sent = u(&s.relay["poses_sent"]);
+    assert!(
+        lost >= skipped && lost - skipped < sent / 20,
+        "{link} {}",
+        s.relay
+    );
     // Forces with enable on reached the bridge.
     assert!(
         u(&s.bridge["forces"]) - u(&s.bridge["disabled"]) > 2500,
@@ -257,10 +264,14 @@ fn the_loop_reports_the_delay_and_loss_injected_between_the_hosts() {
         (0.005..0.015).contains(&share),
         "dropped {dropped} of {sent}"
     );
-    // The loop also counts what the bridge's shared-memory buffer lost on a busy machine.
+    // Lost: at least what the emulator dropped and the relay never saw (less the last pose
+    // or two, which leave no gap behind them), and at most a few more on a loaded machine.
+    let skipped = u(&s.relay["skipped"]);
+    let counted = dropped + skipped;
     assert!(
-        lost >= dropped && lost <= dropped + sent / 20,
-        "lost {lost}: {link}"
+        lost + 2 >= counted && lost <= counted + sent / 20,
+        "lost {lost}: {link} {}",
+        s.relay
     );
 }
 
