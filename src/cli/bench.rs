@@ -9,7 +9,10 @@
 //! - `round-trip`: device pose → force from a separate process over iceoryx2: `telerun
 //!   device-sim` publishes poses at 1 kHz and busy-polls for the force answering each (by
 //!   `pose_seq`), against the loop on the device clock and on the 1 kHz wall clock, each for
-//!   `--round-trip-seconds` (20 by default).
+//!   `--round-trip-seconds` (20 by default). Then the same over Zenoh on the wall clock:
+//!   `device-sim` → `relay` → the loop (`run --device zenoh:…`, a process of its own) and back,
+//!   on loopback, and across two network namespaces joined by a veth pair when this process
+//!   may make them (root; they are removed afterwards).
 //! - `web`: `telerun serve` started as a separate process, one WebSocket client on the same
 //!   machine for `--web-seconds` (20 by default): the rate of `state` messages, and their
 //!   latency from the loop tick that made them (its CLOCK_MONOTONIC wake time, `tick_ns`) to
@@ -77,6 +80,8 @@ enum Section {
 
 #[derive(Debug, Serialize)]
 struct RoundTripFigure {
+    /// `shm`, `zenoh-loopback` or `zenoh-veth`.
+    transport: &'static str,
     clock: &'static str,
     rate_hz: f64,
     seconds: f64,
@@ -136,6 +141,7 @@ fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
         emulator.wait().context("waiting for device-sim")?;
         report?;
         figures.push(RoundTripFigure {
+            transport: "shm",
             clock,
             rate_hz: 1000.0,
             seconds,
@@ -144,7 +150,205 @@ fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
             round_trip_us: answer["round_trip_us"].clone(),
         });
     }
+    figures.push(zenoh_round_trip("zenoh-loopback", None, seconds)?);
+    match Namespaces::new() {
+        Ok(hosts) => figures.push(zenoh_round_trip("zenoh-veth", Some(&hosts), seconds)?),
+        Err(e) => eprintln!("bench: no zenoh-veth figure ({e:#})"),
+    }
     Ok(figures)
+}
+
+/// Two network namespaces joined by a veth pair (10.202.0.1 and .2), deleted on drop.
+struct Namespaces {
+    robot: String,
+    operator: String,
+}
+
+impl Namespaces {
+    fn new() -> anyhow::Result<Self> {
+        let id = std::process::id() % 100_000;
+        let hosts = Self {
+            robot: format!("trb-r{id}"),
+            operator: format!("trb-o{id}"),
+        };
+        let (a, b) = (format!("trbr{id}"), format!("trbo{id}"));
+        let ip = |args: &[&str]| -> anyhow::Result<()> {
+            let out = Command::new("ip")
+                .args(args)
+                .output()
+                .context("running ip")?;
+            anyhow::ensure!(
+                out.status.success(),
+                "ip {}: {}",
+                args.join(" "),
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
+            Ok(())
+        };
+        ip(&["netns", "add", &hosts.robot])?;
+        ip(&["netns", "add", &hosts.operator])?;
+        ip(&["link", "add", &a, "type", "veth", "peer", "name", &b])?;
+        ip(&["link", "set", &a, "netns", &hosts.robot])?;
+        ip(&["link", "set", &b, "netns", &hosts.operator])?;
+        for (ns, link, addr) in [
+            (&hosts.robot, &a, "10.202.0.1/24"),
+            (&hosts.operator, &b, "10.202.0.2/24"),
+        ] {
+            ip(&["-n", ns, "addr", "add", addr, "dev", link])?;
+            ip(&["-n", ns, "link", "set", link, "up"])?;
+            ip(&["-n", ns, "link", "set", "lo", "up"])?;
+        }
+        Ok(hosts)
+    }
+}
+
+impl Drop for Namespaces {
+    fn drop(&mut self) {
+        for ns in [&self.robot, &self.operator] {
+            let _ = Command::new("ip").args(["netns", "del", ns]).status();
+        }
+    }
+}
+
+/// `telerun ARGS`, in namespace `ns` if given, with its stdout (and stderr if asked) piped.
+fn telerun_in(
+    ns: Option<&str>,
+    args: &[&str],
+    stderr: bool,
+) -> anyhow::Result<std::process::Child> {
+    let exe = std::env::current_exe().context("locating telerun")?;
+    let mut command = match ns {
+        Some(ns) => {
+            let mut c = Command::new("ip");
+            c.args(["netns", "exec", ns]).arg(&exe);
+            c
+        }
+        None => Command::new(&exe),
+    };
+    command
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(if stderr {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
+        .spawn()
+        .with_context(|| format!("starting telerun {}", args.join(" ")))
+}
+
+/// Waits for a line of `stream` that starts with `prefix`; returns the rest of the stream,
+/// which the caller keeps open until the child ends (its last lines must not hit a closed
+/// pipe).
+fn wait_line<R: std::io::Read>(
+    stream: R,
+    prefix: &str,
+) -> anyhow::Result<std::io::Lines<BufReader<R>>> {
+    let mut lines = BufReader::new(stream).lines();
+    while let Some(line) = lines.next() {
+        if line
+            .context("reading a child's output")?
+            .starts_with(prefix)
+        {
+            return Ok(lines);
+        }
+    }
+    anyhow::bail!("no line starting with `{prefix}`")
+}
+
+/// The pose → force round trip through the relay and the loop over Zenoh, on loopback or
+/// across `hosts`.
+fn zenoh_round_trip(
+    transport: &'static str,
+    hosts: Option<&Namespaces>,
+    seconds: f64,
+) -> anyhow::Result<RoundTripFigure> {
+    let id = std::process::id();
+    let (robot_ns, operator_ns) = match hosts {
+        Some(h) => (Some(h.robot.as_str()), Some(h.operator.as_str())),
+        None => (None, None),
+    };
+    // A port of its own on loopback, so that a telerun already listening is not in the way.
+    let endpoint = match hosts {
+        Some(_) => "tcp/10.202.0.1:7447".to_string(),
+        None => format!("tcp/127.0.0.1:{}", 17_000 + id % 20_000),
+    };
+    let (device, remote) = (format!("bench-zd-{id}"), format!("bench-zn-{id}"));
+    let zenoh_device = format!("zenoh:{remote}");
+    let run_seconds = (seconds + 3.0).to_string();
+    let mut run = telerun_in(
+        robot_ns,
+        &[
+            "run",
+            "--device",
+            &zenoh_device,
+            "--seconds",
+            &run_seconds,
+            "--json",
+            "--listen",
+            &endpoint,
+        ],
+        true,
+    )?;
+    let run_err = wait_line(
+        run.stderr.take().context("run stderr")?,
+        "telerun: loop running",
+    )?;
+    let mut emulator = telerun_in(
+        operator_ns,
+        &[
+            "device-sim",
+            "--name",
+            &device,
+            "--rate",
+            "1000",
+            "--seconds",
+            &(seconds + 1.0).to_string(),
+        ],
+        false,
+    )?;
+    let mut emulator_out =
+        BufReader::new(emulator.stdout.take().context("device-sim stdout")?).lines();
+    match emulator_out.next() {
+        Some(Ok(line)) if line.starts_with("ready") => {}
+        other => anyhow::bail!("device-sim did not start: {other:?}"),
+    }
+    let mut relay = telerun_in(
+        operator_ns,
+        &[
+            "relay",
+            "--device",
+            &device,
+            "--as",
+            &remote,
+            "--connect",
+            &endpoint,
+        ],
+        false,
+    )?;
+    let relay_out = wait_line(relay.stdout.take().context("relay stdout")?, "ready")?;
+    let answer: serde_json::Value = match emulator_out.next() {
+        Some(Ok(line)) => serde_json::from_str(&line).context("device-sim's report")?,
+        other => anyhow::bail!("device-sim gave no report: {other:?}"),
+    };
+    emulator.wait().context("waiting for device-sim")?;
+    for child in [&mut relay, &mut run] {
+        // SAFETY: kill(2) on a child we spawned, with SIGINT: it stops cleanly.
+        unsafe {
+            libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+        }
+        child.wait().context("waiting for a child")?;
+    }
+    drop((run_err, relay_out));
+    Ok(RoundTripFigure {
+        transport,
+        clock: "wall",
+        rate_hz: 1000.0,
+        seconds,
+        poses: answer["poses"].as_u64().unwrap_or(0),
+        answered: answer["answered"].as_u64().unwrap_or(0),
+        round_trip_us: answer["round_trip_us"].clone(),
+    })
 }
 
 fn web_figure(seconds: f64) -> anyhow::Result<WebFigure> {

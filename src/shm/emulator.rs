@@ -1,7 +1,8 @@
 //! A device bridge emulator: the other end of a shm device, as a real device's bridge would be,
 //! for tests and benchmarks (`telerun device-sim`). It publishes a pose at a fixed rate (with an
 //! announcing event), then busy-polls for the force answering it and records the round trip
-//! pose → force from `pose_seq`.
+//! pose → force from `pose_seq` (for any of the last [`REMEMBERED`] poses, so that a force
+//! that comes back over a network a few periods later still counts).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -41,9 +42,12 @@ pub struct EmulatorReport {
     /// Whether the last force received had `enable` set (a loop that stopped cleanly leaves
     /// it off).
     pub last_force_enabled: bool,
-    /// Round trip pose → the force answering it, µs.
+    /// Round trip pose → the force answering it, µs (the first force for each pose).
     pub round_trip_us: Quantiles,
 }
+
+/// How many poses' send times the emulator remembers for the round trip.
+pub const REMEMBERED: usize = 4096;
 
 /// Serves device `name` at `rate_hz` until `stop` is set or `seconds` pass.
 pub fn run(
@@ -62,7 +66,9 @@ pub fn run(
     let period_ns = (1e9 / rate_hz) as u64;
     let start = monotonic_ns();
     let end = seconds.map(|s| start + (s * 1e9) as u64);
-    let mut rtt = Histogram::new(20_000);
+    let mut rtt = Histogram::new(1_000_000);
+    // Send time of pose seq at seq % REMEMBERED, with the seq (0: answered or never sent).
+    let mut sent_at = vec![(0u64, 0u64); REMEMBERED];
     let mut report = EmulatorReport {
         poses: 0,
         forces: 0,
@@ -95,6 +101,7 @@ pub fn run(
         if poses.send_copy(pose).is_ok() {
             report.poses += 1;
         }
+        sent_at[seq as usize % REMEMBERED] = (seq, sent);
         let _ = announce.notify();
         // Busy-poll for the answer until the next pose is due.
         loop {
@@ -111,7 +118,11 @@ pub fn run(
                 report.last_force_enabled = f.enable != 0;
                 if f.pose_seq == seq {
                     report.answered += 1;
-                    rtt.record(received.saturating_sub(sent));
+                }
+                let slot = &mut sent_at[f.pose_seq as usize % REMEMBERED];
+                if f.pose_seq != 0 && slot.0 == f.pose_seq {
+                    rtt.record(received.saturating_sub(slot.1));
+                    *slot = (0, 0);
                 }
             }
             let now = monotonic_ns();

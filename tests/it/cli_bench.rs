@@ -50,18 +50,39 @@ fn bench_reports_loop_jitter_and_round_trips() {
         .map(|f| f["rate_hz"].as_f64().unwrap())
         .collect();
     assert_eq!(rates, [1000.0, 4000.0]);
-    let clocks: Vec<&str> = report["round_trip"]
+    let kinds: Vec<(&str, &str)> = report["round_trip"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|f| f["clock"].as_str().unwrap())
+        .map(|f| {
+            (
+                f["transport"].as_str().unwrap(),
+                f["clock"].as_str().unwrap(),
+            )
+        })
         .collect();
-    assert_eq!(clocks, ["device", "wall"]);
+    // The veth figure needs namespaces (root): present on these machines.
+    assert_eq!(
+        kinds,
+        [
+            ("shm", "device"),
+            ("shm", "wall"),
+            ("zenoh-loopback", "wall"),
+            ("zenoh-veth", "wall")
+        ]
+    );
     // 0.5 s at 1 kHz: 500 poses. On the device clock the loop ticks on each pose and answers
     // it at once. On the wall clock the two free-running 1 kHz clocks keep whatever
     // phase they start with, and an answer counts only within one period of its pose: a clean
     // CI run saw 56 of 515 answered (p50 987 µs), so only the count of poses is fixed there.
     for figure in report["round_trip"].as_array().unwrap() {
+        if figure["transport"] != "shm" {
+            // Over Zenoh the force comes back a few periods later: every pose had one.
+            assert!(figure["poses"].as_u64().unwrap() > 400, "{figure}");
+            let p50 = figure["round_trip_us"]["p50"].as_f64().unwrap();
+            assert!(p50 > 0.0, "{figure}");
+            continue;
+        }
         let (poses, answered) = (
             figure["poses"].as_u64().unwrap(),
             figure["answered"].as_u64().unwrap(),
