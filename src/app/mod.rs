@@ -75,7 +75,7 @@ pub fn open_robot(
             step_timeout,
         )?),
         #[cfg(feature = "net")]
-        RobotBackend::Zenoh(name) => Box::new(crate::net::NetRobot::open(
+        RobotBackend::Zenoh(name) => Box::new(crate::net::robot::open(
             &crate::net::session()?,
             name,
             period,

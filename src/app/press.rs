@@ -168,3 +168,107 @@ pub fn press(
     }
     Ok(trace)
 }
+
+/// How a press went, in figures: the experiment's summary and its plots.
+#[derive(Debug, Clone, Serialize)]
+pub struct PressFigure {
+    /// Whether the controllers acted.
+    pub passive: bool,
+    /// The lowest the operator port's observer went, J.
+    pub observed_min_j: f64,
+    /// The energy the channel had generated at the end of each second, J.
+    pub generated_j: Vec<f64>,
+    /// The handle's peak-to-peak height over each second, m.
+    pub swing_m: Vec<f64>,
+}
+
+impl PressTrace {
+    /// The figures of this trace.
+    pub fn figure(&self, passive: bool) -> PressFigure {
+        let seconds = self.t.last().map_or(0, |t| (t + 1e-9).ceil() as usize);
+        let mut generated = Vec::new();
+        let mut swing = Vec::new();
+        for s in 1..=seconds {
+            let end = self.t.partition_point(|t| *t < s as f64);
+            generated.push(
+                self.generated
+                    .get(end.saturating_sub(1))
+                    .copied()
+                    .unwrap_or(0.0),
+            );
+            let window = PressTrace {
+                t: self.t[..end].to_vec(),
+                handle_z: self.handle_z[..end].to_vec(),
+                ..PressTrace::default()
+            };
+            swing.push(window.swing(1.0));
+        }
+        PressFigure {
+            passive,
+            observed_min_j: self.observed_min(),
+            generated_j: generated,
+            swing_m: swing,
+        }
+    }
+}
+
+/// Plots of a press without (`free`) and with (`passive`) the controllers, as SVG: the
+/// handle's height, the operator port's observer, and the energy the channel generated.
+pub fn plots(free: &PressTrace, passive: &PressTrace) -> Vec<(&'static str, String)> {
+    use crate::fit::plot::{chart, Line};
+    let series = |trace: &PressTrace, ys: &[f64]| -> Vec<(f64, f64)> {
+        trace.t.iter().copied().zip(ys.iter().copied()).collect()
+    };
+    let pair = |title: &str, y: &str, a: Vec<(f64, f64)>, b: Vec<(f64, f64)>| {
+        chart(
+            title,
+            "t (s)",
+            y,
+            &[
+                Line {
+                    name: "without the controllers",
+                    points: &a,
+                    colour: "#c0392b",
+                    dashed: false,
+                },
+                Line {
+                    name: "with the controllers",
+                    points: &b,
+                    colour: "#2471a3",
+                    dashed: false,
+                },
+            ],
+            None,
+            false,
+        )
+    };
+    vec![
+        (
+            "press-handle.svg",
+            pair(
+                "Handle height, foot pressed into the ground, 100 ms round trip",
+                "z (m)",
+                series(free, &free.handle_z),
+                series(passive, &passive.handle_z),
+            ),
+        ),
+        (
+            "press-observer.svg",
+            pair(
+                "Operator port's passivity observer",
+                "W (J)",
+                series(free, &free.observed),
+                series(passive, &passive.observed),
+            ),
+        ),
+        (
+            "press-generated.svg",
+            pair(
+                "Energy the channel generated (out minus in, both ports)",
+                "E (J)",
+                series(free, &free.generated),
+                series(passive, &passive.generated),
+            ),
+        ),
+    ]
+}

@@ -21,6 +21,10 @@
 //!   the trajectory fitted to a 30 s scripted demonstration (as `telerun demo` makes it) of
 //!   each robot, the hopper and the biped, with TPE and with CMA-ES, each `--repeats` times:
 //!   the study's wall time (target ≤ 15 s for the hopper).
+//! - `passivity`: the press of `telerun::app::press` (the hopper's foot pressed into the
+//!   ground through a 100 ms round trip, 20 s, sim clock) without and with the passivity
+//!   controllers: the observer's minimum, the energy the channel generated and the handle's
+//!   swing, second by second; `--plots DIR` also writes them as SVG.
 //! - `formats`: a `--format-seconds` (60 by default) scripted hopper demonstration at 1 kHz
 //!   written as CSV (with its `.rrd`), live MCAP, exported MCAP and a LeRobot dataset, each
 //!   `--repeats` times: wall time and size, and the size over the CSV's.
@@ -57,12 +61,15 @@ pub struct Args {
     /// Loop time of the formats' recording, s.
     #[arg(long, default_value_t = 60.0)]
     format_seconds: f64,
+    /// Where `passivity` writes its plots (SVG), if anywhere.
+    #[arg(long)]
+    plots: Option<std::path::PathBuf>,
     /// Which sections to run.
     #[arg(
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "sim,loop,round-trip,web,optimize,formats"
+        default_value = "sim,loop,round-trip,web,optimize,formats,passivity"
     )]
     sections: Vec<Section>,
 }
@@ -76,6 +83,7 @@ enum Section {
     Web,
     Optimize,
     Formats,
+    Passivity,
 }
 
 #[derive(Debug, Serialize)]
@@ -104,6 +112,8 @@ struct Report {
     optimize: Vec<OptimizeFigure>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     formats: Vec<FormatFigure>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    passivity: Vec<telerun::app::press::PressFigure>,
 }
 
 fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
@@ -420,6 +430,35 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let _ = std::fs::remove_dir_all(&dir);
         report.formats = figures?;
     }
+    if args.sections.contains(&Section::Passivity) {
+        report.passivity = passivity_figures(args.plots.as_deref())?;
+    }
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
+}
+
+fn passivity_figures(
+    plots: Option<&std::path::Path>,
+) -> anyhow::Result<Vec<telerun::app::press::PressFigure>> {
+    use telerun::app::press::{plots as press_plots, press, PressSpec};
+    use telerun::config::{DeviceDescription, RobotDescription};
+    let robot = RobotDescription::load("hopper")?;
+    let device = DeviceDescription::load(robot.default_device())?;
+    let spec = |passive| PressSpec {
+        delay: 0.1,
+        passive,
+        depth: 0.03,
+        ramp: 0.5,
+        seconds: 20.0,
+    };
+    let free = press(&robot, &device, &spec(false))?;
+    let passive = press(&robot, &device, &spec(true))?;
+    if let Some(dir) = plots {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        for (name, svg) in press_plots(&free, &passive) {
+            let path = dir.join(name);
+            std::fs::write(&path, svg).with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
+    Ok(vec![free.figure(false), passive.figure(true)])
 }

@@ -1,7 +1,8 @@
 //! A robot across the network, lockstep as over shared memory (`crate::shm::robot`): the loop
 //! sends a command, the robot steps once and answers with the state carrying the command's
-//! seq; a command with `joints = 0` is a query. [`NetRobot`] is the loop's side, [`serve`]
-//! the robot's (`telerun robot-sim --zenoh`).
+//! seq; a command with `joints = 0` is a query. [`NetRobot`] (from [`open`]) is the loop's
+//! side, the same `LockstepRobot` as over shared memory; [`serve`] is the robot's (`telerun
+//! robot-sim --zenoh`).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -9,7 +10,8 @@ use std::time::{Duration, Instant};
 use zenoh::Session;
 
 use super::{Inbox, NetError, Outbox};
-use crate::robot::{Robot, RobotCommand, RobotError, RobotState};
+use crate::robot::Robot;
+use crate::shm::robot::{Lockstep, LockstepRobot};
 use crate::shm::wire::{
     robot_command_service, robot_state_service, RobotCommandMsg, RobotStateMsg,
 };
@@ -17,71 +19,22 @@ use crate::shm::wire::{
 /// Messages each queue holds: lockstep has one in flight.
 const QUEUE: usize = 16;
 
-/// The loop's handle on a robot across the network.
-pub struct NetRobot {
+/// A robot across the network, as the loop sees it.
+pub type NetRobot = LockstepRobot<NetLink>;
+
+/// The Zenoh keys of a robot across the network.
+pub struct NetLink {
     commands: Outbox<RobotCommandMsg>,
     states: Inbox<RobotStateMsg>,
-    seq: u64,
-    command: RobotCommand,
-    state: RobotState,
-    period: f64,
-    step_timeout: Duration,
 }
 
-impl NetRobot {
-    /// Connects to robot `name` through `session`, waiting up to `first` for it to answer a
-    /// query; each later step waits up to `step_timeout`. Call it on the thread that will
-    /// step the robot: that thread is woken by the answers.
-    pub fn open(
-        session: &Session,
-        name: &str,
-        period: f64,
-        first: Duration,
-        step_timeout: Duration,
-    ) -> Result<Self, NetError> {
-        let mut robot = Self {
-            commands: Outbox::open(session, &robot_command_service(name), QUEUE)?,
-            states: Inbox::open(
-                session,
-                &robot_state_service(name),
-                QUEUE,
-                Some(std::thread::current()),
-            )?,
-            seq: 0,
-            command: RobotCommand::targets(&[]),
-            state: RobotState::default(),
-            period,
-            // Queries are repeated: one sent before the robot subscribed is lost.
-            step_timeout: Duration::from_millis(50),
-        };
-        let started = Instant::now();
-        let answer = loop {
-            match robot.exchange(0) {
-                Some(answer) => break Some(answer),
-                None if started.elapsed() >= first => break None,
-                None => {}
-            }
-        };
-        robot.step_timeout = step_timeout;
-        let state = answer.ok_or_else(|| NetError::NoAnswer {
-            name: name.to_string(),
-            timeout: first,
-        })?;
-        robot.state = state.state();
-        robot.command = RobotCommand::targets(&robot.state.q_a[..robot.state.joints]);
-        Ok(robot)
-    }
-
-    /// Sends the current command (or a query, `joints` = 0) and waits for its answer.
-    fn exchange(&mut self, joints: u32) -> Option<RobotStateMsg> {
-        self.seq += 1;
-        let mut message = RobotCommandMsg::new(self.seq, &self.command, joints as usize);
-        message.joints = joints;
+impl Lockstep for NetLink {
+    fn exchange(&mut self, message: RobotCommandMsg, timeout: Duration) -> Option<RobotStateMsg> {
         self.commands.push(message, 0.0);
-        let deadline = Instant::now() + self.step_timeout;
+        let deadline = Instant::now() + timeout;
         loop {
             while let Some(arrived) = self.states.pop() {
-                if arrived.payload.seq == self.seq {
+                if arrived.payload.seq == message.seq {
                     return Some(arrived.payload);
                 }
             }
@@ -94,42 +47,29 @@ impl NetRobot {
     }
 }
 
-impl Robot for NetRobot {
-    fn joints(&self) -> usize {
-        self.state.joints
-    }
-
-    fn period(&self) -> f64 {
-        self.period
-    }
-
-    fn command(&mut self, command: &RobotCommand) {
-        self.command = *command;
-    }
-
-    fn step(&mut self) -> Result<&RobotState, RobotError> {
-        let joints = self.state.joints as u32;
-        match self.exchange(joints) {
-            Some(answer) if answer.status == 0 => {
-                self.state = answer.state();
-                Ok(&self.state)
-            }
-            Some(answer) => Err(RobotError::Diverged {
-                tick: self.seq,
-                t: answer.t,
-                quantity: "external robot",
-                value: f64::NAN,
-            }),
-            None => Err(RobotError::Unresponsive {
-                seq: self.seq,
-                waited: self.step_timeout,
-            }),
-        }
-    }
-
-    fn state(&self) -> &RobotState {
-        &self.state
-    }
+/// Connects to robot `name` through `session`, waiting up to `first` for it to answer a
+/// query; each later step waits up to `step_timeout`. Call it on the thread that will step
+/// the robot: that thread is woken by the answers.
+pub fn open(
+    session: &Session,
+    name: &str,
+    period: f64,
+    first: Duration,
+    step_timeout: Duration,
+) -> Result<NetRobot, NetError> {
+    let link = NetLink {
+        commands: Outbox::open(session, &robot_command_service(name), QUEUE)?,
+        states: Inbox::open(
+            session,
+            &robot_state_service(name),
+            QUEUE,
+            Some(std::thread::current()),
+        )?,
+    };
+    LockstepRobot::connect(link, period, first, step_timeout).ok_or_else(|| NetError::NoAnswer {
+        name: name.to_string(),
+        timeout: first,
+    })
 }
 
 /// Serves `robot` as robot `name` through `session` until `stop` is set: one step per

@@ -1,5 +1,6 @@
 //! External robots over iceoryx2 (wire format in [`crate::shm::wire`]): [`ShmRobot`] is the
-//! loop's side, behind the same [`Robot`] trait as the simulators; [`serve`] is the robot's
+//! loop's side, behind the same [`Robot`] trait as the simulators (a [`LockstepRobot`], which
+//! the network's robot shares); [`serve`] is the robot's
 //! side, which `telerun robot-sim` runs around a simulator (a real robot's bridge would do the
 //! same around its hardware).
 //!
@@ -25,66 +26,49 @@ use crate::shm::{listener, notifier, publisher, subscriber, ShmError};
 /// Waits shorter than this poll for the answer rather than block on the event.
 const SPIN_BELOW: Duration = Duration::from_millis(5);
 
-/// The loop's handle on an external robot.
-pub struct ShmRobot {
-    commands: Publisher<ipc::Service, RobotCommandMsg, ()>,
-    command_event: Notifier<ipc::Service>,
-    states: Subscriber<ipc::Service, RobotStateMsg, ()>,
-    state_event: Listener<ipc::Service>,
+/// The transport under a lockstep robot: sends a command and waits for the state that
+/// answers it (the same seq).
+pub trait Lockstep {
+    /// Sends `message` and waits up to `timeout` for its answer; `None` if none came.
+    fn exchange(&mut self, message: RobotCommandMsg, timeout: Duration) -> Option<RobotStateMsg>;
+}
+
+/// An external robot behind a [`Lockstep`] transport, as the loop sees it: the same for
+/// shared memory ([`ShmRobot`]) and the network (`crate::net::NetRobot`).
+pub struct LockstepRobot<L> {
+    link: L,
     seq: u64,
     command: RobotCommand,
     state: RobotState,
     period: f64,
     step_timeout: Duration,
-    /// The iceoryx2 node the ports belong to (dropped after them).
-    _node: Node<ipc::Service>,
 }
 
-impl ShmRobot {
-    /// Connects to robot `name` on a node of its own, waiting up to `first` for it to answer a
-    /// query; each later step waits up to `step_timeout` for the answer.
-    pub fn open(
-        name: &str,
-        period: f64,
-        first: Duration,
-        step_timeout: Duration,
-    ) -> Result<Self, ShmError> {
-        let node = crate::shm::node()?;
-        let command_service = robot_command_service(name);
-        let state_service = robot_state_service(name);
+impl<L: Lockstep> LockstepRobot<L> {
+    /// The robot behind `link`, once it answered a query within `first` (`None` if it did
+    /// not); each later step waits up to `step_timeout`.
+    pub fn connect(link: L, period: f64, first: Duration, step_timeout: Duration) -> Option<Self> {
         let mut robot = Self {
-            commands: publisher(&node, &command_service)?,
-            command_event: notifier(&node, &command_service)?,
-            states: subscriber(&node, &state_service)?,
-            state_event: listener(&node, &state_service)?,
+            link,
             seq: 0,
             command: RobotCommand::targets(&[]),
             state: RobotState::default(),
             period,
             // Queries are repeated: one sent before the robot subscribed is lost.
             step_timeout: Duration::from_millis(50),
-            _node: node,
         };
         let started = Instant::now();
         let answer = loop {
             match robot.exchange(0) {
-                Some(answer) => break Some(answer),
-                None if started.elapsed() >= first => break None,
+                Some(answer) => break answer,
+                None if started.elapsed() >= first => return None,
                 None => {}
             }
         };
         robot.step_timeout = step_timeout;
-        match answer {
-            Some(state) => {
-                robot.state = state.state();
-                robot.command = RobotCommand::targets(&robot.state.q_a[..robot.state.joints]);
-                Ok(robot)
-            }
-            None => Err(ShmError::NoAnswer {
-                name: name.to_string(),
-                timeout: first,
-            }),
-        }
+        robot.state = answer.state();
+        robot.command = RobotCommand::targets(&robot.state.q_a[..robot.state.joints]);
+        Some(robot)
     }
 
     /// Sends the current command (or a query, `joints` = 0) and waits for its answer.
@@ -92,32 +76,11 @@ impl ShmRobot {
         self.seq += 1;
         let mut message = RobotCommandMsg::new(self.seq, &self.command, joints as usize);
         message.joints = joints;
-        if self.commands.send_copy(message).is_err() || self.command_event.notify().is_err() {
-            return None;
-        }
-        let deadline = Instant::now() + self.step_timeout;
-        loop {
-            while let Ok(Some(sample)) = self.states.receive() {
-                if sample.seq == self.seq {
-                    return Some(*sample);
-                }
-            }
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                return None;
-            }
-            // The event's timed wait has the kernel's timer granularity (a 1 ms timeout can
-            // take several): within a tick's budget, poll instead.
-            if left < SPIN_BELOW {
-                std::hint::spin_loop();
-            } else {
-                let _ = self.state_event.timed_wait(|_| {}, left);
-            }
-        }
+        self.link.exchange(message, self.step_timeout)
     }
 }
 
-impl Robot for ShmRobot {
+impl<L: Lockstep> Robot for LockstepRobot<L> {
     fn joints(&self) -> usize {
         self.state.joints
     }
@@ -152,6 +115,72 @@ impl Robot for ShmRobot {
 
     fn state(&self) -> &RobotState {
         &self.state
+    }
+}
+
+/// An external robot over iceoryx2.
+pub type ShmRobot = LockstepRobot<ShmLink>;
+
+/// The shared-memory ports of an external robot.
+pub struct ShmLink {
+    commands: Publisher<ipc::Service, RobotCommandMsg, ()>,
+    command_event: Notifier<ipc::Service>,
+    states: Subscriber<ipc::Service, RobotStateMsg, ()>,
+    state_event: Listener<ipc::Service>,
+    /// The iceoryx2 node the ports belong to (dropped after them).
+    _node: Node<ipc::Service>,
+}
+
+impl Lockstep for ShmLink {
+    fn exchange(&mut self, message: RobotCommandMsg, timeout: Duration) -> Option<RobotStateMsg> {
+        if self.commands.send_copy(message).is_err() || self.command_event.notify().is_err() {
+            return None;
+        }
+        let deadline = Instant::now() + timeout;
+        loop {
+            while let Ok(Some(sample)) = self.states.receive() {
+                if sample.seq == message.seq {
+                    return Some(*sample);
+                }
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return None;
+            }
+            // The event's timed wait has the kernel's timer granularity (a 1 ms timeout can
+            // take several): within a tick's budget, poll instead.
+            if left < SPIN_BELOW {
+                std::hint::spin_loop();
+            } else {
+                let _ = self.state_event.timed_wait(|_| {}, left);
+            }
+        }
+    }
+}
+
+impl ShmRobot {
+    /// Connects to robot `name` on a node of its own, waiting up to `first` for it to answer a
+    /// query; each later step waits up to `step_timeout` for the answer.
+    pub fn open(
+        name: &str,
+        period: f64,
+        first: Duration,
+        step_timeout: Duration,
+    ) -> Result<Self, ShmError> {
+        let node = crate::shm::node()?;
+        let command_service = robot_command_service(name);
+        let state_service = robot_state_service(name);
+        let link = ShmLink {
+            commands: publisher(&node, &command_service)?,
+            command_event: notifier(&node, &command_service)?,
+            states: subscriber(&node, &state_service)?,
+            state_event: listener(&node, &state_service)?,
+            _node: node,
+        };
+        Self::connect(link, period, first, step_timeout).ok_or_else(|| ShmError::NoAnswer {
+            name: name.to_string(),
+            timeout: first,
+        })
     }
 }
 
