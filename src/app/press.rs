@@ -212,12 +212,27 @@ impl PressTrace {
     }
 }
 
+/// One plot: its file name, title, y label and the series it shows.
+type Panel = (
+    &'static str,
+    &'static str,
+    &'static str,
+    fn(&PressTrace) -> &[f64],
+);
+
 /// Plots of a press without (`free`) and with (`passive`) the controllers, as SVG: the
 /// handle's height, the operator port's observer, and the energy the channel generated.
 pub fn plots(free: &PressTrace, passive: &PressTrace) -> Vec<(&'static str, String)> {
     use crate::fit::plot::{chart, Line};
+    // Every 10th tick (100 Hz at 1 kHz): the swing is a few Hz, and the files stay small.
     let series = |trace: &PressTrace, ys: &[f64]| -> Vec<(f64, f64)> {
-        trace.t.iter().copied().zip(ys.iter().copied()).collect()
+        trace
+            .t
+            .iter()
+            .copied()
+            .zip(ys.iter().copied())
+            .step_by(10)
+            .collect()
     };
     let pair = |title: &str, y: &str, a: Vec<(f64, f64)>, b: Vec<(f64, f64)>| {
         chart(
@@ -242,33 +257,31 @@ pub fn plots(free: &PressTrace, passive: &PressTrace) -> Vec<(&'static str, Stri
             false,
         )
     };
-    vec![
+    let panels: [Panel; 3] = [
         (
             "press-handle.svg",
-            pair(
-                "Handle height, foot pressed into the ground, 100 ms round trip",
-                "z (m)",
-                series(free, &free.handle_z),
-                series(passive, &passive.handle_z),
-            ),
+            "Handle height, foot pressed into the ground, 100 ms round trip",
+            "z (m)",
+            |t| &t.handle_z,
         ),
         (
             "press-observer.svg",
-            pair(
-                "Operator port's passivity observer",
-                "W (J)",
-                series(free, &free.observed),
-                series(passive, &passive.observed),
-            ),
+            "Operator port's passivity observer",
+            "W (J)",
+            |t| &t.observed,
         ),
         (
             "press-generated.svg",
-            pair(
-                "Energy the channel generated (out minus in, both ports)",
-                "E (J)",
-                series(free, &free.generated),
-                series(passive, &passive.generated),
-            ),
+            "Energy the channel generated (out minus in, both ports)",
+            "E (J)",
+            |t| &t.generated,
         ),
-    ]
+    ];
+    panels
+        .into_iter()
+        .map(|(name, title, y, pick)| {
+            let (a, b) = (series(free, pick(free)), series(passive, pick(passive)));
+            (name, pair(title, y, a, b))
+        })
+        .collect()
 }
