@@ -33,7 +33,8 @@
 //!
 //! What it costs is transparency: while the controller acts, the operator feels damping
 //! that the robot does not have (operator port), or the foot lags the handle (robot port).
-//! Without delay the observers stay at zero and nothing is changed.
+//! The less the delay, the less there is to correct (the ports pair force and motion a tick
+//! apart, so even without delay the controllers may act a little).
 //!
 //! Forces and velocities are the device's (frame Ω, N and m/s); the power is frame-invariant.
 //! Each step pairs the force held over the step with the velocity of the step.
@@ -94,9 +95,10 @@ impl OperatorPort {
     /// arrived and the robot port's `E_in` that came with it (J).
     ///
     /// Observer `W = E_in(robot) − E_out(op) − max(f·v, 0)·dt`; if `W < 0` and the controller
-    /// acts, the force becomes `f − α v` with `α = −W / (|v|² dt)`, which hands out exactly
-    /// what is left. The result is clamped to `limit` before it is booked: scaling a force
-    /// down never hands out more, and the input booked is the input rendered.
+    /// acts, the force becomes `f − α v` with `α = −W / (|v|² dt)` (at most what cancels the
+    /// step's own output), which hands out exactly what is left. The result is clamped to
+    /// `limit` before it is booked: scaling a force down never hands out more, and the input
+    /// booked is the input rendered.
     pub fn render(
         &mut self,
         f: Vector3<f64>,
@@ -105,13 +107,24 @@ impl OperatorPort {
         dt: f64,
         limit: &ForceLimit,
     ) -> Vector3<f64> {
+        // Nothing finite to act through: render nothing (the device's own guard sees it).
+        if !(f.iter().chain(v.iter()).all(|x| x.is_finite()) && dt.is_finite()) {
+            return Vector3::zeros();
+        }
+        let remote_e_in = if remote_e_in.is_finite() {
+            remote_e_in
+        } else {
+            0.0
+        };
         let out = f.dot(&v).max(0.0) * dt;
         let w = remote_e_in - self.energies.e_out - out;
         self.energies.observed_min = self.energies.observed_min.min(w);
         let v2 = v.norm_squared();
         let controlled = if self.control && w < 0.0 && v2 > TINY && dt > 0.0 {
-            let alpha = -w / (v2 * dt);
-            self.energies.dissipated += alpha * v2 * dt;
+            // At most what cancels this step's own output (see `RobotPort::position`).
+            let held = (-w).min(out);
+            let alpha = held / (v2 * dt);
+            self.energies.dissipated += held;
             f - v * alpha
         } else {
             f
@@ -164,10 +177,20 @@ impl RobotPort {
     ///
     /// The motion `x_r − x_r(prev)` against the held force `F` puts `F·Δx_r` into the channel
     /// (negative: out of it). Observer `W = E_in(op) − E_out(robot) + min(F·Δx_r, 0)`; if
-    /// `W < 0` and the controller acts, the step gets `β F` added with `β = −W / |F|²`, which
-    /// hands out exactly what is left. Otherwise a drift is paid back by up to
-    /// [`DRIFT_RETURN_M_PER_S`]·dt, as far as `W` allows.
+    /// `W < 0` and the controller acts, the step gets `β F` added with `β = −W / |F|²` (at
+    /// most what cancels the step's own output), which hands out exactly what is left.
+    /// Otherwise a drift is paid back by up to [`DRIFT_RETURN_M_PER_S`]·dt, as far as `W`
+    /// allows.
     pub fn position(&mut self, x: Vector3<f64>, remote_e_in: f64, dt: f64) -> Vector3<f64> {
+        // A non-finite pose is the guard's to reject; a non-finite energy counts as none.
+        if !x.iter().all(|v| v.is_finite()) {
+            return x;
+        }
+        let remote_e_in = if remote_e_in.is_finite() {
+            remote_e_in
+        } else {
+            0.0
+        };
         let Some(previous) = self.handed else {
             self.handed = Some(x);
             return x;
@@ -175,28 +198,30 @@ impl RobotPort {
         let f = self.force;
         let available = remote_e_in - self.energies.e_out;
         let mut step = x + self.drift - previous;
-        let w = available + f.dot(&step).min(0.0);
+        let out = -f.dot(&step).min(0.0);
+        let w = available - out;
         self.energies.observed_min = self.energies.observed_min.min(w);
         let f2 = f.norm_squared();
-        if self.control && f2 > TINY {
-            if w < 0.0 {
-                let beta = -w / f2;
-                step += f * beta;
-                self.drift += f * beta;
-                self.energies.dissipated -= w;
-            } else if self.drift.norm() > TINY {
-                // Pay back towards the device as far as the spare energy allows.
-                let back =
-                    -self.drift.normalize() * self.drift.norm().min(DRIFT_RETURN_M_PER_S * dt);
-                let cost = -f.dot(&back).min(0.0);
-                let share = if cost > TINY {
-                    (w / cost).min(1.0)
-                } else {
-                    1.0
-                };
-                step += back * share;
-                self.drift += back * share;
-            }
+        if self.control && w < 0.0 && f2 > TINY {
+            // Hold back at most this step's own output: if the other side's E_in restarted
+            // (a relay restarted), `available` is below zero and holding still is enough.
+            let held = (-w).min(out);
+            let beta = held / f2;
+            step += f * beta;
+            self.drift += f * beta;
+            self.energies.dissipated += held;
+        } else if self.control && w >= 0.0 && self.drift.norm() > TINY {
+            // Pay back towards the device as far as the spare energy allows (free when no
+            // force acts).
+            let back = -self.drift.normalize() * self.drift.norm().min(DRIFT_RETURN_M_PER_S * dt);
+            let cost = -f.dot(&back).min(0.0);
+            let share = if cost > TINY {
+                (w / cost).min(1.0)
+            } else {
+                1.0
+            };
+            step += back * share;
+            self.drift += back * share;
         }
         self.energies.book(f.dot(&step), 1.0);
         self.energies.observed = remote_e_in - self.energies.e_out;
@@ -208,12 +233,6 @@ impl RobotPort {
     /// Takes the force the loop computed for this step (held over the next one).
     pub fn force(&mut self, f: Vector3<f64>) {
         self.force = f;
-    }
-
-    /// Forgets the motion (the device went stale: the guard blends it back in).
-    pub fn reset_motion(&mut self) {
-        self.handed = None;
-        self.drift = Vector3::zeros();
     }
 
     /// The energy that entered the channel here: what the operator port may hand out.

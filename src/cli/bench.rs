@@ -160,9 +160,14 @@ fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
             round_trip_us: answer["round_trip_us"].clone(),
         });
     }
-    figures.push(zenoh_round_trip("zenoh-loopback", None, seconds)?);
-    match Namespaces::new() {
-        Ok(hosts) => figures.push(zenoh_round_trip("zenoh-veth", Some(&hosts), seconds)?),
+    // The network figures are best effort: one that fails is reported, the others stand.
+    match zenoh_round_trip("zenoh-loopback", None, seconds) {
+        Ok(figure) => figures.push(figure),
+        Err(e) => eprintln!("bench: no zenoh-loopback figure ({e:#})"),
+    }
+    match Namespaces::new().and_then(|hosts| zenoh_round_trip("zenoh-veth", Some(&hosts), seconds))
+    {
+        Ok(figure) => figures.push(figure),
         Err(e) => eprintln!("bench: no zenoh-veth figure ({e:#})"),
     }
     Ok(figures)
@@ -221,11 +226,30 @@ impl Drop for Namespaces {
 }
 
 /// `telerun ARGS`, in namespace `ns` if given, with its stdout (and stderr if asked) piped.
-fn telerun_in(
-    ns: Option<&str>,
-    args: &[&str],
-    stderr: bool,
-) -> anyhow::Result<std::process::Child> {
+/// A child process that is stopped (SIGINT, then killed) and reaped when dropped, however
+/// the bench leaves the scope.
+struct Reaped(std::process::Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        if matches!(self.0.try_wait(), Ok(None)) {
+            // SAFETY: kill(2) on the child we spawned, with SIGINT: it stops cleanly.
+            unsafe {
+                libc::kill(self.0.id() as libc::pid_t, libc::SIGINT);
+            }
+            for _ in 0..100 {
+                if !matches!(self.0.try_wait(), Ok(None)) {
+                    return;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(50));
+            }
+            let _ = self.0.kill();
+        }
+        let _ = self.0.wait();
+    }
+}
+
+fn telerun_in(ns: Option<&str>, args: &[&str], stderr: bool) -> anyhow::Result<Reaped> {
     let exe = std::env::current_exe().context("locating telerun")?;
     let mut command = match ns {
         Some(ns) => {
@@ -244,6 +268,7 @@ fn telerun_in(
             Stdio::null()
         })
         .spawn()
+        .map(Reaped)
         .with_context(|| format!("starting telerun {}", args.join(" ")))
 }
 
@@ -301,7 +326,7 @@ fn zenoh_round_trip(
         true,
     )?;
     let run_err = wait_line(
-        run.stderr.take().context("run stderr")?,
+        run.0.stderr.take().context("run stderr")?,
         "telerun: loop running",
     )?;
     let mut emulator = telerun_in(
@@ -318,7 +343,7 @@ fn zenoh_round_trip(
         false,
     )?;
     let mut emulator_out =
-        BufReader::new(emulator.stdout.take().context("device-sim stdout")?).lines();
+        BufReader::new(emulator.0.stdout.take().context("device-sim stdout")?).lines();
     match emulator_out.next() {
         Some(Ok(line)) if line.starts_with("ready") => {}
         other => anyhow::bail!("device-sim did not start: {other:?}"),
@@ -336,20 +361,13 @@ fn zenoh_round_trip(
         ],
         false,
     )?;
-    let relay_out = wait_line(relay.stdout.take().context("relay stdout")?, "ready")?;
+    let relay_out = wait_line(relay.0.stdout.take().context("relay stdout")?, "ready")?;
     let answer: serde_json::Value = match emulator_out.next() {
         Some(Ok(line)) => serde_json::from_str(&line).context("device-sim's report")?,
         other => anyhow::bail!("device-sim gave no report: {other:?}"),
     };
-    emulator.wait().context("waiting for device-sim")?;
-    for child in [&mut relay, &mut run] {
-        // SAFETY: kill(2) on a child we spawned, with SIGINT: it stops cleanly.
-        unsafe {
-            libc::kill(child.id() as libc::pid_t, libc::SIGINT);
-        }
-        child.wait().context("waiting for a child")?;
-    }
-    drop((run_err, relay_out));
+    // Stopped in this order: the relay, then the loop, then their pipes closed.
+    drop((emulator, relay, run, run_err, relay_out));
     Ok(RoundTripFigure {
         transport,
         clock: "wall",

@@ -61,8 +61,8 @@ pub trait Device {
 /// What a device's channel reports at the end of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct LinkReport {
-    /// One-way delay of the poses, send time to the tick that polled them, µs (none when the
-    /// channel does not stamp them).
+    /// One-way delay of the poses, send time to their arrival on the loop's machine, µs (none
+    /// when the channel does not stamp them).
     pub delay_us: Option<Quantiles>,
     /// Interarrival jitter of the poses (RFC 3550: the smoothed change of delay), µs.
     pub jitter_us: f64,

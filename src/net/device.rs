@@ -36,6 +36,9 @@ const QUEUE: usize = 256;
 /// The delay histogram's range: 1 µs buckets up to 2 s.
 const DELAY_RANGE_US: usize = 2_000_000;
 
+/// A seq this far below the newest is a restarted peer's, not a late one (at 1 kHz, 10 s).
+const RESTART_GAP: u64 = 10_000;
+
 /// A device on the network, as the loop sees it: poses in, forces out, both through queues.
 pub struct NetDevice {
     poses: Inbox<DevicePose>,
@@ -79,9 +82,11 @@ impl NetDevice {
     }
 
     /// Books one arrival's delay, loss and order; whether it is newer than all before it.
-    fn book(&mut self, arrived: &Arrived<DevicePose>, now_unix_ns: u64) -> bool {
+    fn book(&mut self, arrived: &Arrived<DevicePose>) -> bool {
         let seq = arrived.payload.seq;
         match self.newest_seq {
+            // Far behind the newest: the bridge restarted and counts from 1 again.
+            Some(newest) if seq + RESTART_GAP < newest => {}
             Some(newest) if seq <= newest => {
                 self.reordered += 1;
                 return false;
@@ -90,7 +95,7 @@ impl NetDevice {
             None => {}
         }
         self.newest_seq = Some(seq);
-        let transit = now_unix_ns as i64 - arrived.trailer.sent_unix_ns as i64;
+        let transit = arrived.arrived_unix_ns as i64 - arrived.trailer.sent_unix_ns as i64;
         self.delay.record(transit.max(0) as u64);
         // RFC 3550's interarrival jitter: J += (|D| − J) / 16.
         if let Some(previous) = self.last_transit_ns {
@@ -105,10 +110,9 @@ impl NetDevice {
 impl Device for NetDevice {
     fn poll(&mut self) -> Option<DeviceSample> {
         self.ticks = self.ticks.saturating_add(1);
-        let now = realtime_ns();
         let mut newest = None;
         while let Some(arrived) = self.poses.pop() {
-            if self.book(&arrived, now) {
+            if self.book(&arrived) {
                 newest = Some(arrived);
             }
         }
@@ -173,7 +177,8 @@ pub struct Impairment {
     pub jitter: f64,
     /// Probability that a message is dropped, each direction.
     pub loss: f64,
-    /// The seed of the drops and the jitter.
+    /// The seed of the drops and the jitter (one stream for both directions, drawn as the
+    /// traffic comes: a run repeats only as far as its traffic does).
     pub seed: u64,
 }
 
@@ -223,7 +228,7 @@ pub struct RelaySpec {
 /// What a relay did.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct RelayReport {
-    /// Poses put on the network.
+    /// Poses read from the bridge and sent on (or dropped by the emulator).
     pub poses_sent: u64,
     /// Poses the relay never saw (gaps in the bridge's seq: its shared-memory buffer was
     /// overwritten before the relay read it).
@@ -365,7 +370,13 @@ fn newer(
     now: u64,
 ) -> Option<(DeviceForce, f64, u64)> {
     match held {
-        Some((force, _, _)) if force.seq >= arrived.payload.seq => held,
+        // Newer than this one, unless the loop restarted and counts from 1 again.
+        Some((force, _, _))
+            if force.seq >= arrived.payload.seq
+                && arrived.payload.seq + RESTART_GAP >= force.seq =>
+        {
+            held
+        }
         _ => Some((arrived.payload, arrived.trailer.e_in, now)),
     }
 }

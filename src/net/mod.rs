@@ -103,9 +103,9 @@ pub enum NetError {
 pub struct NetConfig {
     /// A Zenoh configuration file (JSON5): endpoints, TLS, user and password.
     pub file: Option<PathBuf>,
-    /// Endpoints to listen on (e.g. `tcp/10.0.0.1:7447`), added to the file's.
+    /// Endpoints to listen on (e.g. `tcp/10.0.0.1:7447`), instead of the file's.
     pub listen: Vec<String>,
-    /// Endpoints to connect to, added to the file's.
+    /// Endpoints to connect to, instead of the file's.
     pub connect: Vec<String>,
 }
 
@@ -120,7 +120,8 @@ pub enum Role {
 
 impl NetConfig {
     /// The Zenoh configuration for a process in `role`: the file's, or peer mode without
-    /// multicast scouting; plus the endpoints given; and the default endpoint when none is.
+    /// multicast scouting; the endpoints given instead of the file's; the default endpoint
+    /// when neither gives one; and no listener for [`Role::Connect`] without a file.
     pub fn zenoh(&self, role: Role) -> Result<Config, NetError> {
         let mut config = match &self.file {
             Some(path) => Config::from_file(path).map_err(|e| NetError::Config {
@@ -145,6 +146,11 @@ impl NetConfig {
             (Role::Connect, true) if self.file.is_none() => (vec![], vec![DEFAULT_LISTEN.into()]),
             _ => (self.listen.clone(), self.connect.clone()),
         };
+        if role == Role::Connect && self.file.is_none() && listen.is_empty() {
+            // Zenoh's peers otherwise listen on every interface (`tcp/[::]:0`): a relay or a
+            // robot connects and listens nowhere unless told.
+            insert(&mut config, "listen/endpoints", "[]")?;
+        }
         for (key, endpoints) in [("listen/endpoints", listen), ("connect/endpoints", connect)] {
             if !endpoints.is_empty() {
                 let json = serde_json::to_string(&endpoints).unwrap_or_default();

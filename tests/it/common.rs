@@ -166,6 +166,16 @@ impl Peer {
     }
 }
 
+impl Drop for Peer {
+    /// A test that failed half-way leaves no process behind.
+    fn drop(&mut self) {
+        if matches!(self.child.try_wait(), Ok(None)) {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
 /// The tests measure timing on a shared 2-core machine: one at a time.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 

@@ -60,7 +60,7 @@ fn the_robot_port_holds_back_motion_it_has_no_energy_for_and_pays_it_back() {
     assert!((port.drift()[2] - 0.6e-3).abs() < 1e-12);
     assert!(port.energies().observed.abs() < 1e-12);
     // 10 mJ more in: the drift comes back at 0.05 m/s, 50 µm per 1 ms tick, 12 ticks for
-    // 0.6 mm (the last one shorter).
+    // 0.6 mm.
     for k in 1..=12 {
         let x = port.position(z(-1e-3), 10.4e-3, DT);
         let drift = (0.6e-3 - 50e-6 * k as f64).max(0.0);
@@ -73,6 +73,35 @@ fn the_robot_port_holds_back_motion_it_has_no_energy_for_and_pays_it_back() {
     }
     // Handed out: 1 N over the 1 mm the position went down in all.
     assert!((port.energies().e_out - 1e-3).abs() < 1e-12);
+}
+
+#[test]
+fn the_robot_port_pays_its_drift_back_for_free_when_no_force_acts() {
+    let mut port = RobotPort::new(true);
+    port.position(z(0.0), 0.0, DT);
+    port.force(z(1.0));
+    // Nothing in: the whole 1 mm step is held back.
+    assert!(port.position(z(-1e-3), 0.0, DT).norm() < 1e-15);
+    assert!((port.drift()[2] - 1e-3).abs() < 1e-15);
+    // No force: moving costs nothing, 50 µm back per tick, 20 ticks for 1 mm.
+    port.force(z(0.0));
+    for _ in 0..20 {
+        port.position(z(-1e-3), 0.0, DT);
+    }
+    assert!(port.drift().norm() < 1e-12, "{}", port.drift());
+}
+
+#[test]
+fn a_restarted_peer_makes_the_robot_port_hold_still_not_jump() {
+    let mut port = RobotPort::new(true);
+    port.position(z(0.0), 1.0, DT);
+    port.force(z(1.0));
+    // 0.5 mJ handed out against 1 J in.
+    port.position(z(-0.5e-3), 1.0, DT);
+    // The peer restarted: its E_in is 0 again, below what was handed out. A further 1 mm step
+    // is held back exactly (no output), not reversed.
+    let x = port.position(z(-1.5e-3), 0.0, DT);
+    assert!((x[2] + 0.5e-3).abs() < 1e-12, "{x}");
 }
 
 #[test]
