@@ -366,3 +366,137 @@ fn a_peer_with_the_wrong_password_is_refused() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `openssl ARGS` in `dir`, asserted to succeed.
+fn openssl(dir: &std::path::Path, args: &[&str]) {
+    let out = Command::new("openssl")
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("openssl runs");
+    assert!(
+        out.status.success(),
+        "openssl {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A certificate `name`.pem with key `name`.key in `dir`, for `ip`, signed by `ca`.
+fn certificate(dir: &std::path::Path, name: &str, ip: &str, ca: &str) {
+    let (key, csr, pem, ext) = (
+        format!("{name}.key"),
+        format!("{name}.csr"),
+        format!("{name}.pem"),
+        format!("{name}.ext"),
+    );
+    std::fs::write(dir.join(&ext), format!("subjectAltName=IP:{ip}\n")).expect("writes");
+    let subject = format!("/CN={name}");
+    openssl(
+        dir,
+        &[
+            "req", "-newkey", "rsa:2048", "-nodes", "-keyout", &key, "-out", &csr, "-subj",
+            &subject,
+        ],
+    );
+    let (ca_pem, ca_key) = (format!("{ca}.pem"), format!("{ca}.key"));
+    openssl(
+        dir,
+        &[
+            "x509",
+            "-req",
+            "-in",
+            &csr,
+            "-CA",
+            &ca_pem,
+            "-CAkey",
+            &ca_key,
+            "-CAcreateserial",
+            "-out",
+            &pem,
+            "-days",
+            "2",
+            "-extfile",
+            &ext,
+        ],
+    );
+}
+
+/// Zenoh's TLS with mutual authentication: a relay whose certificate the robot's CA did not
+/// sign gets nothing through; one it signed does.
+#[test]
+fn a_peer_without_a_certificate_from_the_robots_ca_is_refused() {
+    let _one_at_a_time = serial();
+    let hosts = Hosts::new("tls");
+    let dir = std::env::temp_dir().join(format!("telerun-net-tls-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("a temporary directory");
+    for ca in ["ca", "rogue-ca"] {
+        let subject = format!("/CN=telerun test {ca}");
+        let (key, pem) = (format!("{ca}.key"), format!("{ca}.pem"));
+        openssl(
+            &dir,
+            &[
+                "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", &key, "-out", &pem,
+                "-days", "2", "-subj", &subject,
+            ],
+        );
+    }
+    certificate(&dir, "robot", ROBOT_ADDR, "ca");
+    certificate(&dir, "operator", OPERATOR_ADDR, "ca");
+    certificate(&dir, "rogue", OPERATOR_ADDR, "rogue-ca");
+    let path = |name: &str| dir.join(name).to_string_lossy().into_owned();
+    let endpoint = format!("tls/{ROBOT_ADDR}:7447");
+    let config = |file: &str, who: &str, listen: bool| {
+        let endpoints = if listen {
+            format!(r#"listen: {{ endpoints: ["{endpoint}"] }}"#)
+        } else {
+            format!(
+                r#"listen: {{ endpoints: [] }}, connect: {{ endpoints: ["{endpoint}"], retry: {{ period_init_ms: 100, period_max_ms: 500 }} }}"#
+            )
+        };
+        let (pem, key) = (path(&format!("{who}.pem")), path(&format!("{who}.key")));
+        let text = format!(
+            r#"{{
+  mode: "peer",
+  {endpoints},
+  scouting: {{ multicast: {{ enabled: false }} }},
+  transport: {{ link: {{ tls: {{ root_ca_certificate: "{}", enable_mtls: true,
+    listen_certificate: "{pem}", listen_private_key: "{key}",
+    connect_certificate: "{pem}", connect_private_key: "{key}" }} }} }},
+}}"#,
+            path("ca.pem")
+        );
+        std::fs::write(dir.join(file), text).expect("writes");
+        path(file)
+    };
+    let (robot_side, robot_sim) = (
+        config("robot.json5", "robot", true),
+        config("robot-sim.json5", "robot", false),
+    );
+    let (rogue, operator) = (
+        config("rogue.json5", "rogue", false),
+        config("operator.json5", "operator", false),
+    );
+    let (run, robot) = (
+        ["--zenoh-config", robot_side.as_str()],
+        ["--zenoh-config", robot_sim.as_str()],
+    );
+    let refused = session_with(&hosts, &rogue, &run, &robot);
+    let stats = &refused.run["stats"];
+    assert_eq!(
+        u(&stats["stale_samples"]),
+        u(&stats["ticks"]),
+        "{}",
+        refused.run
+    );
+    assert_eq!(u(&refused.relay["forces_received"]), 0, "{}", refused.relay);
+    let admitted = session_with(&hosts, &operator, &run, &robot);
+    let stats = &admitted.run["stats"];
+    assert!(
+        u(&stats["ticks"]) - u(&stats["stale_samples"]) > 1500,
+        "{}",
+        admitted.run
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
