@@ -12,8 +12,10 @@
 //! Why the `zenoh` crate and not iceoryx2's Zenoh tunnel: the tunnel forwards iceoryx2
 //! services as they are, so a sample's send time and the passivity energy would need a second
 //! payload type anyway, and it is a separate process between every bridge and the network;
-//! with the crate the relay is that process and owns the operator port. Zenoh is built with
-//! TCP, TLS and user/password authentication only.
+//! with the crate the relay is that process and owns the operator port. And the tunnel could
+//! not be measured beside it: the newest on crates.io (`iceoryx2-tunnel-zenoh` 0.8.1) is built
+//! on iceoryx2 0.8, while telerun's services are iceoryx2 0.10's. Zenoh is built with TCP, TLS
+//! and user/password authentication only.
 //!
 //! Threads: the loop never calls Zenoh. Arriving samples are decoded on Zenoh's threads into
 //! bounded lock-free queues ([`Inbox`]); the loop pushes what it sends into another, which a
