@@ -138,7 +138,13 @@ impl Peer {
     }
 
     /// Waits for the process to exit (bounded) and returns its last stdout line as JSON.
-    pub fn finish(mut self) -> (bool, Value) {
+    pub fn finish(self) -> (bool, Value) {
+        let (ok, json, _) = self.finish_with_stderr();
+        (ok, json)
+    }
+
+    /// [`Peer::finish`], and the stderr lines not read yet.
+    pub fn finish_with_stderr(mut self) -> (bool, Value, Vec<String>) {
         let mut waited = 0;
         let status = loop {
             if let Some(status) = self.child.try_wait().unwrap() {
@@ -150,7 +156,8 @@ impl Peer {
         };
         let last = self.stdout.iter().last().unwrap_or_default();
         let json = serde_json::from_str(&last).unwrap_or(Value::Null);
-        (status.success(), json)
+        let stderr = self.stderr.iter().collect();
+        (status.success(), json, stderr)
     }
 
     pub fn kill(&mut self) {

@@ -101,12 +101,21 @@ struct Session {
 }
 
 /// Extra arguments of the three processes (a Zenoh configuration replaces the default
-/// endpoint).
-#[derive(Default)]
+/// endpoint); `robot: None` simulates the robot in the loop's process instead.
 struct Extra<'a> {
     relay: &'a [&'a str],
     run: &'a [&'a str],
-    robot: &'a [&'a str],
+    robot: Option<&'a [&'a str]>,
+}
+
+impl Default for Extra<'_> {
+    fn default() -> Self {
+        Self {
+            relay: &[],
+            run: &[],
+            robot: Some(&[]),
+        }
+    }
 }
 
 /// `args` with `flag endpoint` unless they carry a Zenoh configuration.
@@ -128,7 +137,7 @@ fn with_endpoint<'a>(
 fn session(hosts: &Hosts, seconds: f64, extra: &Extra, during: impl FnOnce()) -> Session {
     let listen = endpoint();
     let duration = seconds.to_string();
-    let args = vec![
+    let mut args = vec![
         "run",
         "--robot",
         "hopper",
@@ -136,22 +145,26 @@ fn session(hosts: &Hosts, seconds: f64, extra: &Extra, during: impl FnOnce()) ->
         "omega3",
         "--device",
         "zenoh:op",
-        "--robot-backend",
-        "zenoh:hop",
         "--seconds",
         &duration,
         "--json",
     ];
+    if extra.robot.is_some() {
+        args.extend(["--robot-backend", "zenoh:hop"]);
+    }
     let run = hosts.spawn(
         &hosts.robot,
         &with_endpoint(args, extra.run, "--listen", &listen),
     );
-    let robot_args = vec!["robot-sim", "--zenoh", "--name", "hop"];
-    let mut robot = hosts.spawn(
-        &hosts.robot,
-        &with_endpoint(robot_args, extra.robot, "--connect", &listen),
-    );
-    robot.wait_for(false, "ready");
+    let robot = extra.robot.map(|robot_extra| {
+        let robot_args = vec!["robot-sim", "--zenoh", "--name", "hop"];
+        let robot = hosts.spawn(
+            &hosts.robot,
+            &with_endpoint(robot_args, robot_extra, "--connect", &listen),
+        );
+        robot.wait_for(false, "ready");
+        robot
+    });
     run.wait_for(true, "telerun: loop running");
     let device = format!("netdev-{}", std::process::id());
     let bridge_seconds = (seconds - 1.5).to_string();
@@ -175,18 +188,20 @@ fn session(hosts: &Hosts, seconds: f64, extra: &Extra, during: impl FnOnce()) ->
     during();
     let (ok, bridge) = bridge.finish();
     assert!(ok, "device-sim failed");
-    let (ok, run) = run.finish();
-    assert!(ok, "telerun run failed: {run}");
+    let (ok, run, stderr) = run.finish_with_stderr();
+    assert!(ok, "telerun run failed: {run} {stderr:?}");
     relay.interrupt();
     let (ok, relay) = relay.finish();
     assert!(ok, "relay failed");
-    robot.interrupt();
-    robot.kill();
+    if let Some(mut robot) = robot {
+        robot.interrupt();
+        robot.kill();
+    }
     Session { run, bridge, relay }
 }
 
 /// A 4 s session with the relay on Zenoh configuration `relay`.
-fn session_with(hosts: &Hosts, relay: &str, run: &[&str], robot: &[&str]) -> Session {
+fn session_with(hosts: &Hosts, relay: &str, run: &[&str], robot: Option<&[&str]>) -> Session {
     let relay = ["--zenoh-config", relay];
     let extra = Extra {
         relay: &relay,
@@ -346,7 +361,7 @@ fn a_peer_with_the_wrong_password_is_refused() {
         ["--zenoh-config", robot_side.as_str()],
         ["--zenoh-config", robot_sim.as_str()],
     );
-    let with = |relay: &str| session_with(&hosts, relay, &run, &robot);
+    let with = |relay: &str| session_with(&hosts, relay, &run, Some(&robot));
     let refused = with(&wrong);
     let stats = &refused.run["stats"];
     assert_eq!(
@@ -470,19 +485,15 @@ fn a_peer_without_a_certificate_from_the_robots_ca_is_refused() {
         std::fs::write(dir.join(file), text).expect("writes");
         path(file)
     };
-    let (robot_side, robot_sim) = (
-        config("robot.json5", "robot", true),
-        config("robot-sim.json5", "robot", false),
-    );
+    let robot_side = config("robot.json5", "robot", true);
     let (rogue, operator) = (
         config("rogue.json5", "rogue", false),
         config("operator.json5", "operator", false),
     );
-    let (run, robot) = (
-        ["--zenoh-config", robot_side.as_str()],
-        ["--zenoh-config", robot_sim.as_str()],
-    );
-    let refused = session_with(&hosts, &rogue, &run, &robot);
+    let run = ["--zenoh-config", robot_side.as_str()];
+    // The robot in the loop's process: a lockstep robot over TLS crashes in zenoh-link-tls's
+    // rustls at a peer's exit (SIGILL in rustls::Error::clone; README, known issues).
+    let refused = session_with(&hosts, &rogue, &run, None);
     let stats = &refused.run["stats"];
     assert_eq!(
         u(&stats["stale_samples"]),
@@ -491,7 +502,7 @@ fn a_peer_without_a_certificate_from_the_robots_ca_is_refused() {
         refused.run
     );
     assert_eq!(u(&refused.relay["forces_received"]), 0, "{}", refused.relay);
-    let admitted = session_with(&hosts, &operator, &run, &robot);
+    let admitted = session_with(&hosts, &operator, &run, None);
     let stats = &admitted.run["stats"];
     assert!(
         u(&stats["ticks"]) - u(&stats["stale_samples"]) > 1500,
