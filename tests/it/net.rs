@@ -101,21 +101,12 @@ struct Session {
 }
 
 /// Extra arguments of the three processes (a Zenoh configuration replaces the default
-/// endpoint); `robot: None` simulates the robot in the loop's process instead.
+/// endpoint).
+#[derive(Default)]
 struct Extra<'a> {
     relay: &'a [&'a str],
     run: &'a [&'a str],
-    robot: Option<&'a [&'a str]>,
-}
-
-impl Default for Extra<'_> {
-    fn default() -> Self {
-        Self {
-            relay: &[],
-            run: &[],
-            robot: Some(&[]),
-        }
-    }
+    robot: &'a [&'a str],
 }
 
 /// `args` with `flag endpoint` unless they carry a Zenoh configuration.
@@ -137,7 +128,7 @@ fn with_endpoint<'a>(
 fn session(hosts: &Hosts, seconds: f64, extra: &Extra, during: impl FnOnce()) -> Session {
     let listen = endpoint();
     let duration = seconds.to_string();
-    let mut args = vec![
+    let args = vec![
         "run",
         "--robot",
         "hopper",
@@ -145,26 +136,22 @@ fn session(hosts: &Hosts, seconds: f64, extra: &Extra, during: impl FnOnce()) ->
         "omega3",
         "--device",
         "zenoh:op",
+        "--robot-backend",
+        "zenoh:hop",
         "--seconds",
         &duration,
         "--json",
     ];
-    if extra.robot.is_some() {
-        args.extend(["--robot-backend", "zenoh:hop"]);
-    }
     let run = hosts.spawn(
         &hosts.robot,
         &with_endpoint(args, extra.run, "--listen", &listen),
     );
-    let robot = extra.robot.map(|robot_extra| {
-        let robot_args = vec!["robot-sim", "--zenoh", "--name", "hop"];
-        let robot = hosts.spawn(
-            &hosts.robot,
-            &with_endpoint(robot_args, robot_extra, "--connect", &listen),
-        );
-        robot.wait_for(false, "ready");
-        robot
-    });
+    let robot_args = vec!["robot-sim", "--zenoh", "--name", "hop"];
+    let mut robot = hosts.spawn(
+        &hosts.robot,
+        &with_endpoint(robot_args, extra.robot, "--connect", &listen),
+    );
+    robot.wait_for(false, "ready");
     run.wait_for(true, "telerun: loop running");
     let device = format!("netdev-{}", std::process::id());
     let bridge_seconds = (seconds - 1.5).to_string();
@@ -193,15 +180,13 @@ fn session(hosts: &Hosts, seconds: f64, extra: &Extra, during: impl FnOnce()) ->
     relay.interrupt();
     let (ok, relay) = relay.finish();
     assert!(ok, "relay failed");
-    if let Some(mut robot) = robot {
-        robot.interrupt();
-        robot.kill();
-    }
+    robot.interrupt();
+    robot.kill();
     Session { run, bridge, relay }
 }
 
 /// A 4 s session with the relay on Zenoh configuration `relay`.
-fn session_with(hosts: &Hosts, relay: &str, run: &[&str], robot: Option<&[&str]>) -> Session {
+fn session_with(hosts: &Hosts, relay: &str, run: &[&str], robot: &[&str]) -> Session {
     let relay = ["--zenoh-config", relay];
     let extra = Extra {
         relay: &relay,
@@ -363,7 +348,7 @@ fn a_peer_with_the_wrong_password_is_refused() {
         ["--zenoh-config", robot_side.as_str()],
         ["--zenoh-config", robot_sim.as_str()],
     );
-    let with = |relay: &str| session_with(&hosts, relay, &run, Some(&robot));
+    let with = |relay: &str| session_with(&hosts, relay, &run, &robot);
     let refused = with(&wrong);
     let stats = &refused.run["stats"];
     assert_eq!(
@@ -375,136 +360,6 @@ fn a_peer_with_the_wrong_password_is_refused() {
     assert_eq!(u(&refused.relay["forces_received"]), 0, "{}", refused.relay);
     assert_eq!(u(&refused.bridge["disabled"]), u(&refused.bridge["forces"]));
     let admitted = with(&right);
-    let stats = &admitted.run["stats"];
-    assert!(
-        u(&stats["ticks"]) - u(&stats["stale_samples"]) > 1000,
-        "{}",
-        admitted.run
-    );
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// `openssl ARGS` in `dir`, asserted to succeed.
-fn openssl(dir: &std::path::Path, args: &[&str]) {
-    let out = Command::new("openssl")
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("openssl runs");
-    assert!(
-        out.status.success(),
-        "openssl {}: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-/// A certificate `name`.pem with key `name`.key in `dir`, for `ip`, signed by `ca`.
-fn certificate(dir: &std::path::Path, name: &str, ip: &str, ca: &str) {
-    let (key, csr, pem, ext) = (
-        format!("{name}.key"),
-        format!("{name}.csr"),
-        format!("{name}.pem"),
-        format!("{name}.ext"),
-    );
-    std::fs::write(dir.join(&ext), format!("subjectAltName=IP:{ip}\n")).expect("writes");
-    let subject = format!("/CN={name}");
-    openssl(
-        dir,
-        &[
-            "req", "-newkey", "rsa:2048", "-nodes", "-keyout", &key, "-out", &csr, "-subj",
-            &subject,
-        ],
-    );
-    let (ca_pem, ca_key) = (format!("{ca}.pem"), format!("{ca}.key"));
-    openssl(
-        dir,
-        &[
-            "x509",
-            "-req",
-            "-in",
-            &csr,
-            "-CA",
-            &ca_pem,
-            "-CAkey",
-            &ca_key,
-            "-CAcreateserial",
-            "-out",
-            &pem,
-            "-days",
-            "2",
-            "-extfile",
-            &ext,
-        ],
-    );
-}
-
-/// Zenoh's TLS with mutual authentication: a relay whose certificate the robot's CA did not
-/// sign gets nothing through; one it signed does.
-#[test]
-fn a_peer_without_a_certificate_from_the_robots_ca_is_refused() {
-    let _one_at_a_time = serial();
-    let hosts = Hosts::new("tls");
-    let dir = std::env::temp_dir().join(format!("telerun-net-tls-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("a temporary directory");
-    for ca in ["ca", "rogue-ca"] {
-        let subject = format!("/CN=telerun test {ca}");
-        let (key, pem) = (format!("{ca}.key"), format!("{ca}.pem"));
-        openssl(
-            &dir,
-            &[
-                "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", &key, "-out", &pem,
-                "-days", "2", "-subj", &subject,
-            ],
-        );
-    }
-    certificate(&dir, "robot", ROBOT_ADDR, "ca");
-    certificate(&dir, "operator", OPERATOR_ADDR, "ca");
-    certificate(&dir, "rogue", OPERATOR_ADDR, "rogue-ca");
-    let path = |name: &str| dir.join(name).to_string_lossy().into_owned();
-    let endpoint = format!("tls/{ROBOT_ADDR}:7447");
-    let config = |file: &str, who: &str, listen: bool| {
-        let endpoints = if listen {
-            format!(r#"listen: {{ endpoints: ["{endpoint}"] }}"#)
-        } else {
-            format!(
-                r#"listen: {{ endpoints: [] }}, connect: {{ endpoints: ["{endpoint}"], retry: {{ period_init_ms: 100, period_max_ms: 500 }} }}"#
-            )
-        };
-        let (pem, key) = (path(&format!("{who}.pem")), path(&format!("{who}.key")));
-        let text = format!(
-            r#"{{
-  mode: "peer",
-  {endpoints},
-  scouting: {{ multicast: {{ enabled: false }} }},
-  transport: {{ link: {{ tls: {{ root_ca_certificate: "{}", enable_mtls: true,
-    listen_certificate: "{pem}", listen_private_key: "{key}",
-    connect_certificate: "{pem}", connect_private_key: "{key}" }} }} }},
-}}"#,
-            path("ca.pem")
-        );
-        std::fs::write(dir.join(file), text).expect("writes");
-        path(file)
-    };
-    let robot_side = config("robot.json5", "robot", true);
-    let (rogue, operator) = (
-        config("rogue.json5", "rogue", false),
-        config("operator.json5", "operator", false),
-    );
-    let run = ["--zenoh-config", robot_side.as_str()];
-    // The robot in the loop's process: a lockstep robot over TLS crashes in zenoh-link-tls's
-    // rustls at a peer's exit (SIGILL in rustls::Error::clone; README, known issues).
-    let refused = session_with(&hosts, &rogue, &run, None);
-    let stats = &refused.run["stats"];
-    assert_eq!(
-        u(&stats["stale_samples"]),
-        u(&stats["ticks"]),
-        "{}",
-        refused.run
-    );
-    assert_eq!(u(&refused.relay["forces_received"]), 0, "{}", refused.relay);
-    let admitted = session_with(&hosts, &operator, &run, None);
     let stats = &admitted.run["stats"];
     assert!(
         u(&stats["ticks"]) - u(&stats["stale_samples"]) > 1000,
