@@ -35,6 +35,9 @@ fn bench_prints_a_real_time_factor_per_robot() {
 
 #[test]
 fn bench_reports_loop_jitter_and_round_trips() {
+    // Its device emulators busy-poll and its Zenoh figures start three processes each: not
+    // beside the other tests that time processes.
+    let _one_at_a_time = crate::common::serial();
     let report = bench(&[
         "--sections",
         "loop,round-trip",
