@@ -35,23 +35,22 @@ impl Operator for Press {
     }
 }
 
-/// The operator's side of the channel, watched: the handle's height and the force it renders.
+/// The operator's side of the channel, watched: the handle's height as it moves.
 struct Watched {
     inner: VirtualDevice,
-    seen: Rc<Cell<(f64, f64)>>,
+    height: Rc<Cell<f64>>,
 }
 
 impl Device for Watched {
     fn poll(&mut self) -> Option<DeviceSample> {
         let sample = self.inner.poll();
         if let Some(s) = &sample {
-            self.seen.set((s.position[2], self.seen.get().1));
+            self.height.set(s.position[2]);
         }
         sample
     }
 
     fn send(&mut self, command: &ForceCommand) {
-        self.seen.set((self.seen.get().0, command.force[2]));
         self.inner.send(command);
     }
 }
@@ -78,10 +77,6 @@ pub struct PressTrace {
     pub t: Vec<f64>,
     /// The handle's height z in Ω, m.
     pub handle_z: Vec<f64>,
-    /// The force the loop computed, z, N.
-    pub force_z: Vec<f64>,
-    /// The force rendered on the handle (after the operator port), z, N.
-    pub rendered_z: Vec<f64>,
     /// The operator port's observer after the tick, J.
     pub observed: Vec<f64>,
     /// The energy the whole channel has generated so far (out minus in at both ports), J.
@@ -91,11 +86,16 @@ pub struct PressTrace {
 impl PressTrace {
     /// The handle's peak-to-peak height over the last `seconds`, m: how much it still moves.
     pub fn swing(&self, seconds: f64) -> f64 {
-        let end = self.t.last().copied().unwrap_or(0.0);
-        let tail = self
-            .t
+        self.swing_of(self.t.len(), seconds)
+    }
+
+    /// [`PressTrace::swing`] of the first `rows` rows.
+    fn swing_of(&self, rows: usize, seconds: f64) -> f64 {
+        let (t, z) = (&self.t[..rows], &self.handle_z[..rows]);
+        let end = t.last().copied().unwrap_or(0.0);
+        let tail = t
             .iter()
-            .zip(&self.handle_z)
+            .zip(z)
             .filter(|(t, _)| **t >= end - seconds)
             .map(|(_, z)| *z);
         let (lo, hi) = tail.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), z| {
@@ -126,10 +126,10 @@ pub fn press(
         depth: spec.depth,
         ramp: spec.ramp,
     };
-    let seen = Rc::new(Cell::new((0.0, 0.0)));
+    let height = Rc::new(Cell::new(0.0));
     let handle = Watched {
         inner: VirtualDevice::new(model, Box::new(hand), Drive::Hand(Hand::default()), dt),
-        seen: Rc::clone(&seen),
+        height: Rc::clone(&height),
     };
     let each_way = (spec.delay / 2.0 * rate).round() as usize;
     let mut devices: Vec<Box<dyn Device>> = vec![Box::new(Delayed::new(
@@ -149,17 +149,13 @@ pub fn press(
     let mut trace = PressTrace::default();
     for k in 0..ticks {
         let t = k as f64 * dt;
-        let Ok(sample) = teleop.tick(t, dt, &mut devices, sim.as_mut()) else {
+        if teleop.tick(t, dt, &mut devices, sim.as_mut()).is_err() {
             break;
-        };
-        let f = sample.device[0].force[2];
+        }
         if let Some(link) = devices[0].link() {
             let op = link.operator.unwrap_or_default();
-            let (z, rendered) = seen.get();
             trace.t.push(t);
-            trace.handle_z.push(z);
-            trace.force_z.push(f);
-            trace.rendered_z.push(rendered);
+            trace.handle_z.push(height.get());
             trace.observed.push(op.observed);
             trace
                 .generated
@@ -196,12 +192,7 @@ impl PressTrace {
                     .copied()
                     .unwrap_or(0.0),
             );
-            let window = PressTrace {
-                t: self.t[..end].to_vec(),
-                handle_z: self.handle_z[..end].to_vec(),
-                ..PressTrace::default()
-            };
-            swing.push(window.swing(1.0));
+            swing.push(self.swing_of(end, 1.0));
         }
         PressFigure {
             passive,

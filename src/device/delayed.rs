@@ -69,21 +69,13 @@ impl Device for Delayed {
     }
 
     fn send(&mut self, command: &ForceCommand) {
-        let force = if command.enable {
-            command.force
-        } else {
-            Vector3::zeros()
-        };
+        let force = command.rendered();
         self.robot.force(force);
         self.down.push_back((*command, self.robot.e_in()));
         let Some((arrived, e_in)) = self.down.pop_front() else {
             return;
         };
-        let f = if arrived.enable {
-            arrived.force
-        } else {
-            Vector3::zeros()
-        };
+        let f = arrived.rendered();
         let rendered = self
             .operator
             .render(f, self.velocity, e_in, self.dt, &self.limit);

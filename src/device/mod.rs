@@ -41,6 +41,17 @@ pub struct ForceCommand {
     pub enable: bool,
 }
 
+impl ForceCommand {
+    /// The force to render: `force` if enabled, zero otherwise.
+    pub fn rendered(&self) -> Vector3<f64> {
+        if self.enable {
+            self.force
+        } else {
+            Vector3::zeros()
+        }
+    }
+}
+
 /// A haptic device as the control loop sees it. Neither call blocks, allocates or locks.
 pub trait Device {
     /// The newest pose that arrived since the last call, if any.

@@ -98,11 +98,7 @@ impl Device for VirtualDevice {
     }
 
     fn send(&mut self, command: &ForceCommand) {
-        let f_device = if command.enable {
-            command.force
-        } else {
-            Vector3::zeros()
-        };
+        let f_device = command.rendered();
         match self.drive {
             Drive::Hand(hand) => {
                 let target = self.operator.target(self.t);

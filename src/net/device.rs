@@ -132,11 +132,7 @@ impl Device for NetDevice {
     }
 
     fn send(&mut self, command: &ForceCommand) {
-        let force = if command.enable {
-            command.force
-        } else {
-            Vector3::zeros()
-        };
+        let force = command.rendered();
         self.port.force(force);
         self.seq += 1;
         self.forces.push(

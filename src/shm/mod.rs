@@ -262,11 +262,7 @@ impl Device for ShmDevice {
 
     fn send(&mut self, command: &ForceCommand) {
         self.seq += 1;
-        let force = if command.enable {
-            command.force.into()
-        } else {
-            [0.0; 3]
-        };
+        let force = command.rendered().into();
         let payload = DeviceForce {
             seq: self.seq,
             pose_seq: command.pose_seq,
