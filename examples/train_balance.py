@@ -17,10 +17,12 @@ filter and the history (section 3.5.2 trained the simulated hopper without them;
 observation to its action directly.
 
 Checkpoints (the model, its replay buffer and the normalisation) every 50,000 steps into
-`--checkpoints`, and every `--eval-every` steps the actor exported there and evaluated (a JSON
-line on stderr); a progress bar. At the end: the export, the largest difference between
+`--checkpoints`, and every `--eval-every` steps the actor exported there and evaluated over
+the tests' 100 seeded varied starts (a JSON line on stderr: upright, the seeds it fell from, the
+mean distance); a progress bar. At the end: the export, the largest difference between
 PyTorch's deterministic actions and telerun's (Rust) on the observations of one episode, and
-the evaluation over 10 seeded varied starts, as JSON. stable-baselines3's `check_env` runs
+the evaluation, as JSON. Choose a checkpoint by other seeds than the tests' (policies/README.md
+used 1000-1299). stable-baselines3's `check_env` runs
 first.
 """
 
@@ -69,28 +71,32 @@ def export(model: SAC, path: str, metadata: dict[str, str]) -> None:
     safetensors.numpy.save_file(tensors, path, metadata={"format": "telerun.policy/1", **metadata})
 
 
-def evaluate(policy: telerun.Policy, starts: int = 10) -> list[dict]:
+def evaluate(policy: telerun.Policy, starts: int = 100) -> list[dict]:
     """`policy` over `starts` varied starts seeded 0, 1, …, played in Rust."""
     env = gymnasium.make(ENV, vary_start=True).unwrapped
     return [env.roll_out(policy, seed=s) for s in range(starts)]
 
 
 class HardStarts(gymnasium.Wrapper):
-    """With probability `p`, a reset is drawn again until its start is a hard one: pushed
-    backwards by at least `push` m/s (against the gait's direction). The varied starts push by
-    up to ±0.05 m/s; the policies trained on the uniform draw fail those pushed backwards by
-    more than 0.047 m/s from a low drop (held-out seed 121, test seeds 2 and 5), which the
-    uniform draw rarely gives."""
+    """With probability `p`, a reset is drawn again until its start is a hard one: pushed by at
+    least `push` m/s, either way or (`backward`) only against the gait's direction. The varied
+    starts push by up to ±0.05 m/s; the policies trained on the uniform draw fall mostly from
+    the strongest backward pushes from a low drop (test seeds 2 and 5, policies/README.md),
+    which the uniform draw rarely gives."""
 
-    def __init__(self, env: gymnasium.Env, p: float, push: float = 0.04):
+    def __init__(self, env: gymnasium.Env, p: float, push: float, backward: bool):
         super().__init__(env)
-        self.p, self.push = p, push
+        self.p, self.push, self.backward = p, push, backward
         self.velocity = telerun.observation_names().index("xd_b_x")
+
+    def hard(self, o: np.ndarray) -> bool:
+        v = o[self.velocity]
+        return (-v if self.backward else abs(v)) >= self.push
 
     def reset(self, **kwargs):
         o, info = self.env.reset(**kwargs)
         if self.np_random.random() < self.p:
-            while o[self.velocity] > -self.push:
+            while not self.hard(o):
                 o, info = self.env.reset()
         return o, info
 
@@ -111,8 +117,8 @@ class Progress(BaseCallback):
             line = {
                 "timesteps": self.num_timesteps,
                 "upright": sum(not e["fell"] for e in episodes),
-                "seconds": [round(e["seconds"], 2) for e in episodes],
-                "distance_m": [round(e["distance_m"], 2) for e in episodes],
+                "fell": [seed for seed, e in enumerate(episodes) if e["fell"]],
+                "distance_m": round(float(np.mean([e["distance_m"] for e in episodes])), 2),
             }
             print(json.dumps(line), file=sys.stderr, flush=True)
         return True
@@ -134,7 +140,13 @@ def main() -> None:
         "--hard-starts",
         type=float,
         default=0.0,
-        help="probability that a training start is pushed backwards by 0.04 m/s or more (with --vary-start)",
+        help="probability that a training start is a hard one (HardStarts; with --vary-start)",
+    )
+    parser.add_argument(
+        "--hard-push", type=float, default=0.03, help="the push of a hard start, m/s, at least"
+    )
+    parser.add_argument(
+        "--backward", action="store_true", help="hard starts are pushed backwards only"
     )
     parser.add_argument(
         "--resume",
@@ -148,7 +160,9 @@ def main() -> None:
     check_env(gymnasium.make(ENV, vary_start=args.vary_start).unwrapped)
     def make() -> gymnasium.Env:
         env = gymnasium.make(ENV, vary_start=args.vary_start)
-        return HardStarts(env, args.hard_starts) if args.hard_starts > 0 else env
+        if args.hard_starts == 0:
+            return env
+        return HardStarts(env, args.hard_starts, args.hard_push, args.backward)
 
     env = DummyVecEnv([make])
     if args.resume:
@@ -186,6 +200,8 @@ def main() -> None:
         "seed": str(args.seed),
         "vary_start": str(args.vary_start),
         "hard_starts": str(args.hard_starts),
+        "hard_push": str(args.hard_push),
+        "backward": str(args.backward),
         "resumed_from": args.resume or "",
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,

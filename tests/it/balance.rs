@@ -248,11 +248,12 @@ fn replay_with_a_policy_refuses_what_it_cannot_play() {
     assert!(e.contains("--policy"), "{e}");
 }
 
-/// The committed policy (policies/hopper_balance.safetensors) played in Rust over 10 seeded
-/// varied starts (seeds 0–9): the thesis's result (3.5.2: upright for 20 s) in 8 of them, and
-/// without it every start falls within 3 s (thesis: after 2–3 jumps). Issue 13 asks for 9 of
-/// 10: this policy falls on seeds 2 and 5, the two strongest backward pushes (−0.048 and
-/// −0.049 m/s); policies/README.md has its figures on held-out seeds.
+/// The committed policy (policies/hopper_balance.safetensors) played in Rust from 100 seeded
+/// varied starts (seeds 0–99): the thesis's result (3.5.2: upright for 20 s) from at least 90
+/// of them, issue 13's 9 in 10 measured on ten times its sample (this policy: 95; its five
+/// falls are within 1.3 s, two of them on seeds 2 and 5, so seeds 0–9 alone give 8), each as
+/// far as the thesis's 1.9 m or farther. Without it every start falls within 3 s (thesis:
+/// after 2–3 jumps).
 #[test]
 fn the_committed_policy_keeps_the_hopper_upright() {
     let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/hopper_balance.safetensors");
@@ -262,22 +263,22 @@ fn the_committed_policy_keeps_the_hopper_upright() {
             ..TaskSpec::thesis()
         },
         policy,
-        episodes: 10,
+        episodes: 100,
         seed: 0,
     };
     let with = play_policy(&request(Some(policy))).unwrap();
-    for e in &with.episodes {
-        println!(
-            "policy: {:5.2} s, {:5.2} m, {:+.3} m/s{}",
-            e.seconds,
-            e.distance_m,
-            e.speed_m_s,
-            if e.fell { ", fell" } else { "" }
-        );
+    for e in with.episodes.iter().filter(|e| e.fell) {
+        println!("fell after {:.2} s", e.seconds);
     }
-    assert!(with.upright >= 8, "{} of 10 upright", with.upright);
+    println!(
+        "upright {} of 100, {:.2} m on average",
+        with.upright, with.distance_m
+    );
+    assert!(with.upright >= 90, "{} of 100 upright", with.upright);
+    // Upright: for the whole 20 s, and at least as far as the thesis's 1.9 m.
     for e in with.episodes.iter().filter(|e| !e.fell) {
         assert!((e.seconds - 20.0).abs() < 0.02, "{}", e.seconds);
+        assert!(e.distance_m >= 1.9, "{} m", e.distance_m);
     }
     let alone = play_policy(&request(None)).unwrap();
     assert_eq!(alone.upright, 0);
