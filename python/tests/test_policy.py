@@ -85,7 +85,9 @@ def test_the_policy_keeps_the_hopper_upright_and_the_gait_alone_does_not(ours):
 
 def test_replay_with_the_policy_in_rust_gives_the_python_evaluation(ours):
     python = ours
-    rust = run_json("replay", "thesis", "--policy", str(POLICY), "--episodes", str(STARTS), "--seed", "0")
+    rust = run_json(
+        "replay", "thesis", "--policy", str(POLICY), "--episodes", str(STARTS), "--seed", "0"
+    )
     assert len(rust["episodes"]) == len(python) == STARTS
     assert rust["upright"] == sum(not e["fell"] for e in python)
     for p, r in zip(python, rust["episodes"]):
