@@ -164,8 +164,11 @@ fn a_restarted_robot_process_is_picked_up_again() {
         .split_whitespace()
         .find_map(|w| w.parse().ok())
         .unwrap_or(0);
+    // Picked up, and kept: more than a few steps. Not a rate (about 2.5 s of lockstep is left
+    // after the restart, ~2500 steps unloaded; CI's load once allowed 166); rates are the
+    // bench's.
     assert!(
-        steps > 500,
+        steps > 50,
         "the restarted robot served {steps} steps: {served}"
     );
 }
