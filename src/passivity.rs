@@ -47,6 +47,15 @@ use crate::feedback::ForceLimit;
 /// Smaller velocities or forces than these leave the controller nothing to act through.
 const TINY: f64 = 1e-9;
 
+/// A remote `E_in` as booked: a non-finite one (a corrupt or hostile sample) counts as none.
+fn energy_or_none(e_in: f64) -> f64 {
+    if e_in.is_finite() {
+        e_in
+    } else {
+        0.0
+    }
+}
+
 /// The energy bookkeeping of one port, J.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct Energies {
@@ -111,11 +120,7 @@ impl OperatorPort {
         if !(f.iter().chain(v.iter()).all(|x| x.is_finite()) && dt.is_finite()) {
             return Vector3::zeros();
         }
-        let remote_e_in = if remote_e_in.is_finite() {
-            remote_e_in
-        } else {
-            0.0
-        };
+        let remote_e_in = energy_or_none(remote_e_in);
         let out = f.dot(&v).max(0.0) * dt;
         let w = remote_e_in - self.energies.e_out - out;
         self.energies.observed_min = self.energies.observed_min.min(w);
@@ -186,11 +191,7 @@ impl RobotPort {
         if !x.iter().all(|v| v.is_finite()) {
             return x;
         }
-        let remote_e_in = if remote_e_in.is_finite() {
-            remote_e_in
-        } else {
-            0.0
-        };
+        let remote_e_in = energy_or_none(remote_e_in);
         let Some(previous) = self.handed else {
             self.handed = Some(x);
             return x;

@@ -112,6 +112,29 @@ impl PressTrace {
     pub fn observed_min(&self) -> f64 {
         self.observed.iter().copied().fold(f64::INFINITY, f64::min)
     }
+
+    /// The figures of this trace.
+    pub fn figure(&self, passive: bool) -> PressFigure {
+        let seconds = self.t.last().map_or(0, |t| (t + 1e-9).ceil() as usize);
+        let mut generated = Vec::new();
+        let mut swing = Vec::new();
+        for s in 1..=seconds {
+            let end = self.t.partition_point(|t| *t < s as f64);
+            generated.push(
+                self.generated
+                    .get(end.saturating_sub(1))
+                    .copied()
+                    .unwrap_or(0.0),
+            );
+            swing.push(self.swing_of(end, 1.0));
+        }
+        PressFigure {
+            passive,
+            observed_min_j: self.observed_min(),
+            generated_j: generated,
+            swing_m: swing,
+        }
+    }
 }
 
 /// Runs one press of `robot` (a hopper) with a device of `model`.
@@ -176,31 +199,6 @@ pub struct PressFigure {
     pub generated_j: Vec<f64>,
     /// The handle's peak-to-peak height over each second, m.
     pub swing_m: Vec<f64>,
-}
-
-impl PressTrace {
-    /// The figures of this trace.
-    pub fn figure(&self, passive: bool) -> PressFigure {
-        let seconds = self.t.last().map_or(0, |t| (t + 1e-9).ceil() as usize);
-        let mut generated = Vec::new();
-        let mut swing = Vec::new();
-        for s in 1..=seconds {
-            let end = self.t.partition_point(|t| *t < s as f64);
-            generated.push(
-                self.generated
-                    .get(end.saturating_sub(1))
-                    .copied()
-                    .unwrap_or(0.0),
-            );
-            swing.push(self.swing_of(end, 1.0));
-        }
-        PressFigure {
-            passive,
-            observed_min_j: self.observed_min(),
-            generated_j: generated,
-            swing_m: swing,
-        }
-    }
 }
 
 /// One plot: its file name, title, y label and the series it shows.
