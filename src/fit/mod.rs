@@ -2,10 +2,15 @@
 //!
 //! 1. the power spectral density of each channel ([`psd`]); its peak seeds
 //! 2. a least-squares sine fit per channel ([`sine`]): ω0 is the mean of the fitted
-//!    frequencies, the phase s_j0 of each channel its time offset against channel 1. Every fit
-//!    starts from the gait's fundamental ([`sine::fundamental`]): the most prominent peak, or
-//!    the lowest other one of which it is the 2nd–4th harmonic (a joint may barely move with
-//!    the gait, or move twice per step, like the hopper's hip when it hops);
+//!    frequencies weighted by the sines' squared amplitudes, the phase s_j0 of each channel
+//!    its time offset against channel 1. Every fit starts from the gait's fundamental
+//!    ([`sine::fundamental`]): the most prominent peak, or the lowest other one of which it is
+//!    the 2nd–4th harmonic on a channel that moves at least a quarter as much (a joint may
+//!    barely move with the gait, or move twice per step, like the hopper's hip when it hops).
+//!    The thesis takes the plain mean of its two joints' frequencies, which "differed only
+//!    slightly"; weighting by A² is the same there, and it is the minimum-variance combination
+//!    (a sine's frequency estimate has variance ∝ σ²/A²), so a joint that barely moves, whose
+//!    fitted ω is noise, no longer pulls ω0 (a page drag fitted 1.87 Hz for 2 Hz);
 //! 3. the steady window (the start-up skipped) and the mean signal over its whole periods
 //!    with its spread ([`periods`]);
 //! 4. a Fourier series of order n per channel, fitted by least squares at ω0 to the mean
@@ -205,7 +210,7 @@ pub fn fit(
             sine::fit_channel(tw, &y[range.clone()], seed)
         })
         .collect();
-    let omega0 = sines.iter().map(|s| s.omega).sum::<f64>() / sines.len() as f64;
+    let omega0 = weighted_frequency(&sines);
     let phases: Vec<f64> = sines
         .iter()
         .enumerate()
@@ -260,4 +265,19 @@ pub fn fit(
         channels: fitted,
         psd,
     })
+}
+
+/// ω0 from the channels' sines: the mean of their ω weighted by A² (see the module doc),
+/// the plain mean if none moves at all.
+fn weighted_frequency(sines: &[sine::Sine]) -> f64 {
+    let weight: f64 = sines.iter().map(|s| s.amplitude * s.amplitude).sum();
+    if weight > 0.0 {
+        sines
+            .iter()
+            .map(|s| s.amplitude * s.amplitude * s.omega)
+            .sum::<f64>()
+            / weight
+    } else {
+        sines.iter().map(|s| s.omega).sum::<f64>() / sines.len() as f64
+    }
 }

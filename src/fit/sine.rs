@@ -106,6 +106,9 @@ pub struct Peak {
     pub hz: f64,
     /// How far it stands out: its power over the mean power in the band.
     pub prominence: f64,
+    /// Its power, per Hz, in the channel's unit² (∝ amplitude² for a sine): how much the
+    /// channel moves at that frequency, comparable between channels of one unit.
+    pub power: f64,
 }
 
 /// The highest PSD peak of `y` in [`BAND_HZ`], and the PSD.
@@ -133,6 +136,7 @@ pub fn dominant(t: &[f64], y: &[f64], name: &str) -> Result<(Peak, Vec<(f64, f64
     let found = Peak {
         hz,
         prominence: if mean > 0.0 { highest / mean } else { 0.0 },
+        power: highest,
     };
     Ok((found, psd))
 }
@@ -141,15 +145,19 @@ pub fn dominant(t: &[f64], y: &[f64], name: &str) -> Result<(Peak, Vec<(f64, f64
 /// shows it best. A gait has one rhythm, but one joint may barely move with it (its peak is
 /// drift or noise) and another may move twice per step (the hopper's hip when it hops: its
 /// peak sits on a harmonic). So the most prominent peak leads (the first on a tie); when
-/// another peak is lower and the leading one lies within 5 % of 2, 3 or 4 times it, the
-/// lowest such is the fundamental.
+/// another peak is lower, the leading one lies within 5 % of 2, 3 or 4 times it, and its
+/// channel moves at least a quarter as much as the leading one (power ≥ 1/16 of the lead's),
+/// the lowest such is the fundamental. Without that last condition a joint that barely moves
+/// would set the rhythm with whatever its highest wander is.
 pub fn fundamental(peaks: &[Peak]) -> (f64, usize) {
     let lead = (0..peaks.len())
         .min_by(|&a, &b| peaks[b].prominence.total_cmp(&peaks[a].prominence))
         .unwrap_or(0);
     let main = peaks[lead];
     let harmonic_of = |other: &Peak| {
-        other.hz < main.hz && (2..=4).any(|n| (main.hz / (n as f64 * other.hz) - 1.0).abs() < 0.05)
+        other.hz < main.hz
+            && 16.0 * other.power >= main.power
+            && (2..=4).any(|n| (main.hz / (n as f64 * other.hz) - 1.0).abs() < 0.05)
     };
     (0..peaks.len())
         .filter(|&k| harmonic_of(&peaks[k]))

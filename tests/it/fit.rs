@@ -166,6 +166,31 @@ fn a_channel_peaking_at_a_harmonic_does_not_fool_the_fundamental() {
     }
 }
 
+/// A joint that barely moves with the gait: the page's 2 Hz drag swings joint 2 by 0.27 rad
+/// while joint 1 wanders by 0.02 rad, its highest PSD peak anywhere (here 1 Hz, a quarter of
+/// its 4 Hz wobble). That peak neither becomes the fundamental nor pulls ω0 off 2 Hz
+/// (regression: a loaded CI run fitted the drag at 0.97 Hz, and others 1.87 Hz).
+#[test]
+fn a_joint_that_barely_moves_neither_picks_nor_pulls_the_fundamental() {
+    let mut rng = Uniform(0x2545_f491_4f6c_dd1d);
+    let t: Vec<f64> = (0..12_000).map(|i| i as f64 * 1e-3).collect();
+    let (mut wander, mut drag) = (Vec::new(), Vec::new());
+    for &ti in &t {
+        let u = 2.0 * PI * ti;
+        wander.push(
+            -0.38 + 0.015 * (u * 1.0).sin() + 0.008 * (u * 4.0 + 0.3).sin() + 0.004 * rng.normal(),
+        );
+        drag.push(0.39 + 0.27 * (u * 2.0).sin() + 0.004 * rng.normal());
+    }
+    let f = fit(&t, &[("q_da_1", &wander), ("q_da_2", &drag)], None, 4).unwrap();
+    assert!(
+        (f.omega0 / (4.0 * PI) - 1.0).abs() < 0.002,
+        "ω0 = {} rad/s, {} Hz",
+        f.omega0,
+        f.omega0 / (2.0 * PI)
+    );
+}
+
 /// The operator lets go before the recording stops: the last second holds still. The steady
 /// window skips that ragged end as it skips the start-up (regression: the window was counted
 /// back from the end and held one period, and the fit refused a browser demonstration).
