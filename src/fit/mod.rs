@@ -8,7 +8,7 @@
 //!    the 2nd–4th harmonic on a channel that moves at least a quarter as much (a joint may
 //!    barely move with the gait, or move twice per step, like the hopper's hip when it hops).
 //!    The thesis takes the plain mean of its two joints' frequencies, which "differed only
-//!    slightly"; weighting by A² is the same there, and it is the minimum-variance combination
+//!    slightly"; weighting by A² gives nearly that there, and it is the minimum-variance one
 //!    (a sine's frequency estimate has variance ∝ σ²/A²), so a joint that barely moves, whose
 //!    fitted ω is noise, no longer pulls ω0 (a page drag fitted 1.87 Hz for 2 Hz);
 //! 3. the steady window (the start-up skipped) and the mean signal over its whole periods
