@@ -167,9 +167,10 @@ fn a_channel_peaking_at_a_harmonic_does_not_fool_the_fundamental() {
 }
 
 /// A joint that barely moves with the gait: the page's 2 Hz drag swings joint 2 by 0.27 rad
-/// while joint 1 wanders by 0.02 rad, its highest PSD peak anywhere (here 1 Hz, a quarter of
-/// its 4 Hz wobble). That peak neither becomes the fundamental nor pulls ω0 off 2 Hz
-/// (regression: a loaded CI run fitted the drag at 0.97 Hz, and others 1.87 Hz).
+/// while joint 1 wanders by 0.02 rad, its highest PSD peak anywhere (here at 1 Hz, half the
+/// drag's frequency, beside a 4 Hz wobble). That joint neither sets the fundamental nor pulls
+/// ω0 off 2 Hz (regression: a loaded CI run fitted the drag at 0.97 Hz, loaded runs of the
+/// page test 1.87 and 2.06 Hz).
 #[test]
 fn a_joint_that_barely_moves_neither_picks_nor_pulls_the_fundamental() {
     let mut rng = Uniform(0x2545_f491_4f6c_dd1d);
