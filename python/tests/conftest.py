@@ -3,8 +3,10 @@ named by TELERUN_BIN, as scripts/test sets it) and the repository's root."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import signal
 import subprocess
 from pathlib import Path
 
@@ -20,10 +22,30 @@ def telerun_bin() -> str:
     return path
 
 
+def run(command: list, *, timeout: float, check: bool = False, **kwargs) -> subprocess.CompletedProcess:
+    """`subprocess.run(command, capture_output=True, …)` whose every process goes when it ends:
+    the child leads a session of its own, which is killed (SIGKILL) once the child has exited,
+    timed out or been interrupted, so that what it started (the Optuna example's workers, the
+    viewer behind rerun's launcher) cannot outlive it. `subprocess.run`'s own timeout kills
+    the child alone."""
+    process = subprocess.Popen(
+        command, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kwargs
+    )
+    try:
+        stdout, stderr = process.communicate(timeout=timeout)
+    finally:
+        # The session's id is the child's pid; once the child is reaped it stays taken while
+        # anything of the session lives, which is what this is for.
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    if check and process.returncode != 0:
+        raise subprocess.CalledProcessError(process.returncode, command, stdout, stderr)
+    return subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
+
+
 def run_json(*args: str) -> dict:
     """`telerun ARGS…`'s JSON output."""
-    out = subprocess.run(
-        [telerun_bin(), *args], capture_output=True, text=True, timeout=600, cwd=ROOT
-    )
+    out = run([telerun_bin(), *args], text=True, timeout=600, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import subprocess
 import sys
 from collections import Counter
 from pathlib import Path
@@ -21,13 +20,13 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from conftest import ROOT, telerun_bin
+from conftest import ROOT, run, telerun_bin
 
 FPS = 50
 
 
 def telerun(*args: str) -> str:
-    out = subprocess.run([telerun_bin(), *args], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    out = run([telerun_bin(), *args], text=True, timeout=600, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     return out.stdout
 
@@ -146,8 +145,8 @@ def test_rerun_converts_the_mcap(recordings, tmp_path):
     rerun = os.environ.get("TELERUN_RERUN", str(Path(sys.executable).parent / "rerun"))
     rrd = tmp_path / "converted.rrd"
     mcap = recordings["a"].with_suffix(".mcap")
-    subprocess.run([rerun, "mcap", "convert", str(mcap), "-o", str(rrd)], check=True, capture_output=True, timeout=300)
-    printed = subprocess.run([rerun, "rrd", "print", str(rrd)], check=True, capture_output=True, text=True, timeout=300)
+    run([rerun, "mcap", "convert", str(mcap), "-o", str(rrd)], check=True, timeout=300)
+    printed = run([rerun, "rrd", "print", str(rrd)], check=True, text=True, timeout=300)
     for entity in ["/joint_states", "/device/0", "/base", "/foot/0", "/mapping/0", "/motors"]:
         assert entity in printed.stdout, entity
 
@@ -212,9 +211,9 @@ def test_the_dataset_reads_with_pyarrow_as_documented(recordings, dataset):
 def test_rerun_loads_the_dataset(dataset, tmp_path):
     rrd = tmp_path / "dataset.rrd"
     script = f"import rerun as rr; rr.init('check'); rr.save({str(rrd)!r}); rr.log_file_from_path({str(dataset)!r}); rr.disconnect()"
-    subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, timeout=300)
+    run([sys.executable, "-c", script], check=True, timeout=300)
     rerun = os.environ.get("TELERUN_RERUN", str(Path(sys.executable).parent / "rerun"))
-    printed = subprocess.run([rerun, "rrd", "print", str(rrd)], check=True, capture_output=True, text=True, timeout=300).stdout
+    printed = run([rerun, "rrd", "print", str(rrd)], check=True, text=True, timeout=300).stdout
     frames = json.loads((dataset / "meta/info.json").read_text())["total_frames"]
     for key in ["observation.state", "action", "observation.device.position", "observation.device.force"]:
         lines = [l for l in printed.splitlines() if f"- /{key} - data columns: [Scalars:scalars]" in l]
@@ -239,7 +238,7 @@ def test_lerobot_loads_and_iterates_the_dataset(dataset, recordings):
     python = os.environ.get("TELERUN_LEROBOT_PYTHON")
     if not python:
         pytest.fail("TELERUN_LEROBOT_PYTHON is not set: scripts/test installs LeRobot and names it")
-    out = subprocess.run([python, "-c", LEROBOT_CHECK, str(dataset)], capture_output=True, text=True, timeout=600,
+    out = run([python, "-c", LEROBOT_CHECK, str(dataset)], text=True, timeout=600,
                          env={**os.environ, "HF_HUB_OFFLINE": "1"})
     assert out.returncode == 0, out.stderr[-3000:]
     got = json.loads(out.stdout.strip().splitlines()[-1])
@@ -263,7 +262,7 @@ def test_foxglove_reads_the_mcap(recordings, tmp_path):
     telerun("export", str(recordings["c"]), "--to", "mcap", "--out", str(exported))
     rows = len(read_csv(recordings["c"])[1])
     for mcap in [recordings["c"].with_suffix(".mcap"), exported]:
-        out = subprocess.run(["node", str(reader), str(mcap)], capture_output=True, text=True, timeout=300)
+        out = run(["node", str(reader), str(mcap)], text=True, timeout=300)
         assert out.returncode == 0, out.stderr[-2000:]
         got = json.loads(out.stdout)
         assert got["profile"] == "ros2" and got["ordered"]

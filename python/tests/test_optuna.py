@@ -4,13 +4,12 @@ file, and an RDB: SQLite)."""
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 
 import optuna
 import pytest
 
-from conftest import ROOT, run_json
+from conftest import ROOT, run, run_json
 
 
 @pytest.mark.parametrize("kind", ["journal", "sqlite"])
@@ -20,13 +19,13 @@ def test_two_workers_share_one_study(tmp_path, kind):
         storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(text))
     else:
         text = storage = f"sqlite:///{tmp_path / 'study.db'}"
-    out = subprocess.run(
+    out = run(
         [
             sys.executable, str(ROOT / "examples" / "optuna_study.py"),
             "--storage", text, "--workers", "2", "--trials", "10",
             "--transient", "2", "--periods", "6",
         ],
-        capture_output=True, text=True, timeout=900, cwd=tmp_path,
+        text=True, timeout=900, cwd=tmp_path,
     )
     assert out.returncode == 0, out.stderr
     printed = json.loads(out.stdout)

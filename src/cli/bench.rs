@@ -39,6 +39,7 @@ use telerun::app::bench::{
     FormatFigure, LoopFigure, OptimizeFigure, SimFigure, WebFigure,
 };
 use telerun::app::DeviceSpec;
+use telerun::process::ChildGroup;
 
 /// Arguments of `telerun bench`.
 #[derive(Debug, clap::Args)]
@@ -121,13 +122,19 @@ fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
     let mut figures = Vec::new();
     for clock in ["device", "wall"] {
         let name = format!("bench-{}-{clock}", std::process::id());
-        let mut emulator = Command::new(&exe)
-            .args(["device-sim", "--name", &name, "--rate", "1000"])
-            .stdout(Stdio::piped())
-            .spawn()
-            .context("starting telerun device-sim")?;
-        let mut lines =
-            BufReader::new(emulator.stdout.take().context("device-sim stdout")?).lines();
+        let mut emulator = ChildGroup::spawn(
+            Command::new(&exe)
+                .args(["device-sim", "--name", &name, "--rate", "1000"])
+                .stdout(Stdio::piped()),
+        )?;
+        let mut lines = BufReader::new(
+            emulator
+                .child_mut()
+                .stdout
+                .take()
+                .context("device-sim stdout")?,
+        )
+        .lines();
         match lines.next() {
             Some(Ok(line)) if line.starts_with("ready") => {}
             other => anyhow::bail!("device-sim did not start: {other:?}"),
@@ -140,10 +147,8 @@ fn round_trip_figures(seconds: f64) -> anyhow::Result<Vec<RoundTripFigure>> {
         )
         .map_err(anyhow::Error::from)
         .and_then(|spec| Ok(run_loop(spec)?));
-        // SAFETY: kill(2) on the child we spawned, with SIGINT: it prints its report and exits.
-        unsafe {
-            libc::kill(emulator.id() as libc::pid_t, libc::SIGINT);
-        }
+        // SIGINT: it prints its report and exits.
+        emulator.signal_leader(libc::SIGINT);
         let answer: serde_json::Value = match lines.next() {
             Some(Ok(line)) => serde_json::from_str(&line).context("device-sim's report")?,
             other => anyhow::bail!("device-sim gave no report: {other:?}"),
@@ -225,31 +230,9 @@ impl Drop for Namespaces {
     }
 }
 
-/// `telerun ARGS`, in namespace `ns` if given, with its stdout (and stderr if asked) piped.
-/// A child process that is stopped (SIGINT, then killed) and reaped when dropped, however
-/// the bench leaves the scope.
-struct Reaped(std::process::Child);
-
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        if matches!(self.0.try_wait(), Ok(None)) {
-            // SAFETY: kill(2) on the child we spawned, with SIGINT: it stops cleanly.
-            unsafe {
-                libc::kill(self.0.id() as libc::pid_t, libc::SIGINT);
-            }
-            for _ in 0..100 {
-                if !matches!(self.0.try_wait(), Ok(None)) {
-                    return;
-                }
-                std::thread::sleep(std::time::Duration::from_millis(50));
-            }
-            let _ = self.0.kill();
-        }
-        let _ = self.0.wait();
-    }
-}
-
-fn telerun_in(ns: Option<&str>, args: &[&str], stderr: bool) -> anyhow::Result<Reaped> {
+/// `telerun ARGS`, in namespace `ns` if given, with its stdout (and stderr if asked) piped;
+/// stopped (SIGTERM, then killed) and reaped when dropped, however the bench leaves the scope.
+fn telerun_in(ns: Option<&str>, args: &[&str], stderr: bool) -> anyhow::Result<ChildGroup> {
     let exe = std::env::current_exe().context("locating telerun")?;
     let mut command = match ns {
         Some(ns) => {
@@ -259,17 +242,12 @@ fn telerun_in(ns: Option<&str>, args: &[&str], stderr: bool) -> anyhow::Result<R
         }
         None => Command::new(&exe),
     };
-    command
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(if stderr {
-            Stdio::piped()
-        } else {
-            Stdio::null()
-        })
-        .spawn()
-        .map(Reaped)
-        .with_context(|| format!("starting telerun {}", args.join(" ")))
+    command.args(args).stdout(Stdio::piped()).stderr(if stderr {
+        Stdio::piped()
+    } else {
+        Stdio::null()
+    });
+    ChildGroup::spawn(&mut command).with_context(|| format!("starting telerun {}", args.join(" ")))
 }
 
 /// Waits for a line of `stream` that starts with `prefix`; returns the rest of the stream,
@@ -326,7 +304,7 @@ fn zenoh_round_trip(
         true,
     )?;
     let run_err = wait_line(
-        run.0.stderr.take().context("run stderr")?,
+        run.child_mut().stderr.take().context("run stderr")?,
         "telerun: loop running",
     )?;
     let mut emulator = telerun_in(
@@ -342,8 +320,14 @@ fn zenoh_round_trip(
         ],
         false,
     )?;
-    let mut emulator_out =
-        BufReader::new(emulator.0.stdout.take().context("device-sim stdout")?).lines();
+    let mut emulator_out = BufReader::new(
+        emulator
+            .child_mut()
+            .stdout
+            .take()
+            .context("device-sim stdout")?,
+    )
+    .lines();
     match emulator_out.next() {
         Some(Ok(line)) if line.starts_with("ready") => {}
         other => anyhow::bail!("device-sim did not start: {other:?}"),
@@ -361,7 +345,10 @@ fn zenoh_round_trip(
         ],
         false,
     )?;
-    let relay_out = wait_line(relay.0.stdout.take().context("relay stdout")?, "ready")?;
+    let relay_out = wait_line(
+        relay.child_mut().stdout.take().context("relay stdout")?,
+        "ready",
+    )?;
     let answer: serde_json::Value = match emulator_out.next() {
         Some(Ok(line)) => serde_json::from_str(&line).context("device-sim's report")?,
         other => anyhow::bail!("device-sim gave no report: {other:?}"),
@@ -382,14 +369,15 @@ fn zenoh_round_trip(
 fn web_figure(seconds: f64) -> anyhow::Result<WebFigure> {
     let exe = std::env::current_exe().context("locating telerun")?;
     let dir = std::env::temp_dir().join(format!("telerun-bench-web-{}", std::process::id()));
-    let mut server = Command::new(&exe)
-        .args(["serve", "--bind", "127.0.0.1:0", "--dir"])
-        .arg(&dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .context("starting telerun serve")?;
-    let mut lines = BufReader::new(server.stdout.take().context("serve stdout")?).lines();
+    let mut server = ChildGroup::spawn(
+        Command::new(&exe)
+            .args(["serve", "--bind", "127.0.0.1:0", "--dir"])
+            .arg(&dir)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null()),
+    )?;
+    let mut lines =
+        BufReader::new(server.child_mut().stdout.take().context("serve stdout")?).lines();
     let url = match lines.next() {
         Some(Ok(line)) => line
             .strip_prefix("telerun: serving http://")
@@ -400,11 +388,10 @@ fn web_figure(seconds: f64) -> anyhow::Result<WebFigure> {
         Some(url) => web_states(&url, seconds).map_err(anyhow::Error::from),
         None => Err(anyhow::anyhow!("telerun serve did not start")),
     };
-    // SAFETY: kill(2) on the child we spawned, with SIGINT: it stops its loop and exits.
-    unsafe {
-        libc::kill(server.id() as libc::pid_t, libc::SIGINT);
-    }
-    server.wait().context("waiting for telerun serve")?;
+    // SIGINT: it stops its loop and exits.
+    server
+        .stop(libc::SIGINT, std::time::Duration::from_secs(5))
+        .context("stopping telerun serve")?;
     let _ = std::fs::remove_dir_all(&dir);
     measured
 }

@@ -60,7 +60,12 @@ pub enum RerunTarget {
     /// No live stream.
     #[default]
     Off,
-    /// Start a viewer (`rerun` on PATH) and stream to it.
+    /// Start a viewer (`rerun` on PATH) and stream to it. The viewer is the user's window, not
+    /// a part of the run: it is started as rerun's own SDK starts it (`rerun::spawn`, reusing a
+    /// viewer already on the port) and stays open when telerun exits, so that the run can be
+    /// looked at afterwards; the user closes it. The only process telerun starts on purpose
+    /// to outlive it, and so no test uses it (the tests stream to a viewer of their own,
+    /// stopped with them).
     Spawn,
     /// Stream to a running viewer: `HOST:PORT` or a `rerun+http://…/proxy` URL
     /// (127.0.0.1:9876 when not given).

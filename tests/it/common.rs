@@ -2,11 +2,12 @@
 //! as a peer process whose lines arrive on channels), and measuring ringing.
 
 use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::sync::mpsc::{channel, Receiver};
 use std::time::Duration;
 
 use serde_json::Value;
+use telerun::process::ChildGroup;
 
 /// `telerun ARGS` from the repository's root (so that `robots/` and `devices/` are found),
 /// waited for.
@@ -19,15 +20,16 @@ pub fn telerun(args: &[&str]) -> Output {
 }
 
 /// `telerun ARGS` started, returned once its loop runs (its stderr's readiness line).
-pub fn telerun_running(args: &[&str]) -> Child {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_telerun"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stderr(Stdio::piped())
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("telerun starts");
-    let mut stderr = BufReader::new(child.stderr.take().expect("piped")).lines();
+pub fn telerun_running(args: &[&str]) -> ChildGroup {
+    let mut child = ChildGroup::spawn(
+        Command::new(env!("CARGO_BIN_EXE_telerun"))
+            .args(args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stderr(Stdio::piped())
+            .stdout(Stdio::null()),
+    )
+    .expect("telerun starts");
+    let mut stderr = BufReader::new(child.child_mut().stderr.take().expect("piped")).lines();
     loop {
         match stderr.next() {
             Some(Ok(line)) if line.starts_with("telerun: loop running") => return child,
@@ -66,9 +68,10 @@ pub fn ringing_rms(tau: &[f64]) -> f64 {
     (sum / n as f64).sqrt()
 }
 
-/// A telerun child process whose stdout and stderr lines arrive on channels.
+/// A telerun child process whose stdout and stderr lines arrive on channels; dropped, it is
+/// stopped and reaped with everything it started ([`ChildGroup`]).
 pub struct Peer {
-    pub child: Child,
+    pub child: ChildGroup,
     pub stdout: Receiver<String>,
     pub stderr: Receiver<String>,
 }
@@ -91,14 +94,15 @@ pub fn spawn_in(wrapper: &[&str], args: &[&str]) -> Peer {
         ),
         None => (bin, args.to_vec()),
     };
-    let mut child = Command::new(program)
-        .args(rest)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("telerun starts");
+    let mut child = ChildGroup::spawn(
+        Command::new(program)
+            .args(rest)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+    )
+    .expect("telerun starts");
     let forward = |stream: Box<dyn std::io::Read + Send>| {
         let (tx, rx) = channel();
         std::thread::spawn(move || {
@@ -110,8 +114,8 @@ pub fn spawn_in(wrapper: &[&str], args: &[&str]) -> Peer {
         });
         rx
     };
-    let stdout = forward(Box::new(child.stdout.take().unwrap()));
-    let stderr = forward(Box::new(child.stderr.take().unwrap()));
+    let stdout = forward(Box::new(child.child_mut().stdout.take().unwrap()));
+    let stderr = forward(Box::new(child.child_mut().stderr.take().unwrap()));
     Peer {
         child,
         stdout,
@@ -145,15 +149,11 @@ impl Peer {
 
     /// [`Peer::finish`], and the stderr lines not read yet.
     pub fn finish_with_stderr(mut self) -> (bool, Value, Vec<String>) {
-        let mut waited = 0;
-        let status = loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
-                break status;
-            }
-            assert!(waited < 400, "the process did not exit");
-            std::thread::sleep(Duration::from_millis(50));
-            waited += 1;
-        };
+        let status = self
+            .child
+            .wait_timeout(Duration::from_secs(20))
+            .unwrap()
+            .expect("the process exits within 20 s");
         let last = self.stdout.iter().last().unwrap_or_default();
         let json = serde_json::from_str(&last).unwrap_or(Value::Null);
         let stderr = self.stderr.iter().collect();
@@ -162,24 +162,10 @@ impl Peer {
 
     pub fn kill(&mut self) {
         let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 
     pub fn interrupt(&self) {
-        // SAFETY: kill(2) with a pid we spawned and SIGINT.
-        unsafe {
-            libc::kill(self.child.id() as libc::pid_t, libc::SIGINT);
-        }
-    }
-}
-
-impl Drop for Peer {
-    /// A test that failed half-way leaves no process behind.
-    fn drop(&mut self) {
-        if matches!(self.child.try_wait(), Ok(None)) {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
+        self.child.signal_leader(libc::SIGINT);
     }
 }
 
@@ -194,4 +180,19 @@ pub fn serial() -> std::sync::MutexGuard<'static, ()> {
 
 pub fn name(what: &str) -> String {
     format!("{what}-{}", std::process::id())
+}
+
+/// `scripts/leftovers [--list] MARK`: the processes whose environment carries
+/// `TELERUN_TEST_RUN=MARK`, listed on stdout (and, without `list`, killed); it fails when
+/// there are any.
+pub fn leftovers(list: bool, mark: &str) -> Output {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/leftovers");
+    let mut command = Command::new(script);
+    if list {
+        command.arg("--list");
+    }
+    command
+        .arg(mark)
+        .output()
+        .expect("scripts/leftovers runs (python3)")
 }

@@ -21,6 +21,7 @@ mod fit;
 mod formats;
 mod hub;
 mod kinematics;
+mod leftovers;
 mod loop_alloc;
 mod loop_safety;
 mod mapping;

@@ -8,27 +8,29 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 
 use serde_json::Value;
+use telerun::process::ChildGroup;
 
 #[test]
 fn the_python_bridge_drives_telerun() {
     let python = std::env::var("TELERUN_PYTHON").unwrap_or_else(|_| "python3".into());
     let name = format!("py-{}", std::process::id());
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/devices/bridge.py");
-    let mut bridge = Command::new(&python)
-        .args([script, "--name", &name, "--seconds", "3"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|e| panic!("{python}: {e}"));
-    let mut lines = BufReader::new(bridge.stdout.take().unwrap()).lines();
+    let mut bridge = ChildGroup::spawn(
+        Command::new(&python)
+            .args([script, "--name", &name, "--seconds", "3"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let mut lines = BufReader::new(bridge.child_mut().stdout.take().unwrap()).lines();
     match lines.next() {
         Some(Ok(line)) if line.starts_with("ready") => {}
         other => {
             let _ = bridge.kill();
-            let err = bridge
-                .wait_with_output()
-                .map(|o| o.stderr)
-                .unwrap_or_default();
+            let mut err = Vec::new();
+            if let Some(mut stderr) = bridge.child_mut().stderr.take() {
+                let _ = std::io::Read::read_to_end(&mut stderr, &mut err);
+            }
             panic!(
                 "the bridge did not start ({other:?}): {}\nrun ./scripts/test, which installs devices/requirements.txt",
                 String::from_utf8_lossy(&err)

@@ -4,9 +4,10 @@
 //! `telerun::record::rerun_stream` promise; `--rerun save=PATH` on a loop command does the
 //! same; bad `--rerun` values and existing files are refused with a message that names them.
 
-use crate::common::telerun;
+use crate::common::{leftovers, telerun};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use telerun::process::ChildGroup;
 
 /// `telerun run` on the sim clock for `seconds` with `--rerun TARGET` (and `--json`).
 fn sim_run(seconds: &str, target: &str, json: bool) -> Output {
@@ -148,43 +149,94 @@ fn connect_without_a_viewer_is_refused_at_once() {
     assert!(started.elapsed() < std::time::Duration::from_secs(30));
 }
 
-/// `connect` to a listening viewer (the official `rerun` serving gRPC on a free port): the
-/// run streams to it and ends cleanly (what arrives in the viewer is not read back here; the
-/// same stream's file form is verified above).
+/// The official `rerun` serving gRPC on a free loopback port, listening: rerun's Python
+/// launcher and the viewer binary it runs (`rerun_sdk/rerun_cli/rerun`), one process group,
+/// stopped together when dropped. `mark` goes into their environment as `TELERUN_TEST_RUN`,
+/// for `scripts/leftovers`.
+struct Viewer {
+    /// Held for its `Drop`.
+    _process: ChildGroup,
+    port: u16,
+}
+
+impl Viewer {
+    fn start(mark: Option<&str>) -> Self {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let tool = std::env::var("TELERUN_RERUN").unwrap_or_else(|_| "rerun".into());
+        let mut command = Command::new(&tool);
+        command
+            .args([
+                "--serve-grpc",
+                "--bind",
+                "127.0.0.1",
+                "--port",
+                &port.to_string(),
+                "--server-memory-limit",
+                "100MB",
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null());
+        if let Some(mark) = mark {
+            command.env("TELERUN_TEST_RUN", mark);
+        }
+        let process = ChildGroup::spawn(&mut command)
+            .unwrap_or_else(|e| panic!("{e}: run scripts/test, which installs rerun-sdk"));
+        // Ready when it accepts connections.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+        while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "rerun did not listen within 30 s"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        Self {
+            _process: process,
+            port,
+        }
+    }
+}
+
+/// `connect` to a listening viewer: the run streams to it and ends cleanly (what arrives in
+/// the viewer is not read back here; the same stream's file form is verified above).
 #[test]
 fn connect_streams_to_a_running_viewer() {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let tool = std::env::var("TELERUN_RERUN").unwrap_or_else(|_| "rerun".into());
-    let mut viewer = Command::new(&tool)
-        .args([
-            "--serve-grpc",
-            "--bind",
-            "127.0.0.1",
-            "--port",
-            &port.to_string(),
-            "--server-memory-limit",
-            "100MB",
-        ])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap_or_else(|e| panic!("{tool} ({e}): run scripts/test, which installs rerun-sdk"));
-    // Ready when it accepts connections.
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(
-            std::time::Instant::now() < deadline,
-            "rerun did not listen within 30 s"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    let target = format!("connect=127.0.0.1:{port}");
-    let out = sim_run("2", &target, true);
-    let _ = viewer.kill();
-    let _ = viewer.wait();
+    let viewer = Viewer::start(None);
+    let out = sim_run("2", &format!("connect=127.0.0.1:{}", viewer.port), true);
+    drop(viewer);
     assert_ok(&out);
+}
+
+/// Regression (the viewer outlived the tests): a viewer test that fails half-way leaves
+/// nothing of the viewer running. Killing the launcher alone, as the test once did, left the
+/// viewer binary it runs reparented to init, one per test run.
+#[test]
+fn a_failed_viewer_test_leaves_no_viewer_behind() {
+    let mark = format!("viewer-{}", std::process::id());
+    let failed = std::thread::spawn({
+        let mark = mark.clone();
+        move || {
+            let _viewer = Viewer::start(Some(&mark));
+            // Two processes run: the launcher and the viewer binary under it.
+            let running = leftovers(true, &mark);
+            let listed = String::from_utf8_lossy(&running.stdout);
+            assert!(
+                listed.lines().count() >= 2 && listed.contains("rerun_cli/rerun"),
+                "the launcher and its viewer binary: {listed}"
+            );
+            panic!("the run against the viewer failed");
+        }
+    })
+    .join();
+    assert!(failed.is_err(), "the failure path ran");
+    let out = leftovers(false, &mark);
+    assert!(
+        out.status.success(),
+        "the failed test left: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
 }

@@ -4,18 +4,20 @@
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use telerun::device::RESUME_S;
+use telerun::process::ChildGroup;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 use tokio_tungstenite::tungstenite::Message;
 
-/// A running `telerun serve`, killed when dropped.
+/// A running `telerun serve`, stopped and reaped when dropped (its first field, so before the
+/// temporary directory goes: the server may write into it until it stops).
 struct Server {
-    child: Child,
+    _child: ChildGroup,
     addr: String,
     dir: TempDir,
 }
@@ -32,16 +34,17 @@ impl Server {
     fn start(name: &str, extra: &[&str]) -> Self {
         let dir = std::env::temp_dir().join(format!("telerun-serve-{}-{name}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let mut child = Command::new(env!("CARGO_BIN_EXE_telerun"))
-            .args(["serve", "--bind", "127.0.0.1:0", "--dir"])
-            .arg(&dir)
-            .args(extra)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("telerun starts");
+        let mut child = ChildGroup::spawn(
+            Command::new(env!("CARGO_BIN_EXE_telerun"))
+                .args(["serve", "--bind", "127.0.0.1:0", "--dir"])
+                .arg(&dir)
+                .args(extra)
+                .stdout(Stdio::piped())
+                .stderr(Stdio::null()),
+        )
+        .expect("telerun starts");
         let mut line = String::new();
-        BufReader::new(child.stdout.take().unwrap())
+        BufReader::new(child.child_mut().stdout.take().unwrap())
             .read_line(&mut line)
             .unwrap();
         let addr = line
@@ -51,7 +54,7 @@ impl Server {
             .unwrap_or_else(|| panic!("no readiness line, got `{line}`"))
             .to_string();
         Self {
-            child,
+            _child: child,
             addr,
             dir: TempDir(dir),
         }
@@ -59,13 +62,6 @@ impl Server {
 
     fn url(&self, query: &str) -> String {
         format!("ws://{}/ws{query}", self.addr)
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
@@ -417,26 +413,33 @@ fn the_page_records_fits_and_replays_in_chromium() {
     let server = Server::start("e2e", &[]);
     let screenshot = std::env::var("TELERUN_SCREENSHOT")
         .unwrap_or_else(|_| server.dir.0.join("page.png").display().to_string());
-    let mut node = Command::new("node")
-        .args([&script, &format!("http://{}/", server.addr), &screenshot])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("node starts (scripts/test installs Node.js packages, the machine has node)");
-    let deadline = std::time::Instant::now() + Duration::from_secs(180);
-    while node.try_wait().unwrap().is_none() {
-        if std::time::Instant::now() > deadline {
-            let _ = node.kill();
-            panic!("the browser test did not finish within 180 s");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    let out = node.wait_with_output().unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    // node and the Chromium it starts are one group, stopped together if anything fails.
+    let mut node = ChildGroup::spawn(
+        Command::new("node")
+            .args([&script, &format!("http://{}/", server.addr), &screenshot])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+    )
+    .expect("node starts (scripts/test installs Node.js packages, the machine has node)");
+    // Read on threads, so that a chatty browser cannot fill a pipe and stall the test.
+    let read = |stream: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut text = String::new();
+            let _ = BufReader::new(stream).read_to_string(&mut text);
+            text
+        })
+    };
+    let stdout = read(Box::new(node.child_mut().stdout.take().unwrap()));
+    let stderr = read(Box::new(node.child_mut().stderr.take().unwrap()));
+    let status = node
+        .wait_timeout(Duration::from_secs(180))
+        .unwrap()
+        .expect("the browser test finishes within 180 s");
+    let stdout = stdout.join().unwrap();
     assert!(
-        out.status.success(),
+        status.success(),
         "e2e failed:\n{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+        stderr.join().unwrap()
     );
     let result: Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
     assert!(result["canvas_pixels"].as_u64().unwrap() > 1000);
