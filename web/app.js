@@ -3,13 +3,21 @@
 // canvas), panels.js (the text beside it), input.js (pointer and buttons). `window.telerun`
 // exposes the state, and `window.telerun.view` the view's W → page mapping, for tests and the
 // browser console.
+//
+// The entry, and the only module that acts when loaded: the others export `mount`, called here
+// in this order (the view's handlers before the panels', as the page always ran them).
 
-import { telerun, connect } from "./protocol.js";
-import { start, toClient, scale } from "./view.js";
-import { status } from "./panels.js";
-import "./input.js";
+import { mount as mountProtocol } from "./protocol.js";
+import { mount as mountView } from "./view.js";
+import { mount as mountPanels } from "./panels.js";
+import { mount as mountInput } from "./input.js";
 
-telerun.view = { toClient, scale };
-window.telerun = telerun;
-connect(status);
-start();
+const protocol = mountProtocol(window);
+const view = mountView(document, protocol);
+const panels = mountPanels(document, protocol);
+mountInput(document, protocol, view);
+
+protocol.telerun.view = { toClient: view.toClient, scale: view.scale };
+window.telerun = protocol.telerun;
+protocol.connect(panels.status);
+view.start();
