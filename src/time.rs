@@ -1,7 +1,7 @@
 //! Time as telerun measures it: the monotonic clock every stamp, deadline and latency is
 //! taken on, and histograms of durations. A leaf: it depends on nothing else in telerun.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// CLOCK_MONOTONIC now, ns: the time base of the wire protocol's stamps.
 pub fn monotonic_ns() -> u64 {
@@ -88,7 +88,7 @@ impl Histogram {
 }
 
 /// Quantiles of one histogram, µs.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Quantiles {
     /// Median.
     pub p50: f64,

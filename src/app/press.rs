@@ -137,6 +137,20 @@ impl PressTrace {
     }
 }
 
+impl PressSpec {
+    /// The experiment the bench draws and the tests check: the hand pressed 30 mm into the
+    /// ground over 0.5 s through a 100 ms round trip, for `seconds`.
+    pub fn standard(passive: bool, seconds: f64) -> Self {
+        Self {
+            delay: 0.1,
+            passive,
+            depth: 0.03,
+            ramp: 0.5,
+            seconds,
+        }
+    }
+}
+
 /// Runs one press of `robot` (a hopper) with a device of `model`.
 pub fn press(
     robot: &RobotDescription,

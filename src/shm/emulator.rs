@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use iceoryx2::prelude::{ipc, Node};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::wire::{device_force_service, device_pose_service, DeviceForce, DevicePose};
 use super::{notifier, publisher, subscriber, ShmError};
@@ -25,7 +25,7 @@ pub enum Pattern {
 }
 
 /// The emulator's account of a run.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EmulatorReport {
     /// Poses published.
     pub poses: u64,

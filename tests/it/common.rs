@@ -3,11 +3,10 @@
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Output, Stdio};
-use std::sync::mpsc::{channel, Receiver};
 use std::time::Duration;
 
 use serde_json::Value;
-use telerun::process::ChildGroup;
+use telerun::process::{self, ChildGroup, Stream};
 
 /// `telerun ARGS` from the repository's root (so that `robots/` and `devices/` are found),
 /// waited for.
@@ -68,13 +67,13 @@ pub fn ringing_rms(tau: &[f64]) -> f64 {
     (sum / n as f64).sqrt()
 }
 
-/// A telerun child process whose stdout and stderr lines arrive on channels; dropped, it is
-/// stopped and reaped with everything it started ([`ChildGroup`]).
-pub struct Peer {
-    pub child: ChildGroup,
-    pub stdout: Receiver<String>,
-    pub stderr: Receiver<String>,
-}
+/// A telerun child process whose stdout and stderr lines arrive on channels
+/// ([`telerun::process::Peer`], stopped with everything it started when dropped), its waits
+/// bounded at [`PEER_WAIT`] and failing the test.
+pub struct Peer(process::Peer);
+
+/// How long a test waits for a peer's line or exit.
+const PEER_WAIT: Duration = Duration::from_secs(20);
 
 pub fn spawn(args: &[&str]) -> Peer {
     spawn_in(&[], args)
@@ -94,78 +93,51 @@ pub fn spawn_in(wrapper: &[&str], args: &[&str]) -> Peer {
         ),
         None => (bin, args.to_vec()),
     };
-    let mut child = ChildGroup::spawn(
+    let peer = process::Peer::spawn(
         Command::new(program)
             .args(rest)
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped()),
+            .current_dir(env!("CARGO_MANIFEST_DIR")),
     )
     .expect("telerun starts");
-    let forward = |stream: Box<dyn std::io::Read + Send>| {
-        let (tx, rx) = channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stream).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        rx
-    };
-    let stdout = forward(Box::new(child.child_mut().stdout.take().unwrap()));
-    let stderr = forward(Box::new(child.child_mut().stderr.take().unwrap()));
-    Peer {
-        child,
-        stdout,
-        stderr,
-    }
+    Peer(peer)
 }
 
 impl Peer {
-    /// Waits (bounded) for a line on `stream` that starts with `prefix`.
+    /// Waits for a line on `stream` that starts with `prefix`.
     pub fn wait_for(&self, on_stderr: bool, prefix: &str) -> String {
-        let rx = if on_stderr {
-            &self.stderr
+        let stream = if on_stderr {
+            Stream::Stderr
         } else {
-            &self.stdout
+            Stream::Stdout
         };
-        let mut seen = Vec::new();
-        loop {
-            match rx.recv_timeout(Duration::from_secs(20)) {
-                Ok(line) if line.starts_with(prefix) => return line,
-                Ok(line) => seen.push(line),
-                Err(e) => panic!("no line starting with `{prefix}` ({e}) after {seen:?}"),
-            }
-        }
+        self.0
+            .wait_for(stream, prefix, PEER_WAIT)
+            .unwrap_or_else(|e| panic!("{e}"))
     }
 
-    /// Waits for the process to exit (bounded) and returns its last stdout line as JSON.
+    /// Waits for the process to exit and returns its last stdout line as JSON.
     pub fn finish(self) -> (bool, Value) {
         let (ok, json, _) = self.finish_with_stderr();
         (ok, json)
     }
 
     /// [`Peer::finish`], and the stderr lines not read yet.
-    pub fn finish_with_stderr(mut self) -> (bool, Value, Vec<String>) {
-        let status = self
-            .child
-            .wait_timeout(Duration::from_secs(20))
-            .unwrap()
-            .expect("the process exits within 20 s");
-        let last = self.stdout.iter().last().unwrap_or_default();
-        let json = serde_json::from_str(&last).unwrap_or(Value::Null);
-        let stderr = self.stderr.iter().collect();
-        (status.success(), json, stderr)
+    pub fn finish_with_stderr(self) -> (bool, Value, Vec<String>) {
+        let done = self.0.finish(PEER_WAIT).unwrap_or_else(|e| panic!("{e}"));
+        let json = done
+            .stdout
+            .last()
+            .and_then(|line| serde_json::from_str(line).ok())
+            .unwrap_or(Value::Null);
+        (done.status.success(), json, done.stderr)
     }
 
     pub fn kill(&mut self) {
-        let _ = self.child.kill();
+        let _ = self.0.child_mut().kill();
     }
 
     pub fn interrupt(&self) {
-        self.child.signal_leader(libc::SIGINT);
+        self.0.child().signal_leader(libc::SIGINT);
     }
 }
 

@@ -3,93 +3,33 @@
 //! in one (the robot's machine), the device bridge (`device-sim`) and `relay` in the other
 //! (the operator's), over Zenoh TCP between the namespaces' addresses only.
 
-use std::process::Command;
 use std::time::Duration;
 
 use serde_json::Value;
+use telerun::process::netns::Hosts;
 
 use crate::common::{serial, spawn_in, Peer};
 
-/// Two namespaces joined by a veth pair: `robot` at [`ROBOT_ADDR`], `operator` at
-/// [`OPERATOR_ADDR`]. Dropping it deletes both (and so the pair).
-struct Hosts {
-    robot: String,
-    operator: String,
-    robot_link: String,
+/// The hosts' subnet: the robot at `.1`, the operator at `.2`.
+const SUBNET: &str = "10.201.0";
+
+/// The robot's and the operator's hosts for test `tag`.
+fn hosts(tag: &str) -> Hosts {
+    Hosts::new(&format!("tr-{tag}"), SUBNET).unwrap_or_else(|e| panic!("{e}"))
 }
 
-const ROBOT_ADDR: &str = "10.201.0.1";
-const OPERATOR_ADDR: &str = "10.201.0.2";
-
-fn ip(args: &[&str]) {
-    let out = Command::new("ip")
-        .args(args)
-        .output()
-        .expect("ip (iproute2) runs");
-    assert!(
-        out.status.success(),
-        "ip {}: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
+/// Starts `telerun ARGS` on host `ns`.
+fn on(ns: &str, args: &[&str]) -> Peer {
+    spawn_in(&Hosts::exec(ns), args)
 }
 
-impl Hosts {
-    fn new(tag: &str) -> Self {
-        let id = std::process::id() % 100_000;
-        let hosts = Self {
-            robot: format!("tr-{tag}-r{id}"),
-            operator: format!("tr-{tag}-o{id}"),
-            robot_link: format!("trr{id}"),
-        };
-        let operator_link = format!("tro{id}");
-        ip(&["netns", "add", &hosts.robot]);
-        ip(&["netns", "add", &hosts.operator]);
-        ip(&[
-            "link",
-            "add",
-            &hosts.robot_link,
-            "type",
-            "veth",
-            "peer",
-            "name",
-            &operator_link,
-        ]);
-        ip(&["link", "set", &hosts.robot_link, "netns", &hosts.robot]);
-        ip(&["link", "set", &operator_link, "netns", &hosts.operator]);
-        for (ns, link, addr) in [
-            (&hosts.robot, &hosts.robot_link, ROBOT_ADDR),
-            (&hosts.operator, &operator_link, OPERATOR_ADDR),
-        ] {
-            ip(&["-n", ns, "addr", "add", &format!("{addr}/24"), "dev", link]);
-            ip(&["-n", ns, "link", "set", link, "up"]);
-            ip(&["-n", ns, "link", "set", "lo", "up"]);
-        }
-        hosts
-    }
-
-    /// Starts `telerun ARGS` on host `ns`.
-    fn spawn(&self, ns: &str, args: &[&str]) -> Peer {
-        spawn_in(&["ip", "netns", "exec", ns], args)
-    }
-
-    /// Cuts (`false`) or restores the robot's side of the link.
-    fn link(&self, up: bool) {
-        let state = if up { "up" } else { "down" };
-        ip(&["-n", &self.robot, "link", "set", &self.robot_link, state]);
-    }
-}
-
-impl Drop for Hosts {
-    fn drop(&mut self) {
-        for ns in [&self.robot, &self.operator] {
-            let _ = Command::new("ip").args(["netns", "del", ns]).status();
-        }
-    }
+/// Cuts (`false`) or restores the robot's side of the link.
+fn link(hosts: &Hosts, up: bool) {
+    hosts.link(up).unwrap_or_else(|e| panic!("{e}"));
 }
 
 fn endpoint() -> String {
-    format!("tcp/{ROBOT_ADDR}:7447")
+    format!("tcp/{SUBNET}.1:7447")
 }
 
 /// What one session across the hosts gave: the loop's summary, the bridge's and the relay's
@@ -142,12 +82,12 @@ fn session(hosts: &Hosts, seconds: f64, extra: &Extra, during: impl FnOnce()) ->
         &duration,
         "--json",
     ];
-    let run = hosts.spawn(
+    let run = on(
         &hosts.robot,
         &with_endpoint(args, extra.run, "--listen", &listen),
     );
     let robot_args = vec!["robot-sim", "--zenoh", "--name", "hop"];
-    let mut robot = hosts.spawn(
+    let mut robot = on(
         &hosts.robot,
         &with_endpoint(robot_args, extra.robot, "--connect", &listen),
     );
@@ -155,7 +95,7 @@ fn session(hosts: &Hosts, seconds: f64, extra: &Extra, during: impl FnOnce()) ->
     run.wait_for(true, "telerun: loop running");
     let device = format!("netdev-{}", std::process::id());
     let bridge_seconds = (seconds - 1.5).to_string();
-    let bridge = hosts.spawn(
+    let bridge = on(
         &hosts.operator,
         &[
             "device-sim",
@@ -167,7 +107,7 @@ fn session(hosts: &Hosts, seconds: f64, extra: &Extra, during: impl FnOnce()) ->
     );
     bridge.wait_for(false, "ready");
     let relay_args = vec!["relay", "--device", &device, "--as", "op"];
-    let relay = hosts.spawn(
+    let relay = on(
         &hosts.operator,
         &with_endpoint(relay_args, extra.relay, "--connect", &listen),
     );
@@ -209,7 +149,7 @@ fn f(v: &Value) -> f64 {
 #[test]
 fn a_device_and_a_robot_on_other_hosts_over_zenoh() {
     let _one_at_a_time = serial();
-    let hosts = Hosts::new("ok");
+    let hosts = hosts("ok");
     let s = session(&hosts, 5.0, &Extra::default(), || {});
     let stats = &s.run["stats"];
     let ticks = u(&stats["ticks"]);
@@ -249,7 +189,7 @@ fn a_device_and_a_robot_on_other_hosts_over_zenoh() {
 #[test]
 fn the_loop_reports_the_delay_and_loss_injected_between_the_hosts() {
     let _one_at_a_time = serial();
-    let hosts = Hosts::new("dl");
+    let hosts = hosts("dl");
     let relay = ["--delay-ms", "100", "--loss", "0.01", "--seed", "7"];
     let extra = Extra {
         relay: &relay,
@@ -282,12 +222,12 @@ fn the_loop_reports_the_delay_and_loss_injected_between_the_hosts() {
 #[test]
 fn a_cut_link_gives_zero_force_and_control_resumes_when_it_is_restored() {
     let _one_at_a_time = serial();
-    let hosts = Hosts::new("cut");
+    let hosts = hosts("cut");
     let s = session(&hosts, 8.0, &Extra::default(), || {
         std::thread::sleep(Duration::from_millis(1500));
-        hosts.link(false);
+        link(&hosts, false);
         std::thread::sleep(Duration::from_millis(1000));
-        hosts.link(true);
+        link(&hosts, true);
     });
     let stats = &s.run["stats"];
     assert!(s.run["error"].is_null(), "{}", s.run);
@@ -312,7 +252,7 @@ fn a_cut_link_gives_zero_force_and_control_resumes_when_it_is_restored() {
 #[test]
 fn a_peer_with_the_wrong_password_is_refused() {
     let _one_at_a_time = serial();
-    let hosts = Hosts::new("pw");
+    let hosts = hosts("pw");
     let dir = std::env::temp_dir().join(format!("telerun-net-pw-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("a temporary directory");

@@ -122,23 +122,8 @@ fn stiff_hopper() -> (RobotDescription, DeviceDescription) {
 #[test]
 fn pressing_through_a_delayed_channel_is_unstable_without_the_controllers_and_settles_with_them() {
     let (robot, device) = stiff_hopper();
-    let spec = PressSpec {
-        delay: 0.1,
-        passive: false,
-        depth: 0.03,
-        ramp: 0.5,
-        seconds: 6.0,
-    };
-    let free = press(&robot, &device, &spec).expect("a hopper press");
-    let passive = press(
-        &robot,
-        &device,
-        &PressSpec {
-            passive: true,
-            ..spec
-        },
-    )
-    .expect("a hopper press");
+    let free = press(&robot, &device, &PressSpec::standard(false, 6.0)).expect("a hopper press");
+    let passive = press(&robot, &device, &PressSpec::standard(true, 6.0)).expect("a hopper press");
     let at = |trace: &telerun::app::press::PressTrace, t: f64| {
         trace.generated[(t * 1000.0) as usize - 1]
     };

@@ -1,4 +1,4 @@
-//! Child processes that never outlive their owner.
+//! A child process that never outlives its owner.
 //!
 //! A [`ChildGroup`] is a child started as the leader of a process group of its own, so that
 //! whatever it starts goes with it: the viewer binary behind rerun's Python launcher, the

@@ -1,8 +1,29 @@
-//! Speed figures (`telerun bench`): each simulated robot's real-time factor, the wall-clock
-//! loop's jitter, the default study's wall time on each robot, and what a WebSocket client of `telerun
-//! serve` receives (the binary starts the server and device processes these need). Repeated
-//! figures are quoted as medians (the machines are shared and noisy); none of them is
-//! asserted in a test.
+//! Speed figures (`telerun bench`), by section ([`Section`], run by [`run`] into a [`Report`]):
+//!
+//! - `sim`: the real-time factor of each simulated robot at its control rate with all its
+//!   substeps (rapier steps, motor controller), over `seconds` of sim time, repeated
+//!   `repeats` times; the median is the figure to quote. The hopper hops
+//!   (`exercise::hop`), the biped sways (`exercise::sway`), so contacts open and close as in use.
+//! - `loop`: the wall-clock loop with the simulated hopper and the scripted virtual device at
+//!   1 kHz and 4 kHz: tick period p50/p99/max, overruns.
+//! - `round-trip`: device pose → force from other processes, over iceoryx2 and over Zenoh
+//!   ([`peers`]).
+//! - `web`: what one WebSocket client of a `telerun serve` process receives: the rate of
+//!   `state` messages and their latency from the loop tick that made them ([`peers`]).
+//! - `optimize`: `telerun optimize`'s default study (50 trials of 5 + 20 periods on 2 jobs) of
+//!   the trajectory fitted to a 30 s scripted demonstration of each robot, with TPE and with
+//!   CMA-ES: the study's wall time (target ≤ 15 s for the hopper).
+//! - `formats`: a scripted hopper demonstration at 1 kHz written as CSV (with its `.rrd`),
+//!   live MCAP, exported MCAP and a LeRobot dataset: wall time and size, and the size over
+//!   the CSV's.
+//! - `passivity`: the press of [`crate::app::press`] (the hopper's foot pressed into the
+//!   ground through a 100 ms round trip, 20 s, sim clock) without and with the passivity
+//!   controllers; with `plots`, also as SVG.
+//!
+//! Repeated figures are quoted as medians (the machines are shared and noisy); none of them
+//! is asserted in a test.
+
+pub mod peers;
 
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
@@ -512,4 +533,165 @@ pub fn web_states(url: &str, seconds: f64) -> Result<WebFigure, WebBenchError> {
             latency_us: (&latency).into(),
         })
     })
+}
+
+/// A part of the benchmark.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Section {
+    Sim,
+    Loop,
+    RoundTrip,
+    Web,
+    Optimize,
+    Formats,
+    Passivity,
+}
+
+/// What to measure, and for how long.
+#[derive(Debug, Clone)]
+pub struct BenchRequest {
+    /// The `telerun` binary, which the sections with other processes start.
+    pub exe: std::path::PathBuf,
+    /// The sections to run.
+    pub sections: Vec<Section>,
+    /// Sim time per `sim` run, s.
+    pub seconds: f64,
+    /// Runs per figure that is quoted as a median.
+    pub repeats: usize,
+    /// Wall time of each loop-jitter run, s.
+    pub loop_seconds: f64,
+    /// Wall time of each round-trip run, s.
+    pub round_trip_seconds: f64,
+    /// Wall time of the web run, s.
+    pub web_seconds: f64,
+    /// Loop time of the formats' recording, s.
+    pub format_seconds: f64,
+    /// Where `passivity` writes its plots (SVG), if anywhere.
+    pub plots: Option<std::path::PathBuf>,
+}
+
+/// Every section's figures (a section not run is left out of the JSON).
+#[derive(Debug, Serialize, Default)]
+pub struct Report {
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub sim: Vec<SimFigure>,
+    #[serde(skip_serializing_if = "Vec::is_empty", rename = "loop")]
+    pub loop_: Vec<LoopFigure>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub round_trip: Vec<peers::RoundTripFigure>,
+    #[cfg(feature = "server")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub web: Option<WebFigure>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub optimize: Vec<OptimizeFigure>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub formats: Vec<FormatFigure>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub passivity: Vec<super::press::PressFigure>,
+}
+
+/// Why the benchmark stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// A duration or count of the request (named) was not positive.
+    #[error("{0} must be positive")]
+    NotPositive(&'static str),
+    /// A figure of this process could not be measured.
+    #[error(transparent)]
+    Bench(#[from] BenchError),
+    /// A figure with other processes could not be measured.
+    #[error(transparent)]
+    Peers(#[from] peers::PeersError),
+    /// The press could not be set up.
+    #[error(transparent)]
+    Press(#[from] crate::teleop::tick::SetupError),
+    /// A scratch folder or a plot could not be written.
+    #[error("{path}: {source}", path = path.display())]
+    Write {
+        /// The file or folder.
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// A scratch folder of this process's under the system's temporary folder, `name` in its name.
+fn scratch(name: &str) -> Result<std::path::PathBuf, RunError> {
+    let dir = std::env::temp_dir().join(format!("telerun-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|source| RunError::Write {
+        path: dir.clone(),
+        source,
+    })?;
+    Ok(dir)
+}
+
+/// Runs the requested sections, in [`Section`]'s order.
+pub fn run(request: &BenchRequest) -> Result<Report, RunError> {
+    let r = request;
+    for (value, name) in [
+        (r.seconds, "seconds"),
+        (r.repeats as f64, "repeats"),
+        (r.loop_seconds, "loop_seconds"),
+        (r.round_trip_seconds, "round_trip_seconds"),
+        (r.web_seconds, "web_seconds"),
+        (r.format_seconds, "format_seconds"),
+    ] {
+        if value.is_nan() || value <= 0.0 {
+            return Err(RunError::NotPositive(name));
+        }
+    }
+    let wants = |section| r.sections.contains(&section);
+    let mut report = Report::default();
+    if wants(Section::Sim) {
+        report.sim = sim_figures(r.seconds, r.repeats)?;
+    }
+    if wants(Section::Loop) {
+        report.loop_ = loop_figures(r.loop_seconds)?;
+    }
+    if wants(Section::RoundTrip) {
+        report.round_trip = peers::round_trip_figures(&r.exe, r.round_trip_seconds)?;
+    }
+    #[cfg(feature = "server")]
+    if wants(Section::Web) {
+        report.web = Some(peers::web_figure(&r.exe, r.web_seconds)?);
+    }
+    if wants(Section::Optimize) {
+        let dir = scratch("bench")?;
+        let figures = optimize_figures(&dir, r.repeats);
+        // Best effort: the figures stand whether or not the scratch files go.
+        let _ = std::fs::remove_dir_all(&dir);
+        report.optimize = figures?;
+    }
+    if wants(Section::Formats) {
+        let dir = scratch("formats")?;
+        let figures = format_figures(&dir, r.format_seconds, r.repeats);
+        let _ = std::fs::remove_dir_all(&dir);
+        report.formats = figures?;
+    }
+    if wants(Section::Passivity) {
+        report.passivity = passivity_figures(r.plots.as_deref())?;
+    }
+    Ok(report)
+}
+
+/// The press without and with the passivity controllers; their plots into `plots`, if given.
+fn passivity_figures(plots: Option<&Path>) -> Result<Vec<super::press::PressFigure>, RunError> {
+    use super::press::{plots as press_plots, press, PressSpec};
+    use crate::config::DeviceDescription;
+    let robot = RobotDescription::load("hopper").map_err(BenchError::from)?;
+    let device = DeviceDescription::load(robot.default_device()).map_err(BenchError::from)?;
+    let free = press(&robot, &device, &PressSpec::standard(false, 20.0))?;
+    let passive = press(&robot, &device, &PressSpec::standard(true, 20.0))?;
+    if let Some(dir) = plots {
+        let written = |path: &Path, source| RunError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        std::fs::create_dir_all(dir).map_err(|e| written(dir, e))?;
+        for (name, svg) in press_plots(&free, &passive) {
+            let path = dir.join(name);
+            std::fs::write(&path, svg).map_err(|e| written(&path, e))?;
+        }
+    }
+    Ok(vec![free.figure(false), passive.figure(true)])
 }
