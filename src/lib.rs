@@ -24,6 +24,7 @@
 //! - [`record`]: the recorder and the rerun stream; [`table`]: the reader of recordings.
 //! - [`formats`]: recordings as MCAP (ROS 2, Foxglove) and LeRobot v3 datasets.
 //! - [`time`]: the monotonic clock and histograms of durations.
+//! - [`overwrite`]: the one error of a refusal to overwrite a file.
 //! - [`process`]: child processes stopped and reaped with everything they start.
 //! - [`replay`]: a trajectory played on a robot, measured (v, E, CoT, CoT_v0, clearance).
 //! - [`fit`]: a periodic gait fitted to a demonstration (PSD, sine, mean period, Fourier).
@@ -51,6 +52,7 @@ pub mod mapping;
 #[cfg(feature = "net")]
 pub mod net;
 pub mod optimize;
+pub mod overwrite;
 pub mod passivity;
 pub mod policy;
 pub mod process;

@@ -174,9 +174,9 @@ pub enum FitRecordingError {
         #[source]
         source: FitError,
     },
-    /// A file would be overwritten.
-    #[error("{}: exists", .0.display())]
-    Exists(PathBuf),
+    /// A trajectory or a figure would be overwritten.
+    #[error("fit output")]
+    Exists(#[from] crate::overwrite::Exists),
     /// A file could not be written.
     #[error("writing {}: {error}", path.display())]
     Write {
@@ -240,9 +240,7 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
             .recording
             .with_file_name(format!("{stem}-traj.json"))
     });
-    if out.exists() && !request.force {
-        return Err(FitRecordingError::Exists(out));
-    }
+    crate::overwrite::refuse(&out, request.force)?;
     let demonstration = Demonstration::measure(&request.recording, request.episode, f.window);
     let trajectory = Trajectory::from_fit(
         &f,
@@ -485,9 +483,7 @@ pub fn write_plots(
     }
     for (name, svg) in figures {
         let file = dir.join(format!("{name}.svg"));
-        if file.exists() && !force {
-            return Err(FitRecordingError::Exists(file));
-        }
+        crate::overwrite::refuse(&file, force)?;
         std::fs::write(&file, svg).map_err(io(&file))?;
     }
     Ok(())

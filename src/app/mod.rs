@@ -4,6 +4,7 @@
 
 pub mod balance;
 pub mod bench;
+pub mod demo;
 pub mod export;
 pub mod fit;
 #[cfg(feature = "server")]
@@ -12,9 +13,12 @@ pub mod map;
 pub mod press;
 pub mod record;
 pub mod replay;
+#[cfg(feature = "server")]
+pub mod serve;
 pub mod spec;
 pub mod study;
 pub mod teleop;
+pub mod walk;
 
 use std::time::Duration;
 

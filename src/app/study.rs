@@ -4,6 +4,13 @@
 //! `best.json` (the trajectory with the best Θ), `history.svg` (thesis figure 3.22),
 //! `parameters.svg` (figure 3.21: the best Θ against Θ0) and `importance.svg` (see
 //! `optimize::importance` for the estimate).
+//!
+//! In simulation each trial plays its episode on a fresh simulated robot, on `jobs` threads;
+//! against an external robot trials run one after the other on the robot's own clock. Every
+//! episode starts with the hold of `crate::replay::HOLD_S`. A stop (SIGINT in the commands)
+//! ends the study after the running episodes and keeps every finished trial; resuming the
+//! folder continues it. Before the study, Θ0 (the trajectory's own Θ) is played once as the
+//! baseline the report compares with.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -164,9 +171,9 @@ pub enum StudyError {
     /// No measured periods.
     #[error("periods must be at least 1")]
     NoPeriods,
-    /// A study's record exists there.
-    #[error("{}: holds a study", .0.display())]
-    Exists(PathBuf),
+    /// A study's record exists in the folder (the error's path).
+    #[error("study")]
+    Exists(#[from] crate::overwrite::Exists),
     /// A file or folder could not be written.
     #[error("writing {}: {error}", path.display())]
     Write {
@@ -372,7 +379,7 @@ fn open(plan: &StudyPlan) -> Result<(PathBuf, StudyFile, Vec<Trial>), StudyError
         Path::new("studies").join(stem)
     });
     if dir.join("study.csv").exists() && !new.force {
-        return Err(StudyError::Exists(dir));
+        return Err(crate::overwrite::Exists { path: dir }.into());
     }
     // The robot, its changed keys and the trajectory's joints on it are checked before
     // anything is written.

@@ -22,6 +22,8 @@ use crate::device::operator::{Operator, Replay, Script, WebTarget};
 use crate::device::virtual_device::{Drive, Hand, VirtualDevice};
 use crate::device::Device;
 use crate::kinematics::Side;
+use crate::record::outputs::{OutputError, Outputs};
+use crate::record::rerun_stream::RerunTarget;
 use crate::robot::{Robot, RobotCommand};
 use crate::shm::{self, PoseEvent, ShmDevice, ShmError};
 use crate::table::ReadError;
@@ -481,4 +483,77 @@ impl Track {
             .filter(|(t, _)| t_end > *t)
             .map_or(0.0, |(t, x)| (x_end - x) / (t_end - t))
     }
+}
+
+/// What a run to its end gives (`telerun run`'s report; its `--json` object).
+#[derive(Debug, serde::Serialize)]
+pub struct RunSummary {
+    /// The robot's name.
+    pub robot: String,
+    /// The loop's clock.
+    pub clock: String,
+    /// The loop's statistics.
+    pub stats: crate::teleop::stats::LoopReport,
+    /// [`Track::distance`], m.
+    pub distance_m: f64,
+    /// [`Track::mean_velocity_last_half`], m/s.
+    pub mean_velocity_last_half_m_s: f64,
+    /// Ticks without a live pose from a device.
+    pub stale_samples: u64,
+    /// Poses the guard refused.
+    pub rejected_samples: u64,
+    /// What stopped the loop early (a robot failure), if anything.
+    pub error: Option<String>,
+}
+
+/// Why a run could not go to its end.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The loop could not start.
+    #[error(transparent)]
+    Start(#[from] StartError),
+    /// The live rerun stream could not be opened, written or finished.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// The loop thread panicked.
+    #[error("the loop thread panicked")]
+    Panicked,
+}
+
+/// Runs `spec` to its end (its duration, its stop, a robot failure) with its samples streamed
+/// to the live rerun target `rerun`, and sums it up.
+pub fn run(
+    spec: LoopSpec,
+    rerun: &RerunTarget,
+    announce: impl FnOnce(Started) + Send + 'static,
+) -> Result<RunSummary, RunError> {
+    let robot = spec.robot.name().to_string();
+    let clock = spec.clock.to_string();
+    let mut outputs = Outputs::open(&spec.robot, None, rerun, false)?;
+    let mut track = Track::default();
+    let outcome = spec
+        .start(announce)?
+        .drain(|samples| {
+            for sample in samples {
+                track.push(&sample);
+                outputs.write(&sample)?;
+            }
+            Ok::<_, OutputError>(())
+        })
+        .map_err(|e| match e {
+            DrainError::Sink(e) => RunError::Output(e),
+            DrainError::Panicked => RunError::Panicked,
+            DrainError::Start(e) => RunError::Start(e),
+        })?;
+    outputs.finish()?;
+    Ok(RunSummary {
+        robot,
+        clock,
+        stale_samples: outcome.report.stale_samples,
+        rejected_samples: outcome.report.rejected_samples,
+        stats: outcome.report,
+        distance_m: track.distance(),
+        mean_velocity_last_half_m_s: track.mean_velocity_last_half(),
+        error: outcome.error.map(|e| e.to_string()),
+    })
 }

@@ -1,5 +1,6 @@
 //! The `telerun` subcommands, one file each.
 
+mod args;
 mod bench;
 mod demo;
 mod device_sim;
@@ -13,7 +14,6 @@ mod replay;
 mod robot_sim;
 mod run;
 mod serve;
-mod walk;
 
 use clap::{Parser, Subcommand};
 
@@ -83,70 +83,26 @@ enum Command {
 /// not know the command line's flags.
 pub fn hint(error: &anyhow::Error) -> &'static str {
     use telerun::record::outputs::OutputError;
-    use telerun::record::recorder::RecordError;
     use telerun::record::rerun_stream::RerunError;
+    use telerun::server::ServeError;
+    let exists = error.chain().any(|e| e.is::<telerun::overwrite::Exists>());
     // An `OutputError` is transparent: its message and source are the inner error's.
-    fn rerun_error<'a>(e: &'a (dyn std::error::Error + 'static)) -> Option<&'a RerunError> {
-        match e.downcast_ref::<OutputError>() {
+    let rerun = error.chain().any(|e| {
+        let rerun = match e.downcast_ref::<OutputError>() {
             Some(OutputError::Rerun(r)) => Some(r),
             _ => e.downcast_ref::<RerunError>(),
-        }
-    }
-    fn record_error<'a>(e: &'a (dyn std::error::Error + 'static)) -> Option<&'a RecordError> {
-        match e.downcast_ref::<OutputError>() {
-            Some(OutputError::Record(r)) => Some(r),
-            _ => e.downcast_ref::<RecordError>(),
-        }
-    }
-    use telerun::app::export::ExportError;
-    use telerun::formats::mcap::McapError;
-    let mcap_exists = |e: &(dyn std::error::Error + 'static)| {
-        matches!(e.downcast_ref::<McapError>(), Some(McapError::Exists(_)))
-            || matches!(
-                e.downcast_ref::<OutputError>(),
-                Some(OutputError::Mcap(McapError::Exists(_)))
-            )
-            || matches!(
-                e.downcast_ref::<ExportError>(),
-                Some(ExportError::Mcap(McapError::Exists(_)))
-            )
-            || lerobot_exists(e)
-    };
-    #[cfg(feature = "lerobot")]
-    fn lerobot_exists(e: &(dyn std::error::Error + 'static)) -> bool {
-        use telerun::formats::lerobot::LerobotError;
+        };
         matches!(
-            e.downcast_ref::<ExportError>(),
-            Some(ExportError::Lerobot(LerobotError::Exists(_)))
-        )
-    }
-    #[cfg(not(feature = "lerobot"))]
-    fn lerobot_exists(_: &(dyn std::error::Error + 'static)) -> bool {
-        false
-    }
-    let exists = error.chain().any(|e| {
-        mcap_exists(e)
-            || matches!(record_error(e), Some(RecordError::Exists(_)))
-            || matches!(rerun_error(e), Some(RerunError::Exists(_)))
-            || matches!(
-                e.downcast_ref::<telerun::app::fit::FitRecordingError>(),
-                Some(telerun::app::fit::FitRecordingError::Exists(_))
-            )
-    });
-    let rerun = error.chain().any(|e| {
-        matches!(
-            rerun_error(e),
+            rerun,
             Some(RerunError::BadTarget(_) | RerunError::BadAddress { .. })
         )
     });
-    let serve = error
-        .chain()
-        .find_map(|e| e.downcast_ref::<telerun::server::ServeError>());
+    let serve = error.chain().find_map(|e| e.downcast_ref::<ServeError>());
     match (exists, rerun, serve) {
         (true, _, _) => " (use --force to overwrite)",
         (_, true, _) => " (see --rerun)",
-        (_, _, Some(telerun::server::ServeError::NeedsToken(_))) => " (give --token)",
-        (_, _, Some(telerun::server::ServeError::Bind { .. })) => " (see --bind)",
+        (_, _, Some(ServeError::NeedsToken(_))) => " (give --token)",
+        (_, _, Some(ServeError::Bind { .. })) => " (see --bind)",
         _ => "",
     }
 }

@@ -1,15 +1,6 @@
-//! `telerun optimize`: a study over Θ for the lowest CoT or CoT_v0 (see `telerun::optimize`).
-//!
-//! In simulation each trial plays its episode on a fresh simulated robot, on `--jobs` threads;
-//! against an external robot (`--robot-backend shm:NAME`) trials run one after the other on the
-//! robot's own clock. Every episode starts with the hold of `telerun::replay::HOLD_S`. SIGINT
-//! stops the study after the running episodes and keeps every finished trial; `--resume DIR`
-//! continues it. Before the study, Θ0 (the trajectory's own Θ) is played once as the baseline
-//! the report compares with. Output in `--out`: `study.json`, `study.csv` (see
-//! `telerun::optimize::record`), `best.json` (the trajectory with Θ set to the best trial's),
-//! `parameters.svg` (the best Θ against Θ0, thesis figure 3.21), `history.svg` (cost per
-//! trial and the best so far, figure 3.22), `importance.svg` (see
-//! `telerun::optimize::importance` for the estimate); and one JSON report on stdout.
+//! `telerun optimize`: a study over Θ for the lowest CoT or CoT_v0 (`telerun::app::study`: the
+//! baseline, the rounds, SIGINT and `--resume`, the files in `--out`), with a progress bar and
+//! one JSON report on stdout.
 
 use std::io::IsTerminal as _;
 use std::path::PathBuf;
@@ -136,10 +127,10 @@ fn execute(
     on_trial: &mut dyn FnMut(&Trial, usize, usize),
 ) -> anyhow::Result<StudyReport> {
     run_study(plan, jobs, stop, on_trial).map_err(|e| match e {
-        StudyError::Exists(dir) => {
+        StudyError::Exists(exists) => {
             anyhow::anyhow!(
                 "{}: holds a study already (use --resume to continue it, or --force to start over)",
-                dir.display()
+                exists.path.display()
             )
         }
         StudyError::NoV0 => anyhow::anyhow!("{e}; give --v0"),

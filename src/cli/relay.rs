@@ -48,31 +48,13 @@ pub struct Args {
 /// Runs `telerun relay`.
 pub fn run(args: &Args, net: &NetConfig) -> anyhow::Result<()> {
     let model = DeviceDescription::load(&args.model)?;
-    for (flag, value) in [
-        ("--delay-ms", args.delay_ms),
-        ("--jitter-ms", args.jitter_ms),
-    ] {
-        anyhow::ensure!(
-            value.is_finite() && (0.0..=10_000.0).contains(&value),
-            "{flag} {value}: must lie in [0, 10000] ms"
-        );
-    }
-    anyhow::ensure!(
-        (0.0..=1.0).contains(&args.loss),
-        "--loss {}: must lie in [0, 1]",
-        args.loss
-    );
-    let impaired = args.delay_ms > 0.0 || args.jitter_ms > 0.0 || args.loss > 0.0;
+    let (delay, jitter) = (args.delay_ms * 1e-3, args.jitter_ms * 1e-3);
     let spec = RelaySpec {
         timeout: model.stale_timeout_s,
         passive: !args.no_passivity,
         limit: model.force_limit(),
-        impairment: impaired.then_some(Impairment {
-            delay: args.delay_ms * 1e-3,
-            jitter: args.jitter_ms * 1e-3,
-            loss: args.loss,
-            seed: args.seed,
-        }),
+        impairment: Impairment::new(delay, jitter, args.loss, args.seed)
+            .context("--delay-ms, --jitter-ms, --loss")?,
     };
     let remote = args.remote.as_deref().unwrap_or(&args.device);
     let stop = Arc::new(AtomicBool::new(false));

@@ -15,7 +15,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use telerun::app::balance::{play_policy, ActionMode, PolicyRequest, TaskSpec};
 use telerun::app::replay::{replay, ReplayError, ReplayReport, ReplayRequest};
 use telerun::app::RobotBackend;
@@ -30,8 +30,8 @@ pub struct Args {
     trajectory: PathBuf,
     /// Θ to play instead of the file's, as NAME=VALUE pairs: A1…An, d1…dn, omega, phi2…phin
     /// (`phi` is phi2).
-    #[arg(long, value_delimiter = ',')]
-    theta: Vec<String>,
+    #[arg(long, value_delimiter = ',', value_parser = theta_pair)]
+    theta: Vec<(String, f64)>,
     /// Transient periods before measuring.
     #[arg(long, default_value_t = 5)]
     transient: u32,
@@ -76,21 +76,14 @@ pub struct Args {
     start_s: f64,
 }
 
-/// `--theta NAME=VALUE,…` as (name, value) pairs.
-fn parse_theta(pairs: &[String]) -> anyhow::Result<Vec<(String, f64)>> {
-    pairs
-        .iter()
-        .map(|pair| {
-            let Some((name, value)) = pair.split_once('=') else {
-                bail!("--theta `{pair}`: expected NAME=VALUE");
-            };
-            let v: f64 = value
-                .trim()
-                .parse()
-                .with_context(|| format!("--theta `{pair}`: `{value}` is not a number"))?;
-            Ok((name.trim().to_string(), v))
-        })
-        .collect()
+/// One `--theta` pair, `NAME=VALUE`.
+fn theta_pair(pair: &str) -> Result<(String, f64), String> {
+    let (name, value) = pair.split_once('=').ok_or("expected NAME=VALUE")?;
+    let v = value
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{value}` is not a number"))?;
+    Ok((name.trim().to_string(), v))
 }
 
 /// Runs `telerun replay`.
@@ -105,7 +98,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         let request = PolicyRequest {
             task: TaskSpec {
                 trajectory: args.trajectory.clone(),
-                theta: parse_theta(&args.theta)?,
+                theta: args.theta.clone(),
                 start_s: Some(args.start_s),
                 action: ActionMode::Joints,
                 vary_start: args.episodes > 1,
@@ -121,7 +114,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         return Ok(());
     }
     let request = ReplayRequest {
-        theta: parse_theta(&args.theta)?,
+        theta: args.theta.clone(),
         transient: args.transient,
         periods: args.periods,
         robot: args.robot.clone(),

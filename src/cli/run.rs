@@ -9,30 +9,22 @@
 use std::sync::Arc;
 
 use anyhow::{bail, Context};
-use serde::Serialize;
-use telerun::app::teleop::{LoopSpec, StartError, Started, Track};
+use telerun::app::teleop::{LoopSpec, RunError, StartError, Started};
 use telerun::app::{ClockKind, DeviceSpec, OperatorSpec, RobotBackend};
-use telerun::config::RobotDescription;
-use telerun::record::outputs::{OutputError, Outputs};
 use telerun::record::rerun_stream::RerunTarget;
-use telerun::teleop::runner::RunOutcome;
-use telerun::teleop::stats::LoopReport;
+
+use super::args::RobotArgs;
 
 /// Arguments of `telerun run`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct Args {
-    /// Robot description: a name in robots/ (hopper, biped) or a path.
-    #[arg(long, default_value = "hopper")]
-    robot: String,
+    #[command(flatten)]
+    robot: RobotArgs,
     /// A device: `virtual`, `shm:NAME` (services telerun/device/NAME/…) or `zenoh:NAME` (a
     /// `telerun relay … --as NAME` on another machine). Repeat it for the biped, left foot
     /// first; one `virtual` per leg when not given.
     #[arg(long = "device")]
     devices: Vec<DeviceSpec>,
-    /// The device model (workspace, rated force, timeout): omega3, falcon, virtual or a path;
-    /// the robot's default device when not given.
-    #[arg(long)]
-    device_model: Option<String>,
     /// What moves a virtual device: `script` (the robot's periodic preset) or `file:PATH`
     /// (the device track of a recording); `telerun serve` uses `web` (the page's pointer).
     #[arg(long, default_value = "script")]
@@ -72,7 +64,8 @@ pub struct Args {
 impl Args {
     /// The loop these arguments describe.
     fn spec(&self) -> anyhow::Result<LoopSpec> {
-        let mut spec = LoopSpec::load(&self.robot, self.device_model.as_deref(), self.clock)?;
+        let r = &self.robot;
+        let mut spec = LoopSpec::load(&r.robot, r.device_model.as_deref(), self.clock)?;
         if !self.devices.is_empty() {
             spec.devices = self.devices.clone();
         }
@@ -133,37 +126,16 @@ pub(crate) fn stop_on_signals(stop: &Arc<std::sync::atomic::AtomicBool>) -> anyh
     Ok(())
 }
 
-#[derive(Debug, Serialize)]
-struct Summary {
-    robot: String,
-    clock: String,
-    stats: LoopReport,
-    distance_m: f64,
-    mean_velocity_last_half_m_s: f64,
-    stale_samples: u64,
-    rejected_samples: u64,
-    error: Option<String>,
-}
-
 /// Runs `telerun run`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let spec = args.spec()?;
     stop_on_signals(&spec.stop)?;
-    let robot = spec.robot.clone();
-    let mut outputs = Outputs::open(&robot, None, &args.rerun, false)?;
-    let mut track = Track::default();
-    let outcome = spec
-        .start(announce)
-        .map_err(start_error)?
-        .drain(|samples| {
-            for sample in samples {
-                track.push(&sample);
-                outputs.write(&sample)?;
-            }
-            Ok::<_, OutputError>(())
-        })?;
-    outputs.finish()?;
-    let summary = summarise(&args, &robot, outcome, &track);
+    let summary = telerun::app::teleop::run(spec, &args.rerun, announce).map_err(|e| match e {
+        RunError::Start(e) => start_error(e),
+        // Unwrapped, so that the hint finds it in the chain.
+        RunError::Output(e) => e.into(),
+        other => other.into(),
+    })?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {
@@ -176,18 +148,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match summary.error {
         Some(e) => bail!("the loop stopped: {e}"),
         None => Ok(()),
-    }
-}
-
-fn summarise(args: &Args, robot: &RobotDescription, outcome: RunOutcome, track: &Track) -> Summary {
-    Summary {
-        robot: robot.name().to_string(),
-        clock: args.clock.to_string(),
-        stale_samples: outcome.report.stale_samples,
-        rejected_samples: outcome.report.rejected_samples,
-        stats: outcome.report,
-        distance_m: track.distance(),
-        mean_velocity_last_half_m_s: track.mean_velocity_last_half(),
-        error: outcome.error.map(|e| e.to_string()),
     }
 }

@@ -79,8 +79,8 @@ pub enum LerobotError {
         column: String,
     },
     /// The dataset folder exists and overwriting was not asked for.
-    #[error("{0}: exists")]
-    Exists(String),
+    #[error("LeRobot dataset")]
+    Exists(#[from] crate::overwrite::Exists),
     /// A file could not be written.
     #[error("{path}: {error}")]
     Write {
@@ -240,7 +240,10 @@ impl Dataset {
         }
         if dir.join("meta").exists() {
             if !force {
-                return Err(LerobotError::Exists(dir.display().to_string()));
+                return Err(crate::overwrite::Exists {
+                    path: dir.to_path_buf(),
+                }
+                .into());
             }
             // A dataset's files are all read (data/*/*.parquet): none of the old may stay.
             for part in ["meta", "data"] {

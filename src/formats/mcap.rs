@@ -49,8 +49,8 @@ pub const CHUNK: u64 = 4 << 20;
 #[derive(Debug, thiserror::Error)]
 pub enum McapError {
     /// The file exists and overwriting was not asked for.
-    #[error("{0}: exists")]
-    Exists(String),
+    #[error("MCAP file")]
+    Exists(#[from] crate::overwrite::Exists),
     /// The recording lacks a column a channel needs.
     #[error("{path}: no column `{column}` for {topic}")]
     MissingColumn {
@@ -109,9 +109,7 @@ impl McapRecorder {
         let live = writing == Writing::Live;
         let name = path.display().to_string();
         let failed = |error: String| write_error(path, error);
-        if path.exists() && !force {
-            return Err(McapError::Exists(name));
-        }
+        crate::overwrite::refuse(path, force)?;
         let layouts = channels(&metadata.columns)
             .into_iter()
             .map(|c| {

@@ -178,6 +178,48 @@ pub struct Impairment {
     pub seed: u64,
 }
 
+/// Why an [`Impairment`] was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ImpairmentError {
+    /// The delay or the jitter (named), s, outside [0, 10] s.
+    #[error("{what} {value} s: must lie in [0, 10] s")]
+    Time {
+        /// `delay` or `jitter`.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// The loss outside [0, 1].
+    #[error("loss {0}: must lie in [0, 1]")]
+    Loss(f64),
+}
+
+impl Impairment {
+    /// An emulator of `delay` and `jitter` (s) and `loss`, or `None` when all three are zero.
+    pub fn new(
+        delay: f64,
+        jitter: f64,
+        loss: f64,
+        seed: u64,
+    ) -> Result<Option<Self>, ImpairmentError> {
+        for (what, value) in [("delay", delay), ("jitter", jitter)] {
+            if !(value.is_finite() && (0.0..=10.0).contains(&value)) {
+                return Err(ImpairmentError::Time { what, value });
+            }
+        }
+        if !(0.0..=1.0).contains(&loss) {
+            return Err(ImpairmentError::Loss(loss));
+        }
+        let impaired = delay > 0.0 || jitter > 0.0 || loss > 0.0;
+        Ok(impaired.then_some(Self {
+            delay,
+            jitter,
+            loss,
+            seed,
+        }))
+    }
+}
+
 /// Messages an [`Impairment`] holds back, with the monotonic time each is due.
 struct Held<T> {
     due: Vec<(u64, T)>,

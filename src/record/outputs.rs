@@ -67,8 +67,8 @@ impl Outputs {
         #[cfg(feature = "rerun")]
         let rrd = recording.map(|(csv, _)| csv.with_extension("rrd"));
         #[cfg(feature = "rerun")]
-        if let Some(rrd) = rrd.as_deref().filter(|p| p.exists() && !force) {
-            return Err(RerunError::Exists(rrd.display().to_string()).into());
+        if let Some(rrd) = rrd.as_deref() {
+            crate::overwrite::refuse(rrd, force).map_err(RerunError::from)?;
         }
         #[cfg(not(feature = "rerun"))]
         let _ = robot;

@@ -29,9 +29,9 @@ pub const FLUSH: Duration = Duration::from_millis(100);
 /// Why a recording could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    /// The file exists and overwriting was not asked for.
-    #[error("{0}: exists")]
-    Exists(String),
+    /// The CSV or its sidecar exists and overwriting was not asked for.
+    #[error("recording")]
+    Exists(#[from] crate::overwrite::Exists),
     /// The file could not be created or written.
     #[error("{path}: {error}")]
     Io {
@@ -201,9 +201,7 @@ impl Recorder {
             move |error| RecordError::Io { path: name, error }
         };
         for p in [path, sidecar.as_path()] {
-            if p.exists() && !force {
-                return Err(RecordError::Exists(p.display().to_string()));
-            }
+            crate::overwrite::refuse(p, force)?;
         }
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(io(dir))?;

@@ -89,8 +89,8 @@ pub enum RerunError {
         message: String,
     },
     /// The file exists and overwriting was not asked for.
-    #[error("{0}: exists")]
-    Exists(String),
+    #[error("rerun file")]
+    Exists(#[from] crate::overwrite::Exists),
     /// The `.rrd` file could not be created.
     #[error("{path}: {message}")]
     File {
@@ -177,9 +177,7 @@ mod stream {
                 _ => None,
             };
             for path in file.into_iter().chain(saved) {
-                if path.exists() && !force {
-                    return Err(RerunError::Exists(path.display().to_string()));
-                }
+                crate::overwrite::refuse(path, force)?;
                 let sink = FileSink::new(path).map_err(|e| RerunError::File {
                     path: path.display().to_string(),
                     message: e.to_string(),

@@ -12,7 +12,7 @@
 //! Every process is a [`Peer`]: each wait for its readiness line or its exit is bounded, and
 //! it is stopped with whatever it started however the bench ends.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
@@ -249,8 +249,7 @@ fn zenoh_round_trip(
 #[cfg(feature = "server")]
 pub fn web_figure(exe: &Path, seconds: f64) -> Result<super::WebFigure, PeersError> {
     const SERVING: &str = "telerun: serving http://";
-    let dir: PathBuf =
-        std::env::temp_dir().join(format!("telerun-bench-web-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("telerun-bench-web-{}", std::process::id()));
     let mut server = Peer::spawn(
         Command::new(exe)
             .args(["serve", "--bind", "127.0.0.1:0", "--dir"])

@@ -1,32 +1,71 @@
-//! The biped's part of `telerun demo`: the replay's figures beside the thesis's figures 4.8
-//! (snapshots of the walking robot) and 4.9 (the base's and feet's paths in W), and its
-//! report. Drawn with [`telerun::fit::plot`], as the fit's figures are.
+//! The biped demonstration's replay drawn beside the thesis's figures 4.8 (snapshots of the
+//! walking robot) and 4.9 (the base's and feet's paths in W), with [`crate::fit::plot`], as
+//! the fit's figures are (`telerun demo --robot biped` writes them).
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
-use telerun::config::RobotDescription;
-use telerun::fit::plot::{chart, Line};
-use telerun::replay::Metrics;
-use telerun::robot::figure::Figure;
-use telerun::robot::RobotState;
+use crate::config::RobotDescription;
+use crate::fit::plot::{chart, Line};
+use crate::robot::figure::Figure;
+use crate::robot::RobotState;
 
 /// The replay's states are kept this often for the figures, s.
 pub const EVERY_S: f64 = 0.01;
 
-/// Snapshots in figure 4.8's manner: this often, s, over the last [`SNAPSHOT_SPAN_S`].
-const SNAPSHOT_S: f64 = 0.15;
-const SNAPSHOT_SPAN_S: f64 = 2.4;
+/// Why the figures could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum WalkError {
+    /// The replay kept no states to draw.
+    #[error("the replay kept no states")]
+    NoStates,
+    /// A figure would be overwritten.
+    #[error("walk figure")]
+    Exists(#[from] crate::overwrite::Exists),
+    /// A figure could not be written.
+    #[error("writing {}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
 
-/// Writes `<trajectory stem>-walk.svg` (figure 4.8) and `-paths.svg` (figure 4.9) beside the
-/// trajectory; returns their paths.
+/// Writes [`figures`] beside `trajectory` as `<its stem>-walk.svg` (figure 4.8) and
+/// `-paths.svg` (figure 4.9); returns their paths.
 pub fn write(
     description: &RobotDescription,
     trajectory: &Path,
     states: &[(f64, RobotState)],
     force: bool,
-) -> anyhow::Result<Vec<PathBuf>> {
-    let (end, _) = states.last().context("the replay kept no states")?;
+) -> Result<Vec<PathBuf>, WalkError> {
+    let drawn = figures(description, states).ok_or(WalkError::NoStates)?;
+    let stem = trajectory
+        .file_stem()
+        .map_or("trajectory".into(), |s| s.to_string_lossy().into_owned());
+    let mut written = Vec::new();
+    for (suffix, svg) in drawn {
+        let path = trajectory.with_file_name(format!("{stem}-{suffix}.svg"));
+        crate::overwrite::refuse(&path, force)?;
+        if let Err(source) = std::fs::write(&path, svg) {
+            return Err(WalkError::Write { path, source });
+        }
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// Snapshots in figure 4.8's manner: this often, s, over the last [`SNAPSHOT_SPAN_S`].
+const SNAPSHOT_S: f64 = 0.15;
+const SNAPSHOT_SPAN_S: f64 = 2.4;
+
+/// The replay's `(t, state)` every [`EVERY_S`] as SVG figures, each with the suffix of its
+/// file name: `walk` (figure 4.8) and `paths` (figure 4.9). `None` without states.
+pub fn figures(
+    description: &RobotDescription,
+    states: &[(f64, RobotState)],
+) -> Option<[(&'static str, String); 2]> {
+    let (end, _) = states.last()?;
     let figure = Figure::new(description);
     let colours = ["#555555", "#1f77b4", "#d62728"];
     let names = ["torso", "left leg", "right leg"];
@@ -111,47 +150,5 @@ pub fn write(
         None,
         false,
     );
-    let stem = trajectory
-        .file_stem()
-        .map_or("trajectory".into(), |s| s.to_string_lossy().into_owned());
-    let mut written = Vec::new();
-    for (suffix, svg) in [("walk", walk), ("paths", paths)] {
-        let file = trajectory.with_file_name(format!("{stem}-{suffix}.svg"));
-        if file.exists() && !force {
-            anyhow::bail!("{}: exists (--force overwrites)", file.display());
-        }
-        std::fs::write(&file, svg).with_context(|| format!("writing {}", file.display()))?;
-        written.push(file);
-    }
-    Ok(written)
-}
-
-/// Prints the demonstration against the replay.
-pub fn report(v_demo: f64, cot_demo: f64, m: &Metrics) {
-    println!("{:<22}{:>15}{:>15}", "", "demonstration", "replay (Θ0)");
-    println!("{:<22}{:>15.3}{:>15.3}", "v [m/s]", v_demo, m.v_m_s);
-    println!("{:<22}{:>15.3}{:>15.3}", "CoT", cot_demo, m.cot);
-    println!(
-        "{:<22}{:>15}{:>14.1}%",
-        "replay v vs demo",
-        "",
-        100.0 * (m.v_m_s / v_demo - 1.0)
-    );
-    println!("{:<22}{:>15}{:>15}", "steps", "", m.hops);
-    println!(
-        "{:<22}{:>15}{:>15.3}",
-        "step length [m]", "", m.step_length_m
-    );
-    println!(
-        "{:<22}{:>15}{:>15.1}",
-        "cadence [1/min]", "", m.cadence_per_min
-    );
-    println!(
-        "{:<22}{:>15}{:>14.1}%",
-        "double support",
-        "",
-        100.0 * m.double_support
-    );
-    println!("{:<22}{:>15}{:>15.3}", "clearance [m]", "", m.clearance_m);
-    println!("{:<22}{:>15}{:>15.3}", "slip per stance [m]", "", m.slip_m);
+    Some([("walk", walk), ("paths", paths)])
 }

@@ -1,0 +1,42 @@
+//! Flag groups that several commands share (`#[command(flatten)]`), each documented once.
+
+use std::path::PathBuf;
+
+use telerun::record::rerun_stream::RerunTarget;
+
+/// The robot and the model of its devices (`run`, `serve`, `record`, `demo`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct RobotArgs {
+    /// Robot description: a name in robots/ (hopper, biped) or a path.
+    #[arg(long, default_value = "hopper")]
+    pub robot: String,
+    /// The device model (workspace, rated force, timeout): omega3, falcon, virtual or a path;
+    /// the robot's default device when not given.
+    #[arg(long)]
+    pub device_model: Option<String>,
+}
+
+/// Where a recording's samples go besides its CSV, sidecar and `.rrd` (`serve`, `record`,
+/// `demo`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct StreamArgs {
+    /// Live rerun stream: `spawn` (start a viewer), `connect[=HOST:PORT]`, `save=PATH` (an
+    /// .rrd file) or `off`; a recording's own .rrd is written either way.
+    #[arg(long, default_value = "off")]
+    pub rerun: RerunTarget,
+    /// Also write each recording live as MCAP (ROS 2 messages, zstd), `.mcap` beside its CSV.
+    #[arg(long)]
+    pub mcap: bool,
+}
+
+/// The recording a command writes (`record`, `demo`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct OutArgs {
+    /// The CSV file to write (default: recordings/<UTC time>-<robot>.csv); its sidecar .json
+    /// and .rrd go beside it.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Overwrite existing files.
+    #[arg(long)]
+    pub force: bool,
+}
