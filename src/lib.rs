@@ -30,6 +30,7 @@
 //! - [`fit`]: a periodic gait fitted to a demonstration (PSD, sine, mean period, Fourier).
 //! - `server`: HTTP and WebSocket for the web page, and its protocol (feature `server`).
 //! - [`optimize`]: studies over Θ for the lowest cost of transport (TPE, CMA-ES).
+//! - [`plot`]: figures as SVG (line and bar charts).
 //! - [`policy`]: a learned policy (an MLP from safetensors) acting inside the loop.
 //! - [`app`]: the application as a library: typed specs and the composition the commands use.
 //!
@@ -54,6 +55,7 @@ pub mod net;
 pub mod optimize;
 pub mod overwrite;
 pub mod passivity;
+pub mod plot;
 pub mod policy;
 pub mod process;
 pub mod record;

@@ -4,10 +4,10 @@
 use std::path::{Path, PathBuf};
 
 use crate::fit::periods::index_range;
-use crate::fit::plot::{chart, Band, Line};
 use crate::fit::trajectory::{joint_of, Trajectory, MAX_CHANNELS};
 use crate::fit::{fit, Fit, FitError};
 use crate::kinematics::{TwoLink, Vec2};
+use crate::plot::{chart, Band, Line};
 use crate::table::{Columns, ReadError};
 
 /// What to fit and where to write it.

@@ -226,7 +226,7 @@ type Panel = (
 /// Plots of a press without (`free`) and with (`passive`) the controllers, as SVG: the
 /// handle's height, the operator port's observer, and the energy the channel generated.
 pub fn plots(free: &PressTrace, passive: &PressTrace) -> Vec<(&'static str, String)> {
-    use crate::fit::plot::{chart, Line};
+    use crate::plot::{chart, Line};
     // Every 10th tick (100 Hz at 1 kHz): the swing is a few Hz, and the files stay small.
     let series = |trace: &PressTrace, ys: &[f64]| -> Vec<(f64, f64)> {
         trace

@@ -1,11 +1,11 @@
 //! The biped demonstration's replay drawn beside the thesis's figures 4.8 (snapshots of the
-//! walking robot) and 4.9 (the base's and feet's paths in W), with [`crate::fit::plot`], as
+//! walking robot) and 4.9 (the base's and feet's paths in W), with [`crate::plot`], as
 //! the fit's figures are (`telerun demo --robot biped` writes them).
 
 use std::path::{Path, PathBuf};
 
 use crate::config::RobotDescription;
-use crate::fit::plot::{chart, Line};
+use crate::plot::{chart, Line};
 use crate::robot::figure::Figure;
 use crate::robot::RobotState;
 

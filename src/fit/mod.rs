@@ -20,7 +20,6 @@
 
 pub mod fourier;
 pub mod periods;
-pub mod plot;
 pub mod psd;
 pub mod sine;
 pub mod trajectory;

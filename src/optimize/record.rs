@@ -8,13 +8,13 @@
 //!   `trials_dataframe`: `trial,state`, Θ's parameters by name (`A1,A2,d1,d2,omega,phi2` for
 //!   two channels, see `Theta::names`), then `cost,cot,cot_v0,v_m_s,distance_m,time_s,
 //!   energy_j,clearance_m,hops,step_length_m,cadence_per_min,double_support,slip_m,error`
-//!   (empty cells for a failed trial's metrics). Values
+//!   (empty cells for a failed trial's metrics), written and read by column name with the
+//!   `csv` crate (RFC 4180: a cell with a comma, a quote or a line break is quoted). Values
 //!   are written with Rust's shortest round-trip formatting, so a resumed study reads back the
 //!   very Θ and costs it wrote. Each row is flushed as its trial ends: an interrupted study
 //!   keeps every finished trial.
 
 use std::fs::{File, OpenOptions};
-use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -46,8 +46,8 @@ const GAIT: [&str; 4] = [
     "slip_m",
 ];
 
-/// The CSV's header for Θ of `channels` channels.
-pub fn header(channels: usize) -> String {
+/// The CSV's columns for Θ of `channels` channels.
+pub fn header(channels: usize) -> Vec<String> {
     let theta = Theta::nominal(1.0, vec![0.0; channels]);
     let mut cells: Vec<String> = vec!["trial".into(), "state".into()];
     cells.extend(theta.names());
@@ -55,7 +55,7 @@ pub fn header(channels: usize) -> String {
     cells.push("hops".into());
     cells.extend(GAIT.iter().map(|c| c.to_string()));
     cells.push("error".into());
-    cells.join(",")
+    cells
 }
 
 /// Why a study record could not be read or written.
@@ -165,10 +165,10 @@ impl StudyFile {
     }
 }
 
-/// Appends trials to `study.csv`.
+/// Appends trials to `study.csv` (the `csv` crate: a free-text error is quoted, not mangled).
 pub struct TrialWriter {
     path: PathBuf,
-    out: File,
+    out: csv::Writer<File>,
 }
 
 impl TrialWriter {
@@ -176,29 +176,34 @@ impl TrialWriter {
     /// (`append`) the existing one.
     pub fn open(dir: &Path, channels: usize, append: bool) -> Result<Self, RecordError> {
         let path = dir.join("study.csv");
-        let out = if append {
+        let file = if append {
             OpenOptions::new().append(true).open(&path)
         } else {
             File::create(&path)
         }
         .map_err(io(&path))?;
-        let mut writer = Self { path, out };
+        let mut writer = Self {
+            out: csv::Writer::from_writer(file),
+            path,
+        };
         if !append {
-            writer.line(&header(channels))?;
+            writer.row(header(channels))?;
         }
         Ok(writer)
     }
 
-    fn line(&mut self, text: &str) -> Result<(), RecordError> {
-        let path = self.path.clone();
-        writeln!(self.out, "{text}")
+    /// Writes one row and flushes it: an interrupted study keeps every finished trial.
+    fn row(&mut self, cells: Vec<String>) -> Result<(), RecordError> {
+        let path = self.path.display().to_string();
+        self.out
+            .write_record(&cells)
+            .map_err(std::io::Error::from)
             .and_then(|()| self.out.flush())
-            .map_err(io(&path))
+            .map_err(|error| RecordError::Io { path, error })
     }
 
     /// Writes one trial as a row.
     pub fn write(&mut self, t: &Trial) -> Result<(), RecordError> {
-        let th = t.theta.values();
         let mut cells: Vec<String> = vec![
             t.number.to_string(),
             match t.state {
@@ -206,11 +211,11 @@ impl TrialWriter {
                 State::Fail => "fail".into(),
             },
         ];
-        cells.extend(th.iter().map(|v| v.to_string()));
+        cells.extend(t.theta.values().iter().map(|v| v.to_string()));
         cells.push(t.cost.map(|c| c.to_string()).unwrap_or_default());
         match &t.metrics {
-            Some(m) => cells.extend(
-                [
+            Some(m) => {
+                let before_hops = [
                     m.cot,
                     m.cot_v0,
                     m.v_m_s,
@@ -218,108 +223,106 @@ impl TrialWriter {
                     m.time_s,
                     m.energy_j,
                     m.clearance_m,
-                ]
-                .iter()
-                .map(|v| v.to_string())
-                .chain(std::iter::once(m.hops.to_string()))
-                .chain(
-                    [
-                        m.step_length_m,
-                        m.cadence_per_min,
-                        m.double_support,
-                        m.slip_m,
-                    ]
-                    .iter()
-                    .map(|v| v.to_string()),
-                ),
-            ),
+                ];
+                let gait = [
+                    m.step_length_m,
+                    m.cadence_per_min,
+                    m.double_support,
+                    m.slip_m,
+                ];
+                cells.extend(before_hops.iter().map(|v| v.to_string()));
+                cells.push(m.hops.to_string());
+                cells.extend(gait.iter().map(|v| v.to_string()));
+            }
             None => cells.extend(std::iter::repeat_n(
                 String::new(),
                 METRICS.len() + GAIT.len(),
             )),
         }
-        // Errors are free text: keep them in one cell.
-        cells.push(
-            t.error
-                .as_deref()
-                .unwrap_or_default()
-                .replace([',', '\n', '\r'], ";"),
-        );
-        self.line(&cells.join(","))
+        cells.push(t.error.clone().unwrap_or_default());
+        self.row(cells)
     }
 }
 
 /// Reads the trials of `dir/study.csv` for Θ of `channels` channels (with `v0` for their
-/// metrics), checking that they are numbered 0, 1, 2, … A last line cut short by a kill is
-/// dropped.
+/// metrics) by column name, checking that they are numbered 0, 1, 2, … A last row cut short
+/// by a kill is dropped.
 pub fn read_trials(dir: &Path, channels: usize, v0: f64) -> Result<Vec<Trial>, RecordError> {
     let path = dir.join("study.csv");
     let file = File::open(&path).map_err(io(&path))?;
-    let bad = |line: usize, message: String| RecordError::Parse {
+    let bad = |line: u64, message: String| RecordError::Parse {
         path: path.display().to_string(),
         message: format!("line {line}: {message}"),
     };
-    let mut lines = BufReader::new(file).lines();
-    let header = header(channels);
-    match lines.next() {
-        Some(Ok(h)) if h == header => {}
-        _ => return Err(bad(1, format!("the header is not `{header}`"))),
+    let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(file);
+    let expected = header(channels);
+    let found = reader.headers().map_err(|e| bad(1, e.to_string()))?.clone();
+    if found.iter().ne(expected.iter().map(String::as_str)) {
+        return Err(bad(
+            1,
+            format!("the header is not `{}`", expected.join(",")),
+        ));
     }
+    let column = |name: &str| found.iter().position(|h| h == name);
+    let names = Theta::nominal(1.0, vec![0.0; channels]).names();
+    let rows: Vec<csv::StringRecord> = reader
+        .records()
+        .collect::<Result<_, _>>()
+        .map_err(|e| bad(e.position().map_or(0, |p| p.line()), e.to_string()))?;
     let mut trials = Vec::new();
-    let rows: Vec<String> = lines.collect::<Result<_, _>>().map_err(io(&path))?;
-    let fields = header.split(',').count();
-    // Cells: trial, state, Θ's 3n, cost and the metrics, hops, the gait's, error.
-    let m = 2 + 3 * channels;
     for (i, row) in rows.iter().enumerate() {
-        let cells: Vec<&str> = row.split(',').collect();
-        if cells.len() != fields {
+        let line = row.position().map_or(0, |p| p.line());
+        if row.len() != expected.len() {
             // Only the last row may be cut short (a killed study).
             if i + 1 == rows.len() {
                 break;
             }
-            return Err(bad(
-                i + 2,
-                format!("{} cells, {fields} expected", cells.len()),
-            ));
+            let message = format!("{} cells, {} expected", row.len(), expected.len());
+            return Err(bad(line, message));
         }
-        let number = |k: usize| -> Result<f64, RecordError> {
-            cells[k]
-                .parse::<f64>()
-                .map_err(|_| bad(i + 2, format!("`{}` is not a number", cells[k])))
+        // Every name is a column: the header was checked against them.
+        let cell = |name: &str| column(name).and_then(|k| row.get(k)).unwrap_or_default();
+        let number = |name: &str| -> Result<f64, RecordError> {
+            let text = cell(name);
+            text.parse::<f64>()
+                .map_err(|_| bad(line, format!("{name} `{text}` is not a number")))
         };
-        let trial_number: usize = cells[0]
+        let trial_number: usize = cell("trial")
             .parse()
-            .map_err(|_| bad(i + 2, format!("trial `{}`", cells[0])))?;
+            .map_err(|_| bad(line, format!("trial `{}`", cell("trial"))))?;
         if trial_number != trials.len() {
             return Err(bad(
-                i + 2,
+                line,
                 format!("trial {trial_number} where {} was expected", trials.len()),
             ));
         }
-        let x = (2..m).map(number).collect::<Result<Vec<f64>, _>>()?;
+        let x = names
+            .iter()
+            .map(|n| number(n))
+            .collect::<Result<Vec<f64>, _>>()?;
         let theta = Theta::from_values(channels, &x)
-            .ok_or_else(|| bad(i + 2, format!("Θ of {channels} channels")))?;
-        let trial = match cells[1] {
+            .ok_or_else(|| bad(line, format!("Θ of {channels} channels")))?;
+        let trial = match cell("state") {
             "complete" => Trial {
                 number: trial_number,
                 theta,
                 state: State::Complete,
-                cost: Some(number(m)?),
+                cost: Some(number("cost")?),
                 metrics: Some(Metrics {
-                    cot: number(m + 1)?,
-                    cot_v0: number(m + 2)?,
-                    v_m_s: number(m + 3)?,
-                    distance_m: number(m + 4)?,
-                    time_s: number(m + 5)?,
-                    energy_j: number(m + 6)?,
-                    clearance_m: number(m + 7)?,
-                    hops: cells[m + 8]
+                    cot: number("cot")?,
+                    cot_v0: number("cot_v0")?,
+                    v_m_s: number("v_m_s")?,
+                    distance_m: number("distance_m")?,
+                    time_s: number("time_s")?,
+                    energy_j: number("energy_j")?,
+                    clearance_m: number("clearance_m")?,
+                    hops: cell("hops")
                         .parse()
-                        .map_err(|_| bad(i + 2, format!("hops `{}`", cells[m + 8])))?,
-                    step_length_m: number(m + 9)?,
-                    cadence_per_min: number(m + 10)?,
-                    double_support: number(m + 11)?,
-                    slip_m: number(m + 12)?,
+                        .map_err(|_| bad(line, format!("hops `{}`", cell("hops"))))?,
+                    step_length_m: number("step_length_m")?,
+                    cadence_per_min: number("cadence_per_min")?,
+                    double_support: number("double_support")?,
+                    slip_m: number("slip_m")?,
                     v0_m_s: v0,
                     ledger: None,
                 }),
@@ -331,9 +334,9 @@ pub fn read_trials(dir: &Path, channels: usize, v0: f64) -> Result<Vec<Trial>, R
                 state: State::Fail,
                 cost: None,
                 metrics: None,
-                error: Some(cells[m + 13].to_string()),
+                error: Some(cell("error").to_string()),
             },
-            other => return Err(bad(i + 2, format!("state `{other}`"))),
+            other => return Err(bad(line, format!("state `{other}`"))),
         };
         trials.push(trial);
     }

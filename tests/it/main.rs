@@ -13,6 +13,7 @@ mod cli_demo;
 mod cli_fit;
 mod cli_map;
 mod cli_run;
+mod cli_stdout;
 mod config;
 mod devices;
 mod feedback;

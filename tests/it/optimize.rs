@@ -441,3 +441,47 @@ fn bounds_of_other_channels_are_refused() {
         "{e}"
     );
 }
+
+/// Regression: a failed trial's error text went into `study.csv` with its commas and line
+/// breaks replaced by hand; now it is quoted (RFC 4180, the `csv` crate) and reads back as it
+/// was. A row cut short by a kill, the file's last, is dropped on reading.
+#[test]
+fn a_trials_error_text_survives_the_study_file_verbatim() {
+    let dir = temp("error-text");
+    let mut writer = TrialWriter::open(&dir, 2, false).unwrap();
+    let error = "robot failed at tick 12, \"q_u_1\" non-finite\nsecond line";
+    let theta = Theta::nominal(12.5, vec![0.0, 0.25]);
+    writer
+        .write(&Trial {
+            number: 0,
+            theta: theta.clone(),
+            state: State::Fail,
+            cost: None,
+            metrics: None,
+            error: Some(error.to_string()),
+        })
+        .unwrap();
+    writer
+        .write(&Trial {
+            number: 1,
+            theta: theta.clone(),
+            state: State::Complete,
+            cost: Some(0.5),
+            metrics: Some(metrics(0.5, 0.3, 0.35)),
+            error: None,
+        })
+        .unwrap();
+    drop(writer);
+    let path = dir.join("study.csv");
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    // A third row, killed half-way through.
+    text.push_str("2,complete,1.0,1.0");
+    std::fs::write(&path, text).unwrap();
+    let trials = read_trials(&dir, 2, 0.35).unwrap();
+    assert_eq!(trials.len(), 2);
+    assert_eq!(trials[0].error.as_deref(), Some(error));
+    assert_eq!(trials[0].theta, theta);
+    assert_eq!(trials[1].cost, Some(0.5));
+    assert_eq!(trials[1].metrics.as_ref().unwrap().v_m_s, 0.3);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,10 +1,37 @@
-//! Figures as SVG, drawn by hand (no plotting dependency): line charts ([`chart`]) for the
-//! fit's figures after thesis figures 3.8 (PSD), 3.9 (mean period with its spread), 3.10
-//! (series against the mean), 3.11 (series against the recording) and 3.12 (foot path in the
-//! base frame), and the optimiser's history; bar charts ([`bars`]) for its parameter change
-//! and importance.
+//! Figures as SVG: line charts ([`chart`]) for the fit's figures after thesis figures 3.8
+//! (PSD), 3.9 (mean period with its spread), 3.10 (series against the mean), 3.11 (series
+//! against the recording) and 3.12 (foot path in the base frame), the optimiser's history, the
+//! press and the biped's walk; bar charts ([`bars`]) for the optimiser's parameter change and
+//! importance.
+//!
+//! Drawn by hand rather than with `plotters`: plotters lays out every label with a font
+//! backend (FreeType and fontconfig, system libraries, or a font file shipped for
+//! `ab_glyph`), while these figures need none, since an SVG viewer sets the text. Every text
+//! (titles, axis labels, legend entries, which come from CSV headers and file names) is
+//! escaped as XML character data; no crate in the dependency tree escapes XML, and five
+//! characters do not call for one.
 
+use std::borrow::Cow;
 use std::fmt::Write as _;
+
+/// `text` as XML character data: `&`, `<`, `>`, `"` and `'` as entities.
+fn escape(text: &str) -> Cow<'_, str> {
+    if !text.contains(['&', '<', '>', '"', '\'']) {
+        return Cow::Borrowed(text);
+    }
+    let mut out = String::with_capacity(text.len() + 16);
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c => out.push(c),
+        }
+    }
+    Cow::Owned(out)
+}
 
 /// One line of a chart.
 pub struct Line<'a> {
@@ -69,6 +96,7 @@ pub fn chart(
     band: Option<&Band>,
     equal: bool,
 ) -> String {
+    let (title, x_label, y_label) = (escape(title), escape(x_label), escape(y_label));
     let (mut x0, mut x1, mut y0, mut y1) = bounds(lines, band);
     let (pw, ph) = (W - LEFT - RIGHT, H - TOP - BOTTOM);
     if equal {
@@ -172,7 +200,7 @@ pub fn chart(
                 line.colour,
                 LEFT + 40.0,
                 y + 4.0,
-                line.name
+                escape(line.name)
             );
             legend += 1;
         }
@@ -183,6 +211,7 @@ pub fn chart(
 
 /// A bar chart of labelled values (negative bars go down from zero).
 pub fn bars(title: &str, y_label: &str, values: &[(&str, f64)]) -> String {
+    let (title, y_label) = (escape(title), escape(y_label));
     let (pw, ph) = (W - LEFT - RIGHT, H - TOP - BOTTOM);
     let finite = values.iter().map(|(_, v)| *v).filter(|v| v.is_finite());
     let (mut y0, mut y1) = finite.fold((0.0_f64, 0.0_f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
@@ -212,7 +241,7 @@ pub fn bars(title: &str, y_label: &str, values: &[(&str, f64)]) -> String {
     }
     let slot = pw / values.len().max(1) as f64;
     for (i, (label, v)) in values.iter().enumerate() {
-        let v = if v.is_finite() { *v } else { 0.0 };
+        let (label, v) = (escape(label), if v.is_finite() { *v } else { 0.0 });
         let (top, bottom) = (sy(v.max(0.0)), sy(v.min(0.0)));
         let x = LEFT + slot * (i as f64 + 0.2);
         let _ = write!(
@@ -234,4 +263,36 @@ pub fn bars(title: &str, y_label: &str, values: &[(&str, f64)]) -> String {
         TOP + ph / 2.0
     );
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regression: text from a CSV header went into the SVG as it was, so `a<b` or `R&D`
+    /// made a file no SVG viewer opens.
+    #[test]
+    fn every_text_is_escaped() {
+        let points = [(0.0, 0.0), (1.0, 1.0)];
+        let line = Line {
+            name: "q<1> & 'q2'",
+            points: &points,
+            colour: "#000",
+            dashed: false,
+        };
+        let svg = chart("T<itle>", "x & y", "\"z\"", &[line], None, false);
+        for text in [
+            "T&lt;itle&gt;",
+            "x &amp; y",
+            "&quot;z&quot;",
+            "q&lt;1&gt; &amp; &apos;q2&apos;",
+        ] {
+            assert!(svg.contains(text), "no {text} in {svg}");
+        }
+        assert!(!svg.contains("q<1>") && !svg.contains("T<itle>"));
+        let svg = bars("a<b", "c&d", &[("e>f", 1.0)]);
+        for text in ["a&lt;b", "c&amp;d", "e&gt;f"] {
+            assert!(svg.contains(text), "no {text} in {svg}");
+        }
+    }
 }
