@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::formats::mcap::{McapError, McapRecorder, Writing};
-use crate::formats::{LoadError, Recording};
+use crate::formats::{Recording, RecordingLoadError};
 
 /// What a recording is exported to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,7 +55,7 @@ pub enum ExportError {
     Nothing,
     /// A recording could not be loaded.
     #[error(transparent)]
-    Load(#[from] LoadError),
+    Load(#[from] RecordingLoadError),
     /// Two recordings would be written to one MCAP file.
     #[error("{0} and {1} would both be written to {2}")]
     SameName(String, String, String),

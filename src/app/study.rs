@@ -22,7 +22,7 @@ use super::replay::ReplayError;
 use super::{open_robot, RobotBackend, SpecError};
 use crate::config::{RobotDescription, Setting};
 use crate::fit::trajectory::{Bounds, Theta, Trajectory, TrajectoryError};
-use crate::optimize::record::{read_trials, RecordError, StudyFile, TrialWriter, FORMAT};
+use crate::optimize::record::{read_trials, StudyFile, StudyFileError, TrialWriter, FORMAT};
 use crate::optimize::sampler::Kind;
 use crate::optimize::{self, Objective, OptimizeError, Outcome, Player, Settings, State, Trial};
 use crate::plot::{bars, chart, Line};
@@ -184,7 +184,7 @@ pub enum StudyError {
     },
     /// The study's record could not be read or written.
     #[error(transparent)]
-    Record(#[from] RecordError),
+    Record(#[from] StudyFileError),
     /// The study itself failed (bounds, a record of another study).
     #[error(transparent)]
     Optimize(#[from] OptimizeError),

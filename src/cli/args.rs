@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use telerun::app::record::RecordRequest;
 use telerun::record::rerun_stream::RerunTarget;
 
 /// The robot and the model of its devices (`run`, `serve`, `record`, `demo`).
@@ -39,4 +40,21 @@ pub struct OutArgs {
     /// Overwrite existing files.
     #[arg(long)]
     pub force: bool,
+}
+
+/// The scripted recording of `seconds` these groups describe (`record` and `demo`).
+pub fn record_request(
+    robot: &RobotArgs,
+    out: &OutArgs,
+    stream: &StreamArgs,
+    seconds: f64,
+) -> RecordRequest {
+    RecordRequest {
+        device_model: robot.device_model.clone(),
+        out: out.out.clone(),
+        force: out.force,
+        rerun: stream.rerun.clone(),
+        mcap: stream.mcap,
+        ..RecordRequest::scripted(&robot.robot, seconds)
+    }
 }

@@ -5,11 +5,10 @@
 //! the files written (`telerun::app::demo`).
 
 use telerun::app::demo::{demo, Demo};
-use telerun::app::record::RecordRequest;
 use telerun::app::replay::TABLE_3_5_THETA0;
 use telerun::replay::Metrics;
 
-use super::args::{OutArgs, RobotArgs, StreamArgs};
+use super::args::{record_request, OutArgs, RobotArgs, StreamArgs};
 use super::run::{announce, stop_on_signals};
 
 /// Arguments of `telerun demo`.
@@ -29,14 +28,7 @@ pub struct Args {
 
 /// Runs `telerun demo`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let request = RecordRequest {
-        device_model: args.robot.device_model.clone(),
-        out: args.out.out.clone(),
-        force: args.out.force,
-        rerun: args.stream.rerun.clone(),
-        mcap: args.stream.mcap,
-        ..RecordRequest::scripted(&args.robot.robot, args.seconds)
-    };
+    let request = record_request(&args.robot, &args.out, &args.stream, args.seconds);
     stop_on_signals(&request.stop)?;
     let Demo {
         recorded,

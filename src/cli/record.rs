@@ -5,7 +5,7 @@
 use telerun::app::record::{record, RecordRequest, RecordingError};
 use telerun::app::{ClockKind, OperatorSpec};
 
-use super::args::{OutArgs, RobotArgs, StreamArgs};
+use super::args::{record_request, OutArgs, RobotArgs, StreamArgs};
 use super::run::{announce, start_error, stop_on_signals};
 
 /// Arguments of `telerun record`.
@@ -33,12 +33,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let request = RecordRequest {
         operator: args.operator.clone(),
         clock: args.clock,
-        device_model: args.robot.device_model.clone(),
-        out: args.out.out.clone(),
-        force: args.out.force,
-        rerun: args.stream.rerun.clone(),
-        mcap: args.stream.mcap,
-        ..RecordRequest::scripted(&args.robot.robot, args.seconds)
+        ..record_request(&args.robot, &args.out, &args.stream, args.seconds)
     };
     stop_on_signals(&request.stop)?;
     let r = record(&request, announce).map_err(|e| match e {

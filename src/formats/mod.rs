@@ -18,7 +18,7 @@ use crate::table::{positions, Columns, ReadError};
 
 /// Why a recording could not be loaded for export.
 #[derive(Debug, thiserror::Error)]
-pub enum LoadError {
+pub enum RecordingLoadError {
     /// The CSV could not be read.
     #[error(transparent)]
     Read(#[from] ReadError),
@@ -53,17 +53,17 @@ pub struct Recording {
 
 impl Recording {
     /// Loads the CSV recording at `path` and its sidecar (`.json` beside it).
-    pub fn load(path: &Path) -> Result<Self, LoadError> {
+    pub fn load(path: &Path) -> Result<Self, RecordingLoadError> {
         let sidecar = path.with_extension("json");
         let name = sidecar.display().to_string();
-        let bad = |message: String| LoadError::Sidecar {
+        let bad = |message: String| RecordingLoadError::Sidecar {
             path: name.clone(),
             message,
         };
         let text = std::fs::read_to_string(&sidecar).map_err(|e| bad(e.to_string()))?;
         let metadata: Metadata = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
         if Columns::header(path)? != metadata.columns {
-            return Err(LoadError::Columns {
+            return Err(RecordingLoadError::Columns {
                 path: path.display().to_string(),
             });
         }

@@ -181,7 +181,7 @@ pub enum OptimizeError {
     },
     /// The study record could not be read or written.
     #[error(transparent)]
-    Record(#[from] record::RecordError),
+    Record(#[from] record::StudyFileError),
 }
 
 /// What a study needs besides its episodes.

@@ -60,7 +60,7 @@ pub fn header(channels: usize) -> Vec<String> {
 
 /// Why a study record could not be read or written.
 #[derive(Debug, thiserror::Error)]
-pub enum RecordError {
+pub enum StudyFileError {
     /// A file could not be read or written.
     #[error("{path}: {error}")]
     Io {
@@ -119,8 +119,8 @@ fn hopper() -> String {
     "hopper".into()
 }
 
-fn io(path: &Path) -> impl Fn(std::io::Error) -> RecordError + '_ {
-    move |error| RecordError::Io {
+fn io(path: &Path) -> impl Fn(std::io::Error) -> StudyFileError + '_ {
+    move |error| StudyFileError::Io {
         path: path.display().to_string(),
         error,
     }
@@ -128,15 +128,15 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> RecordError + '_ {
 
 impl StudyFile {
     /// Reads `dir/study.json`.
-    pub fn load(dir: &Path) -> Result<Self, RecordError> {
+    pub fn load(dir: &Path) -> Result<Self, StudyFileError> {
         let path = dir.join("study.json");
         let text = std::fs::read_to_string(&path).map_err(io(&path))?;
-        let study: Self = serde_json::from_str(&text).map_err(|e| RecordError::Parse {
+        let study: Self = serde_json::from_str(&text).map_err(|e| StudyFileError::Parse {
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
         if study.format != FORMAT {
-            return Err(RecordError::Parse {
+            return Err(StudyFileError::Parse {
                 path: path.display().to_string(),
                 message: format!("format `{}` is not `{FORMAT}`", study.format),
             });
@@ -145,7 +145,7 @@ impl StudyFile {
             study.bounds.channels(),
             Some(1..=crate::fit::trajectory::MAX_CHANNELS)
         ) {
-            return Err(RecordError::Parse {
+            return Err(StudyFileError::Parse {
                 path: path.display().to_string(),
                 message: "bounds: gain, offset and phase must have one bound per channel, 1 to 6"
                     .into(),
@@ -155,9 +155,9 @@ impl StudyFile {
     }
 
     /// Writes `dir/study.json`.
-    pub fn save(&self, dir: &Path) -> Result<(), RecordError> {
+    pub fn save(&self, dir: &Path) -> Result<(), StudyFileError> {
         let path = dir.join("study.json");
-        let text = serde_json::to_string_pretty(self).map_err(|e| RecordError::Parse {
+        let text = serde_json::to_string_pretty(self).map_err(|e| StudyFileError::Parse {
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
@@ -174,7 +174,7 @@ pub struct TrialWriter {
 impl TrialWriter {
     /// Opens `dir/study.csv` for Θ of `channels` channels: a new file with its header, or
     /// (`append`) the existing one.
-    pub fn open(dir: &Path, channels: usize, append: bool) -> Result<Self, RecordError> {
+    pub fn open(dir: &Path, channels: usize, append: bool) -> Result<Self, StudyFileError> {
         let path = dir.join("study.csv");
         let file = if append {
             OpenOptions::new().append(true).open(&path)
@@ -193,17 +193,17 @@ impl TrialWriter {
     }
 
     /// Writes one row and flushes it: an interrupted study keeps every finished trial.
-    fn row(&mut self, cells: Vec<String>) -> Result<(), RecordError> {
+    fn row(&mut self, cells: Vec<String>) -> Result<(), StudyFileError> {
         let path = self.path.display().to_string();
         self.out
             .write_record(&cells)
             .map_err(std::io::Error::from)
             .and_then(|()| self.out.flush())
-            .map_err(|error| RecordError::Io { path, error })
+            .map_err(|error| StudyFileError::Io { path, error })
     }
 
     /// Writes one trial as a row.
-    pub fn write(&mut self, t: &Trial) -> Result<(), RecordError> {
+    pub fn write(&mut self, t: &Trial) -> Result<(), StudyFileError> {
         let mut cells: Vec<String> = vec![
             t.number.to_string(),
             match t.state {
@@ -247,10 +247,10 @@ impl TrialWriter {
 /// Reads the trials of `dir/study.csv` for Θ of `channels` channels (with `v0` for their
 /// metrics) by column name, checking that they are numbered 0, 1, 2, … A last row cut short
 /// by a kill is dropped.
-pub fn read_trials(dir: &Path, channels: usize, v0: f64) -> Result<Vec<Trial>, RecordError> {
+pub fn read_trials(dir: &Path, channels: usize, v0: f64) -> Result<Vec<Trial>, StudyFileError> {
     let path = dir.join("study.csv");
     let file = File::open(&path).map_err(io(&path))?;
-    let bad = |line: u64, message: String| RecordError::Parse {
+    let bad = |line: u64, message: String| StudyFileError::Parse {
         path: path.display().to_string(),
         message: format!("line {line}: {message}"),
     };
@@ -282,7 +282,7 @@ pub fn read_trials(dir: &Path, channels: usize, v0: f64) -> Result<Vec<Trial>, R
         }
         // Every name is a column: the header was checked against them.
         let cell = |name: &str| column(name).and_then(|k| row.get(k)).unwrap_or_default();
-        let number = |name: &str| -> Result<f64, RecordError> {
+        let number = |name: &str| -> Result<f64, StudyFileError> {
             let text = cell(name);
             text.parse::<f64>()
                 .map_err(|_| bad(line, format!("{name} `{text}` is not a number")))

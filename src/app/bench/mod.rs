@@ -592,7 +592,7 @@ pub struct Report {
 
 /// Why the benchmark stopped.
 #[derive(Debug, thiserror::Error)]
-pub enum RunError {
+pub enum BenchRunError {
     /// A duration or count of the request (named) was not positive.
     #[error("{0} must be positive")]
     NotPositive(&'static str),
@@ -616,9 +616,9 @@ pub enum RunError {
 }
 
 /// A scratch folder of this process's under the system's temporary folder, `name` in its name.
-fn scratch(name: &str) -> Result<std::path::PathBuf, RunError> {
+fn scratch(name: &str) -> Result<std::path::PathBuf, BenchRunError> {
     let dir = std::env::temp_dir().join(format!("telerun-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).map_err(|source| RunError::Write {
+    std::fs::create_dir_all(&dir).map_err(|source| BenchRunError::Write {
         path: dir.clone(),
         source,
     })?;
@@ -626,7 +626,7 @@ fn scratch(name: &str) -> Result<std::path::PathBuf, RunError> {
 }
 
 /// Runs the requested sections, in [`Section`]'s order.
-pub fn run(request: &BenchRequest) -> Result<Report, RunError> {
+pub fn run(request: &BenchRequest) -> Result<Report, BenchRunError> {
     let r = request;
     for (value, name) in [
         (r.seconds, "seconds"),
@@ -637,7 +637,7 @@ pub fn run(request: &BenchRequest) -> Result<Report, RunError> {
         (r.format_seconds, "format_seconds"),
     ] {
         if value.is_nan() || value <= 0.0 {
-            return Err(RunError::NotPositive(name));
+            return Err(BenchRunError::NotPositive(name));
         }
     }
     let wants = |section| r.sections.contains(&section);
@@ -675,7 +675,9 @@ pub fn run(request: &BenchRequest) -> Result<Report, RunError> {
 }
 
 /// The press without and with the passivity controllers; their plots into `plots`, if given.
-fn passivity_figures(plots: Option<&Path>) -> Result<Vec<super::press::PressFigure>, RunError> {
+fn passivity_figures(
+    plots: Option<&Path>,
+) -> Result<Vec<super::press::PressFigure>, BenchRunError> {
     use super::press::{plots as press_plots, press, PressSpec};
     use crate::config::DeviceDescription;
     let robot = RobotDescription::load("hopper").map_err(BenchError::from)?;
@@ -683,7 +685,7 @@ fn passivity_figures(plots: Option<&Path>) -> Result<Vec<super::press::PressFigu
     let free = press(&robot, &device, &PressSpec::standard(false, 20.0))?;
     let passive = press(&robot, &device, &PressSpec::standard(true, 20.0))?;
     if let Some(dir) = plots {
-        let written = |path: &Path, source| RunError::Write {
+        let written = |path: &Path, source| BenchRunError::Write {
             path: path.to_path_buf(),
             source,
         };
