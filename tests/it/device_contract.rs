@@ -28,13 +28,16 @@ use telerun::teleop::tick::Teleop;
 
 use iceoryx2::prelude::*;
 
+/// A force as it arrived at the far end: the force, N, and whether it is enabled.
+type Arrived = (Vector3<f64>, bool);
+
 /// The far end of a device's transport.
 trait FarEnd {
     /// Sends pose `seq` at `position` (m, in Ω).
     fn pose(&mut self, seq: u64, position: [f64; 3]);
     /// The forces that arrived since the last call: the force, N, and whether it is enabled
     /// (a bridge turns the device's motors off when it is not).
-    fn forces(&mut self) -> Vec<(Vector3<f64>, bool)>;
+    fn forces(&mut self) -> Vec<Arrived>;
     /// Goes away and comes back, as a restarted bridge does.
     fn restart(&mut self);
 }
@@ -76,7 +79,7 @@ impl FarEnd for ShmFar {
             .unwrap();
     }
 
-    fn forces(&mut self) -> Vec<(Vector3<f64>, bool)> {
+    fn forces(&mut self) -> Vec<Arrived> {
         let mut out = Vec::new();
         while let Ok(Some(sample)) = self.forces.receive() {
             let f: &DeviceForce = &sample;
@@ -151,11 +154,7 @@ impl Bench {
 
     /// `ticks` ticks; before each the far end sends `pose` if given. The forces rendered at
     /// the far end meanwhile, and the targets commanded.
-    fn run(
-        &mut self,
-        ticks: u64,
-        pose: Option<[f64; 3]>,
-    ) -> (Vec<(Vector3<f64>, bool)>, Vec<[f64; 2]>) {
+    fn run(&mut self, ticks: u64, pose: Option<[f64; 3]>) -> (Vec<Arrived>, Vec<[f64; 2]>) {
         let mut forces = Vec::new();
         let mut targets = Vec::new();
         for _ in 0..ticks {
