@@ -21,8 +21,10 @@
 //! - `net`: the same devices and robots over Zenoh, and the relay (feature `net`).
 //! - [`passivity`]: force feedback that stays passive under delay (time-domain passivity).
 //! - [`teleop`]: the control loop: clocks, the tick, statistics.
-//! - [`record`]: the recorder and the rerun stream; [`table`]: the reader of recordings.
-//! - [`formats`]: recordings as MCAP (ROS 2, Foxglove) and LeRobot v3 datasets.
+//! - [`recording`]: the layout of a recording (sidecar, columns, timestamps), a leaf.
+//! - [`record`]: the recorder and the rerun stream; [`table`]: the CSV reader.
+//! - [`formats`]: recordings as MCAP (ROS 2, Foxglove) and LeRobot v3 datasets, and
+//!   [`formats::open`], which opens any recording.
 //! - [`time`]: the monotonic clock and histograms of durations.
 //! - [`overwrite`]: the one error of a refusal to overwrite a file.
 //! - [`process`]: child processes stopped and reaped with everything they start.
@@ -59,6 +61,7 @@ pub mod plot;
 pub mod policy;
 pub mod process;
 pub mod record;
+pub mod recording;
 pub mod replay;
 pub mod robot;
 #[cfg(feature = "server")]

@@ -2,9 +2,9 @@
 //! numbers. A last row without its newline (a recorder killed mid-write) is dropped and
 //! reported in [`Columns::truncated`]; any other bad value is an error naming the line and
 //! column. Files
-//! from other tools read the same way: only the wanted columns must exist. A file ending in
-//! `.mcap` is read as telerun's MCAP recording (`crate::formats::mcap`), and a folder as a
-//! LeRobot dataset's episode (`crate::formats::lerobot`), into the same columns.
+//! from other tools read the same way: only the wanted columns must exist. A leaf: a
+//! recording in another format (MCAP, a LeRobot episode) is opened by `crate::formats::open`,
+//! which stands on this.
 
 use std::path::Path;
 
@@ -67,16 +67,7 @@ pub struct Columns {
 impl Columns {
     /// The column names of the CSV file at `path` (its first line).
     pub fn header(path: &Path) -> Result<Vec<String>, ReadError> {
-        Self::header_of(path, None)
-    }
-
-    /// The column names of the recording at `path`: a CSV or MCAP file, or episode
-    /// `episode` (default 0) of the LeRobot dataset in the folder `path`.
-    pub fn header_of(path: &Path, episode: Option<usize>) -> Result<Vec<String>, ReadError> {
         use std::io::BufRead as _;
-        if let Some(rows) = other_format(path, episode) {
-            return Ok(rows?.columns);
-        }
         let io = |error| ReadError::Io {
             path: path.display().to_string(),
             error,
@@ -94,25 +85,20 @@ impl Columns {
 
     /// Reads the columns `wanted` of the CSV file at `path`.
     pub fn read(path: &Path, wanted: &[&str]) -> Result<Self, ReadError> {
-        Self::read_of(path, None, wanted)
-    }
-
-    /// Reads the columns `wanted` of the recording at `path`, as [`Columns::header_of`]
-    /// finds it.
-    pub fn read_of(
-        path: &Path,
-        episode: Option<usize>,
-        wanted: &[&str],
-    ) -> Result<Self, ReadError> {
-        if let Some(rows) = other_format(path, episode) {
-            return rows?.select(path, wanted);
-        }
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|error| ReadError::Io {
             path: name.clone(),
             error,
         })?;
         Self::parse(&name, &text, wanted)
+    }
+
+    /// The column names of CSV `text` (its first line).
+    pub fn header_in(text: &str) -> Vec<String> {
+        text.lines()
+            .next()
+            .map(|h| split_header(h).map(str::to_string).collect())
+            .unwrap_or_default()
     }
 
     /// Parses CSV `text` (named `name` in errors).
@@ -173,41 +159,6 @@ pub fn positions(
                 })
         })
         .collect()
-}
-
-/// The rows of `path` if it is not a CSV file: an MCAP file, or a LeRobot dataset's folder
-/// (its episode `episode`, default 0).
-fn other_format(
-    path: &Path,
-    episode: Option<usize>,
-) -> Option<Result<crate::formats::Rows, ReadError>> {
-    if path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
-    {
-        return Some(crate::formats::mcap::read_rows(path));
-    }
-    if !path.is_dir() {
-        return episode.map(|e| {
-            Err(ReadError::Format {
-                path: path.display().to_string(),
-                message: format!("episode {e}: only a LeRobot dataset's folder has episodes"),
-            })
-        });
-    }
-    #[cfg(feature = "lerobot")]
-    return Some(crate::formats::lerobot::read_episode(
-        path,
-        episode.unwrap_or(0),
-    ));
-    #[cfg(not(feature = "lerobot"))]
-    return Some(Err(ReadError::Format {
-        path: path.display().to_string(),
-        message: format!(
-            "a folder (a LeRobot dataset, episode {}?): this build has no `lerobot` feature",
-            episode.unwrap_or(0)
-        ),
-    }));
 }
 
 /// A header line's column names.

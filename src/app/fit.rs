@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 use crate::fit::periods::index_range;
 use crate::fit::trajectory::{joint_of, Trajectory, MAX_CHANNELS};
 use crate::fit::{fit, Fit, FitError};
+use crate::formats::Opened;
 use crate::kinematics::{TwoLink, Vec2};
 use crate::plot::{chart, Band, Line};
-use crate::table::{Columns, ReadError};
+use crate::table::ReadError;
 
 /// What to fit and where to write it.
 #[derive(Debug, Clone, PartialEq)]
@@ -127,17 +128,16 @@ impl Demonstration {
 
     /// Measures `recording` over `window`; `None` without a `base_x` column or with fewer
     /// than two rows in the window.
-    pub fn measure(recording: &Path, episode: Option<usize>, window: (f64, f64)) -> Option<Self> {
-        let c = Columns::read_of(recording, episode, &["t", "base_x"])
-            .ok()?
-            .columns;
+    pub fn measure(recording: &Opened, window: (f64, f64)) -> Option<Self> {
+        let c = recording.select(&["t", "base_x"]).ok()?.columns;
         let (t, x) = (&c[0], &c[1]);
         let rows = index_range(t, window.0, window.1);
         let (from, to) = (rows.start, rows.end.checked_sub(1)?);
         if to <= from {
             return None;
         }
-        let energy = Columns::read_of(recording, episode, &["energy"])
+        let energy = recording
+            .select(&["energy"])
             .ok()
             .and_then(|e| Some(e.columns[0].get(to)? - e.columns[0].get(from)?));
         Some(Self {
@@ -193,8 +193,11 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
     if !(1..=12).contains(&request.order) {
         return Err(FitRecordingError::Order(request.order));
     }
+    // Opened and decoded once: the channels, the demonstration's travel and energy all come
+    // from it.
+    let recording = crate::formats::open(&request.recording, request.episode)?;
     let channels = if request.channels.is_empty() {
-        default_channels(&Columns::header_of(&request.recording, request.episode)?)
+        default_channels(&recording.columns())
     } else {
         request.channels.clone()
     };
@@ -204,7 +207,7 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
     })?;
     let mut names: Vec<&str> = vec!["t"];
     names.extend(channels.iter().map(String::as_str));
-    let read = Columns::read_of(&request.recording, request.episode, &names)?;
+    let read = recording.select(&names)?;
     let mut notes = Vec::new();
     if read.truncated {
         notes.push(format!(
@@ -241,7 +244,7 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
             .with_file_name(format!("{stem}-traj.json"))
     });
     crate::overwrite::refuse(&out, request.force)?;
-    let demonstration = Demonstration::measure(&request.recording, request.episode, f.window);
+    let demonstration = Demonstration::measure(&recording, f.window);
     let trajectory = Trajectory::from_fit(
         &f,
         &request.recording.display().to_string(),

@@ -10,8 +10,8 @@ use super::spec::{ClockKind, OperatorSpec};
 use super::teleop::{DrainError, LoopSpec, StartError, Started};
 use crate::config::{device, locate, robot, LoadError, RobotDescription};
 use crate::record::outputs::{OutputError, Outputs};
-use crate::record::recorder::{utc_now, Metadata};
 use crate::record::rerun_stream::RerunTarget;
+use crate::recording::{utc_now, Metadata};
 use crate::robot::RobotError;
 use crate::teleop::stats::LoopReport;
 
@@ -186,8 +186,8 @@ pub fn metadata(
     let legs = description.legs();
     Ok(Metadata::new(
         description.name(),
-        robot_source,
-        vec![device_source; legs],
+        robot_source.into(),
+        vec![device_source.into(); legs],
         rate,
         description.joints(),
         legs,

@@ -16,8 +16,8 @@ use crate::config::{LoadError, RobotDescription, Setting};
 use crate::fit::trajectory::{Theta, Trajectory, TrajectoryError};
 use crate::kinematics::{SolveError, Vec2};
 use crate::record::outputs::{OutputError, Outputs};
-use crate::record::recorder::Metadata;
 use crate::record::rerun_stream::RerunTarget;
+use crate::recording::Metadata;
 use crate::replay::{Episode, Metrics, Spread, Targets, TargetsError};
 use crate::robot::sim::{HopperSim, HopperStart};
 use crate::robot::{RobotError, RobotState};
@@ -259,7 +259,7 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
     let metadata = request.record.as_ref().map(|_| {
         Metadata::new(
             description.name(),
-            source.clone(),
+            source.clone().into(),
             Vec::new(),
             description.control_rate_hz(),
             description.joints(),

@@ -345,11 +345,21 @@ impl LoopSpec {
     ) -> Result<Loop, StartError> {
         let node = || node.ok_or_else(|| StartError::Thread("no iceoryx2 node".into()));
         let period = 1.0 / self.rate;
+        // A recorded track is opened and decoded once, for every device it drives.
+        let track = match &self.operator {
+            OperatorSpec::File(path) => Some(crate::formats::open(path, None).map_err(
+                |source| StartError::Track {
+                    path: path.clone(),
+                    source,
+                },
+            )?),
+            _ => None,
+        };
         let mut devices: Vec<Box<dyn Device>> = Vec::new();
         for (i, spec) in self.devices.iter().enumerate() {
             devices.push(match spec {
                 DeviceSpec::Virtual => {
-                    let (operator, drive) = self.operator(i)?;
+                    let (operator, drive) = self.operator(i, track.as_ref())?;
                     Box::new(VirtualDevice::new(&self.model, operator, drive, period))
                 }
                 DeviceSpec::Shm(name) => Box::new(ShmDevice::open(node()?, name)?),
@@ -419,8 +429,12 @@ impl LoopSpec {
     }
 
     /// Device `index`'s operator and how it drives the handle: a script or the page through
-    /// the hand, a recorded track played back as it was.
-    fn operator(&self, index: usize) -> Result<(Box<dyn Operator>, Drive), StartError> {
+    /// the hand, a recorded track (the recording `track`, opened) played back as it was.
+    fn operator(
+        &self,
+        index: usize,
+        track: Option<&crate::formats::Opened>,
+    ) -> Result<(Box<dyn Operator>, Drive), StartError> {
         let side = if index == 0 { Side::Left } else { Side::Right };
         let kind = match self.robot {
             RobotDescription::Hopper(_) => RobotKind::Hopper,
@@ -438,15 +452,27 @@ impl LoopSpec {
                 })?;
                 (Box::new(Arc::clone(target)), Drive::Hand(Hand::default()))
             }
-            OperatorSpec::File(path) => (
-                Box::new(Replay::from_recording(path, index).map_err(|source| {
-                    StartError::Track {
-                        path: path.clone(),
-                        source,
-                    }
-                })?),
-                Drive::Playback,
-            ),
+            OperatorSpec::File(path) => {
+                let failed = |source| StartError::Track {
+                    path: path.clone(),
+                    source,
+                };
+                let [x, y, z] = crate::recording::device_track(index);
+                let columns = track
+                    .ok_or_else(|| {
+                        failed(ReadError::Empty {
+                            path: path.display().to_string(),
+                        })
+                    })?
+                    .select(&["t", &x, &y, &z])
+                    .map_err(failed)?;
+                let replay = Replay::new(columns).ok_or_else(|| {
+                    failed(ReadError::Empty {
+                        path: path.display().to_string(),
+                    })
+                })?;
+                (Box::new(replay), Drive::Playback)
+            }
         })
     }
 }

@@ -99,6 +99,13 @@ impl std::fmt::Display for Setting {
     }
 }
 
+impl From<Source> for (String, String) {
+    /// Where it came from and its text, as a recording's sidecar carries them.
+    fn from(source: Source) -> Self {
+        (source.name, source.text)
+    }
+}
+
 /// A description file's text and where it came from.
 #[derive(Debug, Clone)]
 pub struct Source {

@@ -14,7 +14,7 @@ use nalgebra::Vector3;
 
 use crate::config::robot::RobotKind;
 use crate::kinematics::Side;
-use crate::table::{Columns, ReadError};
+use crate::table::Columns;
 
 /// A source of hand targets in Ω, m.
 pub trait Operator: Send {
@@ -87,16 +87,15 @@ pub struct Replay {
 }
 
 impl Replay {
-    /// Device `index`'s track of a recording.
-    pub fn from_recording(path: &std::path::Path, index: usize) -> Result<Self, ReadError> {
-        let [x, y, z] = ["x", "y", "z"].map(|a| format!("dev{index}_{a}"));
-        let read = Columns::read(path, &["t", &x, &y, &z])?;
-        let mut columns = read.columns.into_iter();
-        let mut next = || columns.next().unwrap_or_default();
-        let t = next();
-        Ok(Self {
+    /// A device's track: the columns `t` (s) and x, y, z (m, in Ω) of a recording, as
+    /// `crate::formats::Opened::select` reads `t` and `crate::recording::device_track`.
+    /// `None` unless there are four columns of one length, not empty.
+    pub fn new(track: Columns) -> Option<Self> {
+        let [t, x, y, z]: [Vec<f64>; 4] = track.columns.try_into().ok()?;
+        let whole = !t.is_empty() && [&x, &y, &z].iter().all(|c| c.len() == t.len());
+        whole.then_some(Self {
             t,
-            xyz: [next(), next(), next()],
+            xyz: [x, y, z],
             cursor: 0,
         })
     }

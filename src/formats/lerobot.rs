@@ -108,14 +108,14 @@ struct Feature {
 
 /// The features of recordings with these columns (the module doc's list).
 fn features(columns: &[String]) -> Vec<Feature> {
-    let (joints, devices) = crate::record::recorder::shape(columns);
+    let (joints, devices) = crate::recording::shape(columns);
     let mut state = Vec::new();
     for j in 1..=joints {
         for s in ["q_a", "qd_a", "q_u", "qd_u"] {
             state.push(format!("{s}_{j}"));
         }
     }
-    state.extend(crate::robot::BaseState::COLUMNS.map(String::from));
+    state.extend(crate::recording::BASE.map(String::from));
     let device = |s: &str| -> Vec<String> {
         (0..devices)
             .flat_map(|d| ["x", "y", "z"].map(|a| format!("dev{d}_{s}{a}")))

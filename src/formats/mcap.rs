@@ -29,7 +29,7 @@ use ::mcap::{Attachment, MessageStream, WriteOptions, Writer};
 
 use super::ros2::{channels, Layout};
 use super::Rows;
-use crate::record::recorder::{columns as recorder_columns, shape, Metadata};
+use crate::recording::{columns as recorder_columns, shape, Metadata};
 use crate::table::ReadError;
 
 /// The longest a live recording's messages wait before their chunk is written.
@@ -346,7 +346,7 @@ pub fn read_rows(path: &Path) -> Result<Rows, ReadError> {
 }
 
 /// `t` and the channels' `columns`, in the order of the recorder's CSV when they are its
-/// (`crate::record::recorder::columns`), else in the channels' order.
+/// (`crate::recording::columns`), else in the channels' order.
 fn in_csv_order(columns: Vec<String>) -> Vec<String> {
     let (joints, devices) = shape(&columns);
     let csv = recorder_columns(joints, devices);

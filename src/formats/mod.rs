@@ -4,7 +4,8 @@
 //!
 //! The CSV (every value bit for bit) and its sidecar stay telerun's record; these are views of
 //! it for other tools, made live (`record --format mcap`) or afterwards (`telerun export`),
-//! and `fit` and `replay --operator file:` read them back (`crate::table`).
+//! and [`open`] reads any of them back, a CSV of another tool's too (for `fit` and the file
+//! operator).
 
 #[cfg(feature = "lerobot")]
 pub mod lerobot;
@@ -13,7 +14,7 @@ pub mod ros2;
 
 use std::path::{Path, PathBuf};
 
-use crate::record::recorder::{unix_ns, Metadata};
+use crate::recording::{unix_ns, Metadata};
 use crate::table::{positions, Columns, ReadError};
 
 /// Why a recording could not be loaded for export.
@@ -87,6 +88,85 @@ impl Recording {
     }
 }
 
+/// A recording opened once ([`open`]): an MCAP file or a LeRobot episode decoded whole, or a
+/// CSV file's text, whose columns are parsed as they are selected (another tool's CSV need
+/// hold numbers only in the columns wanted).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Opened {
+    /// A CSV file: its name in errors, its text.
+    Csv {
+        /// The file, as errors name it.
+        name: String,
+        /// Its text.
+        text: String,
+    },
+    /// Another format, decoded: the file (or folder) and its rows.
+    Decoded {
+        /// The file or folder.
+        path: PathBuf,
+        /// Its rows.
+        rows: Rows,
+    },
+}
+
+impl Opened {
+    /// The recording's column names.
+    pub fn columns(&self) -> Vec<String> {
+        match self {
+            Self::Csv { text, .. } => Columns::header_in(text),
+            Self::Decoded { rows, .. } => rows.columns.clone(),
+        }
+    }
+
+    /// The columns `wanted`, as [`Columns::read`] reads a CSV.
+    pub fn select(&self, wanted: &[&str]) -> Result<Columns, ReadError> {
+        match self {
+            Self::Csv { name, text } => Columns::parse(name, text, wanted),
+            Self::Decoded { path, rows } => rows.select(path, wanted),
+        }
+    }
+}
+
+/// Opens the recording at `path`, read once: a CSV file; an MCAP file (`.mcap`); or the folder
+/// of a LeRobot dataset, its episode `episode` (default 0). An episode of anything but a
+/// dataset is refused.
+pub fn open(path: &Path, episode: Option<usize>) -> Result<Opened, ReadError> {
+    let name = path.display().to_string();
+    let decoded = |rows| Opened::Decoded {
+        path: path.to_path_buf(),
+        rows,
+    };
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+    {
+        return Ok(decoded(mcap::read_rows(path)?));
+    }
+    if !path.is_dir() {
+        if let Some(e) = episode {
+            return Err(ReadError::Format {
+                path: name,
+                message: format!("episode {e}: only a LeRobot dataset's folder has episodes"),
+            });
+        }
+        let text = std::fs::read_to_string(path).map_err(|error| ReadError::Io {
+            path: name.clone(),
+            error,
+        })?;
+        return Ok(Opened::Csv { name, text });
+    }
+    #[cfg(feature = "lerobot")]
+    return Ok(decoded(lerobot::read_episode(path, episode.unwrap_or(0))?));
+    #[cfg(not(feature = "lerobot"))]
+    return Err(ReadError::Format {
+        path: name,
+        message: format!(
+            "a folder (a LeRobot dataset, episode {}?): this build has no `lerobot` feature",
+            episode.unwrap_or(0)
+        ),
+    });
+}
+
 /// A recording read back from another format: its columns (`t` first) and rows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rows {
@@ -101,7 +181,7 @@ pub struct Rows {
 impl Rows {
     /// The columns `wanted` (as [`Columns::read`] reads a CSV); `path` names the file in
     /// errors.
-    pub fn select(self, path: &Path, wanted: &[&str]) -> Result<Columns, ReadError> {
+    pub fn select(&self, path: &Path, wanted: &[&str]) -> Result<Columns, ReadError> {
         let name = path.display().to_string();
         let index = positions(&name, &self.columns, wanted)?;
         if self.rows.is_empty() {

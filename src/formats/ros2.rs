@@ -30,7 +30,7 @@
 //! recording's columns at run time (one field list per robot), so the few lines of CDR below
 //! are written out instead.
 
-use crate::record::recorder::shape;
+use crate::recording::shape;
 
 /// What a field holds, and so its ROS 2 type.
 #[derive(Debug, Clone, PartialEq)]

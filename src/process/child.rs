@@ -183,7 +183,7 @@ impl ChildGroup {
 
 impl Drop for ChildGroup {
     /// SIGTERM to the group (a telerun command stops cleanly on it, node closes its browser),
-    /// SIGKILL after [`DROP_GRACE`], reaped.
+    /// SIGKILL after 5 s, reaped.
     fn drop(&mut self) {
         let _ = self.stop(libc::SIGTERM, DROP_GRACE);
     }

@@ -6,12 +6,13 @@
 
 use std::path::{Path, PathBuf};
 
-use super::recorder::{for_each_value, shape, unix_ns, Metadata, RecordError, Recorder};
+use super::recorder::{for_each_value, RecordError, Recorder};
 #[cfg(feature = "rerun")]
 use super::rerun_stream::RerunStream;
 use super::rerun_stream::{RerunError, RerunTarget};
 use crate::config::RobotDescription;
 use crate::formats::mcap::{McapError, McapRecorder, Writing};
+use crate::recording::{shape, unix_ns, Metadata};
 #[cfg(feature = "rerun")]
 use crate::robot::figure::Figure;
 use crate::teleop::sample::Sample;

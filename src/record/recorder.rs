@@ -6,9 +6,8 @@
 //! telerun version; git revision when known; the columns). Values are written with Rust's
 //! shortest round-trip formatting, so reading a file back gives every value bit for bit.
 //!
-//! Column names are signal names with a joint or axis suffix: joints numbered from 1 across
-//! the robot (`q_da_1`, `tau_j_4`), devices and legs by index from 0 (`dev0_x`, `x_in0_z`,
-//! `foot1_fz`). The recorder flushes at least every [`FLUSH`]: a process killed with SIGKILL
+//! The columns and the sidecar's fields are the recording's layout, `crate::recording`. The
+//! recorder flushes at least every [`FLUSH`]: a process killed with SIGKILL
 //! loses at most the last 100 ms, and the reader drops a last row cut mid-write.
 
 use std::fmt::Write as _;
@@ -17,10 +16,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use serde::{Deserialize, Serialize};
-
-use crate::config::Source;
-use crate::robot::BaseState;
+use crate::recording::{shape, Metadata};
 use crate::teleop::sample::Sample;
 
 /// The longest time a written row may wait in the buffer.
@@ -42,54 +38,6 @@ pub enum RecordError {
     },
 }
 
-/// What the sidecar says about the recording.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Metadata {
-    /// `telerun.recording/1`.
-    pub format: String,
-    /// The robot's name.
-    pub robot: String,
-    /// Where the robot description came from, and its text.
-    pub robot_file: (String, String),
-    /// Where each device description came from, and its text.
-    pub device_files: Vec<(String, String)>,
-    /// The loop rate, Hz.
-    pub rate_hz: f64,
-    /// Start of the recording, UTC, ISO 8601.
-    pub start_utc: String,
-    /// The telerun version that wrote it.
-    pub telerun_version: String,
-    /// The git revision of the working directory, if it is a checkout.
-    pub git_revision: Option<String>,
-    /// The CSV's columns, in order.
-    pub columns: Vec<String>,
-}
-
-impl Metadata {
-    /// The sidecar of a recording starting now, of a robot with `joints` joints and `devices`
-    /// devices, from the description files used.
-    pub fn new(
-        robot: &str,
-        robot_file: Source,
-        device_files: Vec<Source>,
-        rate_hz: f64,
-        joints: usize,
-        devices: usize,
-    ) -> Self {
-        Self {
-            format: "telerun.recording/1".into(),
-            robot: robot.into(),
-            robot_file: (robot_file.name, robot_file.text),
-            device_files: device_files.into_iter().map(|s| (s.name, s.text)).collect(),
-            rate_hz,
-            start_utc: utc_now().0,
-            telerun_version: env!("CARGO_PKG_VERSION").into(),
-            git_revision: git_revision(),
-            columns: columns(joints, devices),
-        }
-    }
-}
-
 /// A CSV recording being written.
 pub struct Recorder {
     path: PathBuf,
@@ -102,57 +50,7 @@ pub struct Recorder {
     pub rows: u64,
 }
 
-/// The columns for a robot with `joints` joints and `devices` devices (legs).
-pub fn columns(joints: usize, devices: usize) -> Vec<String> {
-    let mut c = vec!["t".to_string()];
-    for d in 0..devices {
-        for s in ["x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz", "live"] {
-            c.push(format!("dev{d}_{s}"));
-        }
-    }
-    for d in 0..devices {
-        for s in [
-            "x_in{d}_x",
-            "x_in{d}_z",
-            "x_sat{d}_x",
-            "x_sat{d}_z",
-            "delta{d}",
-            "f_ext{d}_x",
-            "f_ext{d}_z",
-        ] {
-            c.push(s.replace("{d}", &d.to_string()));
-        }
-        for j in 1..=2 {
-            c.push(format!("q_sat_{}", 3 * d + j));
-        }
-    }
-    for signal in ["q_da", "q_a", "qd_a", "q_u", "qd_u", "tau_j"] {
-        for j in 1..=joints {
-            c.push(format!("{signal}_{j}"));
-        }
-    }
-    c.push("energy".to_string());
-    for s in BaseState::COLUMNS.iter().chain(&["com_x", "com_z"]) {
-        c.push(s.to_string());
-    }
-    for d in 0..devices {
-        for s in ["contact", "fx", "fz", "x", "z", "wx", "wz", "clearance"] {
-            c.push(format!("foot{d}_{s}"));
-        }
-    }
-    c
-}
-
-/// The joints and devices of a recording with these `columns` (the inverse of [`columns`]):
-/// the joints `q_da_1`, `q_da_2`, … and the devices `dev0_live`, `dev1_live`, … it has.
-pub fn shape(columns: &[String]) -> (usize, usize) {
-    let has = |c: String| columns.contains(&c);
-    let joints = (1..).take_while(|j| has(format!("q_da_{j}"))).count();
-    let devices = (0..).take_while(|d| has(format!("dev{d}_live"))).count();
-    (joints, devices)
-}
-
-/// Calls `put` with each value of a sample in [`columns`] order.
+/// Calls `put` with each value of a sample in [`columns`](crate::recording::columns) order.
 pub fn for_each_value(s: &Sample, joints: usize, devices: usize, mut put: impl FnMut(f64)) {
     put(s.t);
     for d in &s.device[..devices] {
@@ -278,32 +176,4 @@ impl Recorder {
         })?;
         Ok(path)
     }
-}
-
-/// Now as an ISO 8601 UTC time, and as a file-name stamp (`20261214T054112Z`).
-pub fn utc_now() -> (String, String) {
-    let now = jiff::Timestamp::now();
-    (
-        now.strftime("%Y-%m-%dT%H:%M:%SZ").to_string(),
-        now.strftime("%Y%m%dT%H%M%SZ").to_string(),
-    )
-}
-
-/// An ISO 8601 time (a sidecar's `start_utc`) as ns since the epoch; `None` if it is not one
-/// or lies before the epoch.
-pub fn unix_ns(utc: &str) -> Option<u64> {
-    let t: jiff::Timestamp = utc.parse().ok()?;
-    u64::try_from(t.as_nanosecond()).ok()
-}
-
-/// The git revision of the current directory's checkout, if any.
-pub fn git_revision() -> Option<String> {
-    let out = std::process::Command::new("git")
-        .args(["rev-parse", "HEAD"])
-        .stderr(std::process::Stdio::null())
-        .output()
-        .ok()?;
-    out.status
-        .success()
-        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
 }

@@ -3,7 +3,7 @@
 //!
 //! What is logged, on the duration timeline `time` (loop time, s):
 //! - `signals/<column>`: `Scalars`, one entity per CSV column of
-//!   [`columns`](crate::record::recorder::columns) (the same names and values as the CSV), at
+//!   [`columns`](crate::recording::columns) (the same names and values as the CSV), at
 //!   [`SIGNAL_HZ`] (the loop's samples, one in four at 1 kHz). They are sent in column batches of [`BATCH`] samples, which costs far less
 //!   than one log call per value.
 //! - `world/robot`: `LineStrips2D`, the robot drawn in W (x forwards, z up, m) by
@@ -138,7 +138,8 @@ mod stream {
     };
 
     use super::*;
-    use crate::record::recorder::{columns, for_each_value};
+    use crate::record::recorder::for_each_value;
+    use crate::recording::columns;
     use crate::robot::figure::Figure;
     use crate::teleop::sample::Sample;
 

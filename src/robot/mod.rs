@@ -72,16 +72,7 @@ pub struct FootState {
 
 impl BaseState {
     /// The recordings' column names of [`BaseState::to_array`]'s values.
-    pub const COLUMNS: [&'static str; 8] = [
-        "base_x",
-        "base_z",
-        "base_vx",
-        "base_vz",
-        "base_ax",
-        "base_az",
-        "gamma",
-        "gamma_rate",
-    ];
+    pub const COLUMNS: [&'static str; 8] = crate::recording::BASE;
 
     /// x, z, ẋ, ż, ẍ, z̈, γ, γ̇: the order the wire format and the recordings use.
     pub fn to_array(&self) -> [f64; 8] {

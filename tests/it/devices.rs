@@ -116,7 +116,9 @@ fn a_replayed_track_is_interpolated_and_a_cut_row_dropped() {
         "track.csv",
         "t,q_da_1,dev0_x,dev0_y,dev0_z\n0.0,9,0.00,0,0.000\n0.1,9,0.02,0,-0.010\n0.2,9,0.02,0,-0.030\n0.3,9,0.0",
     );
-    let mut replay = Replay::from_recording(&path, 0).unwrap();
+    let track = telerun::table::Columns::read(&path, &["t", "dev0_x", "dev0_y", "dev0_z"]).unwrap();
+    assert!(track.truncated);
+    let mut replay = Replay::new(track).unwrap();
     let at = |r: &mut Replay, t: f64| r.target(t);
     assert!((at(&mut replay, 0.05) - Vector3::new(0.01, 0.0, -0.005)).norm() < 1e-12);
     assert!((at(&mut replay, 0.15) - Vector3::new(0.02, 0.0, -0.02)).norm() < 1e-12);

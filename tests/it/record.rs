@@ -4,7 +4,8 @@
 use crate::common::{telerun, telerun_ok, telerun_running};
 use std::time::{Duration, Instant};
 
-use telerun::record::recorder::{columns, Metadata, Recorder};
+use telerun::record::recorder::Recorder;
+use telerun::recording::{columns, Metadata};
 use telerun::table::Columns;
 use telerun::teleop::sample::Sample;
 

@@ -7,7 +7,7 @@
 //! - Round trip over Zenoh on the wall clock: `device-sim` → `telerun relay` → the loop
 //!   (`telerun run --device zenoh:…`, a process of its own) and back, on loopback and across
 //!   two network namespaces joined by a veth pair ([`Hosts`]: root only; removed afterwards).
-//! - The web: `telerun serve` as a process, one client on its WebSocket ([`web_states`]).
+//! - The web: `telerun serve` as a process, one client on its WebSocket ([`super::web_states`]).
 //!
 //! Every process is a [`Peer`]: each wait for its readiness line or its exit is bounded, and
 //! it is stopped with whatever it started however the bench ends.
