@@ -457,20 +457,18 @@ impl LoopSpec {
                     path: path.clone(),
                     source,
                 };
-                let [x, y, z] = crate::recording::device_track(index);
-                let columns = track
-                    .ok_or_else(|| {
-                        failed(ReadError::Empty {
-                            path: path.display().to_string(),
-                        })
-                    })?
-                    .select(&["t", &x, &y, &z])
-                    .map_err(failed)?;
-                let replay = Replay::new(columns).ok_or_else(|| {
+                // No rows to play (the reader refuses an empty file; this is the same refusal).
+                let empty = || {
                     failed(ReadError::Empty {
                         path: path.display().to_string(),
                     })
-                })?;
+                };
+                let [x, y, z] = crate::recording::device_track(index);
+                let columns = track
+                    .ok_or_else(empty)?
+                    .select(&["t", &x, &y, &z])
+                    .map_err(failed)?;
+                let replay = Replay::new(columns).ok_or_else(empty)?;
                 (Box::new(replay), Drive::Playback)
             }
         })
