@@ -133,10 +133,32 @@ struct Recording {
     file: String,
 }
 
+/// The jobs the hub runs on a worker thread, one at a time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JobKind {
+    /// A fit of a recording.
+    Fit,
+    /// A replay of a trajectory.
+    Replay,
+    /// An optimisation study.
+    Optimize,
+}
+
+impl JobKind {
+    /// Its name on the wire (`state.busy`, an error's `re`): the request that starts it.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::Fit => "fit",
+            Self::Replay => "replay",
+            Self::Optimize => "optimize",
+        }
+    }
+}
+
 /// A finished fit, replay or study, from its worker.
 struct JobDone {
     client: u64,
-    kind: &'static str,
+    kind: JobKind,
     result: Result<ServerMessage, String>,
 }
 
@@ -186,7 +208,7 @@ pub struct Hub {
     controller: Option<u64>,
     live_out: Option<Outputs>,
     recording: Option<Recording>,
-    busy: Option<&'static str>,
+    busy: Option<JobKind>,
     jobs: (mpsc::Sender<JobDone>, mpsc::Receiver<JobDone>),
     /// Set on shutdown: a running study ends after its running episodes.
     jobs_stop: Arc<AtomicBool>,
@@ -523,7 +545,7 @@ impl Hub {
                 error: self.loop_error.clone(),
             },
             controller: self.controller,
-            busy: self.busy,
+            busy: self.busy.map(JobKind::as_str),
             study: self.study.clone(),
         })))
     }
@@ -570,7 +592,7 @@ impl Hub {
     ) -> Result<(), HubError> {
         let reply =
             |re: &'static str, detail: ReplyDetail| to(client, ServerMessage::Reply { re, detail });
-        let started = |re| reply(re, ReplyDetail::Started { started: true });
+        let started = |job: JobKind| reply(job.as_str(), ReplyDetail::Started { started: true });
         match message {
             ClientMessage::Target { device, pos } => {
                 self.target(client, device)?.set(Vector3::from(pos));
@@ -677,7 +699,7 @@ impl Hub {
                 )?;
                 let dir = self.folder("trajectories")?;
                 let trajectory = free_path(&dir, &stem(&name), "json", &[]);
-                self.spawn_job(client, "fit", move || {
+                self.spawn_job(client, JobKind::Fit, move || {
                     let fitted = fit_recording(&FitRequest {
                         out: Some(trajectory),
                         ..FitRequest::new(source)
@@ -696,7 +718,7 @@ impl Hub {
                         rmse_raw: f.channels.iter().map(|c| c.rmse_raw).collect(),
                     }))
                 })?;
-                out.push(started("fit"));
+                out.push(started(JobKind::Fit));
             }
             ClientMessage::Replay { trajectory, theta } => {
                 self.may_act(client)?;
@@ -705,7 +727,7 @@ impl Hub {
                 // On the robot the page drives, drawn for the page's ghost.
                 let robot = self.config.robot.clone();
                 let figure = self.figure;
-                self.spawn_job(client, "replay", move || {
+                self.spawn_job(client, JobKind::Replay, move || {
                     let report = replay(&ReplayRequest {
                         theta: theta.into_iter().collect(),
                         robot,
@@ -727,13 +749,13 @@ impl Hub {
                         },
                     })
                 })?;
-                out.push(started("replay"));
+                out.push(started(JobKind::Replay));
             }
             ClientMessage::Optimize { trajectory, trials } => {
                 self.may_act(client)?;
                 self.free()?;
                 self.optimize(client, trajectory, trials.unwrap_or(TRIALS))?;
-                out.push(started("optimize"));
+                out.push(started(JobKind::Optimize));
             }
             ClientMessage::List {} => out.push(to(client, self.lists())),
         }
@@ -797,7 +819,7 @@ impl Hub {
             done: false,
         }))
         .ok();
-        self.spawn_job(client, "optimize", move || {
+        self.spawn_job(client, JobKind::Optimize, move || {
             let mut best_cost = f64::INFINITY;
             let plan = StudyPlan::New(NewStudy {
                 trials,
@@ -870,7 +892,10 @@ impl Hub {
     /// Refuses a job while another runs.
     fn free(&self) -> Result<(), HubError> {
         match self.busy {
-            Some(busy) => Err(refused(format!("a {busy} is running; wait for it"))),
+            Some(busy) => Err(refused(format!(
+                "a {} is running; wait for it",
+                busy.as_str()
+            ))),
             None => Ok(()),
         }
     }
@@ -878,12 +903,12 @@ impl Hub {
     fn spawn_job(
         &mut self,
         client: u64,
-        kind: &'static str,
+        kind: JobKind,
         job: impl FnOnce() -> Result<ServerMessage, String> + Send + 'static,
     ) -> Result<(), HubError> {
         let done = self.jobs.0.clone();
         std::thread::Builder::new()
-            .name(format!("telerun-{kind}"))
+            .name(format!("telerun-{}", kind.as_str()))
             .spawn(move || {
                 let _ = done.send(JobDone {
                     client,
@@ -912,22 +937,22 @@ impl Hub {
         self.progress(out);
         match done.result {
             Ok(message) => {
-                if done.kind == "optimize" {
+                if done.kind == JobKind::Optimize {
                     self.study = serde_json::to_value(&message).ok();
                 }
                 out.push(everyone(message));
-                if done.kind != "replay" {
+                if done.kind != JobKind::Replay {
                     out.push(everyone(self.lists()));
                 }
             }
             Err(message) => {
-                if done.kind == "optimize" {
+                if done.kind == JobKind::Optimize {
                     self.study = None;
                 }
                 out.push(to(
                     done.client,
                     ServerMessage::Error {
-                        re: Some(done.kind),
+                        re: Some(done.kind.as_str()),
                         message,
                     },
                 ));
