@@ -6,32 +6,32 @@
 //! recording in another format (MCAP, a LeRobot episode) is opened by `crate::formats::open`,
 //! which stands on this.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Why a recording could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
     /// The file could not be read.
-    #[error("{path}: cannot read: {error}")]
+    #[error("{}: cannot read: {error}", path.display())]
     Io {
         /// The file.
-        path: String,
+        path: PathBuf,
         /// The I/O error.
         error: std::io::Error,
     },
     /// A wanted column is not in the header.
-    #[error("{path}: no column `{column}` in the header")]
+    #[error("{}: no column `{column}` in the header", path.display())]
     MissingColumn {
         /// The file.
-        path: String,
+        path: PathBuf,
         /// The column.
         column: String,
     },
     /// A value is not a number.
-    #[error("{path}: line {line}, column `{column}`: `{text}` is not a number")]
+    #[error("{}: line {line}, column `{column}`: `{text}` is not a number", path.display())]
     BadValue {
         /// The file.
-        path: String,
+        path: PathBuf,
         /// 1-based line number.
         line: usize,
         /// The column.
@@ -40,18 +40,18 @@ pub enum ReadError {
         text: String,
     },
     /// The file is not a recording of its kind (an MCAP file telerun cannot read).
-    #[error("{path}: {message}")]
+    #[error("{}: {message}", path.display())]
     Format {
         /// The file.
-        path: String,
+        path: PathBuf,
         /// What is wrong.
         message: String,
     },
     /// The file has a header but no whole row.
-    #[error("{path}: no data rows")]
+    #[error("{}: no data rows", path.display())]
     Empty {
         /// The file.
-        path: String,
+        path: PathBuf,
     },
 }
 
@@ -69,7 +69,7 @@ impl Columns {
     pub fn header(path: &Path) -> Result<Vec<String>, ReadError> {
         use std::io::BufRead as _;
         let io = |error| ReadError::Io {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             error,
         };
         let mut line = String::new();
@@ -85,12 +85,11 @@ impl Columns {
 
     /// Reads the columns `wanted` of the CSV file at `path`.
     pub fn read(path: &Path, wanted: &[&str]) -> Result<Self, ReadError> {
-        let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|error| ReadError::Io {
-            path: name.clone(),
+            path: path.to_path_buf(),
             error,
         })?;
-        Self::parse(&name, &text, wanted)
+        Self::parse(path, &text, wanted)
     }
 
     /// The column names of CSV `text` (its first line).
@@ -101,14 +100,14 @@ impl Columns {
             .unwrap_or_default()
     }
 
-    /// Parses CSV `text` (named `name` in errors).
-    pub fn parse(name: &str, text: &str, wanted: &[&str]) -> Result<Self, ReadError> {
+    /// Parses CSV `text`, the file `path`'s (which errors name).
+    pub fn parse(path: &Path, text: &str, wanted: &[&str]) -> Result<Self, ReadError> {
         let mut lines = text.lines().enumerate();
         let header: Vec<&str> = lines
             .next()
             .map(|(_, h)| split_header(h).collect())
             .unwrap_or_default();
-        let index = positions(name, &header, wanted)?;
+        let index = positions(path, &header, wanted)?;
         let ends_cleanly = text.ends_with('\n');
         let rows: Vec<(usize, &str)> = lines.filter(|(_, l)| !l.trim().is_empty()).collect();
         let mut columns = vec![Vec::with_capacity(rows.len()); wanted.len()];
@@ -123,7 +122,7 @@ impl Columns {
             for (column, &i) in columns.iter_mut().zip(&index) {
                 let text = fields.get(i).copied().unwrap_or("");
                 let value = text.parse::<f64>().map_err(|_| ReadError::BadValue {
-                    path: name.to_string(),
+                    path: path.to_path_buf(),
                     line: line + 1,
                     column: header[i].to_string(),
                     text: text.to_string(),
@@ -133,7 +132,7 @@ impl Columns {
         }
         if columns.first().is_none_or(Vec::is_empty) {
             return Err(ReadError::Empty {
-                path: name.to_string(),
+                path: path.to_path_buf(),
             });
         }
         Ok(Self { columns, truncated })
@@ -143,7 +142,7 @@ impl Columns {
 /// Where each of the columns `wanted` stands in `header` (of the file `path`); the first
 /// missing one is the error.
 pub fn positions(
-    path: &str,
+    path: &Path,
     header: &[impl AsRef<str>],
     wanted: &[&str],
 ) -> Result<Vec<usize>, ReadError> {
@@ -154,7 +153,7 @@ pub fn positions(
                 .iter()
                 .position(|h| h.as_ref() == *w)
                 .ok_or_else(|| ReadError::MissingColumn {
-                    path: path.to_string(),
+                    path: path.to_path_buf(),
                     column: (*w).to_string(),
                 })
         })

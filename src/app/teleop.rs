@@ -458,11 +458,7 @@ impl LoopSpec {
                     source,
                 };
                 // No rows to play (the reader refuses an empty file; this is the same refusal).
-                let empty = || {
-                    failed(ReadError::Empty {
-                        path: path.display().to_string(),
-                    })
-                };
+                let empty = || failed(ReadError::Empty { path: path.clone() });
                 let [x, y, z] = crate::recording::device_track(index);
                 let columns = track
                     .ok_or_else(empty)?

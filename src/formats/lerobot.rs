@@ -482,14 +482,13 @@ fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<(), LerobotError> {
 /// Episode `episode` of the LeRobot v3 dataset `dir`: every `float64` vector feature with
 /// names, one column per name, and `t` = frame_index / fps.
 pub fn read_episode(dir: &Path, episode: usize) -> Result<Rows, ReadError> {
-    let name = dir.display().to_string();
     let bad = |message: String| ReadError::Format {
-        path: name.clone(),
+        path: dir.to_path_buf(),
         message,
     };
     let info_path = dir.join("meta/info.json");
     let text = std::fs::read_to_string(&info_path).map_err(|error| ReadError::Io {
-        path: info_path.display().to_string(),
+        path: info_path.clone(),
         error,
     })?;
     let info: Value =
@@ -519,7 +518,7 @@ pub fn read_episode(dir: &Path, episode: usize) -> Result<Rows, ReadError> {
     let data = dir.join("data");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&data)
         .map_err(|error| ReadError::Io {
-            path: data.display().to_string(),
+            path: data.clone(),
             error,
         })?
         .filter_map(Result::ok)

@@ -254,13 +254,12 @@ fn sidecar_keys(m: &Metadata) -> BTreeMap<String, String> {
 /// Reads every row of the MCAP recording at `path`; rows every channel has a message for,
 /// up to the last whole chunk of a cut file.
 pub fn read_rows(path: &Path) -> Result<Rows, ReadError> {
-    let name = path.display().to_string();
     let bad = |message: String| ReadError::Format {
-        path: name.clone(),
+        path: path.to_path_buf(),
         message,
     };
     let bytes = std::fs::read(path).map_err(|error| ReadError::Io {
-        path: name.clone(),
+        path: path.to_path_buf(),
         error,
     })?;
     let stream = MessageStream::new_with_options(&bytes, Options::IgnoreEndMagic.into())

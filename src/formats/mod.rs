@@ -93,10 +93,10 @@ impl Recording {
 /// hold numbers only in the columns wanted).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Opened {
-    /// A CSV file: its name in errors, its text.
+    /// A CSV file and its text.
     Csv {
-        /// The file, as errors name it.
-        name: String,
+        /// The file.
+        path: PathBuf,
         /// Its text.
         text: String,
     },
@@ -121,7 +121,7 @@ impl Opened {
     /// The columns `wanted`, as [`Columns::read`] reads a CSV.
     pub fn select(&self, wanted: &[&str]) -> Result<Columns, ReadError> {
         match self {
-            Self::Csv { name, text } => Columns::parse(name, text, wanted),
+            Self::Csv { path, text } => Columns::parse(path, text, wanted),
             Self::Decoded { path, rows } => rows.select(path, wanted),
         }
     }
@@ -131,7 +131,6 @@ impl Opened {
 /// of a LeRobot dataset, its episode `episode` (default 0). An episode of anything but a
 /// dataset is refused.
 pub fn open(path: &Path, episode: Option<usize>) -> Result<Opened, ReadError> {
-    let name = path.display().to_string();
     let decoded = |rows| Opened::Decoded {
         path: path.to_path_buf(),
         rows,
@@ -145,21 +144,24 @@ pub fn open(path: &Path, episode: Option<usize>) -> Result<Opened, ReadError> {
     if !path.is_dir() {
         if let Some(e) = episode {
             return Err(ReadError::Format {
-                path: name,
+                path: path.to_path_buf(),
                 message: format!("episode {e}: only a LeRobot dataset's folder has episodes"),
             });
         }
         let text = std::fs::read_to_string(path).map_err(|error| ReadError::Io {
-            path: name.clone(),
+            path: path.to_path_buf(),
             error,
         })?;
-        return Ok(Opened::Csv { name, text });
+        return Ok(Opened::Csv {
+            path: path.to_path_buf(),
+            text,
+        });
     }
     #[cfg(feature = "lerobot")]
     return Ok(decoded(lerobot::read_episode(path, episode.unwrap_or(0))?));
     #[cfg(not(feature = "lerobot"))]
     return Err(ReadError::Format {
-        path: name,
+        path: path.to_path_buf(),
         message: format!(
             "a folder (a LeRobot dataset, episode {}?): this build has no `lerobot` feature",
             episode.unwrap_or(0)
@@ -182,10 +184,11 @@ impl Rows {
     /// The columns `wanted` (as [`Columns::read`] reads a CSV); `path` names the file in
     /// errors.
     pub fn select(&self, path: &Path, wanted: &[&str]) -> Result<Columns, ReadError> {
-        let name = path.display().to_string();
-        let index = positions(&name, &self.columns, wanted)?;
+        let index = positions(path, &self.columns, wanted)?;
         if self.rows.is_empty() {
-            return Err(ReadError::Empty { path: name });
+            return Err(ReadError::Empty {
+                path: path.to_path_buf(),
+            });
         }
         Ok(Columns {
             columns: index
