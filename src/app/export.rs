@@ -57,8 +57,8 @@ pub enum ExportError {
     #[error(transparent)]
     Load(#[from] RecordingLoadError),
     /// Two recordings would be written to one MCAP file.
-    #[error("{0} and {1} would both be written to {2}")]
-    SameName(String, String, String),
+    #[error("{} and {} would both be written to {}", .0.display(), .1.display(), .2.display())]
+    SameName(PathBuf, PathBuf, PathBuf),
     /// An MCAP file could not be written.
     #[error(transparent)]
     Mcap(#[from] McapError),
@@ -86,8 +86,7 @@ pub fn export(request: &ExportRequest) -> Result<Vec<PathBuf>, ExportError> {
                     .find(|b| mcap_name(b) == mcap_name(a))
                 {
                     let out = request.out.join(mcap_name(a));
-                    let show = |p: &Path| p.display().to_string();
-                    return Err(ExportError::SameName(show(b), show(a), show(&out)));
+                    return Err(ExportError::SameName(b.clone(), a.clone(), out));
                 }
             }
             request

@@ -291,35 +291,35 @@ pub struct Trajectory {
 #[derive(Debug, thiserror::Error)]
 pub enum TrajectoryError {
     /// Unreadable file.
-    #[error("{path}: cannot read: {error}")]
+    #[error("{path}: cannot read: {error}", path = path.display())]
     Io {
         /// The file.
-        path: String,
+        path: std::path::PathBuf,
         /// The error.
         error: std::io::Error,
     },
     /// Not JSON, or not this schema.
-    #[error("{path}: {message}")]
+    #[error("{path}: {message}", path = path.display())]
     Parse {
         /// The file.
-        path: String,
+        path: std::path::PathBuf,
         /// What is wrong.
         message: String,
     },
     /// Another format or version.
-    #[error("{path}: format `{found}` is neither `{FORMAT}` nor `{FORMAT_1}`")]
+    #[error("{path}: format `{found}` is neither `{FORMAT}` nor `{FORMAT_1}`", path = path.display())]
     Format {
         /// The file.
-        path: String,
+        path: std::path::PathBuf,
         /// What it says it is.
         found: String,
     },
     /// A value that cannot be played: a bound that is no interval, Θ outside its bounds, a
     /// series of the wrong shape, a joint driven twice.
-    #[error("{path}: {key}: {message}")]
+    #[error("{path}: {key}: {message}", path = path.display())]
     Invalid {
         /// The file.
-        path: String,
+        path: std::path::PathBuf,
         /// The key, e.g. `theta.phase[1]` or `bounds.omega`.
         key: String,
         /// What is wrong.
@@ -445,7 +445,7 @@ impl Trajectory {
 
     /// Reads and checks a trajectory file of either version.
     pub fn load(path: &Path) -> Result<Self, TrajectoryError> {
-        let name = path.display().to_string();
+        let name = path.to_path_buf();
         let text = std::fs::read_to_string(path).map_err(|error| TrajectoryError::Io {
             path: name.clone(),
             error,

@@ -65,16 +65,16 @@ pub enum LerobotError {
         rate_hz: f64,
     },
     /// The recordings are of different robots or device counts.
-    #[error("{path}: its columns differ from the first recording's; one dataset holds one robot")]
+    #[error("{path}: its columns differ from the first recording's; one dataset holds one robot", path = path.display())]
     Mixed {
         /// The recording that differs.
-        path: String,
+        path: std::path::PathBuf,
     },
     /// A recording lacks a column a feature needs.
-    #[error("{path}: no column `{column}`")]
+    #[error("{path}: no column `{column}`", path = path.display())]
     MissingColumn {
         /// The recording.
-        path: String,
+        path: std::path::PathBuf,
         /// The column.
         column: String,
     },
@@ -82,10 +82,10 @@ pub enum LerobotError {
     #[error("LeRobot dataset")]
     Exists(#[from] crate::overwrite::Exists),
     /// A file could not be written.
-    #[error("{path}: {error}")]
+    #[error("{path}: {error}", path = path.display())]
     Write {
         /// The file.
-        path: String,
+        path: std::path::PathBuf,
         /// Why.
         error: String,
     },
@@ -235,7 +235,7 @@ impl Dataset {
             .find(|r| r.metadata.columns != first.metadata.columns)
         {
             return Err(LerobotError::Mixed {
-                path: r.path.display().to_string(),
+                path: r.path.to_path_buf(),
             });
         }
         if dir.join("meta").exists() {
@@ -261,7 +261,7 @@ impl Dataset {
                 .iter()
                 .position(|c| c == column)
                 .ok_or_else(|| LerobotError::MissingColumn {
-                    path: first.path.display().to_string(),
+                    path: first.path.to_path_buf(),
                     column: column.clone(),
                 })
         };
@@ -458,7 +458,7 @@ impl Dataset {
 /// A write error on `path`.
 fn bad(path: &Path, error: impl std::fmt::Display) -> LerobotError {
     LerobotError::Write {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         error: error.to_string(),
     }
 }

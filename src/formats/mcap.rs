@@ -52,20 +52,20 @@ pub enum McapError {
     #[error("MCAP file")]
     Exists(#[from] crate::overwrite::Exists),
     /// The recording lacks a column a channel needs.
-    #[error("{path}: no column `{column}` for {topic}")]
+    #[error("{path}: no column `{column}` for {topic}", path = path.display())]
     MissingColumn {
         /// The file being written.
-        path: String,
+        path: std::path::PathBuf,
         /// The channel.
         topic: String,
         /// The column.
         column: String,
     },
     /// Creating or writing the file failed.
-    #[error("{path}: {error}")]
+    #[error("{path}: {error}", path = path.display())]
     Write {
         /// The file.
-        path: String,
+        path: std::path::PathBuf,
         /// What the mcap writer or the file system said.
         error: String,
     },
@@ -107,7 +107,7 @@ impl McapRecorder {
         force: bool,
     ) -> Result<Self, McapError> {
         let live = writing == Writing::Live;
-        let name = path.display().to_string();
+        let name = path.to_path_buf();
         let failed = |error: String| write_error(path, error);
         crate::overwrite::refuse(path, force)?;
         let layouts = channels(&metadata.columns)
@@ -226,7 +226,7 @@ impl McapRecorder {
 /// The write error of `path`.
 fn write_error(path: &Path, error: impl std::fmt::Display) -> McapError {
     McapError::Write {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         error: error.to_string(),
     }
 }

@@ -24,18 +24,18 @@ pub enum RecordingLoadError {
     #[error(transparent)]
     Read(#[from] ReadError),
     /// The sidecar is missing or not a recording's.
-    #[error("{path}: {message}")]
+    #[error("{path}: {message}", path = path.display())]
     Sidecar {
         /// The sidecar file.
-        path: String,
+        path: std::path::PathBuf,
         /// What is wrong.
         message: String,
     },
     /// The sidecar's columns are not the CSV's.
-    #[error("{path}: its columns are not those of its sidecar")]
+    #[error("{path}: its columns are not those of its sidecar", path = path.display())]
     Columns {
         /// The CSV file.
-        path: String,
+        path: std::path::PathBuf,
     },
 }
 
@@ -56,16 +56,15 @@ impl Recording {
     /// Loads the CSV recording at `path` and its sidecar (`.json` beside it).
     pub fn load(path: &Path) -> Result<Self, RecordingLoadError> {
         let sidecar = path.with_extension("json");
-        let name = sidecar.display().to_string();
         let bad = |message: String| RecordingLoadError::Sidecar {
-            path: name.clone(),
+            path: sidecar.clone(),
             message,
         };
         let text = std::fs::read_to_string(&sidecar).map_err(|e| bad(e.to_string()))?;
         let metadata: Metadata = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
         if Columns::header(path)? != metadata.columns {
             return Err(RecordingLoadError::Columns {
-                path: path.display().to_string(),
+                path: path.to_path_buf(),
             });
         }
         let wanted: Vec<&str> = metadata.columns.iter().map(String::as_str).collect();

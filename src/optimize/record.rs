@@ -62,18 +62,18 @@ pub fn header(channels: usize) -> Vec<String> {
 #[derive(Debug, thiserror::Error)]
 pub enum StudyFileError {
     /// A file could not be read or written.
-    #[error("{path}: {error}")]
+    #[error("{path}: {error}", path = path.display())]
     Io {
         /// The file.
-        path: String,
+        path: std::path::PathBuf,
         /// The error.
         error: std::io::Error,
     },
     /// A file is not what it should be.
-    #[error("{path}: {message}")]
+    #[error("{path}: {message}", path = path.display())]
     Parse {
         /// The file.
-        path: String,
+        path: std::path::PathBuf,
         /// What is wrong, with the line.
         message: String,
     },
@@ -121,7 +121,7 @@ fn hopper() -> String {
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> StudyFileError + '_ {
     move |error| StudyFileError::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         error,
     }
 }
@@ -132,12 +132,12 @@ impl StudyFile {
         let path = dir.join("study.json");
         let text = std::fs::read_to_string(&path).map_err(io(&path))?;
         let study: Self = serde_json::from_str(&text).map_err(|e| StudyFileError::Parse {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             message: e.to_string(),
         })?;
         if study.format != FORMAT {
             return Err(StudyFileError::Parse {
-                path: path.display().to_string(),
+                path: path.to_path_buf(),
                 message: format!("format `{}` is not `{FORMAT}`", study.format),
             });
         }
@@ -146,7 +146,7 @@ impl StudyFile {
             Some(1..=crate::fit::trajectory::MAX_CHANNELS)
         ) {
             return Err(StudyFileError::Parse {
-                path: path.display().to_string(),
+                path: path.to_path_buf(),
                 message: "bounds: gain, offset and phase must have one bound per channel, 1 to 6"
                     .into(),
             });
@@ -158,7 +158,7 @@ impl StudyFile {
     pub fn save(&self, dir: &Path) -> Result<(), StudyFileError> {
         let path = dir.join("study.json");
         let text = serde_json::to_string_pretty(self).map_err(|e| StudyFileError::Parse {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             message: e.to_string(),
         })?;
         std::fs::write(&path, text + "\n").map_err(io(&path))
@@ -194,7 +194,7 @@ impl TrialWriter {
 
     /// Writes one row and flushes it: an interrupted study keeps every finished trial.
     fn row(&mut self, cells: Vec<String>) -> Result<(), StudyFileError> {
-        let path = self.path.display().to_string();
+        let path = self.path.clone();
         self.out
             .write_record(&cells)
             .map_err(std::io::Error::from)
@@ -251,7 +251,7 @@ pub fn read_trials(dir: &Path, channels: usize, v0: f64) -> Result<Vec<Trial>, S
     let path = dir.join("study.csv");
     let file = File::open(&path).map_err(io(&path))?;
     let bad = |line: u64, message: String| StudyFileError::Parse {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         message: format!("line {line}: {message}"),
     };
     let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(file);

@@ -29,10 +29,10 @@ pub enum RecordError {
     #[error("recording")]
     Exists(#[from] crate::overwrite::Exists),
     /// The file could not be created or written.
-    #[error("{path}: {error}")]
+    #[error("{path}: {error}", path = path.display())]
     Io {
         /// The file.
-        path: String,
+        path: std::path::PathBuf,
         /// The I/O error.
         error: std::io::Error,
     },
@@ -95,8 +95,8 @@ impl Recorder {
     pub fn create(path: &Path, metadata: &Metadata, force: bool) -> Result<Self, RecordError> {
         let sidecar = path.with_extension("json");
         let io = |p: &Path| {
-            let name = p.display().to_string();
-            move |error| RecordError::Io { path: name, error }
+            let path = p.to_path_buf();
+            move |error| RecordError::Io { path, error }
         };
         for p in [path, sidecar.as_path()] {
             crate::overwrite::refuse(p, force)?;
@@ -105,7 +105,7 @@ impl Recorder {
             std::fs::create_dir_all(dir).map_err(io(dir))?;
         }
         let json = serde_json::to_string_pretty(metadata).map_err(|e| RecordError::Io {
-            path: sidecar.display().to_string(),
+            path: sidecar.to_path_buf(),
             error: std::io::Error::other(e),
         })?;
         std::fs::write(&sidecar, json + "\n").map_err(io(&sidecar))?;
@@ -147,7 +147,7 @@ impl Recorder {
         self.out
             .write_all(line.as_bytes())
             .map_err(|error| RecordError::Io {
-                path: path.display().to_string(),
+                path: path.to_path_buf(),
                 error,
             })?;
         self.rows += 1;
@@ -159,7 +159,7 @@ impl Recorder {
     pub fn flush_when_due(&mut self) -> Result<(), RecordError> {
         if self.last_flush.elapsed() >= FLUSH {
             self.out.flush().map_err(|error| RecordError::Io {
-                path: self.path.display().to_string(),
+                path: self.path.to_path_buf(),
                 error,
             })?;
             self.last_flush = Instant::now();
@@ -171,7 +171,7 @@ impl Recorder {
     pub fn finish(mut self) -> Result<PathBuf, RecordError> {
         let path = self.path.clone();
         self.out.flush().map_err(|error| RecordError::Io {
-            path: path.display().to_string(),
+            path: path.to_path_buf(),
             error,
         })?;
         Ok(path)

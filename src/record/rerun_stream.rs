@@ -92,10 +92,10 @@ pub enum RerunError {
     #[error("rerun file")]
     Exists(#[from] crate::overwrite::Exists),
     /// The `.rrd` file could not be created.
-    #[error("{path}: {message}")]
+    #[error("{path}: {message}", path = path.display())]
     File {
         /// The file.
-        path: String,
+        path: std::path::PathBuf,
         /// What went wrong.
         message: String,
     },
@@ -180,7 +180,7 @@ mod stream {
             for path in file.into_iter().chain(saved) {
                 crate::overwrite::refuse(path, force)?;
                 let sink = FileSink::new(path).map_err(|e| RerunError::File {
-                    path: path.display().to_string(),
+                    path: path.to_path_buf(),
                     message: e.to_string(),
                 })?;
                 files.push(Box::new(sink));

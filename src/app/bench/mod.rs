@@ -72,10 +72,10 @@ pub enum BenchError {
     #[error(transparent)]
     Export(#[from] ExportError),
     /// A written file could not be measured.
-    #[error("{path}: {error}")]
+    #[error("{path}: {error}", path = path.display())]
     Size {
         /// The file or folder.
-        path: String,
+        path: std::path::PathBuf,
         /// Why.
         error: std::io::Error,
     },
@@ -174,7 +174,7 @@ pub struct FormatFigure {
 /// The bytes under `path` (a file, or a folder's files).
 fn size(path: &Path) -> Result<u64, BenchError> {
     let failed = |error| BenchError::Size {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         error,
     };
     let meta = std::fs::metadata(path).map_err(failed)?;
