@@ -84,9 +84,10 @@ pub fn demo(
     })?;
     let demonstration = fitted.demonstration.as_ref().ok_or(DemoError::NoBase)?;
     let energy = demonstration.energy_j.ok_or(DemoError::NoEnergy)?;
-    let figures = match biped {
-        true => walk::write(&description, &fitted.out, &replayed.states, request.force)?,
-        false => Vec::new(),
+    let figures = if biped {
+        walk::write(&description, &fitted.out, &replayed.states, request.force)?
+    } else {
+        Vec::new()
     };
     Ok(Demo {
         v_demo: demonstration.v_m_s(),

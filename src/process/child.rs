@@ -61,11 +61,6 @@ impl ChildGroup {
         })
     }
 
-    /// The leader's pid, which is also the group's id.
-    pub fn id(&self) -> u32 {
-        self.child.id()
-    }
-
     /// The leader, for its pipes (`stdin`, `stdout`, `stderr`).
     pub fn child_mut(&mut self) -> &mut Child {
         &mut self.child

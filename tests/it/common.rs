@@ -1,12 +1,11 @@
 //! What the test modules share: running the `telerun` binary as a user would (waited for, or
 //! as a peer process whose lines arrive on channels), and measuring ringing.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 use std::time::Duration;
 
 use serde_json::Value;
-use telerun::process::{self, ChildGroup, Stream};
+use telerun::process::{self, Stream};
 
 /// `telerun ARGS` from the repository's root (so that `robots/` and `devices/` are found),
 /// waited for.
@@ -19,26 +18,10 @@ pub fn telerun(args: &[&str]) -> Output {
 }
 
 /// `telerun ARGS` started, returned once its loop runs (its stderr's readiness line).
-pub fn telerun_running(args: &[&str]) -> ChildGroup {
-    let mut child = ChildGroup::spawn(
-        Command::new(env!("CARGO_BIN_EXE_telerun"))
-            .args(args)
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .stderr(Stdio::piped())
-            .stdout(Stdio::null()),
-    )
-    .expect("telerun starts");
-    let mut stderr = BufReader::new(child.child_mut().stderr.take().expect("piped")).lines();
-    loop {
-        match stderr.next() {
-            Some(Ok(line)) if line.starts_with("telerun: loop running") => return child,
-            Some(Ok(_)) => {}
-            other => panic!(
-                "telerun {}: its loop did not start: {other:?}",
-                args.join(" ")
-            ),
-        }
-    }
+pub fn telerun_running(args: &[&str]) -> Peer {
+    let peer = spawn(args);
+    peer.wait_for(true, "telerun: loop running");
+    peer
 }
 
 /// [`telerun`], asserted to succeed (its stderr in the failure).

@@ -46,6 +46,8 @@ trait FarEnd {
 struct Rig {
     device: Box<dyn Device>,
     far: Box<dyn FarEnd>,
+    /// Held: the device's iceoryx2 node lives as long as its ports do.
+    _node: Node<ipc::Service>,
 }
 
 /// An iceoryx2 bridge in this process: the services a bridge process opens.
@@ -98,12 +100,10 @@ impl FarEnd for ShmFar {
 fn shm_rig(tag: &str) -> Rig {
     let name = format!("contract-{tag}-{}", std::process::id());
     let device_node = node().unwrap();
-    let device = ShmDevice::open(&device_node, &name).unwrap();
-    // The device's node lives as long as its ports need it: leaked for the test's length.
-    std::mem::forget(device_node);
     Rig {
-        device: Box::new(device),
+        device: Box::new(ShmDevice::open(&device_node, &name).unwrap()),
         far: Box::new(ShmFar::open(node().unwrap(), &name)),
+        _node: device_node,
     }
 }
 
@@ -119,12 +119,14 @@ fn delayed_rig(tag: &str) -> Rig {
             model.force_limit(),
         )),
         far: inner.far,
+        _node: inner._node,
     }
 }
 
 /// The rig with the loop around it: the hopper simulated, one omega.3, 1 kHz.
 struct Bench {
-    rig: Rig,
+    far: Box<dyn FarEnd>,
+    _node: Node<ipc::Service>,
     teleop: Teleop,
     robot: Box<dyn Robot>,
     devices: Vec<Box<dyn Device>>,
@@ -134,18 +136,18 @@ struct Bench {
 }
 
 impl Bench {
-    fn new(mut rig: Rig) -> Self {
+    fn new(rig: Rig) -> Self {
         let description = RobotDescription::load("hopper").unwrap();
         let model = DeviceDescription::load("omega3").unwrap();
         let robot = simulate(&description);
         let start = RobotCommand::targets(&robot.state().q_a[..2]);
         let teleop = Teleop::new(&description, std::slice::from_ref(&model), start).unwrap();
-        let device = std::mem::replace(&mut rig.device, Box::new(Silent));
         Self {
-            rig,
+            far: rig.far,
+            _node: rig._node,
             teleop,
             robot,
-            devices: vec![device],
+            devices: vec![rig.device],
             tick: 0,
             seq: 0,
             rated: model.rated_force_n,
@@ -160,7 +162,7 @@ impl Bench {
         for _ in 0..ticks {
             if let Some(p) = pose {
                 self.seq += 1;
-                self.rig.far.pose(self.seq, p);
+                self.far.pose(self.seq, p);
             }
             let t = self.tick as f64 * 0.001;
             let sample = self
@@ -169,20 +171,10 @@ impl Bench {
                 .unwrap();
             self.tick += 1;
             targets.push([sample.q_da[0], sample.q_da[1]]);
-            forces.extend(self.rig.far.forces());
+            forces.extend(self.far.forces());
         }
         (forces, targets)
     }
-}
-
-/// A placeholder while the device sits in the bench's list.
-struct Silent;
-
-impl Device for Silent {
-    fn poll(&mut self) -> Option<telerun::device::DeviceSample> {
-        None
-    }
-    fn send(&mut self, _: &telerun::device::ForceCommand) {}
 }
 
 /// The handle pressed down 6 cm: the foot pushed into the ground, a force to feel.
@@ -226,7 +218,7 @@ fn contract(make: fn(&str) -> Rig, tag: &str) {
         "{tag}: force for a NaN pose"
     );
     // The far end restarts: picked up, forces felt again.
-    bench.rig.far.restart();
+    bench.far.restart();
     let (forces, _) = bench.run(1000, Some(PRESSED));
     assert!(
         forces

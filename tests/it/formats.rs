@@ -165,8 +165,7 @@ fn a_killed_mcap_recorder_leaves_a_readable_file() {
     let started = Instant::now();
     std::thread::sleep(Duration::from_millis(2500));
     let running_for = started.elapsed().as_secs_f64();
-    child.kill().unwrap();
-    child.wait().unwrap();
+    child.kill();
     let mcap = csv.with_extension("mcap");
     let m = read_rows(&mcap).unwrap();
     assert!(m.truncated, "a killed recorder's file has no summary");

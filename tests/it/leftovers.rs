@@ -53,9 +53,10 @@ fn the_guard_fails_on_a_leaked_child_names_it_and_kills_it() {
 fn the_guard_leaves_out_its_caller_and_the_callers_ancestors() {
     let mark = format!("caller-{}", std::process::id());
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/leftovers");
-    // sh and the guard both carry the mark, as scripts/test's shell and the guard do.
+    // sh and the guard both carry the mark, as scripts/test's shell and the guard do; the
+    // command after the guard keeps sh from exec'ing it, so sh stays its parent.
     let out = Command::new("sh")
-        .args(["-c", &format!("{script} {mark}")])
+        .args(["-c", &format!("{script} {mark}; exit $?")])
         .env("TELERUN_TEST_RUN", &mark)
         .output()
         .unwrap();

@@ -4,38 +4,29 @@
 //! The interpreter is `$TELERUN_PYTHON` (set by `scripts/test`, which installs the bridge's
 //! pinned requirements into a virtual environment) or `python3`.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::Command;
+use std::time::Duration;
 
 use serde_json::Value;
-use telerun::process::ChildGroup;
+use telerun::process::{Peer, Stream};
 
 #[test]
 fn the_python_bridge_drives_telerun() {
     let python = std::env::var("TELERUN_PYTHON").unwrap_or_else(|_| "python3".into());
     let name = format!("py-{}", std::process::id());
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/devices/bridge.py");
-    let mut bridge = ChildGroup::spawn(
-        Command::new(&python)
-            .args([script, "--name", &name, "--seconds", "3"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped()),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    let mut lines = BufReader::new(bridge.child_mut().stdout.take().unwrap()).lines();
-    match lines.next() {
-        Some(Ok(line)) if line.starts_with("ready") => {}
-        other => {
-            let _ = bridge.kill();
-            let mut err = Vec::new();
-            if let Some(mut stderr) = bridge.child_mut().stderr.take() {
-                let _ = std::io::Read::read_to_end(&mut stderr, &mut err);
-            }
-            panic!(
-                "the bridge did not start ({other:?}): {}\nrun ./scripts/test, which installs devices/requirements.txt",
-                String::from_utf8_lossy(&err)
-            );
-        }
+    let mut bridge =
+        Peer::spawn(Command::new(&python).args([script, "--name", &name, "--seconds", "3"]))
+            .unwrap_or_else(|e| panic!("{e}"));
+    if let Err(e) = bridge.wait_for(Stream::Stdout, "ready", Duration::from_secs(20)) {
+        let _ = bridge.child_mut().kill();
+        let stderr = bridge
+            .finish(Duration::from_secs(5))
+            .map(|done| done.stderr.join("\n"))
+            .unwrap_or_default();
+        panic!(
+            "the bridge did not start ({e}): {stderr}\nrun ./scripts/test, which installs devices/requirements.txt"
+        );
     }
     let run = Command::new(env!("CARGO_BIN_EXE_telerun"))
         .args([
@@ -56,8 +47,9 @@ fn the_python_bridge_drives_telerun() {
         String::from_utf8_lossy(&run.stderr)
     );
     let summary: Value = serde_json::from_slice(&run.stdout).unwrap();
-    let report: Value = serde_json::from_str(&lines.last().unwrap().unwrap()).unwrap();
-    assert!(bridge.wait().unwrap().success());
+    let done = bridge.finish(Duration::from_secs(20)).unwrap();
+    let report: Value = serde_json::from_str(done.stdout.last().unwrap()).unwrap();
+    assert!(done.status.success());
     let live_ticks =
         summary["stats"]["ticks"].as_u64().unwrap() - summary["stale_samples"].as_u64().unwrap();
     assert!(live_ticks > 1000, "{summary}");

@@ -158,8 +158,7 @@ fn a_killed_recorder_loses_at_most_the_last_100_ms() {
     let started = Instant::now();
     std::thread::sleep(Duration::from_millis(1500));
     let running_for = started.elapsed().as_secs_f64();
-    child.kill().unwrap();
-    child.wait().unwrap();
+    child.kill();
     let read = Columns::read(&path, &["t", "q_da_1"]).unwrap();
     let last = *read.columns[0].last().unwrap();
     // The loop's time started just before its readiness line; allow 20 ms for that.

@@ -2,22 +2,22 @@
 //! port (`--bind 127.0.0.1:0`), waits for the `telerun: serving http://ADDR/` line, talks to
 //! it over HTTP and the WebSocket, and kills it at the end.
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::TcpStream;
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use telerun::device::RESUME_S;
-use telerun::process::ChildGroup;
+use telerun::process::{Peer, Stream};
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 use tokio_tungstenite::tungstenite::Message;
 
 /// A running `telerun serve`, stopped and reaped when dropped (its first field, so before the
 /// temporary directory goes: the server may write into it until it stops).
 struct Server {
-    _child: ChildGroup,
+    _child: Peer,
     addr: String,
     dir: TempDir,
 }
@@ -34,19 +34,16 @@ impl Server {
     fn start(name: &str, extra: &[&str]) -> Self {
         let dir = std::env::temp_dir().join(format!("telerun-serve-{}-{name}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let mut child = ChildGroup::spawn(
+        let child = Peer::spawn(
             Command::new(env!("CARGO_BIN_EXE_telerun"))
                 .args(["serve", "--bind", "127.0.0.1:0", "--dir"])
                 .arg(&dir)
-                .args(extra)
-                .stdout(Stdio::piped())
-                .stderr(Stdio::null()),
+                .args(extra),
         )
         .expect("telerun starts");
-        let mut line = String::new();
-        BufReader::new(child.child_mut().stdout.take().unwrap())
-            .read_line(&mut line)
-            .unwrap();
+        let line = child
+            .wait_for(Stream::Stdout, "telerun: serving", Duration::from_secs(20))
+            .unwrap_or_else(|e| panic!("{e}"));
         let addr = line
             .trim()
             .strip_prefix("telerun: serving http://")
@@ -413,33 +410,22 @@ fn the_page_records_fits_and_replays_in_chromium() {
     let server = Server::start("e2e", &[]);
     let screenshot = std::env::var("TELERUN_SCREENSHOT")
         .unwrap_or_else(|_| server.dir.0.join("page.png").display().to_string());
-    // node and the Chromium it starts are one group, stopped together if anything fails.
-    let mut node = ChildGroup::spawn(
-        Command::new("node")
-            .args([&script, &format!("http://{}/", server.addr), &screenshot])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped()),
-    )
+    // node and the Chromium it starts are one group, stopped together if anything fails; its
+    // lines are read on threads, so that a chatty browser cannot fill a pipe and stall it.
+    let node = Peer::spawn(Command::new("node").args([
+        &script,
+        &format!("http://{}/", server.addr),
+        &screenshot,
+    ]))
     .expect("node starts (scripts/test installs Node.js packages, the machine has node)");
-    // Read on threads, so that a chatty browser cannot fill a pipe and stall the test.
-    let read = |stream: Box<dyn Read + Send>| {
-        std::thread::spawn(move || {
-            let mut text = String::new();
-            let _ = BufReader::new(stream).read_to_string(&mut text);
-            text
-        })
-    };
-    let stdout = read(Box::new(node.child_mut().stdout.take().unwrap()));
-    let stderr = read(Box::new(node.child_mut().stderr.take().unwrap()));
-    let status = node
-        .wait_timeout(Duration::from_secs(180))
-        .unwrap()
-        .expect("the browser test finishes within 180 s");
-    let stdout = stdout.join().unwrap();
+    let done = node
+        .finish(Duration::from_secs(180))
+        .unwrap_or_else(|e| panic!("the browser test did not finish: {e}"));
+    let stdout = done.stdout.join("\n");
     assert!(
-        status.success(),
+        done.status.success(),
         "e2e failed:\n{stdout}\n{}",
-        stderr.join().unwrap()
+        done.stderr.join("\n")
     );
     let result: Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
     assert!(result["canvas_pixels"].as_u64().unwrap() > 1000);
