@@ -12,11 +12,11 @@ use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use tokio::sync::{broadcast, mpsc as async_mpsc};
 
-use super::hub::{Event, Hub, HubConfig, HubError, Outgoing, Recipient};
+use super::hub::{Event, Hub, HubClock, HubConfig, HubError, Outgoing, Recipient, Threads};
 use crate::server::{self as web, HubChannels, Options, Request, ServeError};
 
 /// Why serving stopped or did not start.
@@ -63,7 +63,8 @@ pub fn serve(
         requests: requests_tx,
         broadcast: broadcast_tx.clone(),
     };
-    let hub = Hub::new(hub)?;
+    // Real time and worker threads: the page is answered while a study runs for minutes.
+    let hub = Hub::new(hub, HubClock::wall(), Box::new(Threads))?;
     let hub_stop = Arc::clone(stop);
     let hub_thread = std::thread::Builder::new()
         .name("telerun-hub".into())
@@ -109,11 +110,7 @@ fn drive(
         }
     };
     while !stop.load(Ordering::Relaxed) {
-        let now = Instant::now();
-        let wait = hub
-            .next_state()
-            .map_or(Duration::ZERO, |due| due.saturating_duration_since(now))
-            .min(Duration::from_millis(2));
+        let wait = hub.until_state().min(Duration::from_millis(2));
         let mut events = Vec::new();
         match requests.recv_timeout(wait) {
             Ok(request) => events.push(request),
@@ -135,7 +132,7 @@ fn drive(
             };
             send(&clients, hub.handle(event));
         }
-        send(&clients, hub.poll(Instant::now()));
+        send(&clients, hub.poll());
     }
     send(&clients, hub.shutdown()?);
     Ok(())

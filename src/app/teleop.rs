@@ -27,7 +27,9 @@ use crate::record::rerun_stream::RerunTarget;
 use crate::robot::{Robot, RobotCommand};
 use crate::shm::{self, PoseEvent, ShmDevice, ShmError};
 use crate::table::ReadError;
-use crate::teleop::clock::{prepare_realtime_thread, Clock, DeviceClock, SimClock, WallClock};
+use crate::teleop::clock::{
+    prepare_realtime_thread, Clock, DeviceClock, SimClock, StepGate, SteppedClock, WallClock,
+};
 use crate::teleop::runner::{Loop, RunOutcome};
 use crate::teleop::sample::{Sample, SampleQueue};
 use crate::teleop::stats::LiveStats;
@@ -116,6 +118,9 @@ pub struct LoopSpec {
     pub backend: RobotBackend,
     /// What drives the ticks.
     pub clock: ClockKind,
+    /// Ticks granted through this gate instead (`clock` is then only what the loop reports):
+    /// a hub under a mock clock steps its loop so. No real-time scheduling.
+    pub steps: Option<Arc<StepGate>>,
     /// The loop rate, Hz.
     pub rate: f64,
     /// Loop time to run for, s (none: until stopped).
@@ -216,6 +221,7 @@ impl LoopSpec {
             web: Vec::new(),
             backend: RobotBackend::Sim,
             clock,
+            steps: None,
             rate,
             duration: None,
             queue: QUEUE,
@@ -297,7 +303,7 @@ impl LoopSpec {
             .spawn(move || -> Result<RunOutcome, StartError> {
                 // The clocks that wait get the real-time scheduler; the sim clock never waits.
                 let (rate, clock) = (self.rate, self.clock);
-                let realtime_wanted = clock != ClockKind::Sim;
+                let realtime_wanted = clock != ClockKind::Sim && self.steps.is_none();
                 let built = self
                     .needs_shm()
                     .then(shm::node)
@@ -395,15 +401,16 @@ impl LoopSpec {
             _ => Duration::from_secs_f64(period),
         };
         let robot: Box<dyn Robot> = open_robot(&self.backend, &self.robot, period, step_timeout)?;
-        let clock: Box<dyn Clock> = match (self.clock, self.devices.first()) {
-            (ClockKind::Sim, _) => Box::new(SimClock::new(self.rate)),
-            (ClockKind::Device, Some(DeviceSpec::Shm(name))) => Box::new(DeviceClock::new(
+        let clock: Box<dyn Clock> = match (&self.steps, self.clock, self.devices.first()) {
+            (Some(gate), _, _) => Box::new(SteppedClock::new(Arc::clone(gate), self.rate)),
+            (None, ClockKind::Sim, _) => Box::new(SimClock::new(self.rate)),
+            (None, ClockKind::Device, Some(DeviceSpec::Shm(name))) => Box::new(DeviceClock::new(
                 PoseEvent::open(node()?, name)?,
                 self.rate,
                 Duration::from_secs_f64(self.model.stale_timeout_s),
             )),
-            (ClockKind::Device, _) => return Err(StartError::DeviceClockWithoutShm),
-            (ClockKind::Wall, _) => Box::new(WallClock::new(self.rate)),
+            (None, ClockKind::Device, _) => return Err(StartError::DeviceClockWithoutShm),
+            (None, ClockKind::Wall, _) => Box::new(WallClock::new(self.rate)),
         };
         let models = vec![self.model.clone(); self.devices.len()];
         // The loop starts by holding the robot where it stands: motor positions for the

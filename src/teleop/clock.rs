@@ -8,10 +8,15 @@
 //! - [`DeviceClock`]: one tick per pose a shared-memory device announces, as haptic SDKs drive
 //!   their servo loop; if none comes within the device's timeout the loop ticks anyway (and
 //!   the device's guard reports it stale).
+//! - [`SteppedClock`]: ticks another thread grants through a [`StepGate`] and waits for, so
+//!   that a loop on its own thread follows a mock time (`app::hub::HubClock::mock`): the test
+//!   advances time, the loop ticks exactly that many times, and nothing sleeps. It takes a
+//!   lock per tick, so it is for tests, never for real time.
 //!
 //! The wall and device clocks spin for the last [`SPIN_NS`] before a tick is due instead of
 //! relying on the kernel to wake them on time.
 
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::Duration;
 
 use crate::shm::PoseEvent;
@@ -199,6 +204,114 @@ impl Clock for DeviceClock {
     }
 }
 
+/// The ticks granted to a [`SteppedClock`] and those it has finished, shared with whoever
+/// grants them.
+#[derive(Debug, Default)]
+pub struct StepGate {
+    state: Mutex<Gate>,
+    changed: Condvar,
+}
+
+#[derive(Debug, Default)]
+struct Gate {
+    /// Ticks the loop may run, in all.
+    granted: u64,
+    /// Ticks it has finished (it came back for the next).
+    done: u64,
+    /// Opened for good: the loop ticks freely until its stop flag ends it.
+    open: bool,
+    /// The clock is gone (the loop ended): nobody will finish another tick.
+    gone: bool,
+}
+
+impl StepGate {
+    /// A gate with nothing granted.
+    pub fn new() -> Arc<Self> {
+        Arc::default()
+    }
+
+    fn lock(&self) -> MutexGuard<'_, Gate> {
+        // The gate's counters stay consistent whatever panicked while holding it.
+        self.state.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Lets the loop run until it has finished `ticks` ticks in all and waits for it to finish
+    /// them (or to end). Returns the ticks finished.
+    pub fn run_to(&self, ticks: u64) -> u64 {
+        let mut gate = self.lock();
+        gate.granted = gate.granted.max(ticks);
+        self.changed.notify_all();
+        while gate.done < ticks && !gate.gone && !gate.open {
+            gate = self
+                .changed
+                .wait(gate)
+                .unwrap_or_else(PoisonError::into_inner);
+        }
+        gate.done
+    }
+
+    /// Opens the gate for good, so that a loop told to stop is not held waiting for a tick:
+    /// set its stop flag first, then open, then join it.
+    pub fn open(&self) {
+        self.lock().open = true;
+        self.changed.notify_all();
+    }
+}
+
+/// Ticks as a [`StepGate`] grants them, at a nominal rate.
+#[derive(Debug)]
+pub struct SteppedClock {
+    gate: Arc<StepGate>,
+    period: f64,
+    index: u64,
+}
+
+impl SteppedClock {
+    /// A clock at `rate_hz` whose ticks `gate` grants.
+    pub fn new(gate: Arc<StepGate>, rate_hz: f64) -> Self {
+        Self {
+            gate,
+            period: 1.0 / rate_hz,
+            index: 0,
+        }
+    }
+}
+
+impl Clock for SteppedClock {
+    fn period(&self) -> f64 {
+        self.period
+    }
+
+    fn next(&mut self) -> Tick {
+        {
+            let mut gate = self.gate.lock();
+            gate.done = self.index;
+            self.gate.changed.notify_all();
+            while gate.granted <= self.index && !gate.open {
+                gate = self
+                    .gate
+                    .changed
+                    .wait(gate)
+                    .unwrap_or_else(PoisonError::into_inner);
+            }
+        }
+        self.index += 1;
+        Tick {
+            index: self.index - 1,
+            t: (self.index - 1) as f64 * self.period,
+            woke_ns: monotonic_ns(),
+            missed: 0,
+        }
+    }
+}
+
+impl Drop for SteppedClock {
+    fn drop(&mut self) {
+        self.gate.lock().gone = true;
+        self.gate.changed.notify_all();
+    }
+}
+
 /// Makes the calling thread fit for a real-time loop, as far as the system allows: a 1 ns timer
 /// slack (default 50 µs) so that sleeps end on time, and SCHED_FIFO when permitted. Returns
 /// whether the real-time scheduler was granted.
@@ -209,5 +322,48 @@ pub fn prepare_realtime_thread() -> bool {
         libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong);
         let param = libc::sched_param { sched_priority: 80 };
         libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A loop on its own thread runs exactly the ticks granted, each finished before
+    /// `run_to` returns, and ends once the gate opens and its stop flag is set.
+    #[test]
+    fn a_stepped_clock_ticks_exactly_as_granted() {
+        let gate = StepGate::new();
+        let ticks = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let thread = {
+            let (gate, ticks, stop) = (Arc::clone(&gate), Arc::clone(&ticks), Arc::clone(&stop));
+            std::thread::spawn(move || {
+                let mut clock = SteppedClock::new(gate, 1000.0);
+                let mut last = None;
+                loop {
+                    let tick = clock.next();
+                    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        return last;
+                    }
+                    last = Some(tick);
+                    ticks.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+            })
+        };
+        let count = || ticks.load(std::sync::atomic::Ordering::Relaxed);
+        assert_eq!(gate.run_to(3), 3);
+        assert_eq!(count(), 3);
+        // Granting what is done already runs nothing more.
+        assert_eq!(gate.run_to(2), 3);
+        assert_eq!(count(), 3);
+        assert_eq!(gate.run_to(10), 10);
+        assert_eq!(count(), 10);
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        gate.open();
+        let last = thread.join().unwrap().unwrap();
+        assert_eq!((last.index, last.missed), (9, 0));
+        assert!((last.t - 0.009).abs() < 1e-12, "{}", last.t);
+        assert_eq!(count(), 10);
     }
 }

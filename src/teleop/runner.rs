@@ -66,7 +66,8 @@ impl Loop {
         let end = self.duration.map(|d| d - dt / 2.0);
         while !self.stop.load(Ordering::Relaxed) {
             let tick = self.clock.next();
-            if end.is_some_and(|end| tick.t >= end) {
+            // A stop asked for while the clock waited ends the run before another tick.
+            if self.stop.load(Ordering::Relaxed) || end.is_some_and(|end| tick.t >= end) {
                 break;
             }
             let outcome = self

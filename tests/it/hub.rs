@@ -1,11 +1,15 @@
 //! `telerun serve`'s hub in process (`telerun::app::hub`), without the WebSocket: control,
 //! recording, fitting and replaying as the hub decides them, every answer read from what
 //! `handle` and `poll` return.
+//!
+//! Every hub here runs on a mock clock with its jobs inline: the test advances the time and
+//! the loop runs exactly the ticks that time covers; a job is done when its request returns.
+//! Nothing sleeps, so the counts below are exact on any machine.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use telerun::app::hub::{Event, Hub, HubConfig, Outgoing, Recipient};
+use telerun::app::hub::{Event, Hub, HubClock, HubConfig, Inline, MockTime, Outgoing, Recipient};
 use telerun::record::rerun_stream::RerunTarget;
 use telerun::server::protocol::{ClientMessage, Fitted, Ghost, ReplyDetail, ServerMessage, State};
 use telerun::table::Columns;
@@ -32,8 +36,26 @@ fn hub_config(dir: &std::path::Path) -> HubConfig {
     }
 }
 
-fn hub(dir: &std::path::Path) -> Hub {
-    Hub::new(hub_config(dir)).unwrap()
+/// A hub of `config` on a mock clock, its jobs inline, and the hand of its clock.
+fn mock_hub(config: HubConfig) -> (Hub, MockTime) {
+    let (clock, time) = HubClock::mock();
+    (Hub::new(config, clock, Box::new(Inline)).unwrap(), time)
+}
+
+fn hub(dir: &std::path::Path) -> (Hub, MockTime) {
+    mock_hub(hub_config(dir))
+}
+
+/// Moves the time on by `by` in steps of `step`, polling after each; returns what was sent.
+fn run_for(hub: &mut Hub, time: &MockTime, by: Duration, step: Duration) -> Vec<Outgoing> {
+    let mut out = Vec::new();
+    let mut passed = Duration::ZERO;
+    while passed < by {
+        time.advance(step);
+        passed += step;
+        out.extend(hub.poll());
+    }
+    out
 }
 
 fn say(hub: &mut Hub, client: u64, message: ClientMessage) -> Vec<Outgoing> {
@@ -50,18 +72,14 @@ fn error_to(out: &[Outgoing], client: u64) -> Option<(Option<&'static str>, Stri
     })
 }
 
-/// Polls until a message for everyone matches `wanted`, within 90 s.
-fn until(hub: &mut Hub, wanted: impl Fn(&ServerMessage) -> bool) -> ServerMessage {
-    let deadline = Instant::now() + Duration::from_secs(90);
-    loop {
-        for o in hub.poll(Instant::now()) {
-            if o.to == Recipient::Everyone && wanted(&o.message) {
-                return o.message;
-            }
-        }
-        assert!(Instant::now() < deadline, "no such message within 90 s");
-        std::thread::sleep(Duration::from_millis(5));
-    }
+/// The message for everyone that the next poll sends and `wanted` matches (an inline job's
+/// result goes out at the first poll after its request).
+fn polled(hub: &mut Hub, wanted: impl Fn(&ServerMessage) -> bool) -> ServerMessage {
+    hub.poll()
+        .into_iter()
+        .find(|o| o.to == Recipient::Everyone && wanted(&o.message))
+        .expect("the message at the next poll")
+        .message
 }
 
 /// The file a `record` request's reply names.
@@ -79,9 +97,9 @@ fn recording_file(out: &[Outgoing]) -> String {
 
 /// The next fit's result.
 fn fitted(hub: &mut Hub) -> Fitted {
-    match until(hub, |m| matches!(m, ServerMessage::Fitted(_))) {
+    match polled(hub, |m| matches!(m, ServerMessage::Fitted(_))) {
         ServerMessage::Fitted(f) => f,
-        _ => unreachable!("until matched a fit"),
+        _ => unreachable!("polled matched a fit"),
     }
 }
 
@@ -95,13 +113,13 @@ fn replay_newest(hub: &mut Hub) -> (String, serde_json::Value, Ghost) {
             theta: Default::default(),
         },
     );
-    match until(hub, |m| matches!(m, ServerMessage::Replayed { .. })) {
+    match polled(hub, |m| matches!(m, ServerMessage::Replayed { .. })) {
         ServerMessage::Replayed {
             trajectory,
             metrics,
             ghost,
         } => (trajectory, metrics, ghost),
-        _ => unreachable!("until matched a replay"),
+        _ => unreachable!("polled matched a replay"),
     }
 }
 
@@ -110,7 +128,7 @@ fn replay_newest(hub: &mut Hub) -> (String, serde_json::Value, Ghost) {
 #[test]
 fn one_client_controls_at_a_time() {
     let dir = dir("control");
-    let mut hub = hub(&dir);
+    let (mut hub, _) = hub(&dir);
     for client in [1, 2] {
         let out = hub.handle(Event::Connect(client));
         match &out[0].message {
@@ -184,12 +202,13 @@ fn one_client_controls_at_a_time() {
     hub.shutdown().unwrap();
 }
 
-/// A recording starts and stops on request; its rows are the rows in its file; stopping what
-/// does not run and starting twice are refused; the file is listed when it ends.
+/// A recording starts and stops on request; it holds every tick between (0.5 s of the
+/// hopper's 1 kHz loop: 500 rows, t from 0 to 0.499 s), and its rows are the rows in its file;
+/// stopping what does not run and starting twice are refused; the file is listed when it ends.
 #[test]
 fn a_recording_holds_what_the_hub_reports() {
     let dir = dir("record");
-    let mut hub = hub(&dir);
+    let (mut hub, time) = hub(&dir);
     hub.handle(Event::Connect(1));
     let out = say(&mut hub, 1, ClientMessage::Stop {});
     assert_eq!(error_to(&out, 1).unwrap().1, "not recording");
@@ -197,11 +216,12 @@ fn a_recording_holds_what_the_hub_reports() {
     let file = recording_file(&out);
     let out = say(&mut hub, 1, ClientMessage::Record {});
     assert_eq!(error_to(&out, 1).unwrap().1, "already recording");
-    let until_rows = Instant::now() + Duration::from_millis(500);
-    while Instant::now() < until_rows {
-        hub.poll(Instant::now());
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    run_for(
+        &mut hub,
+        &time,
+        Duration::from_millis(500),
+        Duration::from_millis(5),
+    );
     let out = say(&mut hub, 1, ClientMessage::Stop {});
     let rows = out
         .iter()
@@ -210,49 +230,52 @@ fn a_recording_holds_what_the_hub_reports() {
             _ => None,
         })
         .expect("the recording ended");
-    assert!(rows > 100, "{rows} rows in 0.5 s at 1 kHz");
+    assert_eq!(rows, 500, "rows in 0.5 s at 1 kHz");
     let csv = dir.join("recordings").join(&file);
-    let read = Columns::read(&csv, &["t"]).unwrap();
-    assert_eq!(read.columns[0].len() as u64, rows);
+    let t = Columns::read(&csv, &["t"]).unwrap().columns.remove(0);
+    assert_eq!(t.len() as u64, rows);
+    assert!(t[0].abs() < 1e-9 && (t[499] - 0.499).abs() < 1e-9, "{t:?}");
     assert!(out.iter().any(|o| matches!(&o.message,
         ServerMessage::Lists { recordings, .. } if recordings == &vec![file.clone()])));
     hub.shutdown().unwrap();
 }
 
-/// With `mcap` (`serve --mcap`) a recording is also written as MCAP, row for row the CSV's.
+/// With `mcap` (`serve --mcap`) a recording is also written as MCAP, row for row the CSV's
+/// (0.3 s at 1 kHz: 300 rows).
 #[test]
 fn a_recording_is_also_written_as_mcap_when_asked() {
     let dir = dir("record-mcap");
-    let mut hub = Hub::new(HubConfig {
+    let (mut hub, time) = mock_hub(HubConfig {
         mcap: true,
         ..hub_config(&dir)
-    })
-    .unwrap();
+    });
     hub.handle(Event::Connect(1));
     let out = say(&mut hub, 1, ClientMessage::Record {});
     let file = recording_file(&out);
-    let until_rows = Instant::now() + Duration::from_millis(300);
-    while Instant::now() < until_rows {
-        hub.poll(Instant::now());
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    run_for(
+        &mut hub,
+        &time,
+        Duration::from_millis(300),
+        Duration::from_millis(5),
+    );
     say(&mut hub, 1, ClientMessage::Stop {});
     let csv = dir.join("recordings").join(&file);
     let t = Columns::read(&csv, &["t"]).unwrap().columns.remove(0);
     let mcap = telerun::formats::mcap::read_rows(&csv.with_extension("mcap")).unwrap();
-    assert!(t.len() > 50 && !mcap.truncated);
+    assert!(t.len() == 300 && !mcap.truncated, "{} rows", t.len());
     let mcap_t: Vec<f64> = mcap.rows.iter().map(|r| r[0]).collect();
     assert_eq!(mcap_t.len(), t.len());
     assert!(mcap_t.iter().zip(&t).all(|(a, b)| (a - b).abs() <= 1e-9));
     hub.shutdown().unwrap();
 }
 
-/// Fit and replay run on workers: one job at a time, names checked against the folder, and
-/// their results come as events: the demonstration's 2 Hz found, the fitted gait hopping.
+/// Fit and replay run as jobs: one at a time (the next is refused until the first's result
+/// went out), names checked against the folder, and their results come as events: the
+/// demonstration's 2 Hz found, the fitted gait hopping.
 #[test]
-fn fit_and_replay_run_on_workers_one_at_a_time() {
+fn fit_and_replay_run_as_jobs_one_at_a_time() {
     let dir = dir("jobs");
-    let mut hub = hub(&dir);
+    let (mut hub, _) = hub(&dir);
     hub.handle(Event::Connect(1));
     let out = say(&mut hub, 1, ClientMessage::Fit { recording: None });
     assert!(error_to(&out, 1).unwrap().1.contains("no recording yet"));
@@ -317,11 +340,10 @@ fn fit_and_replay_run_on_workers_one_at_a_time() {
 #[test]
 fn the_biped_is_fitted_and_replayed_with_its_ghost() {
     let dir = dir("biped-jobs");
-    let mut hub = Hub::new(HubConfig {
+    let (mut hub, _) = mock_hub(HubConfig {
         robot: "biped".into(),
         ..hub_config(&dir)
-    })
-    .unwrap();
+    });
     hub.handle(Event::Connect(1));
     let csv = dir.join("recordings").join("walk.csv");
     let recorded = telerun(&[
@@ -353,34 +375,44 @@ fn the_biped_is_fitted_and_replayed_with_its_ghost() {
     hub.shutdown().unwrap();
 }
 
-/// `state` goes out when due, at 60 Hz: once now, not again within the period, again after it.
+/// `state` goes out when due, at 60 Hz, each with the loop's latest tick: polled every 1 ms
+/// for 1 s, the first at 1 ms (the loop's first tick, t = 0, ends one period in), then one
+/// every 16 or 17 ms (1/60 s on a 1 ms grid), the last at 985 ms: 60 in all, none missed or doubled,
+/// each showing the tick that ended at the poll (t = poll − 1 ms).
 #[test]
-fn state_goes_out_at_sixty_hertz() {
+fn state_goes_out_at_sixty_hertz_with_the_latest_tick() {
     let dir = dir("state");
-    let mut hub = hub(&dir);
-    let states = |out: Vec<Outgoing>| {
-        out.iter()
-            .filter(|o| matches!(o.message, ServerMessage::State(_)))
-            .count()
-    };
-    // The first state needs a sample from the loop.
-    let start = Instant::now();
-    let mut now = start;
-    while states(hub.poll(now)) == 0 {
-        std::thread::sleep(Duration::from_millis(2));
-        now = Instant::now();
-        assert!(now - start < Duration::from_secs(10), "no state");
+    let (mut hub, time) = hub(&dir);
+    let mut sent = Vec::new();
+    for ms in 1..=1000 {
+        time.advance(Duration::from_millis(1));
+        for o in hub.poll() {
+            if let ServerMessage::State(s) = o.message {
+                sent.push((ms, s.t));
+            }
+        }
     }
-    assert_eq!(states(hub.poll(now + Duration::from_millis(10))), 0);
-    assert_eq!(states(hub.poll(now + Duration::from_millis(17))), 1);
+    assert_eq!(sent.len(), 60, "{sent:?}");
+    assert_eq!((sent[0].0, sent[59].0), (1, 985), "{sent:?}");
+    assert!(
+        sent.windows(2).all(|w| matches!(w[1].0 - w[0].0, 16 | 17)),
+        "{sent:?}"
+    );
+    for (ms, t) in sent {
+        assert!(
+            (t - f64::from(ms - 1) * 1e-3).abs() < 1e-9,
+            "{ms} ms: t = {t}"
+        );
+    }
     hub.shutdown().unwrap();
 }
 
-/// The first `state` that satisfies `wanted`.
-fn state_where(hub: &mut Hub, wanted: impl Fn(&State) -> bool) -> State {
-    match until(hub, |m| matches!(m, ServerMessage::State(s) if wanted(s))) {
+/// The `state` sent after 17 ms more (one is due every 1/60 s).
+fn next_state(hub: &mut Hub, time: &MockTime) -> State {
+    time.advance(Duration::from_millis(17));
+    match polled(hub, |m| matches!(m, ServerMessage::State(_))) {
         ServerMessage::State(s) => *s,
-        _ => unreachable!("until returns what matched"),
+        _ => unreachable!("polled matched a state"),
     }
 }
 
@@ -391,11 +423,10 @@ fn state_where(hub: &mut Hub, wanted: impl Fn(&State) -> bool) -> State {
 #[test]
 fn a_drag_moves_the_hand_by_the_view_displacement_over_k_s_up_to_its_stops() {
     let dir = dir("drag");
-    let mut hub = Hub::new(HubConfig {
+    let (mut hub, time) = mock_hub(HubConfig {
         robot: "biped".into(),
         ..hub_config(&dir)
-    })
-    .unwrap();
+    });
     hub.handle(Event::Connect(1));
     say(&mut hub, 1, ClientMessage::TakeControl {});
     let drag = |hub: &mut Hub, device, delta| {
@@ -403,13 +434,13 @@ fn a_drag_moves_the_hand_by_the_view_displacement_over_k_s_up_to_its_stops() {
         assert!(error_to(&out, 1).is_none(), "{out:?}");
     };
     // The hub maps a drag through the pitch of the state it last sent: undo it, then K_S.
-    let gamma = state_where(&mut hub, |_| true).base[2];
+    let gamma = next_state(&mut hub, &time).base[2];
     drag(&mut hub, 0, [0.05, -0.025]);
     drag(&mut hub, 0, [0.01, 0.0]);
     let (dx, dz) = (0.06, -0.025);
     let (c, s) = (gamma.cos(), gamma.sin());
     let expected = [(c * dx + s * dz) / 5.0, (-s * dx + c * dz) / 5.0];
-    let s = state_where(&mut hub, |s| s.devices[0].target != [0.0; 3]);
+    let s = next_state(&mut hub, &time);
     let t = s.devices[0].target;
     assert!(
         (t[0] - expected[0]).abs() < 1e-12 && t[1] == 0.0,
@@ -427,7 +458,7 @@ fn a_drag_moves_the_hand_by_the_view_displacement_over_k_s_up_to_its_stops() {
         );
     }
     drag(&mut hub, 1, [-10.0, 10.0]);
-    let s = state_where(&mut hub, |s| s.devices[1].target != [0.0; 3]);
+    let s = next_state(&mut hub, &time);
     assert_eq!(s.devices[1].target, [-0.0508, 0.0, 0.0508]);
     let out = say(
         &mut hub,
@@ -447,20 +478,19 @@ fn a_drag_moves_the_hand_by_the_view_displacement_over_k_s_up_to_its_stops() {
 /// 200 N m the ankle's motor can give (the bursts once seen in the browser were ±190 N m).
 const RINGING_NM: f64 = 2.0;
 
-/// The page's drag of a biped's foot, as the page sends it (a pointer event every 1/60 s, in
-/// real time): the left foot 20 cm forward and 10 cm up in the view over a second (4 and 2 cm
-/// on the Falcon), held, and back; recorded by the hub at 1 kHz. The left ankle's spring
+/// The page's drag of a biped's foot, as the page sends it (a pointer event every 1/60 s of
+/// the loop's time): the left foot 20 cm forward and 10 cm up in the view over a second (4 and
+/// 2 cm on the Falcon), held, and back; recorded by the hub at 1 kHz (5 s: 5000 rows). The left ankle's spring
 /// torque carries no ringing: its content above 10 Hz (`ringing_rms`) stays below
 /// [`RINGING_NM`] RMS, through the hand's impedance, the force feedback and the ESπ
 /// controller together.
 #[test]
 fn a_dragged_biped_foot_does_not_ring_the_ankle() {
     let dir = dir("ringing");
-    let mut hub = Hub::new(HubConfig {
+    let (mut hub, time) = mock_hub(HubConfig {
         robot: "biped".into(),
         ..hub_config(&dir)
-    })
-    .unwrap();
+    });
     hub.handle(Event::Connect(1));
     say(&mut hub, 1, ClientMessage::TakeControl {});
     let out = say(&mut hub, 1, ClientMessage::Record {});
@@ -478,15 +508,15 @@ fn a_dragged_biped_foot_does_not_ring_the_ankle() {
                 },
             );
             assert!(error_to(&out, 1).is_none(), "{out:?}");
-            hub.poll(Instant::now());
-            std::thread::sleep(event);
+            time.advance(event);
+            hub.poll();
         }
     }
     say(&mut hub, 1, ClientMessage::Stop {});
     hub.shutdown().unwrap();
     let csv = dir.join("recordings").join(&file);
     let tau = Columns::read(&csv, &["tau_j_3"]).unwrap().columns.remove(0);
-    assert!(tau.len() > 3000, "{} rows in 5 s", tau.len());
+    assert_eq!(tau.len(), 5000, "rows in 5 s");
     let rms = ringing_rms(&tau);
     let range = tau.iter().fold(0.0_f64, |m, t| m.max(t.abs()));
     println!("ankle τ_j: |τ| ≤ {range:.2} N m; above 10 Hz: RMS {rms:.3} N m");

@@ -1,41 +1,58 @@
-//! `telerun serve`'s hub as a state machine: it owns the wall-clock loop (whose virtual
-//! devices follow the page's pointers through lock-free targets), writes the live rerun stream
-//! and recordings, runs fits, replays and studies on worker threads, and answers the clients.
+//! `telerun serve`'s hub as a state machine: it owns the loop (whose virtual devices follow
+//! the page's pointers through lock-free targets), writes the live rerun stream and
+//! recordings, runs fits, replays and studies, and answers the clients.
 //!
 //! Transport-free: [`Hub::handle`] takes a request and [`Hub::poll`] the passing of time (the
 //! loop's samples, finished jobs, the `state` due at [`STATE_HZ`]); both return the messages
 //! to send and to whom ([`Outgoing`]). The server's async edge (`telerun::server`) delivers
-//! them; tests drive the hub directly. Files go to `DIR/recordings/`, `DIR/trajectories/` and
-//! `DIR/studies/`.
+//! them; tests drive the hub directly.
+//!
+//! Deterministic when asked: its time is a [`HubClock`] and its jobs go to a [`JobRunner`],
+//! both given to [`Hub::new`]. `serve` gives the wall clock (the loop ticks in real time on
+//! its own thread) and [`Threads`]; a test gives [`HubClock::mock`], under which each `poll`
+//! runs exactly the loop's ticks due by the mock time, and [`Inline`], under which a job is
+//! done when its request returns. Nothing in such a test sleeps or waits for a deadline.
+//!
+//! Its rooms: [`clock`] (the time), [`jobs`] (what runs them), [`store`] (the files in
+//! `DIR/recordings/`, `DIR/trajectories/` and `DIR/studies/`), [`state`] (the page's `state`
+//! as a function of a sample).
 
-use std::collections::{BTreeSet, VecDeque};
-use std::path::{Path, PathBuf};
+pub mod clock;
+pub mod jobs;
+pub mod state;
+pub mod store;
+
+use std::collections::BTreeSet;
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use nalgebra::Vector3;
 
+pub use self::clock::{HubClock, MockTime};
+use self::jobs::JobDone;
+pub use self::jobs::{Inline, JobKind, JobRunner, Threads};
+use self::state::{loop_status, project, wire_strips, LiveMetrics, Status};
+use self::store::{file_name, stem, Store};
 use super::fit::{fit_recording, FitRequest};
 use super::record::{free_path, metadata, new_recording_path};
 use super::replay::{replay, ReplayRequest};
 use super::study::{run_study, NewStudy, StudyPlan, JOBS, TRIALS};
-use super::teleop::{LoopSpec, Running, StartError, Started};
+use super::teleop::{LoopSpec, Running, StartError, Started, QUEUE};
 use super::{describe, ClockKind, DeviceSpec, OperatorSpec};
 use crate::config::{DeviceDescription, LoadError, RobotDescription};
 use crate::device::operator::WebTarget;
 use crate::kinematics::Vec2;
 use crate::record::outputs::{OutputError, Outputs};
 use crate::record::rerun_stream::RerunTarget;
-use crate::replay::cost_of_transport;
 use crate::robot::figure::Figure;
 use crate::robot::sim::rotate;
-use crate::robot::RobotState;
 use crate::server::protocol::{
-    ClientMessage, DeviceInfo, DeviceState, Fitted, Ghost, Hello, LoopStatus, MappingInfo,
-    RecordingStatus, ReplyDetail, ServerMessage, State, StudyProgress, LIVE_WINDOW_S, PROTOCOL,
-    STATE_HZ,
+    ClientMessage, DeviceInfo, Fitted, Ghost, Hello, MappingInfo, RecordingStatus, ReplyDetail,
+    ServerMessage, StudyProgress, PROTOCOL, STATE_HZ,
 };
+use crate::teleop::clock::StepGate;
 use crate::teleop::sample::{Sample, SampleQueue};
 
 /// What the hub serves.
@@ -125,7 +142,40 @@ fn refused(message: impl Into<String>) -> HubError {
 struct LiveLoop {
     running: Running,
     targets: Vec<Arc<WebTarget>>,
+    /// Under a mock clock: how the hub steps it.
+    stepping: Option<Stepping>,
 }
+
+/// A loop on a [`StepGate`], stepped by the mock time since it started. Dropping it stops the
+/// loop and opens the gate, so that nothing waits for a tick that no `poll` will grant.
+struct Stepping {
+    gate: Arc<StepGate>,
+    stop: Arc<AtomicBool>,
+    /// The mock time at the start.
+    since: Duration,
+    period_ns: u128,
+    /// Ticks finished.
+    done: u64,
+}
+
+impl Stepping {
+    /// Ticks due at `now`: one at the end of each period since the start, as on the wall clock.
+    fn due(&self, now: Duration) -> u64 {
+        u64::try_from(now.saturating_sub(self.since).as_nanos() / self.period_ns)
+            .unwrap_or(u64::MAX)
+    }
+}
+
+impl Drop for Stepping {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        self.gate.open();
+    }
+}
+
+/// How many ticks a stepped loop runs before the hub drains its queue: half the queue, so
+/// that a long advance of the mock time drops no sample.
+const STEP_CHUNK: u64 = QUEUE as u64 / 2;
 
 /// A recording in progress.
 struct Recording {
@@ -133,72 +183,12 @@ struct Recording {
     file: String,
 }
 
-/// The jobs the hub runs on a worker thread, one at a time.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum JobKind {
-    /// A fit of a recording.
-    Fit,
-    /// A replay of a trajectory.
-    Replay,
-    /// An optimisation study.
-    Optimize,
-}
-
-impl JobKind {
-    /// Its name on the wire (`state.busy`, an error's `re`): the request that starts it.
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            Self::Fit => "fit",
-            Self::Replay => "replay",
-            Self::Optimize => "optimize",
-        }
-    }
-}
-
-/// A finished fit, replay or study, from its worker.
-struct JobDone {
-    client: u64,
-    kind: JobKind,
-    result: Result<ServerMessage, String>,
-}
-
-/// Live v and CoT over the last [`LIVE_WINDOW_S`].
-#[derive(Default)]
-struct LiveMetrics {
-    /// (t, base x, the robot's eq. 3.11 energy).
-    window: VecDeque<(f64, f64, f64)>,
-}
-
-impl LiveMetrics {
-    fn mark(&mut self, s: &Sample) {
-        self.window
-            .push_back((s.t, s.robot.base.position[0], s.robot.energy));
-        while self
-            .window
-            .front()
-            .is_some_and(|(t, _, _)| s.t - t > LIVE_WINDOW_S)
-        {
-            self.window.pop_front();
-        }
-    }
-
-    /// (v, CoT by eq. 2.1 when the robot moved at least 1 cm).
-    fn values(&self, mass_kg: f64) -> (f64, Option<f64>) {
-        match (self.window.front(), self.window.back()) {
-            (Some(a), Some(b)) if b.0 > a.0 => {
-                let distance = b.1 - a.1;
-                let cot = (distance.abs() >= 0.01)
-                    .then(|| cost_of_transport(b.2 - a.2, mass_kg, distance));
-                (distance / (b.0 - a.0), cot)
-            }
-            _ => (0.0, None),
-        }
-    }
-}
-
 /// The hub.
 pub struct Hub {
     config: HubConfig,
+    clock: HubClock,
+    runner: Box<dyn JobRunner>,
+    store: Store,
     description: RobotDescription,
     model: DeviceDescription,
     figure: Figure,
@@ -217,15 +207,23 @@ pub struct Hub {
     /// The newest study's progress or result, for pages that connect later.
     study: Option<serde_json::Value>,
     study_progress: (mpsc::Sender<StudyProgress>, mpsc::Receiver<StudyProgress>),
-    next_state: Option<Instant>,
+    next_state: Option<Duration>,
 }
 
 impl Hub {
-    /// Loads the robot and device, opens the live rerun stream and starts the loop.
-    pub fn new(config: HubConfig) -> Result<Self, HubError> {
+    /// Loads the robot and device, opens the live rerun stream and starts the loop, on `clock`
+    /// (the wall clock in `serve`, a mock in tests); `runner` runs its jobs.
+    pub fn new(
+        config: HubConfig,
+        clock: HubClock,
+        runner: Box<dyn JobRunner>,
+    ) -> Result<Self, HubError> {
         let (description, model) = load(&config, &config.robot)?;
         let live_out = Outputs::open(&description, None, &config.rerun, false)?;
         let mut hub = Self {
+            clock,
+            runner,
+            store: Store::new(config.dir.clone()),
             figure: Figure::new(&description),
             description,
             model,
@@ -287,10 +285,13 @@ impl Hub {
         out
     }
 
-    /// Time passed: the loop's samples into the outputs, finished jobs and study progress as
-    /// events, and `state` when it is due at `now`.
-    pub fn poll(&mut self, now: Instant) -> Vec<Outgoing> {
+    /// Time passed: the loop's samples into the outputs (under a mock clock the loop first
+    /// runs the ticks due by now), finished jobs and study progress as events, and `state`
+    /// when it is due.
+    pub fn poll(&mut self) -> Vec<Outgoing> {
         let mut out = Vec::new();
+        let now = self.clock.now();
+        self.step_loop(now, &mut out);
         if let Some(queue) = self
             .live_loop
             .as_ref()
@@ -322,9 +323,36 @@ impl Hub {
         out
     }
 
-    /// When the next `state` is due.
-    pub fn next_state(&self) -> Option<Instant> {
+    /// How long until the next `state` is due (none: at once).
+    pub fn until_state(&self) -> Duration {
         self.next_state
+            .map_or(Duration::ZERO, |due| due.saturating_sub(self.clock.now()))
+    }
+
+    /// Under a mock clock: the loop runs the ticks due at `now`, its queue drained into the
+    /// outputs every [`STEP_CHUNK`] ticks.
+    fn step_loop(&mut self, now: Duration, out: &mut Vec<Outgoing>) {
+        loop {
+            let Some(l) = self.live_loop.as_mut() else {
+                return;
+            };
+            let Some(stepping) = l.stepping.as_mut() else {
+                return;
+            };
+            let due = stepping.due(now);
+            if stepping.done >= due {
+                return;
+            }
+            let next = due.min(stepping.done + STEP_CHUNK);
+            let done = stepping.gate.run_to(next);
+            stepping.done = done;
+            let queue = Arc::clone(&l.running.queue);
+            self.drain(&queue, out);
+            // A loop that ended finishes no more ticks; `poll` reports its end.
+            if done < next {
+                return;
+            }
+        }
     }
 
     /// Stops the jobs, the loop and the recording, and closes the live stream.
@@ -348,10 +376,12 @@ impl Hub {
         } else {
             self.config.devices.clone()
         };
+        let steps = self.clock.is_mock().then(StepGate::new);
         let spec = LoopSpec {
             devices,
             operator: OperatorSpec::Web,
             web: targets.clone(),
+            steps: steps.clone(),
             rate: self.rate(),
             ..LoopSpec::simulated(
                 self.description.clone(),
@@ -359,8 +389,22 @@ impl Hub {
                 ClockKind::Wall,
             )
         };
+        let since = self.clock.now();
+        let stop = Arc::clone(&spec.stop);
+        let period_ns = (1e9 / spec.rate).round() as u128;
         let running = spec.start(self.config.announce)?;
-        self.live_loop = Some(LiveLoop { running, targets });
+        let stepping = steps.map(|gate| Stepping {
+            gate,
+            stop,
+            since,
+            period_ns,
+            done: 0,
+        });
+        self.live_loop = Some(LiveLoop {
+            running,
+            targets,
+            stepping,
+        });
         self.loop_error = None;
         self.latest = None;
         self.metrics = LiveMetrics::default();
@@ -370,6 +414,8 @@ impl Hub {
     fn stop_loop(&mut self, out: &mut Vec<Outgoing>) {
         if let Some(l) = self.live_loop.take() {
             l.running.stop.store(true, Ordering::Relaxed);
+            // A stepped loop waits for its next tick: let it go.
+            drop(l.stepping);
             let queue = Arc::clone(&l.running.queue);
             let outcome = l.running.thread.join();
             self.drain(&queue, out);
@@ -482,72 +528,27 @@ impl Hub {
     fn state(&mut self) -> Option<ServerMessage> {
         let s = self.latest?;
         self.metrics.mark(&s);
-        let (v, cot) = self.metrics.values(self.description.mass_kg());
-        let r = &s.robot;
-        let strips = wire_strips(&self.figure, r);
-        let targets = self
-            .live_loop
-            .as_ref()
-            .map(|l| l.targets.clone())
-            .unwrap_or_default();
-        // Every leg maps alike (`Mapper`'s note): one mapping serves each device.
-        let mapping = self.description.leg_mapping();
-        let devices = (0..s.devices)
-            .map(|i| {
-                let d = &s.device[i];
-                let target = targets.get(i).map_or(Vector3::zeros(), |t| t.get());
-                let world = |p_b: Vec2| {
-                    let w = r.base.position + rotate(p_b, r.base.gamma);
-                    [w[0], w[1]]
-                };
-                DeviceState {
-                    pos: d.position.into(),
-                    force: d.force.into(),
-                    target: target.into(),
-                    live: d.live,
-                    foot_target: world(s.leg[i].x_sat),
-                    handle_w: world(mapping.scale(d.position)),
-                    target_w: world(mapping.scale(target)),
-                    force_w: rotate(Vec2::new(d.force[0], d.force[2]), r.base.gamma).into(),
-                }
-            })
-            .collect();
-        let live = self.live_loop.as_ref().map(|l| Arc::clone(&l.running.live));
-        let load =
-            |f: fn(&crate::teleop::stats::LiveStats) -> u64| live.as_ref().map_or(0, |l| f(l));
-        Some(ServerMessage::State(Box::new(State {
-            t: s.t,
-            tick_ns: s.woke_ns,
-            base: [r.base.position[0], r.base.position[1], r.base.gamma],
-            feet: (0..r.feet)
-                .map(|i| [r.foot[i].in_world[0], r.foot[i].in_world[1]])
-                .collect(),
-            contacts: (0..r.feet).map(|i| r.foot[i].contact).collect(),
-            devices,
-            strips,
-            q_da: s.q_da[..r.joints].to_vec(),
-            q_a: r.q_a[..r.joints].to_vec(),
-            tau_j: r.tau_j[..r.joints].to_vec(),
-            v,
-            cot,
+        let l = self.live_loop.as_ref();
+        let status = Status {
+            targets: l.map_or_else(Vec::new, |l| l.targets.iter().map(|t| t.get()).collect()),
+            motion: self.metrics.values(self.description.mass_kg()),
             recording: self.recording_status(),
-            loop_: LoopStatus {
-                ticks: load(|l| l.ticks.load(Ordering::Relaxed)),
-                overruns: load(|l| l.overruns.load(Ordering::Relaxed)),
-                stale: load(|l| l.stale.load(Ordering::Relaxed)),
-                rejected: load(|l| l.rejected.load(Ordering::Relaxed)),
-                dropped: self
-                    .live_loop
-                    .as_ref()
-                    .map_or(0, |l| l.running.queue.dropped()),
-                period_us: load(|l| l.last_period_ns.load(Ordering::Relaxed)) as f64 / 1e3,
-                compute_us: load(|l| l.last_compute_ns.load(Ordering::Relaxed)) as f64 / 1e3,
-                error: self.loop_error.clone(),
-            },
+            loop_: loop_status(
+                l.map(|l| &*l.running.live),
+                l.map_or(0, |l| l.running.queue.dropped()),
+                self.loop_error.clone(),
+            ),
             controller: self.controller,
             busy: self.busy.map(JobKind::as_str),
             study: self.study.clone(),
-        })))
+        };
+        let mapping = self.description.leg_mapping();
+        Some(ServerMessage::State(Box::new(project(
+            &self.figure,
+            &mapping,
+            &s,
+            status,
+        ))))
     }
 
     fn recording_status(&self) -> RecordingStatus {
@@ -651,8 +652,7 @@ impl Hub {
                 if self.recording.is_some() {
                     return Err(refused("already recording"));
                 }
-                let path =
-                    new_recording_path(&self.config.dir.join("recordings"), &self.description);
+                let path = new_recording_path(&self.store.path("recordings"), &self.description);
                 let meta = metadata(
                     &self.config.robot,
                     &self.description,
@@ -691,13 +691,13 @@ impl Hub {
             ClientMessage::Fit { recording } => {
                 self.may_act(client)?;
                 self.free()?;
-                let (name, source) = self.chosen(
+                let (name, source) = self.store.chosen(
                     "recordings",
                     "csv",
                     recording,
                     "no recording yet: record one first",
                 )?;
-                let dir = self.folder("trajectories")?;
+                let dir = self.store.folder("trajectories")?;
                 let trajectory = free_path(&dir, &stem(&name), "json", &[]);
                 self.spawn_job(client, JobKind::Fit, move || {
                     let fitted = fit_recording(&FitRequest {
@@ -723,7 +723,7 @@ impl Hub {
             ClientMessage::Replay { trajectory, theta } => {
                 self.may_act(client)?;
                 self.free()?;
-                let (name, path) = self.chosen_trajectory(trajectory)?;
+                let (name, path) = self.store.chosen_trajectory(trajectory)?;
                 // On the robot the page drives, drawn for the page's ghost.
                 let robot = self.config.robot.clone();
                 let figure = self.figure;
@@ -797,12 +797,12 @@ impl Hub {
         trajectory: Option<String>,
         trials: usize,
     ) -> Result<(), HubError> {
-        let (name, path) = self.chosen_trajectory(trajectory)?;
+        let (name, path) = self.store.chosen_trajectory(trajectory)?;
         let stem = stem(&name);
-        let studies = self.folder("studies")?;
+        let studies = self.store.folder("studies")?;
         let out = free_path(&studies, &stem, "", &[]);
         let best = free_path(
-            &self.config.dir.join("trajectories"),
+            &self.store.path("trajectories"),
             &format!("{stem}-best"),
             "json",
             &[],
@@ -851,44 +851,6 @@ impl Hub {
         })
     }
 
-    /// `DIR/name`, made if missing.
-    fn folder(&self, name: &str) -> Result<PathBuf, HubError> {
-        let dir = self.config.dir.join(name);
-        std::fs::create_dir_all(&dir).map_err(|error| HubError::Io {
-            path: dir.clone(),
-            error,
-        })?;
-        Ok(dir)
-    }
-
-    /// The file a request names in `DIR/folder` (checked to be a plain `*.ext` there), or the
-    /// newest one; `missing` says what to do when there is none.
-    fn chosen(
-        &self,
-        folder: &str,
-        ext: &str,
-        name: Option<String>,
-        missing: &'static str,
-    ) -> Result<(String, PathBuf), HubError> {
-        let dir = self.config.dir.join(folder);
-        let name = match name {
-            Some(name) => name,
-            None => newest(&dir, ext).ok_or_else(|| refused(missing))?,
-        };
-        let path = within(&dir, &name, ext)?;
-        Ok((name, path))
-    }
-
-    /// The trajectory named, or the newest one.
-    fn chosen_trajectory(&self, name: Option<String>) -> Result<(String, PathBuf), HubError> {
-        self.chosen(
-            "trajectories",
-            "json",
-            name,
-            "no trajectory yet: fit a recording first",
-        )
-    }
-
     /// Refuses a job while another runs.
     fn free(&self) -> Result<(), HubError> {
         match self.busy {
@@ -907,18 +869,23 @@ impl Hub {
         job: impl FnOnce() -> Result<ServerMessage, String> + Send + 'static,
     ) -> Result<(), HubError> {
         let done = self.jobs.0.clone();
-        std::thread::Builder::new()
-            .name(format!("telerun-{}", kind.as_str()))
-            .spawn(move || {
+        // Busy before it runs: an inline job's result must find it so.
+        self.busy = Some(kind);
+        let ran = self.runner.run(
+            kind,
+            Box::new(move || {
+                // The hub holds the receiver as long as it can take the result.
                 let _ = done.send(JobDone {
                     client,
                     kind,
                     result: job(),
                 });
-            })
-            .map_err(HubError::Worker)?;
-        self.busy = Some(kind);
-        Ok(())
+            }),
+        );
+        ran.map_err(|e| {
+            self.busy = None;
+            HubError::Worker(e)
+        })
     }
 
     /// A study's progress from its worker, to everyone, kept for later pages.
@@ -979,15 +946,7 @@ impl Hub {
     }
 
     fn lists(&self) -> ServerMessage {
-        let list = |folder: &str, ext: &str| {
-            let mut files = listing(&self.config.dir.join(folder), ext);
-            files.sort_by(|a, b| a.1.cmp(&b.1).then_with(|| a.0.cmp(&b.0)));
-            files.into_iter().map(|(name, _)| name).collect::<Vec<_>>()
-        };
-        ServerMessage::Lists {
-            recordings: list("recordings", "csv"),
-            trajectories: list("trajectories", "json"),
-        }
+        self.store.lists()
     }
 }
 
@@ -1020,70 +979,5 @@ fn load(
     Ok((description, model))
 }
 
-/// A listed file's name without its extension (names are checked plain file names).
-fn stem(name: &str) -> String {
-    Path::new(name)
-        .file_stem()
-        .map_or_else(|| name.to_string(), |s| s.to_string_lossy().into_owned())
-}
-
-fn file_name(path: &Path) -> String {
-    path.file_name()
-        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
-}
-
-/// Files `*.ext` in `dir` with their modification times.
-fn listing(dir: &Path, ext: &str) -> Vec<(String, std::time::SystemTime)> {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return Vec::new();
-    };
-    entries
-        .filter_map(Result::ok)
-        .filter(|e| e.path().extension().is_some_and(|x| x == ext))
-        .filter_map(|e| {
-            let modified = e.metadata().and_then(|m| m.modified()).ok()?;
-            Some((e.file_name().to_string_lossy().into_owned(), modified))
-        })
-        .collect()
-}
-
-/// The newest `*.ext` in `dir`, if any.
-fn newest(dir: &Path, ext: &str) -> Option<String> {
-    listing(dir, ext)
-        .into_iter()
-        .max_by(|a, b| a.1.cmp(&b.1).then_with(|| a.0.cmp(&b.0)))
-        .map(|(name, _)| name)
-}
-
-/// `dir/name`, refusing names that are not a plain `*.ext` file name in `dir`.
-fn within(dir: &Path, name: &str, ext: &str) -> Result<PathBuf, HubError> {
-    let plain = Path::new(name)
-        .file_name()
-        .is_some_and(|n| n == std::ffi::OsStr::new(name));
-    if !plain || !name.ends_with(&format!(".{ext}")) {
-        return Err(refused(format!(
-            "`{name}`: give a .{ext} file name from the list"
-        )));
-    }
-    let path = dir.join(name);
-    if !path.is_file() {
-        return Err(refused(format!(
-            "`{name}`: no such file in {}",
-            dir.display()
-        )));
-    }
-    Ok(path)
-}
-
 /// How often the page's ghost shows the replayed robot, s of the episode (25 frames a second).
 const GHOST_DT_S: f64 = 0.04;
-
-/// `state`'s drawing as the wire carries it: each strip's points in W.
-fn wire_strips(figure: &Figure, state: &RobotState) -> Vec<Vec<[f64; 2]>> {
-    figure
-        .draw(state)
-        .strips()
-        .iter()
-        .map(|strip| strip.points().iter().map(|p| [p[0], p[1]]).collect())
-        .collect()
-}
