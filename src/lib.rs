@@ -33,6 +33,8 @@
 //! - `server`: HTTP and WebSocket for the web page, and its protocol (feature `server`).
 //! - [`optimize`]: studies over Θ for the lowest cost of transport (TPE, CMA-ES).
 //! - [`plot`]: figures as SVG (line and bar charts).
+//! - [`cpg`]: the quadruped's gaits from coupled Hopf oscillators, and their presets.
+//! - [`stability`]: support polygon, ZMP, centre of pressure and the stability margin.
 //! - [`policy`]: a learned policy (an MLP from safetensors) acting inside the loop.
 //! - [`app`]: the application as a library: typed specs and the composition the commands use.
 //!
@@ -46,6 +48,7 @@
 
 pub mod app;
 pub mod config;
+pub mod cpg;
 pub mod device;
 pub mod feedback;
 pub mod fit;
@@ -67,6 +70,7 @@ pub mod robot;
 #[cfg(feature = "server")]
 pub mod server;
 pub mod shm;
+pub mod stability;
 pub mod table;
 pub mod teleop;
 pub mod time;

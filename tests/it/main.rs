@@ -15,6 +15,7 @@ mod cli_map;
 mod cli_run;
 mod cli_stdout;
 mod config;
+mod cpg;
 mod device_contract;
 mod devices;
 mod feedback;
