@@ -33,7 +33,7 @@
 //! - `server`: HTTP and WebSocket for the web page, and its protocol (feature `server`).
 //! - [`optimize`]: studies over Θ for the lowest cost of transport (TPE, CMA-ES).
 //! - [`plot`]: figures as SVG (line and bar charts).
-//! - [`cpg`]: the quadruped's gaits from coupled Hopf oscillators, and their presets.
+//! - [`gait`]: the quadruped's generated gaits: CPG (Hopf oscillators, presets) and creep.
 //! - [`stability`]: support polygon, ZMP, centre of pressure and the stability margin.
 //! - [`policy`]: a learned policy (an MLP from safetensors) acting inside the loop.
 //! - [`app`]: the application as a library: typed specs and the composition the commands use.
@@ -48,11 +48,11 @@
 
 pub mod app;
 pub mod config;
-pub mod cpg;
 pub mod device;
 pub mod feedback;
 pub mod fit;
 pub mod formats;
+pub mod gait;
 pub mod kinematics;
 pub mod mapping;
 #[cfg(feature = "net")]

@@ -1,14 +1,14 @@
-//! The Hopf network's gaits (`telerun::cpg`) from random starts: every preset's footfall
+//! The Hopf network's gaits (`telerun::gait::cpg`) from random starts: every preset's footfall
 //! pattern emerges within 2 s and holds, measured on the liftoffs (θ passing 2π → 0) as
 //! fractions of the stride against FR's, and compared with what §2.2.1 of "Quadruped
 //! Locomotion with Central Pattern Generators and Deep Reinforcement Learning" pairs: trot
 //! FR+RL / FL+RR, pace FR+RR / FL+RL, bound FR+FL / RR+RL, the pairs half a cycle apart; the
 //! walk one leg a quarter cycle after another, FR → RR → FL → RL (a diagonal sequence:
-//! `cpg`'s note).
+//! `gait::cpg`'s note).
 
 use rand::rngs::StdRng;
 use rand::{RngExt as _, SeedableRng as _};
-use telerun::cpg::{Network, Preset, DT, LEGS};
+use telerun::gait::cpg::{Network, Preset, DT, LEGS};
 
 /// Liftoff lag of FL, RR and RL behind FR, fractions of a stride, per footfall pattern.
 fn expected_lags(preset: Preset) -> [f64; LEGS] {

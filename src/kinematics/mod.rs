@@ -9,6 +9,11 @@
 //!
 //! The thesis's x axis points against the direction of travel, ours along it; [`thesis`]
 //! converts at that boundary.
+//!
+//! [`leg3`] grows the two-link leg into the quadruped's three joints (a hip abduction in
+//! front of the same sagittal pair).
+
+pub mod leg3;
 
 use std::f64::consts::PI;
 

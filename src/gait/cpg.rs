@@ -3,7 +3,6 @@
 //! MICRO-507, §2), one per leg in its order FR, FL, RR, RL (§1.2.1), integrated as its
 //! Listing 2.1 does (forward Euler, phases kept in [0, 2π)), each mapped to its foot's target
 //! in the leg's hip frame (eqs. 2.3–2.4), and the report's gaits as named presets (§2.3).
-//! A leaf: it depends on nothing else in telerun.
 //!
 //! Where the report is loose, chosen here (and why):
 //!
@@ -29,8 +28,7 @@ use std::f64::consts::{PI, TAU};
 use std::fmt;
 use std::str::FromStr;
 
-/// Legs per robot, in the report's order (§1.2.1: FR = 0, FL = 1, RR = 2, RL = 3).
-pub const LEGS: usize = 4;
+pub use super::LEGS;
 
 /// Table 2.1: α, the amplitude's rate of convergence, 1/s (Listing 2.1 hard-codes it).
 pub const ALPHA: f64 = 50.0;
