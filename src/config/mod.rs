@@ -10,6 +10,7 @@
 //! file's `assumed` array (checked to name real keys) and marked `ASSUMED` in its comments.
 
 pub mod device;
+pub mod quadruped;
 pub mod robot;
 
 use std::path::{Path, PathBuf};

@@ -348,9 +348,11 @@ pub struct BipedDescription {
     pub lateral_lock: LateralLockSection,
 }
 
+/// What every robot file says first: its kind, read as text so that a kind the loop does not
+/// take yet (the quadruped) gets its own answer.
 #[derive(Deserialize)]
 struct Header {
-    kind: RobotKind,
+    kind: String,
 }
 
 impl RobotDescription {
@@ -368,19 +370,31 @@ impl RobotDescription {
     pub fn from_source(source: &Source) -> Result<Self, LoadError> {
         let header: Header = parse(source)?;
         let check = Checker::new(source);
-        match header.kind {
-            RobotKind::Hopper => {
+        match header.kind.as_str() {
+            "hopper" => {
                 let d: HopperDescription = parse(source)?;
                 d.validate(&check)?;
                 check.assumed_keys_exist(&d.assumed)?;
                 Ok(Self::Hopper(d))
             }
-            RobotKind::Biped => {
+            "biped" => {
                 let d: BipedDescription = parse(source)?;
                 d.validate(&check)?;
                 check.assumed_keys_exist(&d.assumed)?;
                 Ok(Self::Biped(d))
             }
+            kind => Err(LoadError::Invalid {
+                source_name: source.name.clone(),
+                key: "kind".into(),
+                reason: if kind == super::quadruped::KIND {
+                    "the quadruped runs only in its own simulation \
+                     (telerun::robot::sim::quadruped) so far; the loop, replay and serve take \
+                     the hopper and the biped"
+                        .into()
+                } else {
+                    format!("`{kind}`: expected `hopper` or `biped`")
+                },
+            }),
         }
     }
 

@@ -32,6 +32,7 @@ mod net;
 mod optimize;
 mod passivity;
 mod python_bridge;
+mod quadruped;
 mod record;
 mod replay;
 mod rerun;

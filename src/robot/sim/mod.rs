@@ -10,6 +10,7 @@ pub mod biped;
 pub mod contact;
 pub mod exercise;
 pub mod hopper;
+pub mod quadruped;
 pub mod world;
 
 pub use biped::BipedSim;

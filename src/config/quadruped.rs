@@ -1,0 +1,255 @@
+//! `robots/quadruped.toml`: the quadruped (kind `quadruped`), its trunk, four three-joint
+//! legs in the CPG report's order FR, FL, RR, RL, series elastic actuators that a flag per
+//! joint makes rigid, and the ground's pads.
+//!
+//! The quadruped is not yet a [`super::RobotDescription`]: it runs in its own simulation
+//! (`robot::sim::quadruped`), and the loop, replay and the page take the hopper and the
+//! biped; [`super::RobotDescription::load`] says so when it is named there.
+
+use serde::Deserialize;
+
+use super::robot::{ContactSection, SimulationSection, FORMAT};
+use super::{locate, parse, Checker, LoadError, Source};
+use crate::kinematics::leg3::{Leg3, Vec3};
+use crate::kinematics::{Knee, TwoLink};
+
+/// The quadruped files built into the binary (this repository's `robots/`).
+pub const BUILTIN: &[(&str, &str)] = &[("quadruped", include_str!("../../robots/quadruped.toml"))];
+
+/// Legs, in the CPG report's order FR, FL, RR, RL.
+pub const LEGS: usize = 4;
+
+/// The `kind` of a quadruped's file.
+pub const KIND: &str = "quadruped";
+
+/// `[trunk]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Trunk {
+    /// Its mass, kg.
+    pub mass_kg: f64,
+    /// Its centre of mass in T, m.
+    pub com_m: [f64; 3],
+    /// Its principal moments of inertia about T's axes at its centre of mass, kg m².
+    pub inertia_kg_m2: [f64; 3],
+    /// The points of the trunk that meet the ground in a fall, in T, m.
+    pub pads_m: Vec<[f64; 3]>,
+}
+
+/// `[legs]`: where the legs are and what they are made of (every leg alike, the left ones
+/// mirrored in y).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Legs {
+    /// Each hip (the abduction axis) in T, m: FR, FL, RR, RL.
+    pub hips_m: [[f64; 3]; LEGS],
+    /// The thigh's sideways offset from the abduction axis, m (outwards).
+    pub thigh_offset_m: f64,
+    /// l1, m.
+    pub thigh_length_m: f64,
+    /// l2, to the foot's centre, m.
+    pub calf_length_m: f64,
+    /// The foot sphere's radius, m.
+    pub foot_radius_m: f64,
+    /// The IK branch.
+    pub knee: Knee,
+    /// h: the feet's centres below the hips when standing (eq. 2.4's robot height), m.
+    pub height_m: f64,
+    /// The abduction's range, rad.
+    pub abduction_range_rad: [f64; 2],
+    /// The hip's range, rad.
+    pub hip_range_rad: [f64; 2],
+    /// The knee's range, rad.
+    pub knee_range_rad: [f64; 2],
+}
+
+/// `[links]`: each leg's three bodies (the right legs'; the left ones mirror y).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Links {
+    /// The abduction body, kg.
+    pub hip_mass_kg: f64,
+    /// The thigh, kg.
+    pub thigh_mass_kg: f64,
+    /// The calf with its foot, kg.
+    pub calf_mass_kg: f64,
+    /// Centres of mass in each body's frame (origin at its joint), m.
+    pub hip_com_m: [f64; 3],
+    /// The thigh's.
+    pub thigh_com_m: [f64; 3],
+    /// The calf's.
+    pub calf_com_m: [f64; 3],
+    /// Principal moments of inertia about each body's axes, kg m².
+    pub hip_inertia_kg_m2: [f64; 3],
+    /// The thigh's.
+    pub thigh_inertia_kg_m2: [f64; 3],
+    /// The calf's.
+    pub calf_inertia_kg_m2: [f64; 3],
+}
+
+/// `[actuators]`: per joint of a leg (abduction, hip, knee), the same on every leg.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Actuators {
+    /// u_max, N m.
+    pub torque_limit_nm: [f64; 3],
+    /// b, the motor's inertia at the joint, kg m².
+    pub motor_inertia_kg_m2: [f64; 3],
+    /// K, the series spring, N m/rad.
+    pub spring_stiffness_nm_per_rad: [f64; 3],
+    /// D, the spring's damping, N m s/rad.
+    pub spring_damping_nm_s_per_rad: [f64; 3],
+    /// Whether the joint is a stiff position servo on the link instead (no spring).
+    pub rigid: [bool; 3],
+}
+
+/// `robots/quadruped.toml`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuadrupedDescription {
+    /// Must be [`FORMAT`].
+    pub format: String,
+    /// [`KIND`].
+    pub kind: String,
+    /// A display name.
+    pub name: String,
+    /// Dotted keys of every value that is an assumption rather than from a source.
+    pub assumed: Vec<String>,
+    /// The control loop's rate, Hz.
+    pub control_rate_hz: f64,
+    /// The device file used when none is named.
+    pub default_device: String,
+    /// The trunk.
+    pub trunk: Trunk,
+    /// The legs' placement and geometry.
+    pub legs: Legs,
+    /// The legs' bodies.
+    pub links: Links,
+    /// The joints' actuators.
+    pub actuators: Actuators,
+    /// The ground's pads.
+    pub contact: ContactSection,
+    /// Integration in simulation.
+    pub simulation: SimulationSection,
+}
+
+impl QuadrupedDescription {
+    /// Loads a quadruped by name (`quadruped`, or any `robots/NAME.toml`) or by path.
+    pub fn load(name_or_path: &str) -> Result<Self, LoadError> {
+        Self::from_source(&locate("robot", "robots", BUILTIN, name_or_path)?)
+    }
+
+    /// Parses and validates a quadruped description.
+    pub fn from_source(source: &Source) -> Result<Self, LoadError> {
+        let d: Self = parse(source)?;
+        let check = Checker::new(source);
+        d.validate(&check)?;
+        check.assumed_keys_exist(&d.assumed)?;
+        Ok(d)
+    }
+
+    fn validate(&self, check: &Checker<'_>) -> Result<(), LoadError> {
+        check.require(self.format == FORMAT, "format", || {
+            format!("`{}`: expected `{FORMAT}`", self.format)
+        })?;
+        check.require(self.kind == KIND, "kind", || {
+            format!("`{}`: expected `{KIND}`", self.kind)
+        })?;
+        check.positive("control_rate_hz", self.control_rate_hz)?;
+        check.positive("trunk.mass_kg", self.trunk.mass_kg)?;
+        check.all_positive("trunk.inertia_kg_m2", &self.trunk.inertia_kg_m2)?;
+        let l = &self.legs;
+        for (key, v) in [
+            ("legs.thigh_offset_m", l.thigh_offset_m),
+            ("legs.thigh_length_m", l.thigh_length_m),
+            ("legs.calf_length_m", l.calf_length_m),
+            ("legs.foot_radius_m", l.foot_radius_m),
+            ("legs.height_m", l.height_m),
+        ] {
+            check.positive(key, v)?;
+        }
+        check.require(
+            l.height_m < l.thigh_length_m + l.calf_length_m,
+            "legs.height_m",
+            || format!("{} m is beyond the stretched leg", l.height_m),
+        )?;
+        for (key, [lo, hi]) in [
+            ("legs.abduction_range_rad", l.abduction_range_rad),
+            ("legs.hip_range_rad", l.hip_range_rad),
+            ("legs.knee_range_rad", l.knee_range_rad),
+        ] {
+            check.require(lo.is_finite() && hi.is_finite() && lo < hi, key, || {
+                format!("[{lo}, {hi}] must be finite and increasing")
+            })?;
+        }
+        for (i, hip) in l.hips_m.iter().enumerate() {
+            // FR, FL, RR, RL: front legs ahead, left legs to the left.
+            let (front, left) = (i < 2, i % 2 == 1);
+            check.require(
+                (hip[0] > 0.0) == front && (hip[1] > 0.0) == left,
+                &format!("legs.hips_m[{i}]"),
+                || format!("{hip:?} is not where leg {i} of FR, FL, RR, RL belongs"),
+            )?;
+        }
+        let k = &self.links;
+        for (key, v) in [
+            ("links.hip_mass_kg", k.hip_mass_kg),
+            ("links.thigh_mass_kg", k.thigh_mass_kg),
+            ("links.calf_mass_kg", k.calf_mass_kg),
+        ] {
+            check.positive(key, v)?;
+        }
+        check.all_positive("links.hip_inertia_kg_m2", &k.hip_inertia_kg_m2)?;
+        check.all_positive("links.thigh_inertia_kg_m2", &k.thigh_inertia_kg_m2)?;
+        check.all_positive("links.calf_inertia_kg_m2", &k.calf_inertia_kg_m2)?;
+        let a = &self.actuators;
+        check.all_positive("actuators.torque_limit_nm", &a.torque_limit_nm)?;
+        check.all_positive("actuators.motor_inertia_kg_m2", &a.motor_inertia_kg_m2)?;
+        check.all_positive(
+            "actuators.spring_stiffness_nm_per_rad",
+            &a.spring_stiffness_nm_per_rad,
+        )?;
+        check.all_non_negative(
+            "actuators.spring_damping_nm_s_per_rad",
+            &a.spring_damping_nm_s_per_rad,
+        )?;
+        check.non_negative("contact.friction", self.contact.friction)?;
+        check.positive("contact.stiffness_n_per_m", self.contact.stiffness_n_per_m)?;
+        check.non_negative("contact.damping_n_s_per_m", self.contact.damping_n_s_per_m)?;
+        let ratio = self.simulation.physics_rate_hz / self.control_rate_hz;
+        check.require(
+            ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-9,
+            "simulation.physics_rate_hz",
+            || format!("{ratio} steps per tick: must be a whole number >= 1"),
+        )
+    }
+
+    /// The robot's mass, kg.
+    pub fn mass_kg(&self) -> f64 {
+        let k = &self.links;
+        self.trunk.mass_kg + LEGS as f64 * (k.hip_mass_kg + k.thigh_mass_kg + k.calf_mass_kg)
+    }
+
+    /// Whether leg `leg` (FR, FL, RR, RL) is on the left.
+    pub fn is_left(leg: usize) -> bool {
+        leg % 2 == 1
+    }
+
+    /// Leg `leg`'s kinematics in its hip frame.
+    pub fn leg(&self, leg: usize) -> Leg3 {
+        let side = if Self::is_left(leg) { 1.0 } else { -1.0 };
+        Leg3 {
+            offset: side * self.legs.thigh_offset_m,
+            links: TwoLink {
+                l1: self.legs.thigh_length_m,
+                l2: self.legs.calf_length_m,
+            },
+            knee: self.legs.knee,
+        }
+    }
+
+    /// Leg `leg`'s hip in T, m.
+    pub fn hip(&self, leg: usize) -> Vec3 {
+        Vec3::from(self.legs.hips_m[leg])
+    }
+}

@@ -1,0 +1,531 @@
+//! The quadruped in 3-D: a trunk and four legs of three links (abduction body, thigh, calf)
+//! in rapier3d, joined by revolute impulse joints as the planar robots' links are (for the
+//! reason `world`'s note gives; four solver iterations here, see [`QuadrupedSim::new`]), the
+//! joints' torques computed once per step, on the ground of [`super::contact`]: compliant pads under the feet (the foot
+//! sphere's lowest point), at the knees and at the trunk's corners, so that a fall is a fall.
+//!
+//! Each joint is a series elastic actuator ([`super::actuator`]: motor, spring, link) or, where
+//! the robot file says `rigid`, a stiff servo whose torque acts on the link directly, as on the
+//! CPG report's robot. [`QuadrupedSim::step`] takes one control period's torques: the motor
+//! torque u of an elastic joint, the link torque of a rigid one, both clamped to the file's
+//! limits. [`PdController`] is the CPG report's controller (eqs. 1.3–1.5: joint PD plus a
+//! Cartesian PD on the foot through Jᵀ).
+//!
+//! Frames: W, z up, the ground z = 0. Joint axes: abduction about the trunk's x, hip and knee
+//! about their parent's −y (telerun's sign: a positive hip angle moves the foot forwards,
+//! `kinematics::leg3`).
+//!
+//! Not yet here: the energy ledger, the robot state that the loop and the recordings carry,
+//! and the `Robot` trait (this simulation runs on its own until the quadruped enters the loop).
+
+use nalgebra::UnitQuaternion;
+use rapier3d_f64::prelude::{
+    MassProperties, PhysicsWorld, Pose, RevoluteJointBuilder, RigidBodyBuilder, RigidBodyHandle,
+    Rotation, Vector,
+};
+
+use super::actuator::{Motor, MotorParams};
+use super::contact::{Compliance, Point3};
+use super::world::GRAVITY;
+use crate::config::quadruped::{QuadrupedDescription, LEGS};
+use crate::kinematics::leg3::{Leg3, Mat3, Vec3};
+
+/// Joints per leg: abduction, hip, knee.
+pub const JOINTS: usize = 3;
+
+/// Per leg, per joint.
+pub type PerJoint = [[f64; JOINTS]; LEGS];
+
+fn to_glam(v: Vec3) -> Vector {
+    Vector::new(v[0], v[1], v[2])
+}
+
+fn from_glam(v: Vector) -> Vec3 {
+    Vec3::new(v.x, v.y, v.z)
+}
+
+fn quat(r: &Rotation) -> UnitQuaternion<f64> {
+    UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z))
+}
+
+fn to_rotation(q: &UnitQuaternion<f64>) -> Rotation {
+    Rotation::from_xyzw(q.i, q.j, q.k, q.w)
+}
+
+/// A leg's three bodies.
+#[derive(Debug, Clone, Copy)]
+struct LegBodies {
+    /// The abduction body, its origin on the abduction axis at the hip.
+    hip: RigidBodyHandle,
+    /// The thigh, its origin at the hip joint.
+    thigh: RigidBodyHandle,
+    /// The calf, its origin at the knee.
+    calf: RigidBodyHandle,
+}
+
+/// What the quadruped is doing, in W.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QuadrupedState {
+    /// Simulated time, s.
+    pub t: f64,
+    /// The trunk frame's origin, m.
+    pub position: Vec3,
+    /// Its orientation.
+    pub orientation: UnitQuaternion<f64>,
+    /// The trunk's velocity at its frame's origin, m/s.
+    pub velocity: Vec3,
+    /// Its angular velocity, rad/s (W).
+    pub angular_velocity: Vec3,
+    /// The link angles q_u, rad.
+    pub q: PerJoint,
+    /// Their rates, rad/s.
+    pub qd: PerJoint,
+    /// The motor angles q_a, rad (a rigid joint's is its link's).
+    pub q_a: PerJoint,
+    /// Each foot sphere's centre, m.
+    pub feet: [Vec3; LEGS],
+    /// The ground's force on each foot, N.
+    pub foot_forces: [Vec3; LEGS],
+    /// The ground's force on the knees and the trunk together, N (non-zero: fallen).
+    pub other_contact: Vec3,
+}
+
+impl QuadrupedState {
+    /// Roll, pitch and yaw of the trunk, rad.
+    pub fn roll_pitch_yaw(&self) -> (f64, f64, f64) {
+        self.orientation.euler_angles()
+    }
+}
+
+/// Why the simulation stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum QuadrupedSimError {
+    /// A quantity left the finite numbers or a plausible range.
+    #[error("the quadruped's simulation diverged at tick {tick}: {quantity} = {value}")]
+    Diverged {
+        /// The control tick.
+        tick: u64,
+        /// Which quantity.
+        quantity: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+/// The quadruped, simulated.
+pub struct QuadrupedSim {
+    physics: PhysicsWorld,
+    trunk: RigidBodyHandle,
+    legs: [LegBodies; LEGS],
+    /// The trunk and every leg's bodies, whose forces each step clears.
+    bodies: [RigidBodyHandle; 1 + JOINTS * LEGS],
+    kinematics: [Leg3; LEGS],
+    motors: [[Motor; JOINTS]; LEGS],
+    params: [MotorParams; JOINTS],
+    rigid: [bool; JOINTS],
+    compliance: Compliance,
+    feet: [Point3; LEGS],
+    knees: [Point3; LEGS],
+    trunk_pads: Vec<(Vec3, Point3)>,
+    foot_radius: f64,
+    calf_length: f64,
+    substeps: usize,
+    h: f64,
+    tick: u64,
+    last_foot_forces: [Vec3; LEGS],
+    last_other: Vec3,
+}
+
+impl QuadrupedSim {
+    /// The robot of `d` standing: each foot's centre `d.legs.height_m` straight below its hip
+    /// (at the thigh's offset), the trunk level, the feet just touching the ground.
+    pub fn standing(d: &QuadrupedDescription) -> Self {
+        let kinematics: [Leg3; LEGS] = std::array::from_fn(|leg| d.leg(leg));
+        let q: PerJoint = std::array::from_fn(|leg| {
+            let k = &kinematics[leg];
+            let stand = Vec3::new(0.0, k.offset, -d.legs.height_m);
+            // Checked by the file's validation: the height is within the leg's reach.
+            k.solve(stand).map_or([0.0; JOINTS], |q| [q[0], q[1], q[2]])
+        });
+        let height = d.legs.height_m + d.legs.foot_radius_m;
+        Self::new(d, Vec3::new(0.0, 0.0, height), &q)
+    }
+
+    /// The robot of `d` with its trunk frame at `position` (level) and its joints at `q`, at
+    /// rest.
+    pub fn new(d: &QuadrupedDescription, position: Vec3, q: &PerJoint) -> Self {
+        let rate = d.simulation.physics_rate_hz;
+        let substeps = (rate / d.control_rate_hz).round() as usize;
+        let h = 1.0 / rate;
+        let mut physics = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, -GRAVITY),
+            ..PhysicsWorld::default()
+        };
+        physics.integration_parameters.dt = h;
+        // Four solver iterations, not the planar robots' one: with one, the sequential
+        // solver's order biased the standing robot sideways (every abduction at +0.05 rad,
+        // the trunk 9 mm to the right and rolled by 0.012 rad); with four it stands level
+        // and symmetric (abductions ±0.006 rad, roll 0.0002 rad).
+        physics.integration_parameters.num_solver_iterations = 4;
+        let body = |mass: f64, com: [f64; 3], inertia: [f64; 3], pose: Pose| {
+            RigidBodyBuilder::dynamic()
+                .pose(pose)
+                .additional_mass_properties(MassProperties::new(
+                    to_glam(Vec3::from(com)),
+                    mass,
+                    to_glam(Vec3::from(inertia)),
+                ))
+                .can_sleep(false)
+        };
+        let trunk_pose = Pose::from_translation(to_glam(position));
+        let trunk = physics.insert_body(body(
+            d.trunk.mass_kg,
+            d.trunk.com_m,
+            d.trunk.inertia_kg_m2,
+            trunk_pose,
+        ));
+        let minus_y = -Vec3::y_axis();
+        let links = &d.links;
+        let legs: [LegBodies; LEGS] = std::array::from_fn(|leg| {
+            let left = QuadrupedDescription::is_left(leg);
+            let mirror = |v: [f64; 3]| if left { [v[0], -v[1], v[2]] } else { v };
+            let [abduction, hip, knee] = q[leg];
+            let r_hip = UnitQuaternion::from_axis_angle(&Vec3::x_axis(), abduction);
+            let r_thigh = r_hip * UnitQuaternion::from_axis_angle(&minus_y, hip);
+            let r_calf = r_thigh * UnitQuaternion::from_axis_angle(&minus_y, knee);
+            let hip_at = position + d.hip(leg);
+            let offset = d.leg(leg).offset;
+            let thigh_at = hip_at + r_hip * Vec3::new(0.0, offset, 0.0);
+            let knee_at = thigh_at + r_thigh * Vec3::new(0.0, 0.0, -d.legs.thigh_length_m);
+            let pose =
+                |at: Vec3, r: &UnitQuaternion<f64>| Pose::from_parts(to_glam(at), to_rotation(r));
+            let hip_body = physics.insert_body(body(
+                links.hip_mass_kg,
+                mirror(links.hip_com_m),
+                links.hip_inertia_kg_m2,
+                pose(hip_at, &r_hip),
+            ));
+            let thigh = physics.insert_body(body(
+                links.thigh_mass_kg,
+                mirror(links.thigh_com_m),
+                links.thigh_inertia_kg_m2,
+                pose(thigh_at, &r_thigh),
+            ));
+            let calf = physics.insert_body(body(
+                links.calf_mass_kg,
+                mirror(links.calf_com_m),
+                links.calf_inertia_kg_m2,
+                pose(knee_at, &r_calf),
+            ));
+            let hinge = |axis: Vec3, anchor: Vec3| {
+                RevoluteJointBuilder::new(to_glam(axis))
+                    .local_anchor1(to_glam(anchor))
+                    .local_anchor2(Vector::ZERO)
+                    .contacts_enabled(false)
+            };
+            physics
+                .impulse_joints
+                .insert(trunk, hip_body, hinge(Vec3::x(), d.hip(leg)), true);
+            physics.impulse_joints.insert(
+                hip_body,
+                thigh,
+                hinge(-Vec3::y(), Vec3::new(0.0, offset, 0.0)),
+                true,
+            );
+            physics.impulse_joints.insert(
+                thigh,
+                calf,
+                hinge(-Vec3::y(), Vec3::new(0.0, 0.0, -d.legs.thigh_length_m)),
+                true,
+            );
+            LegBodies {
+                hip: hip_body,
+                thigh,
+                calf,
+            }
+        });
+        let a = &d.actuators;
+        let params = std::array::from_fn(|j| MotorParams {
+            inertia: a.motor_inertia_kg_m2[j],
+            stiffness: a.spring_stiffness_nm_per_rad[j],
+            damping: a.spring_damping_nm_s_per_rad[j],
+            coulomb: 0.0,
+            smoothing: 1.0,
+            viscous: 0.0,
+            torque_limit: a.torque_limit_nm[j],
+        });
+        let motors = std::array::from_fn(|leg| {
+            std::array::from_fn(|j| Motor {
+                q: q[leg][j],
+                qd: 0.0,
+            })
+        });
+        let bodies = std::array::from_fn(|i| match i {
+            0 => trunk,
+            i => {
+                let b = &legs[(i - 1) / JOINTS];
+                [b.hip, b.thigh, b.calf][(i - 1) % JOINTS]
+            }
+        });
+        Self {
+            physics,
+            trunk,
+            legs,
+            bodies,
+            kinematics: std::array::from_fn(|leg| d.leg(leg)),
+            motors,
+            params,
+            rigid: a.rigid,
+            compliance: Compliance::from(&d.contact),
+            feet: [Point3::default(); LEGS],
+            knees: [Point3::default(); LEGS],
+            trunk_pads: d
+                .trunk
+                .pads_m
+                .iter()
+                .map(|p| (Vec3::from(*p), Point3::default()))
+                .collect(),
+            foot_radius: d.legs.foot_radius_m,
+            calf_length: d.legs.calf_length_m,
+            substeps,
+            h,
+            tick: 0,
+            last_foot_forces: [Vec3::zeros(); LEGS],
+            last_other: Vec3::zeros(),
+        }
+    }
+
+    /// Leg `leg`'s kinematics in its hip frame.
+    pub fn leg(&self, leg: usize) -> &Leg3 {
+        &self.kinematics[leg]
+    }
+
+    /// The control period, s.
+    pub fn period(&self) -> f64 {
+        self.h * self.substeps as f64
+    }
+
+    /// The joint `j` of leg `leg`: its parent, its child and its axis in W.
+    fn joint(&self, leg: usize, j: usize) -> (RigidBodyHandle, RigidBodyHandle, Vec3) {
+        let b = &self.legs[leg];
+        let (parent, child, local) = match j {
+            0 => (self.trunk, b.hip, Vec3::x()),
+            1 => (b.hip, b.thigh, -Vec3::y()),
+            _ => (b.thigh, b.calf, -Vec3::y()),
+        };
+        let r = quat(self.physics.bodies[parent].rotation());
+        (parent, child, r * local)
+    }
+
+    /// A joint's angle and rate.
+    fn joint_state(&self, leg: usize, j: usize) -> (f64, f64) {
+        let (parent, child, axis) = self.joint(leg, j);
+        let (p, c) = (&self.physics.bodies[parent], &self.physics.bodies[child]);
+        let relative = quat(p.rotation()).inverse() * quat(c.rotation());
+        let local = if j == 0 { Vec3::x() } else { -Vec3::y() };
+        let along = relative.imag().dot(&local);
+        let angle = crate::kinematics::wrap_angle(2.0 * along.atan2(relative.w));
+        let rate = (from_glam(c.angvel()) - from_glam(p.angvel())).dot(&axis);
+        (angle, rate)
+    }
+
+    fn apply_joint_torque(&mut self, leg: usize, j: usize, tau: f64) {
+        let (parent, child, axis) = self.joint(leg, j);
+        self.physics.bodies[child].add_torque(to_glam(axis * tau), false);
+        self.physics.bodies[parent].add_torque(to_glam(-axis * tau), false);
+    }
+
+    /// A body's material point at `local` (its frame): where it is and how fast it moves.
+    fn point(&self, body: RigidBodyHandle, local: Vec3) -> (Vec3, Vec3) {
+        let b = &self.physics.bodies[body];
+        let at = b.position().transform_point(to_glam(local));
+        (from_glam(at), from_glam(b.velocity_at_point(at)))
+    }
+
+    /// The ground's forces on every pad for the next step, applied; the feet's and the rest's
+    /// totals.
+    fn apply_ground(&mut self) -> ([Vec3; LEGS], Vec3) {
+        let c = self.compliance;
+        let down = Vec3::new(0.0, 0.0, -self.foot_radius);
+        let mut feet = [Vec3::zeros(); LEGS];
+        let mut other = Vec3::zeros();
+        for (leg, foot_force) in feet.iter_mut().enumerate() {
+            let calf = self.legs[leg].calf;
+            // The foot sphere and the knee (a sphere of the foot's size) touch at their lowest
+            // point; its material point is the calf's there.
+            for (pad, local) in [
+                (0, Vec3::new(0.0, 0.0, -self.calf_length)),
+                (1, Vec3::zeros()),
+            ] {
+                let (centre, _) = self.point(calf, local);
+                let contact = centre + down;
+                let v_contact =
+                    from_glam(self.physics.bodies[calf].velocity_at_point(to_glam(contact)));
+                let point = if pad == 0 {
+                    &mut self.feet[leg]
+                } else {
+                    &mut self.knees[leg]
+                };
+                let e = point.force(&c, contact, v_contact, self.h);
+                if e.force != Vec3::zeros() {
+                    self.physics.bodies[calf].add_force_at_point(
+                        to_glam(e.force),
+                        to_glam(contact),
+                        false,
+                    );
+                }
+                if pad == 0 {
+                    *foot_force = e.force;
+                } else {
+                    other += e.force;
+                }
+            }
+        }
+        for i in 0..self.trunk_pads.len() {
+            let (local, _) = self.trunk_pads[i];
+            let (at, v) = self.point(self.trunk, local);
+            let e = self.trunk_pads[i].1.force(&c, at, v, self.h);
+            if e.force != Vec3::zeros() {
+                self.physics.bodies[self.trunk].add_force_at_point(
+                    to_glam(e.force),
+                    to_glam(at),
+                    false,
+                );
+                other += e.force;
+            }
+        }
+        (feet, other)
+    }
+
+    /// One control period with torques `u` (an elastic joint's motor torque, a rigid joint's
+    /// link torque), N m, clamped to the file's limits.
+    pub fn step(&mut self, u: &PerJoint) -> Result<(), QuadrupedSimError> {
+        for _ in 0..self.substeps {
+            for b in self.bodies {
+                let body = &mut self.physics.bodies[b];
+                body.reset_forces(false);
+                body.reset_torques(false);
+            }
+            let (feet, other) = self.apply_ground();
+            self.last_foot_forces = feet;
+            self.last_other = other;
+            for (leg, torques) in u.iter().enumerate() {
+                for (j, &u) in torques.iter().enumerate() {
+                    let p = self.params[j];
+                    let (q, qd) = self.joint_state(leg, j);
+                    // A rigid joint's motor is its link.
+                    let tau = if self.rigid[j] {
+                        self.motors[leg][j] = Motor { q, qd };
+                        u.clamp(-p.torque_limit, p.torque_limit)
+                    } else {
+                        p.advance(&mut self.motors[leg][j], u, q, qd, self.h).tau_j
+                    };
+                    self.apply_joint_torque(leg, j, tau);
+                }
+            }
+            self.physics.step();
+        }
+        self.tick += 1;
+        self.check()
+    }
+
+    fn check(&self) -> Result<(), QuadrupedSimError> {
+        let s = self.state();
+        let diverged = |quantity: &'static str, value: f64| QuadrupedSimError::Diverged {
+            tick: self.tick,
+            quantity,
+            value,
+        };
+        for (quantity, value, bound) in [
+            ("trunk height, m", s.position[2], 100.0),
+            ("trunk speed, m/s", s.velocity.norm(), 100.0),
+            (
+                "trunk angular speed, rad/s",
+                s.angular_velocity.norm(),
+                1000.0,
+            ),
+        ] {
+            if !value.is_finite() || value.abs() > bound {
+                return Err(diverged(quantity, value));
+            }
+        }
+        Ok(())
+    }
+
+    /// The state now.
+    pub fn state(&self) -> QuadrupedState {
+        let trunk = &self.physics.bodies[self.trunk];
+        let mut q = [[0.0; JOINTS]; LEGS];
+        let mut qd = [[0.0; JOINTS]; LEGS];
+        for leg in 0..LEGS {
+            for j in 0..JOINTS {
+                (q[leg][j], qd[leg][j]) = self.joint_state(leg, j);
+            }
+        }
+        let origin = trunk.translation();
+        QuadrupedState {
+            t: self.tick as f64 * self.period(),
+            position: from_glam(origin),
+            orientation: quat(trunk.rotation()),
+            velocity: from_glam(trunk.velocity_at_point(origin)),
+            angular_velocity: from_glam(trunk.angvel()),
+            q,
+            qd,
+            q_a: std::array::from_fn(|leg| std::array::from_fn(|j| self.motors[leg][j].q)),
+            feet: std::array::from_fn(|leg| {
+                self.point(self.legs[leg].calf, Vec3::new(0.0, 0.0, -self.calf_length))
+                    .0
+            }),
+            foot_forces: self.last_foot_forces,
+            other_contact: self.last_other,
+        }
+    }
+}
+
+/// The CPG report's controller for its rigid robot (eqs. 1.3–1.5): per leg,
+/// τ = K_p (q_d − q) − K_d q̇ + Jᵀ (K_p,c (p_d − p) − K_d,c v), with p and v the foot in the
+/// hip frame (the trunk's rotation taken out) and q_d = IK(p_d). For an elastic joint the
+/// same law acts on the motor instead (q_a, q̇_a for q, q̇), and its spring passes the torque
+/// on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PdController {
+    /// Joint K_p (abduction, hip, knee), N m/rad.
+    pub kp: [f64; JOINTS],
+    /// Joint K_d, N m s/rad.
+    pub kd: [f64; JOINTS],
+    /// K_p,c, N/m.
+    pub kp_c: f64,
+    /// K_d,c, N s/m.
+    pub kd_c: f64,
+}
+
+impl PdController {
+    /// The torques that pull each foot to `targets` (hip frames, m) from `state`.
+    pub fn torques(
+        &self,
+        sim: &QuadrupedSim,
+        state: &QuadrupedState,
+        targets: &[Vec3; LEGS],
+    ) -> PerJoint {
+        std::array::from_fn(|leg| {
+            let k = sim.leg(leg);
+            let q = Vec3::from(state.q[leg]);
+            let qd = Vec3::from(state.qd[leg]);
+            let q_d = k.solve(targets[leg]).unwrap_or(q);
+            let j: Mat3 = k.jacobian(q);
+            let p = k.foot(q);
+            let v = j * qd;
+            let f = (targets[leg] - p) * self.kp_c - v * self.kd_c;
+            let cartesian = j.transpose() * f;
+            let elastic = |i: usize| !sim.rigid[i];
+            std::array::from_fn(|i| {
+                let (qi, qdi) = if elastic(i) {
+                    (sim.motors[leg][i].q, sim.motors[leg][i].qd)
+                } else {
+                    (q[i], qd[i])
+                };
+                self.kp[i] * (q_d[i] - qi) - self.kd[i] * qdi + cartesian[i]
+            })
+        })
+    }
+}

@@ -1,0 +1,182 @@
+//! The quadruped (`robots/quadruped.toml`, `telerun::robot::sim::quadruped`): its file, and
+//! its simulation standing and trotting under the CPG report's controller.
+
+use telerun::config::quadruped::{QuadrupedDescription, LEGS};
+use telerun::config::RobotDescription;
+use telerun::gait::cpg::{Network, Preset};
+use telerun::kinematics::leg3::Vec3;
+use telerun::robot::sim::quadruped::{PdController, QuadrupedSim, QuadrupedState};
+
+/// g as the simulation has it, m/s².
+const G: f64 = 9.81;
+
+/// The file as the Go1 model gives it: 5.204 kg of trunk and four legs of 0.68 + 1.009 +
+/// 0.195862 kg, 12.743 kg in all; the loop's loader says the quadruped is not its yet.
+#[test]
+fn the_quadruped_file_is_the_go1() {
+    let d = QuadrupedDescription::load("quadruped").unwrap();
+    assert!((d.mass_kg() - 12.743448).abs() < 1e-6, "{}", d.mass_kg());
+    let refused = RobotDescription::load("quadruped").unwrap_err().to_string();
+    assert!(refused.contains("own simulation"), "{refused}");
+}
+
+/// The quadruped with every joint rigid (the CPG report's setting).
+fn rigid() -> QuadrupedDescription {
+    let mut d = QuadrupedDescription::load("quadruped").unwrap();
+    d.actuators.rigid = [true; 3];
+    d
+}
+
+/// Table 2.2's gains.
+fn table_2_2() -> PdController {
+    let g = Preset::TrotSlow.gait().gains;
+    PdController {
+        kp: g.kp,
+        kd: g.kd,
+        kp_c: g.kp_c,
+        kd_c: g.kd_c,
+    }
+}
+
+/// Whether the trunk or a knee touches the ground.
+fn fallen(s: &QuadrupedState) -> bool {
+    s.other_contact.norm() > 0.0 || s.position[2] < 0.15
+}
+
+/// Held in its standing pose for 3 s, the rigid quadruped settles level with its weight on its
+/// feet: Σ f_z = m g = 12.743 × 9.81 = 125.0 N within 1 %, the trunk within 0.01 rad of
+/// level, and sunk below the height it starts at (h + the foot's radius) by what its springs
+/// give under a quarter of the weight each: the pad (k = 20 kN/m) and the controller, whose
+/// stiffness at the foot is K_p,c + J⁻ᵀ K_p J⁻¹ (the joint PD seen through the leg), within
+/// 1 mm (the trunk's centre of mass sits 22 mm ahead, so the legs do not share alike).
+#[test]
+fn the_rigid_quadruped_stands() {
+    let d = rigid();
+    let mut sim = QuadrupedSim::standing(&d);
+    let start = sim.state().position[2];
+    let stand: [Vec3; LEGS] =
+        std::array::from_fn(|leg| Vec3::new(0.0, sim.leg(leg).offset, -d.legs.height_m));
+    let pd = table_2_2();
+    for _ in 0..3000 {
+        let s = sim.state();
+        assert!(!fallen(&s), "fell at t = {}", s.t);
+        let u = pd.torques(&sim, &s, &stand);
+        sim.step(&u).unwrap();
+    }
+    let s = sim.state();
+    let weight: f64 = s.foot_forces.iter().map(|f| f[2]).sum();
+    assert!(
+        (weight - d.mass_kg() * G).abs() < 0.01 * d.mass_kg() * G,
+        "Σ f_z = {weight} N"
+    );
+    let leg = sim.leg(0);
+    let j = leg.jacobian(leg.solve(stand[0]).unwrap());
+    let j_inv = j.try_inverse().unwrap();
+    let stiffness = nalgebra::Matrix3::from_diagonal_element(pd.kp_c)
+        + j_inv.transpose() * nalgebra::Matrix3::from_diagonal(&Vec3::from(pd.kp)) * j_inv;
+    let quarter = Vec3::new(0.0, 0.0, d.mass_kg() * G / 4.0);
+    let sag =
+        (stiffness.try_inverse().unwrap() * quarter)[2] + quarter[2] / d.contact.stiffness_n_per_m;
+    let sunk = start - s.position[2];
+    println!("standing: sunk {sunk:.4} m, springs give {sag:.4} m");
+    assert!((sunk - sag).abs() < 0.001, "sunk {sunk} m, springs {sag} m");
+    let (roll, pitch, _) = s.roll_pitch_yaw();
+    assert!(
+        roll.abs() < 0.01 && pitch.abs() < 0.01,
+        "roll {roll}, pitch {pitch}"
+    );
+}
+
+/// What a 20 s trot did.
+struct Trot {
+    v: f64,
+    drift: f64,
+    yaw: f64,
+    real_time: f64,
+}
+
+/// `preset` on the quadruped of `d` for 20 s from its pattern's phases (θ_j = φ_0j: for a
+/// trot FR and RL at liftoff, FL and RR half a cycle on), each foot's target eqs. 2.3–2.4
+/// under its hip, table 2.2's controller; fails on a fall.
+fn trot(d: &QuadrupedDescription, preset: Preset) -> Trot {
+    let gait = preset.gait();
+    let mut sim = QuadrupedSim::standing(d);
+    let mut cpg = Network::new(&gait, [1.0; LEGS], gait.pattern.phase_offsets()[0]);
+    let pd = table_2_2();
+    let x0 = sim.state().position[0];
+    let wall = std::time::Instant::now();
+    for tick in 0..20_000 {
+        let s = sim.state();
+        assert!(!fallen(&s), "{preset}: fell at t = {} ({tick})", s.t);
+        cpg.step(sim.period());
+        let feet = cpg.foot_targets();
+        let targets: [Vec3; LEGS] =
+            std::array::from_fn(|leg| Vec3::new(feet[leg][0], sim.leg(leg).offset, feet[leg][1]));
+        let u = pd.torques(&sim, &s, &targets);
+        sim.step(&u).unwrap();
+    }
+    let s = sim.state();
+    Trot {
+        v: (s.position[0] - x0) / s.t,
+        drift: s.position[1],
+        yaw: s.roll_pitch_yaw().2,
+        // Printed, not asserted: the machine is shared (`telerun bench` measures speed).
+        real_time: s.t / wall.elapsed().as_secs_f64(),
+    }
+}
+
+/// Trot slow, trot fast, walk fast and walk slow each keep the quadruped up for 20 s, rigid
+/// (the CPG report's robot) and elastic (the controller on the motors, the springs between);
+/// the trots and the fast walk carry it forwards. Printed beside the report's table 2.5
+/// (0.218, 0.355, 0.298, 0.065 m/s): its robot is not ours, so no tolerance.
+#[test]
+fn the_quadruped_trots_and_walks_rigid_and_elastic() {
+    let report = [
+        (Preset::TrotSlow, 0.218),
+        (Preset::TrotFast, 0.355),
+        (Preset::WalkFast, 0.298),
+        (Preset::WalkSlow, 0.065),
+    ];
+    for (setting, d) in [
+        ("rigid", rigid()),
+        ("elastic", QuadrupedDescription::load("quadruped").unwrap()),
+    ] {
+        for (preset, theirs) in report {
+            let t = trot(&d, preset);
+            println!(
+                "{preset}, {setting}: v = {:.3} m/s (the report's {theirs}), {:.3} m to the side \
+                 and {:.3} rad of yaw after 20 s; {:.0}x real time",
+                t.v, t.drift, t.yaw, t.real_time
+            );
+            if preset != Preset::WalkSlow {
+                assert!(t.v > 0.05, "{preset}, {setting}: v = {} m/s", t.v);
+            }
+        }
+    }
+}
+
+/// The same commands give bit-identical states: two 2 s runs of the slow trot end in the same
+/// state to the last bit.
+#[test]
+fn the_quadruped_is_deterministic() {
+    let d = QuadrupedDescription::load("quadruped").unwrap();
+    let run = || {
+        let gait = Preset::TrotSlow.gait();
+        let mut sim = QuadrupedSim::standing(&d);
+        let mut cpg = Network::new(&gait, [1.0; LEGS], gait.pattern.phase_offsets()[0]);
+        let pd = table_2_2();
+        for _ in 0..2000 {
+            let s = sim.state();
+            cpg.step(sim.period());
+            let feet = cpg.foot_targets();
+            let targets: [Vec3; LEGS] = std::array::from_fn(|leg| {
+                Vec3::new(feet[leg][0], sim.leg(leg).offset, feet[leg][1])
+            });
+            sim.step(&pd.torques(&sim, &s, &targets)).unwrap();
+        }
+        sim.state()
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a, b);
+    assert!(a.position[0] != 0.0 && a.t == 2.0, "{a:?}");
+}
