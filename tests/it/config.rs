@@ -136,9 +136,9 @@ fn files_are_found_by_path_and_unknown_names_are_reported() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("robots/hopper.toml");
     let by_path = RobotDescription::load(path.to_str().unwrap()).unwrap();
     assert_eq!(by_path, RobotDescription::load("hopper").unwrap());
-    let err = RobotDescription::load("quadruped").unwrap_err().to_string();
+    let err = RobotDescription::load("hexapod").unwrap_err().to_string();
     assert!(
-        err.contains("quadruped") && err.contains("hopper, biped"),
+        err.contains("hexapod") && err.contains("hopper, biped"),
         "{err}"
     );
     let err = DeviceDescription::load("/no/such/device.toml")

@@ -90,6 +90,8 @@ fn the_rigid_quadruped_stands() {
 /// What a 20 s trot did.
 struct Trot {
     v: f64,
+    /// E / (m g d) with E the motors' work (eq. 2.1 of the thesis; the CPG report's eq. 3.3).
+    cot: f64,
     drift: f64,
     yaw: f64,
     real_time: f64,
@@ -104,6 +106,7 @@ fn trot(d: &QuadrupedDescription, preset: Preset) -> Trot {
     let mut cpg = Network::new(&gait, [1.0; LEGS], gait.pattern.phase_offsets()[0]);
     let pd = table_2_2();
     let x0 = sim.state().position[0];
+    let start = sim.ledger();
     let wall = std::time::Instant::now();
     for tick in 0..20_000 {
         let s = sim.state();
@@ -116,8 +119,10 @@ fn trot(d: &QuadrupedDescription, preset: Preset) -> Trot {
         sim.step(&u).unwrap();
     }
     let s = sim.state();
+    let distance = s.position[0] - x0;
     Trot {
-        v: (s.position[0] - x0) / s.t,
+        v: distance / s.t,
+        cot: sim.ledger().since(&start).motor_work / (d.mass_kg() * G * distance),
         drift: s.position[1],
         yaw: s.roll_pitch_yaw().2,
         // Printed, not asserted: the machine is shared (`telerun bench` measures speed).
@@ -128,25 +133,27 @@ fn trot(d: &QuadrupedDescription, preset: Preset) -> Trot {
 /// Trot slow, trot fast, walk fast and walk slow each keep the quadruped up for 20 s, rigid
 /// (the CPG report's robot) and elastic (the controller on the motors, the springs between);
 /// the trots and the fast walk carry it forwards. Printed beside the report's table 2.5
-/// (0.218, 0.355, 0.298, 0.065 m/s): its robot is not ours, so no tolerance.
+/// (0.218, 0.355, 0.298, 0.065 m/s; CoT 0.959, 1.932, 1.937, 3.183): its robot is not ours,
+/// so no tolerance.
 #[test]
 fn the_quadruped_trots_and_walks_rigid_and_elastic() {
     let report = [
-        (Preset::TrotSlow, 0.218),
-        (Preset::TrotFast, 0.355),
-        (Preset::WalkFast, 0.298),
-        (Preset::WalkSlow, 0.065),
+        (Preset::TrotSlow, 0.218, 0.959),
+        (Preset::TrotFast, 0.355, 1.932),
+        (Preset::WalkFast, 0.298, 1.937),
+        (Preset::WalkSlow, 0.065, 3.183),
     ];
     for (setting, d) in [
         ("rigid", rigid()),
         ("elastic", QuadrupedDescription::load("quadruped").unwrap()),
     ] {
-        for (preset, theirs) in report {
+        for (preset, theirs, their_cot) in report {
             let t = trot(&d, preset);
             println!(
-                "{preset}, {setting}: v = {:.3} m/s (the report's {theirs}), {:.3} m to the side \
-                 and {:.3} rad of yaw after 20 s; {:.0}x real time",
-                t.v, t.drift, t.yaw, t.real_time
+                "{preset}, {setting}: v = {:.3} m/s, CoT {:.2} (the report's {theirs}, \
+                 {their_cot}), {:.3} m to the side and {:.3} rad of yaw after 20 s; {:.0}x real \
+                 time",
+                t.v, t.cot, t.drift, t.yaw, t.real_time
             );
             if preset != Preset::WalkSlow {
                 assert!(t.v > 0.05, "{preset}, {setting}: v = {} m/s", t.v);
@@ -179,4 +186,39 @@ fn the_quadruped_is_deterministic() {
     let (a, b) = (run(), run());
     assert_eq!(a, b);
     assert!(a.position[0] != 0.0 && a.t == 2.0, "{a:?}");
+}
+
+/// The energy ledger closes over 10 s of the slow trot, elastic and rigid: motor work −
+/// Δstored − losses within 1 % of the motor work (the integrators' own error), each part
+/// printed.
+#[test]
+fn the_quadruped_ledger_closes_while_trotting() {
+    for (setting, d) in [
+        ("rigid", rigid()),
+        ("elastic", QuadrupedDescription::load("quadruped").unwrap()),
+    ] {
+        let gait = Preset::TrotSlow.gait();
+        let mut sim = QuadrupedSim::standing(&d);
+        let start = sim.ledger();
+        let mut cpg = Network::new(&gait, [1.0; LEGS], gait.pattern.phase_offsets()[0]);
+        let pd = table_2_2();
+        for _ in 0..10_000 {
+            let s = sim.state();
+            cpg.step(sim.period());
+            let feet = cpg.foot_targets();
+            let targets: [Vec3; LEGS] = std::array::from_fn(|leg| {
+                Vec3::new(feet[leg][0], sim.leg(leg).offset, feet[leg][1])
+            });
+            sim.step(&pd.torques(&sim, &s, &targets)).unwrap();
+        }
+        let l = sim.ledger().since(&start);
+        println!("{setting}: {l:?}; residual {:.4} J", l.residual());
+        assert!(l.motor_work > 10.0, "{setting}: {l:?}");
+        assert!(
+            l.residual().abs() <= 0.01 * l.motor_work,
+            "{setting}: residual {} J of {} J",
+            l.residual(),
+            l.motor_work
+        );
+    }
 }

@@ -92,7 +92,9 @@ fn law<const N: usize>(
     let limit = c.friction * normal;
     let size = force.norm();
     if size > limit {
-        force *= limit / size;
+        // Divided first: with one direction f / |f| is exactly ±1, so this is the clamp to
+        // ±μ F_n to the last bit.
+        force = force / size * limit;
         // Slide: the spring holds the friction force.
         s = -(force + tangential * c.damping) / c.stiffness;
     }
@@ -178,14 +180,17 @@ impl Point3 {
         }
     }
 
-    /// The energy in the point's springs at `x`, J: normal plus tangential.
-    pub fn energy(&self, c: &Compliance, x: Vector3<f64>) -> f64 {
+    /// The energy in the point's springs at `x`, J: normal, tangential.
+    pub fn energy(&self, c: &Compliance, x: Vector3<f64>) -> (f64, f64) {
         let depth = (-x[2]).max(0.0);
         let stretch = if depth > 0.0 {
             self.stretch.map_or(0.0, |s| s.norm_squared())
         } else {
             0.0
         };
-        0.5 * c.stiffness * (depth * depth + stretch)
+        (
+            0.5 * c.stiffness * depth * depth,
+            0.5 * c.stiffness * stretch,
+        )
     }
 }

@@ -15,8 +15,14 @@
 //! about their parent's −y (telerun's sign: a positive hip angle moves the foot forwards,
 //! `kinematics::leg3`).
 //!
-//! Not yet here: the energy ledger, the robot state that the loop and the recordings carry,
-//! and the `Robot` trait (this simulation runs on its own until the quadruped enters the loop).
+//! The energy ledger ([`QuadrupedSim::ledger`], `robot::Ledger`) is kept as the planar
+//! robots' is: every flow the way its integrator moves energy (a force's impulse times the
+//! mean velocity of its material point over the step, a joint torque times the mean relative
+//! angular velocity), and what rapier's joints take, the change of the bodies' kinetic energy
+//! that gravity and the applied forces do not explain.
+//!
+//! Not yet here: the robot state that the loop and the recordings carry, and the `Robot`
+//! trait (this simulation runs on its own until the quadruped enters the loop).
 
 use nalgebra::UnitQuaternion;
 use rapier3d_f64::prelude::{
@@ -29,6 +35,7 @@ use super::contact::{Compliance, Point3};
 use super::world::GRAVITY;
 use crate::config::quadruped::{QuadrupedDescription, LEGS};
 use crate::kinematics::leg3::{Leg3, Mat3, Vec3};
+use crate::robot::Ledger;
 
 /// Joints per leg: abduction, hip, knee.
 pub const JOINTS: usize = 3;
@@ -50,6 +57,40 @@ fn quat(r: &Rotation) -> UnitQuaternion<f64> {
 
 fn to_rotation(q: &UnitQuaternion<f64>) -> Rotation {
     Rotation::from_xyzw(q.i, q.j, q.k, q.w)
+}
+
+/// A body's velocity field and pose at one moment, for the ledger.
+#[derive(Debug, Clone, Copy)]
+struct Motion {
+    linvel: Vec3,
+    angvel: Vec3,
+    com: Vec3,
+    rotation: UnitQuaternion<f64>,
+}
+
+impl Motion {
+    /// The velocity of the material point at `arm` from the centre of mass.
+    fn velocity(&self, arm: Vec3) -> Vec3 {
+        self.linvel + self.angvel.cross(&arm)
+    }
+}
+
+/// A body's mass, centre of mass (its frame) and principal moments of inertia (about its
+/// own axes).
+#[derive(Debug, Clone, Copy)]
+struct Inertia {
+    mass: f64,
+    com: Vec3,
+    principal: Vec3,
+}
+
+impl Inertia {
+    /// ½ m v² + ½ ωᵀ R I Rᵀ ω.
+    fn kinetic(&self, m: &Motion) -> f64 {
+        let local = m.rotation.inverse() * m.angvel;
+        0.5 * self.mass * m.linvel.norm_squared()
+            + 0.5 * local.component_mul(&self.principal).dot(&local)
+    }
 }
 
 /// A leg's three bodies.
@@ -119,6 +160,13 @@ pub struct QuadrupedSim {
     legs: [LegBodies; LEGS],
     /// The trunk and every leg's bodies, whose forces each step clears.
     bodies: [RigidBodyHandle; 1 + JOINTS * LEGS],
+    /// Their inertia, in the same order.
+    inertias: [Inertia; 1 + JOINTS * LEGS],
+    /// The ground's forces of the current step: the body (its index in `bodies`), the point
+    /// and the force.
+    ground: Vec<(usize, Vec3, Vec3)>,
+    /// The flows so far (the stored parts are filled in by [`QuadrupedSim::ledger`]).
+    flows: Ledger,
     kinematics: [Leg3; LEGS],
     motors: [[Motor; JOINTS]; LEGS],
     params: [MotorParams; JOINTS],
@@ -267,11 +315,40 @@ impl QuadrupedSim {
                 [b.hip, b.thigh, b.calf][(i - 1) % JOINTS]
             }
         });
+        let inertias = std::array::from_fn(|i| {
+            let left = i > 0 && QuadrupedDescription::is_left((i - 1) / JOINTS);
+            let (mass, com, principal) = match i {
+                0 => (d.trunk.mass_kg, d.trunk.com_m, d.trunk.inertia_kg_m2),
+                i => match (i - 1) % JOINTS {
+                    0 => (links.hip_mass_kg, links.hip_com_m, links.hip_inertia_kg_m2),
+                    1 => (
+                        links.thigh_mass_kg,
+                        links.thigh_com_m,
+                        links.thigh_inertia_kg_m2,
+                    ),
+                    _ => (
+                        links.calf_mass_kg,
+                        links.calf_com_m,
+                        links.calf_inertia_kg_m2,
+                    ),
+                },
+            };
+            let com = if left { [com[0], -com[1], com[2]] } else { com };
+            Inertia {
+                mass,
+                com: Vec3::from(com),
+                principal: Vec3::from(principal),
+            }
+        });
+        let pads = 2 * LEGS + d.trunk.pads_m.len();
         Self {
             physics,
             trunk,
             legs,
             bodies,
+            inertias,
+            ground: Vec::with_capacity(pads),
+            flows: Ledger::default(),
             kinematics: std::array::from_fn(|leg| d.leg(leg)),
             motors,
             params,
@@ -373,6 +450,7 @@ impl QuadrupedSim {
                         to_glam(contact),
                         false,
                     );
+                    self.ground.push((1 + JOINTS * leg + 2, contact, e.force));
                 }
                 if pad == 0 {
                     *foot_force = e.force;
@@ -391,6 +469,7 @@ impl QuadrupedSim {
                     to_glam(at),
                     false,
                 );
+                self.ground.push((0, at, e.force));
                 other += e.force;
             }
         }
@@ -406,11 +485,14 @@ impl QuadrupedSim {
                 body.reset_forces(false);
                 body.reset_torques(false);
             }
+            let before: [Motion; 1 + JOINTS * LEGS] = std::array::from_fn(|i| self.motion(i));
+            self.ground.clear();
             let (feet, other) = self.apply_ground();
             self.last_foot_forces = feet;
             self.last_other = other;
-            for (leg, torques) in u.iter().enumerate() {
-                for (j, &u) in torques.iter().enumerate() {
+            let mut torques = [[(0.0, Vec3::zeros()); JOINTS]; LEGS];
+            for (leg, commands) in u.iter().enumerate() {
+                for (j, &u) in commands.iter().enumerate() {
                     let p = self.params[j];
                     let (q, qd) = self.joint_state(leg, j);
                     // A rigid joint's motor is its link.
@@ -418,15 +500,122 @@ impl QuadrupedSim {
                         self.motors[leg][j] = Motor { q, qd };
                         u.clamp(-p.torque_limit, p.torque_limit)
                     } else {
-                        p.advance(&mut self.motors[leg][j], u, q, qd, self.h).tau_j
+                        let step = p.advance(&mut self.motors[leg][j], u, q, qd, self.h);
+                        self.flows.motor_work += step.motor_work;
+                        self.flows.spring_input += step.spring_input;
+                        self.flows.spring_input_positive += step.spring_input.max(0.0);
+                        self.flows.motor_friction += step.friction;
+                        self.flows.spring_damping += step.damping;
+                        step.tau_j
                     };
+                    torques[leg][j] = (tau, self.joint(leg, j).2);
                     self.apply_joint_torque(leg, j, tau);
                 }
             }
             self.physics.step();
+            self.book(&before, &torques);
         }
         self.tick += 1;
         self.check()
+    }
+
+    /// Body `i`'s motion (its centre of mass from its pose, so that it holds before the first
+    /// step too: rapier updates its own at a step).
+    fn motion(&self, i: usize) -> Motion {
+        let b = &self.physics.bodies[self.bodies[i]];
+        let com = b.position().transform_point(to_glam(self.inertias[i].com));
+        Motion {
+            linvel: from_glam(b.linvel()),
+            angvel: from_glam(b.angvel()),
+            com: from_glam(com),
+            rotation: quat(b.rotation()),
+        }
+    }
+
+    /// The step's flows into the ledger: the ground's work on the pads' material points, the
+    /// joint torques' work on the links (a rigid joint's is its motor's work), and what the
+    /// joints did, the bodies' change of kinetic energy less gravity's and those works.
+    fn book(
+        &mut self,
+        before: &[Motion; 1 + JOINTS * LEGS],
+        torques: &[[(f64, Vec3); JOINTS]; LEGS],
+    ) {
+        let h = self.h;
+        let after: [Motion; 1 + JOINTS * LEGS] = std::array::from_fn(|i| self.motion(i));
+        let mut applied = 0.0;
+        for &(body, point, force) in &self.ground {
+            let arm = point - before[body].com;
+            let v = (before[body].velocity(arm) + after[body].velocity(arm)) / 2.0;
+            let normal = force[2] * v[2] * h;
+            let tangential = (force[0] * v[0] + force[1] * v[1]) * h;
+            self.flows.contact -= normal;
+            self.flows.slip -= tangential;
+            applied += normal + tangential;
+        }
+        for (leg, joints) in torques.iter().enumerate() {
+            for (j, &(tau, axis)) in joints.iter().enumerate() {
+                let child = 1 + JOINTS * leg + j;
+                let parent = if j == 0 { 0 } else { child - 1 };
+                let mean = |i: usize| (before[i].angvel + after[i].angvel) / 2.0;
+                let work = tau * axis.dot(&(mean(child) - mean(parent))) * h;
+                if self.rigid[j] {
+                    self.flows.motor_work += work;
+                    self.flows.spring_input += work;
+                    self.flows.spring_input_positive += work.max(0.0);
+                }
+                applied += work;
+            }
+        }
+        let change: f64 = self
+            .inertias
+            .iter()
+            .zip(before.iter().zip(&after))
+            .map(|(inertia, (b, a))| {
+                let gravity = -inertia.mass * GRAVITY * h * (b.linvel[2] + a.linvel[2]) / 2.0;
+                inertia.kinetic(a) - inertia.kinetic(b) - gravity
+            })
+            .sum();
+        self.flows.joints -= change - applied;
+    }
+
+    /// The energy ledger since the start: the flows so far and what is stored now.
+    pub fn ledger(&self) -> Ledger {
+        let mut motor_kinetic = 0.0;
+        let mut spring = 0.0;
+        for leg in 0..LEGS {
+            for j in (0..JOINTS).filter(|j| !self.rigid[*j]) {
+                let (q, _) = self.joint_state(leg, j);
+                motor_kinetic += self.params[j].kinetic_energy(&self.motors[leg][j]);
+                spring += self.params[j].elastic_energy(&self.motors[leg][j], q);
+            }
+        }
+        let (mut kinetic, mut potential) = (0.0, 0.0);
+        for (i, inertia) in self.inertias.iter().enumerate() {
+            let m = self.motion(i);
+            kinetic += inertia.kinetic(&m);
+            potential += inertia.mass * GRAVITY * m.com[2];
+        }
+        let c = &self.compliance;
+        let down = Vec3::new(0.0, 0.0, -self.foot_radius);
+        let mut pads = Vec::with_capacity(2 * LEGS + self.trunk_pads.len());
+        for leg in 0..LEGS {
+            let calf = self.legs[leg].calf;
+            let foot = self.point(calf, Vec3::new(0.0, 0.0, -self.calf_length)).0 + down;
+            let knee = self.point(calf, Vec3::zeros()).0 + down;
+            pads.push(self.feet[leg].energy(c, foot));
+            pads.push(self.knees[leg].energy(c, knee));
+        }
+        for (local, pad) in &self.trunk_pads {
+            pads.push(pad.energy(c, self.point(self.trunk, *local).0));
+        }
+        Ledger {
+            motor_kinetic,
+            spring,
+            kinetic,
+            potential,
+            ..self.flows
+        }
+        .with_pads(&pads)
     }
 
     fn check(&self) -> Result<(), QuadrupedSimError> {
