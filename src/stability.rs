@@ -9,10 +9,11 @@
 //!
 //! Why the ZMP and the CoP are two numbers: on rigid flat ground they are the same point
 //! (the ZMP is where the contact forces' resultant must act for the motion observed). Here
-//! they are computed from different things, the ZMP from the bodies' accelerations (finite
-//! differences over a tick) and the CoP from the compliant pads' forces (which act a few mm
-//! below z = 0, with tangential components), so they agree only to within what the pads
-//! sink and what a tick's differencing misses; the gap measures both.
+//! they are computed from different things, the ZMP from the bodies' accelerations and the
+//! CoP from the compliant pads' forces, which act a few mm below z = 0 with tangential
+//! components (a moment the plane formula leaves out) at points that move over the interval
+//! the accelerations span; the gap measures those (on the creeping quadruped, four feet down:
+//! 0.3 mm median, 0.7 mm at most, `tests/it/quadruped.rs`).
 //!
 //! Hand-written rather than parry's `convex_hull2` and `ConvexPolygon` (already built for
 //! rapier): those allocate on every call, and this runs on the loop's thread every tick,

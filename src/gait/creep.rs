@@ -29,6 +29,15 @@
 //!   McGhee and Frank (1968); the slide gives no mapping from i to legs.
 //! - Activations are offsets from a standing posture; θ_h, θ_k, T and β are the gait's
 //!   parameters (the slide gives no values).
+//! - **The body shift** ([`BodyShift`]; the slide reports the toppling towards the swinging
+//!   leg and no remedy). With one leg up the feet left form a triangle whose long side is a
+//!   diagonal of the stance through the trunk's middle: a centred CoM sits on it, margin 0.
+//!   The trunk is moved, relative to its feet, away from the swinging leg: sideways towards
+//!   the other side while a left or a right leg swings (both left legs swing in turn, RL then
+//!   FL: a lateral shift of period T centred between their swings), and fore and aft away from
+//!   it (a hind leg's swing, then a fore leg's: a fore-aft shift of period T/2). Sinusoids
+//!   rather than steps: a step of the trunk in a four-legged phase this short (T/4 − (1−β)T)
+//!   would throw the ZMP out of the support with the acceleration it takes.
 
 use std::f64::consts::PI;
 
@@ -60,6 +69,29 @@ pub struct Activation {
     pub knee: f64,
     /// Whether the leg swings (its foot in the air).
     pub swing: bool,
+}
+
+/// The trunk's shift relative to its feet, in the trunk's frame (the module's note).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyShift {
+    /// The fore-aft amplitude, m.
+    pub fore_aft: f64,
+    /// The lateral amplitude, m.
+    pub lateral: f64,
+}
+
+impl BodyShift {
+    /// The shift (x forward, y left) at `t` s of `gait`: x = a cos(4π(t − T/2)/T), largest
+    /// forward at the middle of RL's swing (τ = T/2 of slot 0) and of RR's, backward at FL's
+    /// and FR's; y = −b cos(2π(t − 5T/8)/T), rightwards most at the middle between the left
+    /// legs' swings (slots 0 and 1: T/2 and 3T/4), leftwards between the right legs'.
+    pub fn at(&self, gait: &Creep, t: f64) -> [f64; 2] {
+        let period = gait.period;
+        [
+            self.fore_aft * (4.0 * PI * (t - period / 2.0) / period).cos(),
+            -self.lateral * (2.0 * PI * (t - 5.0 * period / 8.0) / period).cos(),
+        ]
+    }
 }
 
 impl Creep {
@@ -157,5 +189,26 @@ mod tests {
         assert!(starts
             .windows(2)
             .all(|w| ((w[1].0 - w[0].0) - 0.5).abs() < 2e-3));
+    }
+
+    /// At the middle of each swing the trunk is shifted away from the swinging leg: forward
+    /// for a hind leg, back for a fore leg, right for a left leg, left for a right one.
+    #[test]
+    fn the_body_shift_leans_away_from_the_swinging_leg() {
+        let shift = BodyShift {
+            fore_aft: 0.03,
+            lateral: 0.04,
+        };
+        for (leg, slot) in SLOTS.iter().enumerate() {
+            let middle = f64::from(*slot) * GAIT.period / 4.0 + GAIT.period / 2.0;
+            assert!(GAIT.at(leg, middle).swing);
+            let [x, y] = shift.at(&GAIT, middle);
+            let (fore, left) = (leg < 2, leg % 2 == 1);
+            assert!(
+                (x < 0.0) == fore && (x.abs() - 0.03).abs() < 1e-12,
+                "{leg}: x = {x}"
+            );
+            assert!((y < 0.0) == left && y.abs() > 0.04 * 0.7, "{leg}: y = {y}");
+        }
     }
 }

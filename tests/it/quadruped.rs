@@ -4,6 +4,7 @@
 use telerun::config::quadruped::{QuadrupedDescription, LEGS};
 use telerun::config::RobotDescription;
 use telerun::gait::cpg::{Network, Preset};
+use telerun::gait::creep::{BodyShift, Creep};
 use telerun::kinematics::leg3::Vec3;
 use telerun::robot::sim::quadruped::{PdController, QuadrupedSim, QuadrupedState};
 
@@ -221,4 +222,100 @@ fn the_quadruped_ledger_closes_while_trotting() {
             l.motor_work
         );
     }
+}
+
+/// What 20 s of creeping did: the ZMP's least margin while a leg swung (after the first
+/// period, in which the gait ramps in), its mean, the speed, and the ZMP–CoP gap in the
+/// four-legged phases (its median and largest).
+struct Crept {
+    least: f64,
+    mean: f64,
+    v: f64,
+    gap: (f64, f64),
+}
+
+/// The creep gait (T = 2.5 s, β = 0.85, θ_h = 0.2 rad, θ_k = 0.5 rad) on the rigid
+/// quadruped: each leg's joint targets the standing posture plus the pattern, its foot target
+/// their forward kinematics less the body shift, table 2.2's controller.
+fn creep(shift: BodyShift) -> Crept {
+    let d = rigid();
+    let gait = Creep {
+        period: 2.5,
+        beta: 0.85,
+        hip: 0.2,
+        knee: 0.5,
+    };
+    let mut sim = QuadrupedSim::standing(&d);
+    let stand: [Vec3; LEGS] = std::array::from_fn(|leg| {
+        sim.leg(leg)
+            .solve(Vec3::new(0.0, sim.leg(leg).offset, -d.legs.height_m))
+            .unwrap()
+    });
+    let pd = table_2_2();
+    let x0 = sim.state().position[0];
+    let (mut least, mut sum, mut n) = (f64::INFINITY, 0.0, 0);
+    let mut gaps = Vec::new();
+    for _ in 0..20_000 {
+        let s = sim.state();
+        assert!(!fallen(&s), "fell at t = {}", s.t);
+        // Ramped in over the first period, from standing.
+        let ramp = (s.t / gait.period).min(1.0);
+        let [dx, dy] = shift.at(&gait, s.t);
+        let targets: [Vec3; LEGS] = std::array::from_fn(|leg| {
+            let a = gait.at(leg, s.t);
+            let q = stand[leg] + Vec3::new(0.0, a.hip, a.knee) * ramp;
+            sim.leg(leg).foot(q) - Vec3::new(dx, dy, 0.0) * ramp
+        });
+        sim.step(&pd.torques(&sim, &s, &targets)).unwrap();
+        let t = sim.state().t;
+        if t < gait.period {
+            continue;
+        }
+        let st = sim.stability();
+        let swinging = (0..LEGS).any(|leg| gait.at(leg, t).swing);
+        if swinging {
+            let m = st.margin.unwrap_or(f64::NEG_INFINITY);
+            least = least.min(m);
+            sum += m;
+            n += 1;
+        } else if let (Some(z), Some(c)) = (st.zmp, st.cop) {
+            gaps.push((z - c).norm());
+        }
+    }
+    let s = sim.state();
+    gaps.sort_by(f64::total_cmp);
+    Crept {
+        least,
+        mean: sum / f64::from(n),
+        v: (s.position[0] - x0) / s.t,
+        gap: (gaps[gaps.len() / 2], gaps[gaps.len() - 1]),
+    }
+}
+
+/// The creep slides' toppling, reproduced and cured: without a body shift the ZMP leaves the
+/// support triangle while legs swing (its margin below zero: the robot tips towards the
+/// swinging leg until it lands); with the shift (3 cm fore and aft, 4 cm sideways) it stays at
+/// least 10 mm inside through every swing of 20 s, creeping forwards at 3 cm/s or more; on
+/// four feet the ZMP and the centre of pressure agree within a few mm (`stability`'s note).
+#[test]
+fn the_creep_gait_needs_its_body_shift() {
+    let still = creep(BodyShift {
+        fore_aft: 0.0,
+        lateral: 0.0,
+    });
+    let shifted = creep(BodyShift {
+        fore_aft: 0.03,
+        lateral: 0.04,
+    });
+    for (name, c) in [("no shift", &still), ("shifted", &shifted)] {
+        println!(
+            "creep, {name}: ZMP margin in swing ≥ {:.4} m (mean {:.4} m), v = {:.3} m/s, \
+             ZMP–CoP on four feet median {:.4} m, largest {:.4} m",
+            c.least, c.mean, c.v, c.gap.0, c.gap.1
+        );
+    }
+    assert!(still.least < 0.0, "{}", still.least);
+    assert!(shifted.least >= 0.01, "{}", shifted.least);
+    assert!(shifted.v >= 0.03, "{}", shifted.v);
+    assert!(shifted.gap.1 < 0.003, "ZMP–CoP {:?} m", shifted.gap);
 }

@@ -36,6 +36,7 @@ use super::world::GRAVITY;
 use crate::config::quadruped::{QuadrupedDescription, LEGS};
 use crate::kinematics::leg3::{Leg3, Mat3, Vec3};
 use crate::robot::Ledger;
+use crate::stability::{centre_of_pressure, zmp, BodyMotion, Point, Support};
 
 /// Joints per leg: abduction, hip, knee.
 pub const JOINTS: usize = 3;
@@ -125,9 +126,10 @@ pub struct QuadrupedState {
     pub q_a: PerJoint,
     /// Each foot sphere's centre, m.
     pub feet: [Vec3; LEGS],
-    /// The ground's force on each foot, N.
+    /// The ground's force on each foot, N, the mean over the last control period.
     pub foot_forces: [Vec3; LEGS],
-    /// The ground's force on the knees and the trunk together, N (non-zero: fallen).
+    /// The ground's force on the knees and the trunk together, N, the same mean (non-zero:
+    /// fallen).
     pub other_contact: Vec3,
 }
 
@@ -180,8 +182,29 @@ pub struct QuadrupedSim {
     substeps: usize,
     h: f64,
     tick: u64,
+    /// The ground's forces on the feet, and on the rest, averaged over the last control
+    /// period (the same interval the accelerations of [`QuadrupedSim::stability`] span).
     last_foot_forces: [Vec3; LEGS],
     last_other: Vec3,
+    /// Each body's centre-of-mass velocity and angular momentum about it (W) at the end of
+    /// the previous control period, and their rates over the last one.
+    momenta: [(Vec3, Vec3); 1 + JOINTS * LEGS],
+    rates: [(Vec3, Vec3); 1 + JOINTS * LEGS],
+}
+
+/// How stable the quadruped stands at one moment ([`crate::stability`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stability {
+    /// The feet in contact, their lowest points on the ground.
+    pub support: Support,
+    /// The zero moment point of the whole multibody's motion (over the last control period).
+    pub zmp: Option<Point>,
+    /// The centre of pressure of the feet's contact forces.
+    pub cop: Option<Point>,
+    /// The robot's centre of mass, projected on the ground.
+    pub com: Point,
+    /// The ZMP's stability margin: its signed distance to the support polygon's nearest edge.
+    pub margin: Option<f64>,
 }
 
 impl QuadrupedSim {
@@ -369,6 +392,8 @@ impl QuadrupedSim {
             tick: 0,
             last_foot_forces: [Vec3::zeros(); LEGS],
             last_other: Vec3::zeros(),
+            momenta: [(Vec3::zeros(), Vec3::zeros()); 1 + JOINTS * LEGS],
+            rates: [(Vec3::zeros(), Vec3::zeros()); 1 + JOINTS * LEGS],
         }
     }
 
@@ -479,6 +504,9 @@ impl QuadrupedSim {
     /// One control period with torques `u` (an elastic joint's motor torque, a rigid joint's
     /// link torque), N m, clamped to the file's limits.
     pub fn step(&mut self, u: &PerJoint) -> Result<(), QuadrupedSimError> {
+        let share = 1.0 / self.substeps as f64;
+        self.last_foot_forces = [Vec3::zeros(); LEGS];
+        self.last_other = Vec3::zeros();
         for _ in 0..self.substeps {
             for b in self.bodies {
                 let body = &mut self.physics.bodies[b];
@@ -488,8 +516,10 @@ impl QuadrupedSim {
             let before: [Motion; 1 + JOINTS * LEGS] = std::array::from_fn(|i| self.motion(i));
             self.ground.clear();
             let (feet, other) = self.apply_ground();
-            self.last_foot_forces = feet;
-            self.last_other = other;
+            for (mean, f) in self.last_foot_forces.iter_mut().zip(feet) {
+                *mean += f * share;
+            }
+            self.last_other += other * share;
             let mut torques = [[(0.0, Vec3::zeros()); JOINTS]; LEGS];
             for (leg, commands) in u.iter().enumerate() {
                 for (j, &u) in commands.iter().enumerate() {
@@ -516,6 +546,13 @@ impl QuadrupedSim {
             self.book(&before, &torques);
         }
         self.tick += 1;
+        let period = self.period();
+        for i in 0..self.bodies.len() {
+            let now = self.momentum(i);
+            let before = self.momenta[i];
+            self.rates[i] = ((now.0 - before.0) / period, (now.1 - before.1) / period);
+            self.momenta[i] = now;
+        }
         self.check()
     }
 
@@ -576,6 +613,53 @@ impl QuadrupedSim {
             })
             .sum();
         self.flows.joints -= change - applied;
+    }
+
+    /// Body `i`'s centre-of-mass velocity and angular momentum about its centre of mass, W.
+    fn momentum(&self, i: usize) -> (Vec3, Vec3) {
+        let m = self.motion(i);
+        let local = m.rotation.inverse() * m.angvel;
+        let spin = m.rotation * local.component_mul(&self.inertias[i].principal);
+        (m.linvel, spin)
+    }
+
+    /// The support polygon, ZMP, centre of pressure and margin now: the ZMP from every body's
+    /// acceleration and rate of spin over the last control period (finite differences), the
+    /// CoP from the feet's forces averaged over the same period (by the momentum theorem the
+    /// forces those accelerations imply).
+    pub fn stability(&self) -> Stability {
+        let bodies: [BodyMotion; 1 + JOINTS * LEGS] = std::array::from_fn(|i| BodyMotion {
+            mass: self.inertias[i].mass,
+            position: self.motion(i).com,
+            acceleration: self.rates[i].0,
+            spin_rate: self.rates[i].1,
+        });
+        let down = Vec3::new(0.0, 0.0, -self.foot_radius);
+        let feet: [(Vec3, f64); LEGS] = std::array::from_fn(|leg| {
+            let centre = self
+                .point(self.legs[leg].calf, Vec3::new(0.0, 0.0, -self.calf_length))
+                .0;
+            (centre + down, self.last_foot_forces[leg][2])
+        });
+        let mut touching = [Point::zeros(); LEGS];
+        let mut n = 0;
+        for (at, f_z) in &feet {
+            if *f_z > 0.0 {
+                touching[n] = Point::new(at[0], at[1]);
+                n += 1;
+            }
+        }
+        let support = Support::of(&touching[..n]);
+        let zmp = zmp(&bodies, GRAVITY);
+        let mass: f64 = bodies.iter().map(|b| b.mass).sum();
+        let com = bodies.iter().map(|b| b.position * b.mass).sum::<Vec3>() / mass;
+        Stability {
+            support,
+            zmp,
+            cop: centre_of_pressure(&feet),
+            com: Point::new(com[0], com[1]),
+            margin: zmp.and_then(|z| support.margin(z)),
+        }
     }
 
     /// The energy ledger since the start: the flows so far and what is stored now.
