@@ -25,7 +25,7 @@ fn bench_prints_a_real_time_factor_per_robot() {
     let report = bench(&["--sections", "sim", "--seconds", "0.2", "--repeats", "1"]);
     let sim = report["sim"].as_array().expect("a sim section");
     let robots: Vec<&str> = sim.iter().map(|f| f["robot"].as_str().unwrap()).collect();
-    assert_eq!(robots, ["hopper", "biped"]);
+    assert_eq!(robots, ["hopper", "biped", "quadruped"]);
     for figure in sim {
         assert_eq!(figure["control_rate_hz"], 1000.0);
         assert_eq!(figure["sim_seconds"], 0.2);

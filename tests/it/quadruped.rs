@@ -3,10 +3,10 @@
 
 use telerun::config::quadruped::{QuadrupedDescription, LEGS};
 use telerun::config::RobotDescription;
-use telerun::gait::cpg::{Network, Preset};
+use telerun::gait::cpg::Preset;
 use telerun::gait::creep::{BodyShift, Creep};
 use telerun::kinematics::leg3::Vec3;
-use telerun::robot::sim::quadruped::{PdController, QuadrupedSim, QuadrupedState};
+use telerun::robot::sim::quadruped::{CpgWalker, PdController, QuadrupedSim, QuadrupedState};
 
 /// g as the simulation has it, m/s².
 const G: f64 = 9.81;
@@ -30,13 +30,7 @@ fn rigid() -> QuadrupedDescription {
 
 /// Table 2.2's gains.
 fn table_2_2() -> PdController {
-    let g = Preset::TrotSlow.gait().gains;
-    PdController {
-        kp: g.kp,
-        kd: g.kd,
-        kp_c: g.kp_c,
-        kd_c: g.kd_c,
-    }
+    Preset::TrotSlow.gait().gains.into()
 }
 
 /// Whether the trunk or a knee touches the ground.
@@ -98,27 +92,19 @@ struct Trot {
     real_time: f64,
 }
 
-/// `preset` on the quadruped of `d` for 20 s from its pattern's phases (θ_j = φ_0j: for a
-/// trot FR and RL at liftoff, FL and RR half a cycle on), each foot's target eqs. 2.3–2.4
-/// under its hip, table 2.2's controller; fails on a fall.
+/// `preset` on the quadruped of `d` for 20 s ([`CpgWalker`]: from its pattern's phases, the
+/// preset's gains); fails on a fall.
 fn trot(d: &QuadrupedDescription, preset: Preset) -> Trot {
-    let gait = preset.gait();
-    let mut sim = QuadrupedSim::standing(d);
-    let mut cpg = Network::new(&gait, [1.0; LEGS], gait.pattern.phase_offsets()[0]);
-    let pd = table_2_2();
-    let x0 = sim.state().position[0];
-    let start = sim.ledger();
+    let mut walker = CpgWalker::new(d, preset);
+    let x0 = walker.sim().state().position[0];
+    let start = walker.sim().ledger();
     let wall = std::time::Instant::now();
     for tick in 0..20_000 {
-        let s = sim.state();
+        let s = walker.sim().state();
         assert!(!fallen(&s), "{preset}: fell at t = {} ({tick})", s.t);
-        cpg.step(sim.period());
-        let feet = cpg.foot_targets();
-        let targets: [Vec3; LEGS] =
-            std::array::from_fn(|leg| Vec3::new(feet[leg][0], sim.leg(leg).offset, feet[leg][1]));
-        let u = pd.torques(&sim, &s, &targets);
-        sim.step(&u).unwrap();
+        walker.step().unwrap();
     }
+    let sim = walker.sim();
     let s = sim.state();
     let distance = s.position[0] - x0;
     Trot {
@@ -169,20 +155,11 @@ fn the_quadruped_trots_and_walks_rigid_and_elastic() {
 fn the_quadruped_is_deterministic() {
     let d = QuadrupedDescription::load("quadruped").unwrap();
     let run = || {
-        let gait = Preset::TrotSlow.gait();
-        let mut sim = QuadrupedSim::standing(&d);
-        let mut cpg = Network::new(&gait, [1.0; LEGS], gait.pattern.phase_offsets()[0]);
-        let pd = table_2_2();
+        let mut walker = CpgWalker::new(&d, Preset::TrotSlow);
         for _ in 0..2000 {
-            let s = sim.state();
-            cpg.step(sim.period());
-            let feet = cpg.foot_targets();
-            let targets: [Vec3; LEGS] = std::array::from_fn(|leg| {
-                Vec3::new(feet[leg][0], sim.leg(leg).offset, feet[leg][1])
-            });
-            sim.step(&pd.torques(&sim, &s, &targets)).unwrap();
+            walker.step().unwrap();
         }
-        sim.state()
+        walker.sim().state()
     };
     let (a, b) = (run(), run());
     assert_eq!(a, b);
@@ -198,21 +175,12 @@ fn the_quadruped_ledger_closes_while_trotting() {
         ("rigid", rigid()),
         ("elastic", QuadrupedDescription::load("quadruped").unwrap()),
     ] {
-        let gait = Preset::TrotSlow.gait();
-        let mut sim = QuadrupedSim::standing(&d);
-        let start = sim.ledger();
-        let mut cpg = Network::new(&gait, [1.0; LEGS], gait.pattern.phase_offsets()[0]);
-        let pd = table_2_2();
+        let mut walker = CpgWalker::new(&d, Preset::TrotSlow);
+        let start = walker.sim().ledger();
         for _ in 0..10_000 {
-            let s = sim.state();
-            cpg.step(sim.period());
-            let feet = cpg.foot_targets();
-            let targets: [Vec3; LEGS] = std::array::from_fn(|leg| {
-                Vec3::new(feet[leg][0], sim.leg(leg).offset, feet[leg][1])
-            });
-            sim.step(&pd.torques(&sim, &s, &targets)).unwrap();
+            walker.step().unwrap();
         }
-        let l = sim.ledger().since(&start);
+        let l = walker.sim().ledger().since(&start);
         println!("{setting}: {l:?}; residual {:.4} J", l.residual());
         assert!(l.motor_work > 10.0, "{setting}: {l:?}");
         assert!(

@@ -37,8 +37,11 @@ use super::record::{record, RecordRequest, RecordingError};
 use super::spec::{ClockKind, DeviceSpec};
 use super::study::{run_study, NewStudy, StudyError, StudyPlan, JOBS, TRIALS};
 use super::teleop::{DrainError, LoopSpec, StartError};
+use crate::config::quadruped::QuadrupedDescription;
 use crate::config::{LoadError, RobotDescription};
+use crate::gait::cpg::Preset;
 use crate::optimize::sampler::Kind;
+use crate::robot::sim::quadruped::{CpgWalker, QuadrupedSimError};
 use crate::robot::sim::{exercise, BipedSim, HopperSim};
 use crate::robot::{Robot, RobotCommand, RobotError};
 use crate::teleop::stats::LoopReport;
@@ -59,6 +62,9 @@ pub enum BenchError {
     /// The robot failed during a run.
     #[error("the robot failed during the benchmark")]
     Robot(#[source] RobotError),
+    /// The quadruped's simulation failed during its run.
+    #[error("the quadruped failed during the benchmark")]
+    Quadruped(#[source] QuadrupedSimError),
     /// The study's demonstration could not be recorded.
     #[error(transparent)]
     Record(#[from] RecordingError),
@@ -347,7 +353,7 @@ fn time_run(
 
 /// Each simulated robot at its control rate with all its substeps, `repeats` runs of
 /// `seconds` sim time: the hopper hops (`exercise::hop`), the biped sways (`exercise::sway`),
-/// so contacts open and close as in use.
+/// the quadruped trots (the slow trot's CPG, elastic), so contacts open and close as in use.
 pub fn sim_figures(seconds: f64, repeats: usize) -> Result<Vec<SimFigure>, BenchError> {
     let mut sim = Vec::new();
     for name in ["hopper", "biped"] {
@@ -396,6 +402,27 @@ pub fn sim_figures(seconds: f64, repeats: usize) -> Result<Vec<SimFigure>, Bench
             wall_seconds: wall,
         });
     }
+    let d = QuadrupedDescription::load("quadruped")?;
+    let mut wall = Vec::new();
+    for _ in 0..repeats {
+        let mut walker = CpgWalker::new(&d, Preset::TrotSlow);
+        let ticks = (seconds * d.control_rate_hz).round() as u64;
+        let start = Instant::now();
+        for _ in 0..ticks {
+            walker.step().map_err(BenchError::Quadruped)?;
+        }
+        wall.push(start.elapsed().as_secs_f64());
+    }
+    sim.push(SimFigure {
+        robot: d.name.clone(),
+        workload: "the slow trot (its CPG preset), every joint elastic",
+        control_rate_hz: d.control_rate_hz,
+        physics_rate_hz: d.simulation.physics_rate_hz,
+        motor_rate_hz: None,
+        sim_seconds: seconds,
+        real_time_factor_median: seconds / median(&wall),
+        wall_seconds: wall,
+    });
     Ok(sim)
 }
 

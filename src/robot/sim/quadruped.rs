@@ -34,6 +34,7 @@ use super::actuator::{Motor, MotorParams};
 use super::contact::{Compliance, Point3};
 use super::world::GRAVITY;
 use crate::config::quadruped::{QuadrupedDescription, LEGS};
+use crate::gait::cpg::{Gains, Network, Preset};
 use crate::kinematics::leg3::{Leg3, Mat3, Vec3};
 use crate::robot::Ledger;
 use crate::stability::{centre_of_pressure, zmp, BodyMotion, Point, Support};
@@ -800,5 +801,59 @@ impl PdController {
                 self.kp[i] * (q_d[i] - qi) - self.kd[i] * qdi + cartesian[i]
             })
         })
+    }
+}
+
+impl From<Gains> for PdController {
+    /// A CPG preset's gains (tables 2.2–2.4).
+    fn from(g: Gains) -> Self {
+        Self {
+            kp: g.kp,
+            kd: g.kd,
+            kp_c: g.kp_c,
+            kd_c: g.kd_c,
+        }
+    }
+}
+
+/// The quadruped walking a CPG preset: the preset's network (r = √μ, the phases its pattern
+/// sets, θ_j = φ_0j), each foot's target eqs. 2.3–2.4 under its hip (at the thigh's offset),
+/// and the preset's gains in [`PdController`]; one control period per [`CpgWalker::step`].
+pub struct CpgWalker {
+    sim: QuadrupedSim,
+    cpg: Network,
+    pd: PdController,
+}
+
+impl CpgWalker {
+    /// The robot of `d` standing, about to walk `preset`.
+    pub fn new(d: &QuadrupedDescription, preset: Preset) -> Self {
+        let gait = preset.gait();
+        Self {
+            sim: QuadrupedSim::standing(d),
+            cpg: Network::new(
+                &gait,
+                [gait.hopf.mu.sqrt(); LEGS],
+                gait.pattern.phase_offsets()[0],
+            ),
+            pd: gait.gains.into(),
+        }
+    }
+
+    /// One control period: the network steps, then the robot under the controller.
+    pub fn step(&mut self) -> Result<(), QuadrupedSimError> {
+        let state = self.sim.state();
+        self.cpg.step(self.sim.period());
+        let feet = self.cpg.foot_targets();
+        let targets: [Vec3; LEGS] = std::array::from_fn(|leg| {
+            Vec3::new(feet[leg][0], self.sim.leg(leg).offset, feet[leg][1])
+        });
+        let u = self.pd.torques(&self.sim, &state, &targets);
+        self.sim.step(&u)
+    }
+
+    /// The simulation.
+    pub fn sim(&self) -> &QuadrupedSim {
+        &self.sim
     }
 }
