@@ -168,10 +168,12 @@ impl QuadrupedDescription {
         ] {
             check.positive(key, v)?;
         }
+        // Within the sagittal leg's reach, so that the standing pose has a solution.
         check.require(
-            l.height_m < l.thigh_length_m + l.calf_length_m,
+            l.height_m < l.thigh_length_m + l.calf_length_m
+                && l.height_m > (l.thigh_length_m - l.calf_length_m).abs(),
             "legs.height_m",
-            || format!("{} m is beyond the stretched leg", l.height_m),
+            || format!("{} m is beyond the stretched or the folded leg", l.height_m),
         )?;
         for (key, [lo, hi]) in [
             ("legs.abduction_range_rad", l.abduction_range_rad),

@@ -258,11 +258,11 @@ impl StepGate {
     }
 }
 
-/// Ticks as a [`StepGate`] grants them, at a nominal rate.
+/// Ticks as a [`StepGate`] grants them: the sim clock's ticks, each waited for.
 #[derive(Debug)]
 pub struct SteppedClock {
     gate: Arc<StepGate>,
-    period: f64,
+    ticks: SimClock,
     index: u64,
 }
 
@@ -271,7 +271,7 @@ impl SteppedClock {
     pub fn new(gate: Arc<StepGate>, rate_hz: f64) -> Self {
         Self {
             gate,
-            period: 1.0 / rate_hz,
+            ticks: SimClock::new(rate_hz),
             index: 0,
         }
     }
@@ -279,7 +279,7 @@ impl SteppedClock {
 
 impl Clock for SteppedClock {
     fn period(&self) -> f64 {
-        self.period
+        self.ticks.period()
     }
 
     fn next(&mut self) -> Tick {
@@ -296,12 +296,7 @@ impl Clock for SteppedClock {
             }
         }
         self.index += 1;
-        Tick {
-            index: self.index - 1,
-            t: (self.index - 1) as f64 * self.period,
-            woke_ns: monotonic_ns(),
-            missed: 0,
-        }
+        self.ticks.next()
     }
 }
 

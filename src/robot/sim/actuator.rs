@@ -35,6 +35,19 @@ pub struct MotorParams {
 }
 
 impl MotorParams {
+    /// A motor without friction (the biped's and the quadruped's: their files give none).
+    pub fn frictionless(inertia: f64, stiffness: f64, damping: f64, torque_limit: f64) -> Self {
+        Self {
+            inertia,
+            stiffness,
+            damping,
+            coulomb: 0.0,
+            smoothing: 1.0,
+            viscous: 0.0,
+            torque_limit,
+        }
+    }
+
     /// τ_j = K (q_a − q_u) + D (q̇_a − q̇_u): eq. 2.4 with the spring's damping.
     pub fn spring_torque(&self, motor: &Motor, q_u: f64, qd_u: f64) -> f64 {
         self.stiffness * (motor.q - q_u) + self.damping * (motor.qd - qd_u)

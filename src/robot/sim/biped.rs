@@ -192,14 +192,13 @@ impl BipedSim {
             _ => right[k - 9],
         });
         let a = &d.actuators;
-        let params = std::array::from_fn(|j| MotorParams {
-            inertia: a.motor_inertia_kg_m2[j],
-            stiffness: a.spring_stiffness_nm_per_rad[j],
-            damping: a.spring_damping_nm_s_per_rad[j],
-            coulomb: 0.0,
-            smoothing: 1.0,
-            viscous: 0.0,
-            torque_limit: a.torque_limit_nm[j],
+        let params = std::array::from_fn(|j| {
+            MotorParams::frictionless(
+                a.motor_inertia_kg_m2[j],
+                a.spring_stiffness_nm_per_rad[j],
+                a.spring_damping_nm_s_per_rad[j],
+                a.torque_limit_nm[j],
+            )
         });
         // Inertia distal to hip, knee and ankle about each joint at the start pose.
         let knee_point = leg.knee(q_abs);

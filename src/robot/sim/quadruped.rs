@@ -216,7 +216,8 @@ impl QuadrupedSim {
         let q: PerJoint = std::array::from_fn(|leg| {
             let k = &kinematics[leg];
             let stand = Vec3::new(0.0, k.offset, -d.legs.height_m);
-            // Checked by the file's validation: the height is within the leg's reach.
+            // The file's validation keeps the height within the sagittal leg's reach, and the
+            // target is at the thigh's offset: the pose always has a solution.
             k.solve(stand).map_or([0.0; JOINTS], |q| [q[0], q[1], q[2]])
         });
         let height = d.legs.height_m + d.legs.foot_radius_m;
@@ -317,14 +318,13 @@ impl QuadrupedSim {
             }
         });
         let a = &d.actuators;
-        let params = std::array::from_fn(|j| MotorParams {
-            inertia: a.motor_inertia_kg_m2[j],
-            stiffness: a.spring_stiffness_nm_per_rad[j],
-            damping: a.spring_damping_nm_s_per_rad[j],
-            coulomb: 0.0,
-            smoothing: 1.0,
-            viscous: 0.0,
-            torque_limit: a.torque_limit_nm[j],
+        let params = std::array::from_fn(|j| {
+            MotorParams::frictionless(
+                a.motor_inertia_kg_m2[j],
+                a.spring_stiffness_nm_per_rad[j],
+                a.spring_damping_nm_s_per_rad[j],
+                a.torque_limit_nm[j],
+            )
         });
         let motors = std::array::from_fn(|leg| {
             std::array::from_fn(|j| Motor {
@@ -785,6 +785,8 @@ impl PdController {
             let k = sim.leg(leg);
             let q = Vec3::from(state.q[leg]);
             let qd = Vec3::from(state.qd[leg]);
+            // A target out of the leg's reach leaves the joint PD where the leg is; the
+            // Cartesian term still pulls the foot towards it.
             let q_d = k.solve(targets[leg]).unwrap_or(q);
             let j: Mat3 = k.jacobian(q);
             let p = k.foot(q);
