@@ -33,7 +33,7 @@ pub struct Args {
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "sim,loop,round-trip,web,optimize,formats,passivity"
+        default_value = "sim,gaits,loop,round-trip,web,optimize,formats,passivity"
     )]
     sections: Vec<Section>,
 }

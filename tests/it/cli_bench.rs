@@ -132,3 +132,25 @@ fn bench_times_a_study_per_sampler() {
         assert!(best < baseline, "{f}");
     }
 }
+
+/// `gaits`: every table-2.5 gait of the quadruped, rigid and elastic, one run per seed, each
+/// with its outcome, speed and (when it moved) cost of transport.
+#[test]
+fn bench_walks_the_quadruped_from_seeded_starts() {
+    let report = bench(&["--sections", "gaits", "--seconds", "0.5", "--repeats", "2"]);
+    let gaits = report["gaits"].as_array().expect("a gaits section");
+    let names: Vec<(&str, &str)> = gaits
+        .iter()
+        .map(|g| (g["gait"].as_str().unwrap(), g["setting"].as_str().unwrap()))
+        .collect();
+    assert_eq!(names.len(), 8, "{names:?}");
+    assert!(names.contains(&("walk-slow", "elastic")) && names.contains(&("trot-slow", "rigid")));
+    for g in gaits {
+        let runs = g["runs"].as_array().unwrap();
+        let seeds: Vec<u64> = runs.iter().map(|r| r["seed"].as_u64().unwrap()).collect();
+        assert_eq!(seeds, [0, 1]);
+        assert!(runs
+            .iter()
+            .all(|r| r["v_m_s"].as_f64().unwrap().is_finite()));
+    }
+}

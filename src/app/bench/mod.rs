@@ -3,7 +3,10 @@
 //! - `sim`: the real-time factor of each simulated robot at its control rate with all its
 //!   substeps (rapier steps, motor controller), over `seconds` of sim time, repeated
 //!   `repeats` times; the median is the figure to quote. The hopper hops
-//!   (`exercise::hop`), the biped sways (`exercise::sway`), so contacts open and close as in use.
+//!   (`exercise::hop`), the biped sways (`exercise::sway`), the quadruped trots, so contacts
+//!   open and close as in use.
+//! - `gaits`: the quadruped's CPG gaits from `repeats` seeded starts of `seconds` each, rigid
+//!   and elastic: falls, speed, cost of transport ([`gaits`]).
 //! - `loop`: the wall-clock loop with the simulated hopper and the scripted virtual device at
 //!   1 kHz and 4 kHz: tick period p50/p99/max, overruns.
 //! - `round-trip`: device pose → force from other processes, over iceoryx2 and over Zenoh
@@ -23,6 +26,7 @@
 //! Repeated figures are quoted as medians (the machines are shared and noisy); none of them
 //! is asserted in a test.
 
+pub mod gaits;
 pub mod peers;
 
 use std::path::Path;
@@ -566,6 +570,7 @@ pub fn web_states(url: &str, seconds: f64) -> Result<WebFigure, WebBenchError> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Section {
     Sim,
+    Gaits,
     Loop,
     RoundTrip,
     Web,
@@ -602,6 +607,8 @@ pub struct BenchRequest {
 pub struct Report {
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub sim: Vec<SimFigure>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub gaits: Vec<gaits::GaitFigure>,
     #[serde(skip_serializing_if = "Vec::is_empty", rename = "loop")]
     pub loop_: Vec<LoopFigure>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -671,6 +678,9 @@ pub fn run(request: &BenchRequest) -> Result<Report, BenchRunError> {
     let mut report = Report::default();
     if wants(Section::Sim) {
         report.sim = sim_figures(r.seconds, r.repeats)?;
+    }
+    if wants(Section::Gaits) {
+        report.gaits = gaits::gait_figures(r.seconds, r.repeats)?;
     }
     if wants(Section::Loop) {
         report.loop_ = loop_figures(r.loop_seconds)?;

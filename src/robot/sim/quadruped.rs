@@ -828,16 +828,28 @@ pub struct CpgWalker {
 }
 
 impl CpgWalker {
-    /// The robot of `d` standing, about to walk `preset`.
+    /// The robot of `d` standing, about to walk `preset` from its pattern's phases.
     pub fn new(d: &QuadrupedDescription, preset: Preset) -> Self {
+        let gait = preset.gait();
+        Self::starting(
+            d,
+            preset,
+            [gait.hopf.mu.sqrt(); LEGS],
+            gait.pattern.phase_offsets()[0],
+        )
+    }
+
+    /// The robot of `d` standing, its network started at amplitudes `r` and phases `theta`.
+    pub fn starting(
+        d: &QuadrupedDescription,
+        preset: Preset,
+        r: [f64; LEGS],
+        theta: [f64; LEGS],
+    ) -> Self {
         let gait = preset.gait();
         Self {
             sim: QuadrupedSim::standing(d),
-            cpg: Network::new(
-                &gait,
-                [gait.hopf.mu.sqrt(); LEGS],
-                gait.pattern.phase_offsets()[0],
-            ),
+            cpg: Network::new(&gait, r, theta),
             pd: gait.gains.into(),
         }
     }
