@@ -6,7 +6,8 @@ use telerun::config::RobotDescription;
 use telerun::gait::cpg::Preset;
 use telerun::gait::creep::{BodyShift, Creep};
 use telerun::kinematics::leg3::Vec3;
-use telerun::robot::sim::quadruped::{CpgWalker, PdController, QuadrupedSim, QuadrupedState};
+use telerun::replay::cost_of_transport;
+use telerun::robot::sim::quadruped::{CpgWalker, PdController, QuadrupedSim};
 
 /// g as the simulation has it, m/s².
 const G: f64 = 9.81;
@@ -33,11 +34,6 @@ fn table_2_2() -> PdController {
     Preset::TrotSlow.gait().gains.into()
 }
 
-/// Whether the trunk or a knee touches the ground.
-fn fallen(s: &QuadrupedState) -> bool {
-    s.other_contact.norm() > 0.0 || s.position[2] < 0.15
-}
-
 /// Held in its standing pose for 3 s, the rigid quadruped settles level with its weight on its
 /// feet: Σ f_z = m g = 12.743 × 9.81 = 125.0 N within 1 %, the trunk within 0.01 rad of
 /// level, and sunk below the height it starts at (h + the foot's radius) by what its springs
@@ -54,7 +50,7 @@ fn the_rigid_quadruped_stands() {
     let pd = table_2_2();
     for _ in 0..3000 {
         let s = sim.state();
-        assert!(!fallen(&s), "fell at t = {}", s.t);
+        assert!(!s.fallen(), "fell at t = {}", s.t);
         let u = pd.torques(&sim, &s, &stand);
         sim.step(&u).unwrap();
     }
@@ -101,7 +97,7 @@ fn trot(d: &QuadrupedDescription, preset: Preset) -> Trot {
     let wall = std::time::Instant::now();
     for tick in 0..20_000 {
         let s = walker.sim().state();
-        assert!(!fallen(&s), "{preset}: fell at t = {} ({tick})", s.t);
+        assert!(!s.fallen(), "{preset}: fell at t = {} ({tick})", s.t);
         walker.step().unwrap();
     }
     let sim = walker.sim();
@@ -109,7 +105,7 @@ fn trot(d: &QuadrupedDescription, preset: Preset) -> Trot {
     let distance = s.position[0] - x0;
     Trot {
         v: distance / s.t,
-        cot: sim.ledger().since(&start).motor_work / (d.mass_kg() * G * distance),
+        cot: cost_of_transport(sim.ledger().since(&start).motor_work, d.mass_kg(), distance),
         drift: s.position[1],
         yaw: s.roll_pitch_yaw().2,
         // Printed, not asserted: the machine is shared (`telerun bench` measures speed).
@@ -225,7 +221,7 @@ fn creep(shift: BodyShift) -> Crept {
     let mut gaps = Vec::new();
     for _ in 0..20_000 {
         let s = sim.state();
-        assert!(!fallen(&s), "fell at t = {}", s.t);
+        assert!(!s.fallen(), "fell at t = {}", s.t);
         // Ramped in over the first period, from standing.
         let ramp = (s.t / gait.period).min(1.0);
         let [dx, dy] = shift.at(&gait, s.t);

@@ -1,8 +1,8 @@
 //! The quadruped's CPG gaits from seeded starts: each of trot slow, trot fast, walk fast and
 //! walk slow, rigid and elastic, from `seeds` random starts (the network's phases uniform
 //! in [0, 2π), its amplitudes 0.1: the robot standing while the pattern forms), walked for
-//! `seconds` of sim time on flat ground ([`CpgWalker`]). A run falls when the trunk or a knee
-//! touches the ground or the trunk sinks below 0.15 m.
+//! `seconds` of sim time on flat ground ([`CpgWalker`]); a run ends when the robot falls
+//! (`QuadrupedState::fallen`).
 
 use rand::rngs::StdRng;
 use rand::{RngExt as _, SeedableRng as _};
@@ -11,8 +11,8 @@ use serde::Serialize;
 use super::{median, BenchError};
 use crate::config::quadruped::{QuadrupedDescription, LEGS};
 use crate::gait::cpg::Preset;
+use crate::replay::cost_of_transport;
 use crate::robot::sim::quadruped::CpgWalker;
-use crate::robot::sim::world::GRAVITY;
 
 /// The gaits the CPG report made walk on the ground (table 2.5).
 const GAITS: [Preset; 4] = [
@@ -73,7 +73,7 @@ pub fn gait_figures(seconds: f64, seeds: usize) -> Result<Vec<GaitFigure>, Bench
                     for _ in 0..ticks {
                         walker.step().map_err(BenchError::Quadruped)?;
                         let s = walker.sim().state();
-                        if s.other_contact.norm() > 0.0 || s.position[2] < 0.15 {
+                        if s.fallen() {
                             fell_at_s = Some(s.t);
                             break;
                         }
@@ -85,7 +85,8 @@ pub fn gait_figures(seconds: f64, seeds: usize) -> Result<Vec<GaitFigure>, Bench
                         seed,
                         fell_at_s,
                         v_m_s: distance / s.t,
-                        cot: (distance >= 0.01).then(|| work / (d.mass_kg() * GRAVITY * distance)),
+                        cot: (distance >= 0.01)
+                            .then(|| cost_of_transport(work, d.mass_kg(), distance)),
                     })
                 })
                 .collect::<Result<Vec<_>, BenchError>>()?;

@@ -35,17 +35,23 @@ pub struct MotorParams {
 }
 
 impl MotorParams {
-    /// A motor without friction (the biped's and the quadruped's: their files give none).
-    pub fn frictionless(inertia: f64, stiffness: f64, damping: f64, torque_limit: f64) -> Self {
-        Self {
-            inertia,
-            stiffness,
-            damping,
+    /// Motors without friction, one per joint (the biped's and the quadruped's: their files
+    /// give none): inertia, spring stiffness and damping, torque limit per joint.
+    pub fn frictionless<const N: usize>(
+        inertia: &[f64; N],
+        stiffness: &[f64; N],
+        damping: &[f64; N],
+        torque_limit: &[f64; N],
+    ) -> [Self; N] {
+        std::array::from_fn(|j| Self {
+            inertia: inertia[j],
+            stiffness: stiffness[j],
+            damping: damping[j],
             coulomb: 0.0,
             smoothing: 1.0,
             viscous: 0.0,
-            torque_limit,
-        }
+            torque_limit: torque_limit[j],
+        })
     }
 
     /// τ_j = K (q_a − q_u) + D (q̇_a − q̇_u): eq. 2.4 with the spring's damping.

@@ -192,14 +192,12 @@ impl BipedSim {
             _ => right[k - 9],
         });
         let a = &d.actuators;
-        let params = std::array::from_fn(|j| {
-            MotorParams::frictionless(
-                a.motor_inertia_kg_m2[j],
-                a.spring_stiffness_nm_per_rad[j],
-                a.spring_damping_nm_s_per_rad[j],
-                a.torque_limit_nm[j],
-            )
-        });
+        let params = MotorParams::frictionless(
+            &a.motor_inertia_kg_m2,
+            &a.spring_stiffness_nm_per_rad,
+            &a.spring_damping_nm_s_per_rad,
+            &a.torque_limit_nm,
+        );
         // Inertia distal to hip, knee and ankle about each joint at the start pose.
         let knee_point = leg.knee(q_abs);
         let ankle_point = leg.foot(q_abs);

@@ -134,7 +134,16 @@ pub struct QuadrupedState {
     pub other_contact: Vec3,
 }
 
+/// Below this the trunk's origin has sunk so far that the robot lies on the ground, m.
+const FALLEN_HEIGHT_M: f64 = 0.15;
+
 impl QuadrupedState {
+    /// Whether it has fallen: the trunk or a knee touches the ground, or the trunk has sunk
+    /// below [`FALLEN_HEIGHT_M`].
+    pub fn fallen(&self) -> bool {
+        self.other_contact.norm() > 0.0 || self.position[2] < FALLEN_HEIGHT_M
+    }
+
     /// Roll, pitch and yaw of the trunk, rad.
     pub fn roll_pitch_yaw(&self) -> (f64, f64, f64) {
         self.orientation.euler_angles()
@@ -318,14 +327,12 @@ impl QuadrupedSim {
             }
         });
         let a = &d.actuators;
-        let params = std::array::from_fn(|j| {
-            MotorParams::frictionless(
-                a.motor_inertia_kg_m2[j],
-                a.spring_stiffness_nm_per_rad[j],
-                a.spring_damping_nm_s_per_rad[j],
-                a.torque_limit_nm[j],
-            )
-        });
+        let params = MotorParams::frictionless(
+            &a.motor_inertia_kg_m2,
+            &a.spring_stiffness_nm_per_rad,
+            &a.spring_damping_nm_s_per_rad,
+            &a.torque_limit_nm,
+        );
         let motors = std::array::from_fn(|leg| {
             std::array::from_fn(|j| Motor {
                 q: q[leg][j],
@@ -703,19 +710,21 @@ impl QuadrupedSim {
         .with_pads(&pads)
     }
 
+    /// The trunk's height, speed and spin finite and plausible (the legs follow it: a
+    /// diverging joint throws the trunk within a step).
     fn check(&self) -> Result<(), QuadrupedSimError> {
-        let s = self.state();
+        let trunk = &self.physics.bodies[self.trunk];
         let diverged = |quantity: &'static str, value: f64| QuadrupedSimError::Diverged {
             tick: self.tick,
             quantity,
             value,
         };
         for (quantity, value, bound) in [
-            ("trunk height, m", s.position[2], 100.0),
-            ("trunk speed, m/s", s.velocity.norm(), 100.0),
+            ("trunk height, m", trunk.translation().z, 100.0),
+            ("trunk speed, m/s", from_glam(trunk.linvel()).norm(), 100.0),
             (
                 "trunk angular speed, rad/s",
-                s.angular_velocity.norm(),
+                from_glam(trunk.angvel()).norm(),
                 1000.0,
             ),
         ] {
