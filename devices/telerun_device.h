@@ -1,5 +1,5 @@
 /*
- * telerun shared-memory protocol, version 1: the payloads of the iceoryx2 services
+ * telerun shared-memory protocol, version 3: the payloads of the iceoryx2 services
  *   telerun/device/NAME/pose   (publish-subscribe DevicePose, plus an event of the same name)
  *   telerun/device/NAME/force  (publish-subscribe DeviceForce)
  *   telerun/robot/NAME/command (publish-subscribe RobotCommand, plus an event)
@@ -8,13 +8,17 @@
  * forces in N, angles in rad, stamps CLOCK_MONOTONIC ns. The iceoryx2 type names are the
  * struct names below without the "telerun_" prefix (DevicePose, DeviceForce, RobotCommand,
  * RobotState). See devices/README.md.
+ * Version 3 grew the robot messages to twelve joints, four feet with their lateral values
+ * and a 3-D base (the quadruped); a planar robot leaves those zero. The device messages are
+ * those of version 1.
  */
 #ifndef TELERUN_DEVICE_H
 #define TELERUN_DEVICE_H
 
 #include <stdint.h>
 
-#define TELERUN_MAX_JOINTS 6
+#define TELERUN_MAX_JOINTS 12
+#define TELERUN_MAX_FEET 4
 
 /* Bridge -> telerun, 72 bytes. */
 typedef struct telerun_DevicePose {
@@ -36,7 +40,7 @@ typedef struct telerun_DeviceForce {
     uint32_t reserved;     /* 0 */
 } telerun_DeviceForce;
 
-/* telerun -> robot, 64 bytes. joints == 0: a query, answer without stepping. */
+/* telerun -> robot, 112 bytes. joints == 0: a query, answer without stepping. */
 typedef struct telerun_RobotCommand {
     uint64_t seq;
     double q_d[TELERUN_MAX_JOINTS];  /* targets, rad */
@@ -44,7 +48,7 @@ typedef struct telerun_RobotCommand {
     uint32_t joints;                 /* valid targets */
 } telerun_RobotCommand;
 
-/* robot -> telerun, 504 bytes: the state after the step answering command seq. */
+/* robot -> telerun, 1104 bytes: the state after the step answering command seq. */
 typedef struct telerun_RobotState {
     uint64_t seq;
     double t;
@@ -57,8 +61,11 @@ typedef struct telerun_RobotState {
     double tau_j[TELERUN_MAX_JOINTS];
     double energy;         /* eq. 3.11 since the robot started, J: integral of tau_j qd_a */
     double base[8];        /* x, z, vx, vz, ax, az, gamma, gamma_rate (world) */
-    double foot[2][8];     /* contact, fx, fz, x_B, z_B, x_W, z_W, clearance */
+    double foot[TELERUN_MAX_FEET][11]; /* contact, fx, fz, x_B, z_B, x_W, z_W, clearance,
+                                          fy, y_B, y_W */
     double com[4];         /* x_W, z_W, x_B, z_B */
+    double spatial[17];    /* a 3-D base: y, vy, ay, qw, qx, qy, qz (W from B), wx, wy, wz (W),
+                              com_y_W, com_y_B, zmp_x, zmp_y, cop_x, cop_y, margin */
     uint64_t status;       /* 0 ok, 1 diverged */
 } telerun_RobotState;
 

@@ -25,6 +25,83 @@ pub const BASE: [&str; 8] = [
     "gamma_rate",
 ];
 
+/// A 3-D base's columns (the quadruped's; the order of `robot::Spatial::to_array`), then the
+/// orientation's roll, pitch and yaw, derived for a reader's convenience.
+pub const SPATIAL: [&str; 17] = [
+    "base_y",
+    "base_vy",
+    "base_ay",
+    "base_qw",
+    "base_qx",
+    "base_qy",
+    "base_qz",
+    "base_wx",
+    "base_wy",
+    "base_wz",
+    "com_y",
+    "com_in_base_y",
+    "zmp_x",
+    "zmp_y",
+    "cop_x",
+    "cop_y",
+    "margin",
+];
+
+/// Roll, pitch, yaw columns (rad) after [`SPATIAL`]'s.
+pub const ATTITUDE: [&str; 3] = ["roll", "pitch", "yaw"];
+
+/// A foot's columns: the sagittal eight of every robot, then the lateral three of a 3-D one.
+pub const FOOT: [&str; 11] = [
+    "contact",
+    "fx",
+    "fz",
+    "x",
+    "z",
+    "wx",
+    "wz",
+    "clearance",
+    "fy",
+    "y",
+    "wy",
+];
+
+/// What a recording holds: the robot's joints and feet, the devices (each with its leg's
+/// mapping chain), and whether the robot moves in 3-D (then [`SPATIAL`], [`ATTITUDE`] and the
+/// feet's lateral columns are there too).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shape {
+    /// Joints.
+    pub joints: usize,
+    /// Devices.
+    pub devices: usize,
+    /// Feet.
+    pub feet: usize,
+    /// A 3-D base.
+    pub spatial: bool,
+}
+
+impl Shape {
+    /// A planar robot's recording: one foot per device (the hopper's one leg, the biped's
+    /// two), as every recording before the quadruped.
+    pub fn planar(joints: usize, devices: usize) -> Self {
+        Self {
+            joints,
+            devices,
+            feet: devices,
+            spatial: false,
+        }
+    }
+
+    /// The feet's columns of one foot in this shape.
+    pub fn foot_columns(&self) -> &'static [&'static str] {
+        if self.spatial {
+            &FOOT
+        } else {
+            &FOOT[..8]
+        }
+    }
+}
+
 /// What the sidecar says about the recording.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metadata {
@@ -49,15 +126,14 @@ pub struct Metadata {
 }
 
 impl Metadata {
-    /// The sidecar of a recording starting now, of a robot with `joints` joints and `devices`
-    /// devices, from the description files used (where each came from, and its text).
+    /// The sidecar of a recording starting now, of a robot and devices of `shape`, from the
+    /// description files used (where each came from, and its text).
     pub fn new(
         robot: &str,
         robot_file: (String, String),
         device_files: Vec<(String, String)>,
         rate_hz: f64,
-        joints: usize,
-        devices: usize,
+        shape: Shape,
     ) -> Self {
         Self {
             format: FORMAT.into(),
@@ -68,13 +144,19 @@ impl Metadata {
             start_utc: utc_now().0,
             telerun_version: env!("CARGO_PKG_VERSION").into(),
             git_revision: git_revision(),
-            columns: columns(joints, devices),
+            columns: columns(shape),
         }
     }
 }
 
-/// The columns for a robot with `joints` joints and `devices` devices (legs).
-pub fn columns(joints: usize, devices: usize) -> Vec<String> {
+/// The columns of a recording of `shape`.
+pub fn columns(shape: Shape) -> Vec<String> {
+    let Shape {
+        joints,
+        devices,
+        feet,
+        spatial,
+    } = shape;
     let mut c = vec!["t".to_string()];
     for d in 0..devices {
         for s in ["x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz", "live"] {
@@ -106,21 +188,30 @@ pub fn columns(joints: usize, devices: usize) -> Vec<String> {
     for s in BASE.iter().chain(&["com_x", "com_z"]) {
         c.push(s.to_string());
     }
-    for d in 0..devices {
-        for s in ["contact", "fx", "fz", "x", "z", "wx", "wz", "clearance"] {
+    if spatial {
+        c.extend(SPATIAL.iter().chain(&ATTITUDE).map(|s| s.to_string()));
+    }
+    for d in 0..feet {
+        for s in shape.foot_columns() {
             c.push(format!("foot{d}_{s}"));
         }
     }
     c
 }
 
-/// The joints and devices of a recording with these `columns` (the inverse of [`columns`]):
-/// the joints `q_da_1`, `q_da_2`, … and the devices `dev0_live`, `dev1_live`, … it has.
-pub fn shape(columns: &[String]) -> (usize, usize) {
+/// The shape of a recording with these `columns` (the inverse of [`columns`]): the joints
+/// `q_da_1`, `q_da_2`, …, the devices `dev0_live`, …, the feet `foot0_contact`, … it has, and
+/// whether `base_y` is there.
+pub fn shape(columns: &[String]) -> Shape {
     let has = |c: String| columns.contains(&c);
-    let joints = (1..).take_while(|j| has(format!("q_da_{j}"))).count();
-    let devices = (0..).take_while(|d| has(format!("dev{d}_live"))).count();
-    (joints, devices)
+    Shape {
+        joints: (1..).take_while(|j| has(format!("q_da_{j}"))).count(),
+        devices: (0..).take_while(|d| has(format!("dev{d}_live"))).count(),
+        feet: (0..)
+            .take_while(|d| has(format!("foot{d}_contact")))
+            .count(),
+        spatial: has(SPATIAL[0].to_string()),
+    }
 }
 
 /// Device `d`'s position columns: what a file operator plays back onto a handle.

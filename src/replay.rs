@@ -17,9 +17,15 @@
 //!   the ankle along the ground, |x at lift-off − x at touchdown|, averaged);
 //! - for a simulated robot, the energy ledger over the measured periods ([`Ledger`]).
 //!
-//! A trajectory drives the joints its channels name ([`Targets`]); a biped's ankles that no
-//! channel drives keep the feet parallel to the ground (eq. 4.1/4.2, with the base's pitch),
-//! as in teleoperation.
+//! - per foot, its duty factor (the share of the measured time it stands) and the phase of
+//!   its touchdowns against foot 0's (the quadruped's FR), and foot 0's stride period; for a
+//!   3-D base ([`RobotState::spatial`]) the roll and pitch amplitudes and the stability
+//!   margin's minimum and mean ([`Footfalls`]).
+//!
+//! An episode plays a [`GaitSource`]: a fitted trajectory ([`Targets`]: it drives the joints
+//! its channels name; a biped's ankles that no channel drives keep the feet parallel to the
+//! ground, eq. 4.1/4.2 with the base's pitch, as in teleoperation) or a CPG gait on the
+//! quadruped ([`CpgSource`]).
 //!
 //! Every episode first holds the trajectory's first targets for [`HOLD_S`]. Time, distance and
 //! energy all come from the robot's own state, so an episode on a robot that has run before
@@ -28,12 +34,15 @@
 
 use serde::Serialize;
 
+use crate::config::quadruped::{QuadrupedDescription, LEGS};
 use crate::config::RobotDescription;
 use crate::fit::trajectory::{Theta, Trajectory};
+use crate::gait::cpg::{self, Network};
+use crate::kinematics::leg3::{Leg3, Vec3};
 use crate::kinematics::Vec2;
 use crate::mapping::ankle_parallel;
 use crate::robot::sim::world::GRAVITY;
-use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState, MAX_JOINTS};
+use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState, MAX_FEET, MAX_JOINTS};
 
 /// The saturation k of eq. 3.10.
 pub const K: f64 = 0.01;
@@ -46,7 +55,7 @@ pub const MIN_FLIGHT_S: f64 = 0.02;
 pub const MIN_CLEARANCE_M: f64 = 0.005;
 
 /// What an episode measured.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Metrics {
     /// Distance travelled in the measured periods, m.
     pub distance_m: f64,
@@ -76,6 +85,32 @@ pub struct Metrics {
     pub slip_m: f64,
     /// Where the energy went over the measured periods (simulated robots), J.
     pub ledger: Option<Balance>,
+    /// The feet's pattern and, for a 3-D base, its attitude and balance (`None` where not
+    /// measured: a trial read back from a study file).
+    pub footfalls: Option<Footfalls>,
+}
+
+/// The figures a legged-robot engineer reads off a gait: per foot (the robot's order) its duty
+/// factor and its touchdowns' phase against foot 0's, foot 0's stride period; for a 3-D base
+/// the roll and pitch amplitudes (half the range over the measured periods) and the stability
+/// margin's minimum and mean (the ticks with at least two feet down).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Footfalls {
+    /// The share of the measured time each foot stands.
+    pub duty_factor: Vec<f64>,
+    /// The mean phase of each foot's touchdowns after foot 0's latest, in cycles [0, 1) (a
+    /// circular mean); `None` for a foot that never touched down after foot 0 did.
+    pub phase: Vec<Option<f64>>,
+    /// The mean time between foot 0's touchdowns, s (0 with fewer than two).
+    pub stride_s: f64,
+    /// Half the roll's range, rad (3-D bases).
+    pub roll_amplitude_rad: Option<f64>,
+    /// Half the pitch's range, rad (3-D bases).
+    pub pitch_amplitude_rad: Option<f64>,
+    /// The stability margin's smallest value, m (3-D bases).
+    pub margin_min_m: Option<f64>,
+    /// Its mean, m.
+    pub margin_mean_m: Option<f64>,
 }
 
 /// An episode's energy ledger and what it leaves unexplained, J.
@@ -98,6 +133,93 @@ pub fn cot_v0(cot: f64, v: f64, v0: f64) -> f64 {
     let cot = if cot < 0.0 { -10.0 * cot } else { cot };
     let deviation = ((v - v0) / (2.0 * v0)).powi(2);
     cot / K * deviation.max(K)
+}
+
+/// What an episode plays: every joint's target over the episode's time.
+pub trait GaitSource {
+    /// One period of the gait, s: the episode's transient and measured periods count it.
+    fn period(&self) -> f64;
+    /// The targets at episode time `t` (called with a time that never decreases) for the
+    /// robot in `state`.
+    fn targets(&mut self, t: f64, state: &RobotState) -> [f64; MAX_JOINTS];
+}
+
+impl GaitSource for Targets<'_> {
+    fn period(&self) -> f64 {
+        2.0 * std::f64::consts::PI / self.theta.omega
+    }
+
+    fn targets(&mut self, t: f64, state: &RobotState) -> [f64; MAX_JOINTS] {
+        self.at(t, state.base.gamma)
+    }
+}
+
+/// A CPG gait (the CPG report's §2) on the quadruped: its network (eqs. 2.1–2.2, forward
+/// Euler at the robot's control period, Listing 2.1's 0.001 s at 1 kHz) from its pattern's
+/// phases at r = √μ, each foot's target eqs. 2.3–2.4 under its hip at the thigh's offset, and
+/// each leg's inverse kinematics to the twelve joint targets (abduction, hip, knee of FR, FL,
+/// RR, RL). A target out of the leg's reach keeps that leg's last.
+#[derive(Debug, Clone)]
+pub struct CpgSource {
+    gait: cpg::Gait,
+    network: Network,
+    legs: [Leg3; LEGS],
+    dt: f64,
+    /// The network's time, s.
+    t: f64,
+    q: [f64; MAX_JOINTS],
+}
+
+impl CpgSource {
+    /// `gait` on the quadruped of `d`, from its pattern's phases.
+    pub fn new(gait: cpg::Gait, d: &QuadrupedDescription) -> Self {
+        let network = Network::new(
+            &gait,
+            [gait.hopf.mu.sqrt(); LEGS],
+            gait.pattern.phase_offsets()[0],
+        );
+        let mut source = Self {
+            gait,
+            network,
+            legs: std::array::from_fn(|leg| d.leg(leg)),
+            dt: 1.0 / d.control_rate_hz,
+            t: 0.0,
+            q: [0.0; MAX_JOINTS],
+        };
+        source.solve();
+        source
+    }
+
+    /// The gait played.
+    pub fn gait(&self) -> &cpg::Gait {
+        &self.gait
+    }
+
+    fn solve(&mut self) {
+        let feet = self.network.foot_targets();
+        for (leg, k) in self.legs.iter().enumerate() {
+            let target = Vec3::new(feet[leg][0], k.offset, feet[leg][1]);
+            if let Ok(q) = k.solve(target) {
+                self.q[3 * leg..3 * leg + 3].copy_from_slice(q.as_slice());
+            }
+        }
+    }
+}
+
+impl GaitSource for CpgSource {
+    fn period(&self) -> f64 {
+        self.gait.stride_s()
+    }
+
+    fn targets(&mut self, t: f64, _state: &RobotState) -> [f64; MAX_JOINTS] {
+        // Half a step's slack: loop times are sums of periods.
+        while self.t + 0.5 * self.dt <= t {
+            self.network.step(self.dt);
+            self.t += self.dt;
+        }
+        self.solve();
+        self.q
+    }
 }
 
 /// A trajectory at Θ played on a robot: every joint's target at a time.
@@ -259,17 +381,17 @@ impl Episode {
     pub fn run(
         &self,
         robot: &mut dyn Robot,
-        targets: &Targets,
+        targets: &mut dyn GaitSource,
         mut observe: impl FnMut(f64, &[f64; MAX_JOINTS], &RobotState),
     ) -> Result<Metrics, RobotError> {
         let joints = robot.joints();
-        let period = 2.0 * std::f64::consts::PI / targets.theta.omega;
+        let period = targets.period();
         let offset = self.phase * period;
         let start = f64::from(self.transient) * period;
         let end = f64::from(self.transient + self.periods) * period;
         let ticks = (end / robot.period()).ceil() as u64;
         for _ in 0..(self.hold_s / robot.period()).round() as u64 {
-            let q = targets.at(offset, robot.state().base.gamma);
+            let q = targets.targets(offset, robot.state());
             robot.command(&RobotCommand::targets(&q[..joints]));
             robot.step()?;
         }
@@ -280,7 +402,7 @@ impl Episode {
         let mut last = *robot.state();
         for _ in 0..ticks {
             let t = last.t - t0;
-            let q = targets.at(t + offset, last.base.gamma);
+            let q = targets.targets(t + offset, &last);
             robot.command(&RobotCommand::targets(&q[..joints]));
             let s = *robot.step()?;
             observe(t, &q, &s);
@@ -332,6 +454,7 @@ impl Episode {
             },
             slip_m: gait.mean_slip(),
             ledger,
+            footfalls: Some(gait.footfalls(last.feet)),
         })
     }
 }
@@ -355,7 +478,16 @@ enum Phase {
 /// Every foot's swings and stances over the measured periods.
 #[derive(Debug, Default)]
 struct Gait {
-    phases: [Option<Phase>; 2],
+    phases: [Option<Phase>; MAX_FEET],
+    /// Per foot, the time it stood.
+    standing: [f64; MAX_FEET],
+    /// Per foot, its touchdowns after a swing (times, s).
+    touchdowns: [Vec<f64>; MAX_FEET],
+    /// Roll and pitch ranges (min, max), rad, of a 3-D base.
+    roll: Option<(f64, f64)>,
+    pitch: Option<(f64, f64)>,
+    /// The margin's minimum, sum and count over the ticks it is defined.
+    margin: Option<(f64, f64, u64)>,
     swings: u32,
     clearance_sum: f64,
     stances: u32,
@@ -367,12 +499,30 @@ struct Gait {
 
 impl Gait {
     fn add(&mut self, s: &RobotState, dt: f64) {
-        let feet = s.feet.min(2);
+        let feet = s.feet.min(MAX_FEET);
         self.time += dt;
         if feet == 2 && s.foot[0].contact && s.foot[1].contact {
             self.double += dt;
         }
+        if s.spatial.orientation != [0.0; 4] {
+            let [roll, pitch, _] = s.spatial.roll_pitch_yaw();
+            let widen = |range: Option<(f64, f64)>, v: f64| {
+                Some(range.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))))
+            };
+            self.roll = widen(self.roll, roll);
+            self.pitch = widen(self.pitch, pitch);
+            let m = s.spatial.margin;
+            if m.is_finite() {
+                self.margin = Some(
+                    self.margin
+                        .map_or((m, m, 1), |(lo, sum, n)| (lo.min(m), sum + m, n + 1)),
+                );
+            }
+        }
         for (k, foot) in s.foot[..feet].iter().enumerate() {
+            if foot.contact {
+                self.standing[k] += dt;
+            }
             let x = foot.in_world[0];
             self.phases[k] = Some(match (foot.contact, self.phases[k]) {
                 (
@@ -405,6 +555,7 @@ impl Gait {
                 ) => {
                     if s.t - took_off >= MIN_FLIGHT_S && peak >= MIN_CLEARANCE_M {
                         self.swings += 1;
+                        self.touchdowns[k].push(s.t);
                         self.clearance_sum += peak;
                         if let Some([down, up]) = stance {
                             self.stances += 1;
@@ -429,6 +580,48 @@ impl Gait {
             self.clearance_sum / f64::from(self.swings)
         } else {
             0.0
+        }
+    }
+
+    /// The footfall figures of the first `feet` feet.
+    fn footfalls(&self, feet: usize) -> Footfalls {
+        let feet = feet.min(MAX_FEET);
+        let reference = &self.touchdowns[0];
+        let stride_s = match (reference.first(), reference.last()) {
+            (Some(a), Some(b)) if reference.len() > 1 => (b - a) / (reference.len() - 1) as f64,
+            _ => 0.0,
+        };
+        let phase = |k: usize| -> Option<f64> {
+            if stride_s <= 0.0 {
+                return None;
+            }
+            // A circular mean: phases near 0 and near 1 are the same phase.
+            let (mut c, mut s, mut n) = (0.0, 0.0, 0);
+            for &t in &self.touchdowns[k] {
+                let Some(&before) = reference.iter().rev().find(|&&r| r <= t) else {
+                    continue;
+                };
+                let angle = 2.0 * std::f64::consts::PI * (t - before) / stride_s;
+                c += angle.cos();
+                s += angle.sin();
+                n += 1;
+            }
+            (n > 0).then(|| {
+                s.atan2(c).rem_euclid(2.0 * std::f64::consts::PI) / (2.0 * std::f64::consts::PI)
+            })
+        };
+        let half = |range: Option<(f64, f64)>| range.map(|(lo, hi)| (hi - lo) / 2.0);
+        Footfalls {
+            duty_factor: self.standing[..feet]
+                .iter()
+                .map(|t| if self.time > 0.0 { t / self.time } else { 0.0 })
+                .collect(),
+            phase: (0..feet).map(phase).collect(),
+            stride_s,
+            roll_amplitude_rad: half(self.roll),
+            pitch_amplitude_rad: half(self.pitch),
+            margin_min_m: self.margin.map(|m| m.0),
+            margin_mean_m: self.margin.map(|(_, sum, n)| sum / n as f64),
         }
     }
 

@@ -97,10 +97,27 @@ fn state_dict<'py>(py: Python<'py>, s: &RobotState) -> PyResult<Bound<'py, PyDic
     d.set_item("foot_in_base", rows(|f| [f.in_base[0], f.in_base[1]])?)?;
     d.set_item("foot_in_world", rows(|f| [f.in_world[0], f.in_world[1]])?)?;
     d.set_item("com", vec(s.com.as_slice()))?;
+    // A 3-D base (the quadruped): its lateral axis, attitude and balance.
+    if s.spatial.orientation != [0.0; 4] {
+        let p = &s.spatial;
+        d.set_item("base_y", vec(&p.y))?;
+        d.set_item("orientation", vec(&p.orientation))?;
+        d.set_item("angular_velocity", vec(&p.angular_velocity))?;
+        d.set_item("roll_pitch_yaw", vec(&p.roll_pitch_yaw()))?;
+        d.set_item("com_y", vec(&p.com_y))?;
+        d.set_item("zmp", vec(&p.zmp))?;
+        d.set_item("cop", vec(&p.cop))?;
+        d.set_item("margin", p.margin)?;
+        d.set_item(
+            "foot_lateral",
+            rows(|f| [f.lateral.force, f.lateral.in_world])?,
+        )?;
+    }
     Ok(d)
 }
 
-/// A simulated robot (the hopper or the biped), stepped one control tick at a time.
+/// A simulated robot (the hopper, the biped or the quadruped), stepped one control tick at a
+/// time.
 #[pyclass(module = "telerun._telerun")]
 struct Robot {
     description: RobotDescription,
@@ -109,7 +126,7 @@ struct Robot {
 
 #[pymethods]
 impl Robot {
-    /// A robot description by name (`hopper`, `biped`) or path, with `set` keys changed
+    /// A robot description by name (`hopper`, `biped`, `quadruped`) or path, with `set` keys changed
     /// (`"body.gamma_locked=false"`); standing at its start.
     #[new]
     #[pyo3(signature = (robot = "hopper", set = None))]
@@ -125,7 +142,7 @@ impl Robot {
         self.description.name().to_string()
     }
 
-    /// Joints (2 or 6).
+    /// Joints (2, 6 or 12).
     #[getter]
     fn joints(&self) -> usize {
         self.description.joints()
@@ -166,7 +183,9 @@ impl Robot {
 
     /// The state: `t`, `q_a`, `qd_a`, `q_u`, `qd_u`, `tau_j`, `energy`, `base_position`,
     /// `base_velocity`, `base_acceleration`, `gamma`, `gamma_rate`, `foot_contact`,
-    /// `foot_force`, `foot_in_base`, `foot_in_world`, `com` (SI units, rad).
+    /// `foot_force`, `foot_in_base`, `foot_in_world`, `com` (SI units, rad); for a 3-D base
+    /// (the quadruped) also `base_y` (y, ẏ, ÿ), `orientation` (w, x, y, z), `angular_velocity`,
+    /// `roll_pitch_yaw`, `com_y`, `zmp`, `cop`, `margin` and `foot_lateral` (f_y, y_W per foot).
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         state_dict(py, locked(&self.robot).state())
     }

@@ -28,6 +28,24 @@ def test_a_standing_hopper_keeps_its_time_and_stands():
     assert biped.joints == 6 and biped.state()["foot_force"].shape == (2, 2)
 
 
+def test_the_quadruped_stands_on_four_feet_in_3d():
+    quadruped = telerun.Robot("quadruped")
+    assert quadruped.joints == 12
+    s0 = quadruped.state()
+    quadruped.step(s0["q_u"], ticks=1000)
+    s = quadruped.state()
+    assert s["t"] == pytest.approx(1.0, abs=1e-9)
+    assert s["foot_contact"] == [True] * 4
+    # Standing still the ground carries the weight: m g = 12.743 kg x 9.81 m/s^2 = 125.0 N.
+    assert s["foot_force"][:, 1].sum() == pytest.approx(12.743 * 9.81, rel=0.02)
+    assert abs(s["base_position"][1] - s0["base_position"][1]) < 0.02
+    assert np.abs(s["roll_pitch_yaw"]).max() < 0.02
+    # The feet stand at the hips (x +-0.1881 m) and 0.04675 + 0.08 m out: the CoM, near the
+    # middle, is about 0.127 m from the nearest (side) edge of their rectangle.
+    assert 0.10 < s["margin"] < 0.14
+    assert np.allclose(s["zmp"], s["cop"], atol=0.005)
+
+
 def test_errors_name_the_bad_value():
     hopper = telerun.Robot("hopper")
     with pytest.raises(telerun.TelerunError, match="3 targets for a robot of 2 joints"):

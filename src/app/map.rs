@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::config::{DeviceDescription, RobotDescription};
+use crate::config::{DeviceDescription, NotTeleoperated, RobotDescription};
 use crate::kinematics::Side;
 use crate::mapping::{LegMapping, MapError};
 
@@ -14,6 +14,9 @@ pub enum MapperError {
     /// A leg was named for a robot with one.
     #[error("the robot `{0}` has one leg")]
     OneLeg(String),
+    /// The robot is not one a device drives.
+    #[error(transparent)]
+    NotTeleoperated(#[from] NotTeleoperated),
 }
 
 /// Every stage of one mapping (SI units, pairs [x, z] in the base frame B).
@@ -65,8 +68,9 @@ impl Mapper {
             }
             (RobotDescription::Hopper(_), None) => 1,
             (RobotDescription::Biped(_), leg) => 1 + 3 * leg.unwrap_or(Side::Left).index(),
+            (RobotDescription::Quadruped(_), _) => 0,
         };
-        let mapping = robot.leg_mapping();
+        let mapping = robot.leg_mapping()?;
         let count = if mapping.has_ankle() { 3 } else { 2 };
         Ok(Self {
             mapping,

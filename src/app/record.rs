@@ -183,14 +183,12 @@ pub fn metadata(
     let robot_source = locate("robot", "robots", robot::BUILTIN, robot)?;
     let model = model.unwrap_or(description.default_device());
     let device_source = locate("device", "devices", device::BUILTIN, model)?;
-    let legs = description.legs();
     Ok(Metadata::new(
         description.name(),
         robot_source.into(),
-        vec![device_source.into(); legs],
+        vec![device_source.into(); description.devices()],
         rate,
-        description.joints(),
-        legs,
+        description.shape(),
     ))
 }
 

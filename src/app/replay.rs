@@ -12,15 +12,17 @@ use serde::Serialize;
 
 use super::{open_robot, RobotBackend};
 use crate::config::robot::HopperDescription;
-use crate::config::{LoadError, RobotDescription, Setting};
+use crate::config::{LoadError, RobotDescription, Setting, Source};
 use crate::fit::trajectory::{Theta, Trajectory, TrajectoryError};
+use crate::gait::cpg::{self, Preset, UnknownPreset};
 use crate::kinematics::{SolveError, Vec2};
 use crate::record::outputs::{OutputError, Outputs};
 use crate::record::rerun_stream::RerunTarget;
 use crate::recording::Metadata;
-use crate::replay::{Episode, Metrics, Spread, Targets, TargetsError};
+use crate::replay::{CpgSource, Episode, GaitSource, Metrics, Spread, Targets, TargetsError};
+use crate::robot::sim::quadruped::QuadrupedRobot;
 use crate::robot::sim::{HopperSim, HopperStart};
-use crate::robot::{RobotError, RobotState};
+use crate::robot::{Robot, RobotError, RobotState};
 use crate::teleop::sample::Sample;
 
 /// What to replay, on what, and how.
@@ -151,6 +153,12 @@ pub enum ReplayError {
     /// The trajectory does not fit the robot's joints.
     #[error(transparent)]
     Targets(#[from] TargetsError),
+    /// A CPG gait walks the quadruped only.
+    #[error("robot `{0}`: a CPG gait walks a quadruped")]
+    NotQuadruped(String),
+    /// No CPG preset of that name.
+    #[error(transparent)]
+    Preset(#[from] UnknownPreset),
     /// Varied starts are the simulated hopper's.
     #[error("robot `{0}`: varied episodes vary the simulated hopper's start; a biped replays one episode")]
     VariedBiped(String),
@@ -240,7 +248,7 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
     }
     let hopper = match &description {
         RobotDescription::Hopper(d) => Some(d),
-        RobotDescription::Biped(_) => None,
+        RobotDescription::Biped(_) | RobotDescription::Quadruped(_) => None,
     };
     if request.episodes > 1 && hopper.is_none() {
         return Err(ReplayError::VariedBiped(request.robot.clone()));
@@ -256,43 +264,14 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
         periods: request.periods,
         ..Episode::thesis(description.mass_kg(), v0)
     };
-    let metadata = request.record.as_ref().map(|_| {
-        Metadata::new(
-            description.name(),
-            source.clone().into(),
-            Vec::new(),
-            description.control_rate_hz(),
-            description.joints(),
-            description.legs(),
-        )
-    });
-    let recording = request.record.as_deref().zip(metadata.as_ref());
-    let mut outputs = Outputs::open(&description, recording, &request.rerun, request.force)?;
-    let mut write_error = None;
-    let mut states = Vec::new();
-    let mut next_kept = 0.0;
-    let metrics = episode.run(robot.as_mut(), &targets, |t, q, state| {
-        if let Some(every) = request.keep_every_s {
-            if t >= next_kept {
-                states.push((t, *state));
-                next_kept += every;
-            }
-        }
-        if write_error.is_none() {
-            let sample = Sample {
-                t,
-                devices: description.legs(),
-                robot: *state,
-                q_da: *q,
-                ..Sample::default()
-            };
-            write_error = outputs.write(&sample).err();
-        }
-    })?;
-    if let Some(e) = write_error {
-        return Err(e.into());
-    }
-    let recorded = outputs.finish()?.map(|written| written.csv);
+    let (metrics, recorded, states) = play(
+        request,
+        &description,
+        &source,
+        robot.as_mut(),
+        &episode,
+        &mut targets.clone(),
+    )?;
     let spread = hopper
         .filter(|_| request.episodes > 1)
         .map(|hopper| spread(request, hopper, &episode, &targets))
@@ -305,6 +284,154 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
         thesis,
         recorded,
         states,
+    })
+}
+
+/// What [`play`] gives: the measured episode, the recording written, the states kept.
+type Played = (Metrics, Option<PathBuf>, Vec<(f64, RobotState)>);
+
+/// Plays `gait` on `robot` as `episode` says, recording it and keeping states as `request`
+/// asks.
+fn play(
+    request: &ReplayRequest,
+    description: &RobotDescription,
+    source: &Source,
+    robot: &mut dyn Robot,
+    episode: &Episode,
+    gait: &mut dyn GaitSource,
+) -> Result<Played, ReplayError> {
+    let metadata = request.record.as_ref().map(|_| {
+        Metadata::new(
+            description.name(),
+            source.clone().into(),
+            Vec::new(),
+            description.control_rate_hz(),
+            description.shape(),
+        )
+    });
+    let recording = request.record.as_deref().zip(metadata.as_ref());
+    let mut outputs = Outputs::open(description, recording, &request.rerun, request.force)?;
+    let mut write_error = None;
+    let mut states = Vec::new();
+    let mut next_kept = 0.0;
+    let metrics = episode.run(robot, gait, |t, q, state| {
+        if let Some(every) = request.keep_every_s {
+            if t >= next_kept {
+                states.push((t, *state));
+                next_kept += every;
+            }
+        }
+        if write_error.is_none() {
+            let sample = Sample {
+                t,
+                devices: description.devices(),
+                robot: *state,
+                q_da: *q,
+                ..Sample::default()
+            };
+            write_error = outputs.write(&sample).err();
+        }
+    })?;
+    if let Some(e) = write_error {
+        return Err(e.into());
+    }
+    let recorded = outputs.finish()?.map(|written| written.csv);
+    Ok((metrics, recorded, states))
+}
+
+/// The prefix that names a CPG preset where a trajectory goes: `cpg:trot-slow`.
+pub const CPG_PREFIX: &str = "cpg:";
+
+/// v0 of eq. 3.10 for a CPG gait when none is given, m/s: a trot's speed, between the CPG
+/// report's slow and fast trots (table 2.5: 0.218 and 0.355 m/s).
+pub const CPG_V0_M_S: f64 = 0.3;
+
+/// What a CPG gait's replay measured, and which gait it played.
+#[derive(Debug, Serialize)]
+pub struct CpgReport {
+    /// The episode.
+    #[serde(flatten)]
+    pub metrics: Metrics,
+    /// The preset.
+    pub preset: String,
+    /// Its parameters as played (Θ: `cpg::Gait::THETA`).
+    pub theta: std::collections::BTreeMap<String, f64>,
+    /// The duty factor its pattern commands (π/ω_stance over the stride).
+    pub commanded_duty_factor: f64,
+    /// The recording written, if asked.
+    #[serde(skip)]
+    pub recorded: Option<PathBuf>,
+}
+
+/// Plays CPG preset `preset` (with `request.theta`'s changes to its Θ) on the quadruped
+/// `request.robot`: simulated, the robot servoed with the preset's gains (tables 2.2–2.4); an
+/// external robot with its own servo. `request.trajectory`, `episodes` and `seed` do not
+/// apply.
+pub fn replay_cpg(request: &ReplayRequest, preset: &str) -> Result<CpgReport, ReplayError> {
+    let preset: Preset = preset.parse()?;
+    let mut gait = preset.gait();
+    for (name, value) in &request.theta {
+        if !value.is_finite() || *value < 0.0 {
+            return Err(ReplayError::Theta(format!(
+                "{name} = {value}: must be finite and not negative"
+            )));
+        }
+        gait.set(name, *value).ok_or_else(|| {
+            ReplayError::Theta(format!(
+                "unknown parameter `{name}` of a CPG gait ({})",
+                cpg::Gait::THETA.join(", ")
+            ))
+        })?;
+    }
+    if gait.hopf.omega_stance <= 0.0 || gait.hopf.omega_swing <= 0.0 {
+        return Err(ReplayError::Theta(
+            "omega_stance and omega_swing must be positive".into(),
+        ));
+    }
+    let source = RobotDescription::source(&request.robot, &request.set)?;
+    let description = RobotDescription::from_source(&source)?;
+    let RobotDescription::Quadruped(quadruped) = &description else {
+        return Err(ReplayError::NotQuadruped(request.robot.clone()));
+    };
+    let v0 = request.v0.unwrap_or(CPG_V0_M_S);
+    if !(v0.is_finite() && v0 != 0.0) {
+        return Err(ReplayError::BadV0(v0));
+    }
+    if request.periods == 0 {
+        return Err(ReplayError::Zero("periods"));
+    }
+    let mut robot: Box<dyn Robot> = match request.backend {
+        RobotBackend::Sim => Box::new(QuadrupedRobot::with_gains(quadruped, gait.gains.into())),
+        _ => open_robot(
+            &request.backend,
+            &description,
+            1.0 / description.control_rate_hz(),
+            Duration::from_secs(1),
+        )?,
+    };
+    let episode = Episode {
+        transient: request.transient,
+        periods: request.periods,
+        ..Episode::thesis(description.mass_kg(), v0)
+    };
+    let mut cpg = CpgSource::new(gait, quadruped);
+    let (metrics, recorded, _) = play(
+        request,
+        &description,
+        &source,
+        robot.as_mut(),
+        &episode,
+        &mut cpg,
+    )?;
+    Ok(CpgReport {
+        metrics,
+        preset: preset.name().to_string(),
+        theta: cpg::Gait::THETA
+            .iter()
+            .filter_map(|n| gait.get(n).map(|v| (n.to_string(), v)))
+            .collect(),
+        commanded_duty_factor: gait.duty_factor(),
+        recorded,
     })
 }
 
@@ -342,7 +469,7 @@ fn spread(
         let mut robot =
             HopperSim::with_start(hopper, start).map_err(|e: SolveError| failed(e.to_string()))?;
         let m = Episode { phase, ..*episode }
-            .run(&mut robot, targets, |_, _, _| {})
+            .run(&mut robot, &mut targets.clone(), |_, _, _| {})
             .map_err(|e| failed(e.to_string()))?;
         runs.push(m);
     }

@@ -248,9 +248,10 @@ pub fn run_study(
         .transpose()?;
     // Every Θ drives the joints Θ0 does (checked by `robot_of`).
     let play = |robot: &mut dyn Robot, theta: &Theta| -> Outcome {
-        let targets = Targets::new(&trajectory, theta, &description).map_err(|e| e.to_string())?;
+        let mut targets =
+            Targets::new(&trajectory, theta, &description).map_err(|e| e.to_string())?;
         episode
-            .run(robot, &targets, |_, _, _| {})
+            .run(robot, &mut targets, |_, _, _| {})
             .map_err(|e| e.to_string())
     };
     let simulated = |theta: &Theta| -> Outcome { play(simulate(&description).as_mut(), theta) };
@@ -338,7 +339,7 @@ pub fn run_study(
             trial: Some(b.number),
             theta: b.theta.clone(),
             cost: b.cost,
-            metrics: b.metrics,
+            metrics: b.metrics.clone(),
             error: None,
         }),
         improvement,

@@ -16,7 +16,7 @@ use iceoryx2::prelude::{ipc, Node};
 use super::open_robot;
 use super::spec::{ClockKind, DeviceSpec, OperatorSpec, RobotBackend};
 use crate::config::robot::RobotKind;
-use crate::config::{DeviceDescription, LoadError, RobotDescription};
+use crate::config::{DeviceDescription, LoadError, NotTeleoperated, RobotDescription};
 use crate::device::delayed::Delayed;
 use crate::device::operator::{Operator, Replay, Script, WebTarget};
 use crate::device::virtual_device::{Drive, Hand, VirtualDevice};
@@ -211,7 +211,7 @@ impl LoopSpec {
     /// A loop of `robot` on one virtual device of `model` per leg, moved by the robot's
     /// scripted operator, simulated in process, at its control rate.
     pub fn simulated(robot: RobotDescription, model: DeviceDescription, clock: ClockKind) -> Self {
-        let legs = robot.legs();
+        let legs = robot.devices();
         let rate = robot.control_rate_hz();
         Self {
             robot,
@@ -241,7 +241,7 @@ impl LoopSpec {
 
     /// The checks that need nothing opened.
     pub fn check(&self) -> Result<(), StartError> {
-        let legs = self.robot.legs();
+        let legs = self.robot.devices();
         if self.devices.len() != legs {
             return Err(StartError::DeviceCount {
                 robot: self.robot.name().to_string(),
@@ -420,7 +420,9 @@ impl LoopSpec {
                 q_d: robot.state().q_a,
                 enabled: true,
             },
-            RobotDescription::Biped(_) => RobotCommand::targets(&robot.state().q_u),
+            RobotDescription::Biped(_) | RobotDescription::Quadruped(_) => {
+                RobotCommand::targets(&robot.state().q_u)
+            }
         };
         let teleop = Teleop::new(&self.robot, &models, start)?;
         Ok(Loop {
@@ -443,9 +445,15 @@ impl LoopSpec {
         track: Option<&crate::formats::Opened>,
     ) -> Result<(Box<dyn Operator>, Drive), StartError> {
         let side = if index == 0 { Side::Left } else { Side::Right };
-        let kind = match self.robot {
+        let kind = match &self.robot {
             RobotDescription::Hopper(_) => RobotKind::Hopper,
             RobotDescription::Biped(_) => RobotKind::Biped,
+            RobotDescription::Quadruped(d) => {
+                return Err(SetupError::from(NotTeleoperated {
+                    robot: d.name.clone(),
+                })
+                .into())
+            }
         };
         Ok(match &self.operator {
             OperatorSpec::Script => (

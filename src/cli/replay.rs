@@ -6,6 +6,12 @@
 //! N varied starts (the hopper); for the built-in `thesis` trajectory, table 3.5's Θ0 row
 //! beside it.
 //!
+//! `telerun replay cpg:PRESET` (trot-slow, trot-fast, pace, walk-fast, walk-slow, bound) plays
+//! a CPG gait of the CPG report on the quadruped instead (`app::replay::replay_cpg`), its
+//! `--theta` the gait's own parameters (omega_stance, omega_swing, coupling, d_step, g_c, g_p,
+//! h); the report adds each foot's duty factor and phase against FR, the stride, the roll and
+//! pitch amplitudes and the stability margin (every replay reports the footfalls).
+//!
 //! With `--policy FILE` it plays the balance task of thesis 3.5 instead (`app::balance`): the
 //! hopper with γ free, the trajectory (`thesis`: 3.5.2's gait, Θ0 with d2 = −0.3 in the
 //! thesis's convention) from `--start-s`, the learned policy adding its offsets at 66.6 Hz, in
@@ -17,7 +23,9 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use telerun::app::balance::{play_policy, ActionMode, PolicyRequest, TaskSpec};
-use telerun::app::replay::{replay, ReplayError, ReplayReport, ReplayRequest};
+use telerun::app::replay::{
+    replay, replay_cpg, ReplayError, ReplayReport, ReplayRequest, CPG_PREFIX,
+};
 use telerun::app::RobotBackend;
 use telerun::config::Setting;
 use telerun::record::rerun_stream::RerunTarget;
@@ -25,8 +33,8 @@ use telerun::record::rerun_stream::RerunTarget;
 /// Arguments of `telerun replay`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The trajectory file (telerun.trajectory/2 or /1), or `thesis` for the thesis's own gait
-    /// (appendix B at table 3.4's Θ0).
+    /// The trajectory file (telerun.trajectory/2 or /1), `thesis` for the thesis's own gait
+    /// (appendix B at table 3.4's Θ0), or `cpg:PRESET` for a CPG gait on the quadruped.
     trajectory: PathBuf,
     /// Θ to play instead of the file's, as NAME=VALUE pairs: A1…An, d1…dn, omega, phi2…phin
     /// (`phi` is phi2).
@@ -38,9 +46,10 @@ pub struct Args {
     /// Periods measured.
     #[arg(long, default_value_t = 20)]
     periods: u32,
-    /// The robot: `hopper`, `biped` or a robot file.
-    #[arg(long, default_value = "hopper")]
-    robot: String,
+    /// The robot: `hopper`, `biped`, `quadruped` or a robot file (default: the hopper, or
+    /// the quadruped for a CPG gait).
+    #[arg(long)]
+    robot: Option<String>,
     /// Change a key of the robot file for this run, KEY=VALUE (repeatable), e.g.
     /// `--set contact.stiffness_n_per_m=5000`.
     #[arg(long = "set")]
@@ -102,7 +111,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 start_s: Some(args.start_s),
                 action: ActionMode::Joints,
                 vary_start: args.episodes > 1,
-                robot: args.robot.clone(),
+                robot: args.robot.clone().unwrap_or_else(|| "hopper".into()),
                 set: args.set.clone(),
             },
             policy: Some(policy.clone()),
@@ -113,11 +122,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&report)?);
         return Ok(());
     }
+    let cpg = args
+        .trajectory
+        .to_str()
+        .and_then(|t| t.strip_prefix(CPG_PREFIX));
+    let robot = args
+        .robot
+        .clone()
+        .unwrap_or_else(|| if cpg.is_some() { "quadruped" } else { "hopper" }.to_string());
     let request = ReplayRequest {
         theta: args.theta.clone(),
         transient: args.transient,
         periods: args.periods,
-        robot: args.robot.clone(),
+        robot,
         set: args.set.clone(),
         backend: args.robot_backend.clone(),
         v0: args.v0,
@@ -128,6 +145,17 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         rerun: args.rerun.clone(),
         ..ReplayRequest::new(args.trajectory.clone())
     };
+    if let Some(preset) = cpg {
+        if args.episodes > 1 {
+            bail!("--episodes: a CPG gait plays one episode");
+        }
+        let report = replay_cpg(&request, preset).map_err(refusal)?;
+        if let Some(csv) = &report.recorded {
+            eprintln!("recorded {}", csv.display());
+        }
+        println!("{}", serde_json::to_string(&report)?);
+        return Ok(());
+    }
     let report = execute(&request)?;
     if let Some(csv) = &report.recorded {
         eprintln!("recorded {}", csv.display());
@@ -138,11 +166,17 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 
 /// Replays as `request` asks; refusals name the flag.
 pub(crate) fn execute(request: &ReplayRequest) -> anyhow::Result<ReplayReport> {
-    replay(request).map_err(|e| match e {
+    replay(request).map_err(refusal)
+}
+
+/// A replay's error, naming the flag where one is to blame.
+fn refusal(e: ReplayError) -> anyhow::Error {
+    match e {
         ReplayError::Theta(message) => anyhow::anyhow!("--theta: {message}"),
         ReplayError::NoV0 => anyhow::anyhow!("{e}; give --v0"),
         ReplayError::Zero(what) => anyhow::anyhow!("--{what} must be at least 1"),
         ReplayError::VariedExternal => anyhow::anyhow!("--episodes: {e}"),
+        ReplayError::NotQuadruped(_) => anyhow::anyhow!("--robot: {e}"),
         other => other.into(),
-    })
+    }
 }

@@ -16,7 +16,7 @@ pub mod robot;
 use std::path::{Path, PathBuf};
 
 pub use device::DeviceDescription;
-pub use robot::RobotDescription;
+pub use robot::{NotTeleoperated, RobotDescription};
 
 /// Why a description file could not be loaded.
 #[derive(Debug, thiserror::Error)]

@@ -2,19 +2,17 @@
 //! legs in the CPG report's order FR, FL, RR, RL, series elastic actuators that a flag per
 //! joint makes rigid, and the ground's pads.
 //!
-//! The quadruped is not yet a [`super::RobotDescription`]: it runs in its own simulation
-//! (`robot::sim::quadruped`), and the loop, replay and the page take the hopper and the
-//! biped; [`super::RobotDescription::load`] says so when it is named there.
+//! [`super::RobotDescription::Quadruped`] carries it where every robot goes (replay,
+//! `robot-sim`, the recordings); no device drives it yet, so the loop and the page refuse it
+//! ([`super::robot::NotTeleoperated`]).
 
 use serde::Deserialize;
 
-use super::robot::{ContactSection, SimulationSection, FORMAT};
+use super::robot::{ContactSection, SimulationSection, BUILTIN, FORMAT};
 use super::{locate, parse, Checker, LoadError, Source};
+use crate::gait::cpg::Gains;
 use crate::kinematics::leg3::{Leg3, Vec3};
 use crate::kinematics::{Knee, TwoLink};
-
-/// The quadruped files built into the binary (this repository's `robots/`).
-pub const BUILTIN: &[(&str, &str)] = &[("quadruped", include_str!("../../robots/quadruped.toml"))];
 
 /// Legs, in the CPG report's order FR, FL, RR, RL.
 pub const LEGS: usize = 4;
@@ -103,6 +101,31 @@ pub struct Actuators {
     pub rigid: [bool; 3],
 }
 
+/// `[servo]`: the controller that tracks joint targets (the CPG report's eqs. 1.3–1.5).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Servo {
+    /// Joint K_p (abduction, hip, knee), N m/rad.
+    pub kp_nm_per_rad: [f64; 3],
+    /// Joint K_d, N m s/rad.
+    pub kd_nm_s_per_rad: [f64; 3],
+    /// K_p,c, N/m.
+    pub cartesian_kp_n_per_m: f64,
+    /// K_d,c, N s/m.
+    pub cartesian_kd_n_s_per_m: f64,
+}
+
+impl From<Servo> for Gains {
+    fn from(s: Servo) -> Self {
+        Self {
+            kp: s.kp_nm_per_rad,
+            kd: s.kd_nm_s_per_rad,
+            kp_c: s.cartesian_kp_n_per_m,
+            kd_c: s.cartesian_kd_n_s_per_m,
+        }
+    }
+}
+
 /// `robots/quadruped.toml`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -127,6 +150,8 @@ pub struct QuadrupedDescription {
     pub links: Links,
     /// The joints' actuators.
     pub actuators: Actuators,
+    /// The joint-target servo.
+    pub servo: Servo,
     /// The ground's pads.
     pub contact: ContactSection,
     /// Integration in simulation.
@@ -214,6 +239,16 @@ impl QuadrupedDescription {
         check.all_non_negative(
             "actuators.spring_damping_nm_s_per_rad",
             &a.spring_damping_nm_s_per_rad,
+        )?;
+        check.all_non_negative("servo.kp_nm_per_rad", &self.servo.kp_nm_per_rad)?;
+        check.all_non_negative("servo.kd_nm_s_per_rad", &self.servo.kd_nm_s_per_rad)?;
+        check.non_negative(
+            "servo.cartesian_kp_n_per_m",
+            self.servo.cartesian_kp_n_per_m,
+        )?;
+        check.non_negative(
+            "servo.cartesian_kd_n_s_per_m",
+            self.servo.cartesian_kd_n_s_per_m,
         )?;
         check.non_negative("contact.friction", self.contact.friction)?;
         check.positive("contact.stiffness_n_per_m", self.contact.stiffness_n_per_m)?;

@@ -1,7 +1,8 @@
 //! Robot description files (`robots/*.toml`, format `telerun.robot/1`).
 //!
-//! The `kind` key picks the schema: `hopper` ([`HopperDescription`]) or `biped`
-//! ([`BipedDescription`]). Units are in the key names (`_m`, `_kg`, `_nm_per_rad`, …); pairs
+//! The `kind` key picks the schema: `hopper` ([`HopperDescription`]), `biped`
+//! ([`BipedDescription`]) or `quadruped` (`super::quadruped::QuadrupedDescription`, in a module
+//! of its own: its legs are 3-D and share none of the planar robots' sections). Units are in the key names (`_m`, `_kg`, `_nm_per_rad`, …); pairs
 //! written `[x, z]` are in the base frame B. Sections both kinds share — `[leg]`,
 //! `[workspace]`, `[mapping]`, `[lateral_lock]`, `[contact]` — have one type each here.
 
@@ -13,6 +14,9 @@ use super::{locate, parse, Checker, LoadError, Setting, Source};
 use crate::feedback::{BipedFeedback, HopperFeedback, JacobianDamping, LateralLock};
 use crate::kinematics::{Knee, TwoLink, Vec2};
 use crate::mapping::{Joints, LegMapping, Overdrive, Workspace};
+use crate::recording::Shape;
+
+use super::quadruped::QuadrupedDescription;
 
 /// The format tag every robot file carries.
 pub const FORMAT: &str = "telerun.robot/1";
@@ -21,6 +25,7 @@ pub const FORMAT: &str = "telerun.robot/1";
 pub const BUILTIN: &[(&str, &str)] = &[
     ("hopper", include_str!("../../robots/hopper.toml")),
     ("biped", include_str!("../../robots/biped.toml")),
+    ("quadruped", include_str!("../../robots/quadruped.toml")),
 ];
 
 /// A loaded and validated robot description.
@@ -30,6 +35,19 @@ pub enum RobotDescription {
     Hopper(HopperDescription),
     /// The biped C-Runner (thesis chapter 4).
     Biped(BipedDescription),
+    /// The quadruped of the CPG report, in 3-D.
+    Quadruped(QuadrupedDescription),
+}
+
+/// A robot that no haptic device drives yet: the quadruped walks generated gaits.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "the {robot} is not teleoperated: it walks generated gaits \
+     (e.g. `telerun replay cpg:trot-slow --robot {robot}`)"
+)]
+pub struct NotTeleoperated {
+    /// The robot's name.
+    pub robot: String,
 }
 
 /// The robot kinds telerun knows.
@@ -383,17 +401,13 @@ impl RobotDescription {
                 check.assumed_keys_exist(&d.assumed)?;
                 Ok(Self::Biped(d))
             }
+            super::quadruped::KIND => {
+                Ok(Self::Quadruped(QuadrupedDescription::from_source(source)?))
+            }
             kind => Err(LoadError::Invalid {
                 source_name: source.name.clone(),
                 key: "kind".into(),
-                reason: if kind == super::quadruped::KIND {
-                    "the quadruped runs only in its own simulation \
-                     (telerun::robot::sim::quadruped) so far; the loop, replay and serve take \
-                     the hopper and the biped"
-                        .into()
-                } else {
-                    format!("`{kind}`: expected `hopper` or `biped`")
-                },
+                reason: format!("`{kind}`: expected `hopper`, `biped` or `quadruped`"),
             }),
         }
     }
@@ -403,22 +417,45 @@ impl RobotDescription {
         match self {
             Self::Hopper(d) => &d.name,
             Self::Biped(d) => &d.name,
+            Self::Quadruped(d) => &d.name,
         }
     }
 
-    /// Number of actuated joints (hopper 2, biped 6).
+    /// Number of actuated joints (hopper 2, biped 6, quadruped 12).
     pub fn joints(&self) -> usize {
         match self {
             Self::Hopper(_) => 2,
             Self::Biped(_) => 6,
+            Self::Quadruped(_) => super::quadruped::LEGS * 3,
         }
     }
 
-    /// Number of legs, one haptic device each (hopper 1, biped 2).
-    pub fn legs(&self) -> usize {
+    /// Number of legs a haptic device drives, one device each (hopper 1, biped 2; the
+    /// quadruped none yet).
+    pub fn devices(&self) -> usize {
         match self {
             Self::Hopper(_) => 1,
             Self::Biped(_) => 2,
+            Self::Quadruped(_) => 0,
+        }
+    }
+
+    /// Number of feet (hopper 1, biped 2, quadruped 4).
+    pub fn feet(&self) -> usize {
+        match self {
+            Self::Hopper(_) => 1,
+            Self::Biped(_) => 2,
+            Self::Quadruped(_) => super::quadruped::LEGS,
+        }
+    }
+
+    /// What a recording of this robot driven by its devices holds.
+    pub fn shape(&self) -> Shape {
+        Shape {
+            joints: self.joints(),
+            devices: self.devices(),
+            feet: self.feet(),
+            spatial: matches!(self, Self::Quadruped(_)),
         }
     }
 
@@ -427,6 +464,7 @@ impl RobotDescription {
         match self {
             Self::Hopper(d) => d.body.mass_kg,
             Self::Biped(d) => d.body.mass_kg,
+            Self::Quadruped(d) => d.mass_kg(),
         }
     }
 
@@ -435,6 +473,7 @@ impl RobotDescription {
         match self {
             Self::Hopper(d) => d.control_rate_hz,
             Self::Biped(d) => d.control_rate_hz,
+            Self::Quadruped(d) => d.control_rate_hz,
         }
     }
 
@@ -443,14 +482,19 @@ impl RobotDescription {
         match self {
             Self::Hopper(d) => &d.default_device,
             Self::Biped(d) => &d.default_device,
+            Self::Quadruped(d) => &d.default_device,
         }
     }
 
-    /// The mapping of one leg (every leg of a robot maps alike).
-    pub fn leg_mapping(&self) -> LegMapping {
+    /// The mapping of one leg (every leg of a robot maps alike); a robot no device drives
+    /// has none.
+    pub fn leg_mapping(&self) -> Result<LegMapping, NotTeleoperated> {
         match self {
-            Self::Hopper(d) => d.leg_mapping(),
-            Self::Biped(d) => d.leg_mapping(),
+            Self::Hopper(d) => Ok(d.leg_mapping()),
+            Self::Biped(d) => Ok(d.leg_mapping()),
+            Self::Quadruped(d) => Err(NotTeleoperated {
+                robot: d.name.clone(),
+            }),
         }
     }
 
@@ -459,6 +503,7 @@ impl RobotDescription {
         match self {
             Self::Hopper(d) => &d.assumed,
             Self::Biped(d) => &d.assumed,
+            Self::Quadruped(d) => &d.assumed,
         }
     }
 }

@@ -108,7 +108,8 @@ struct Feature {
 
 /// The features of recordings with these columns (the module doc's list).
 fn features(columns: &[String]) -> Vec<Feature> {
-    let (joints, devices) = crate::recording::shape(columns);
+    let shape = crate::recording::shape(columns);
+    let (joints, devices) = (shape.joints, shape.devices);
     let mut state = Vec::new();
     for j in 1..=joints {
         for s in ["q_a", "qd_a", "q_u", "qd_u"] {
@@ -116,12 +117,17 @@ fn features(columns: &[String]) -> Vec<Feature> {
         }
     }
     state.extend(crate::recording::BASE.map(String::from));
+    if shape.spatial {
+        state.extend(crate::recording::SPATIAL.map(String::from));
+    }
     let device = |s: &str| -> Vec<String> {
         (0..devices)
             .flat_map(|d| ["x", "y", "z"].map(|a| format!("dev{d}_{s}{a}")))
             .collect()
     };
-    vec![
+    // A robot no device drives (the quadruped replaying a CPG gait) has no device features:
+    // an empty one is no feature (and parquet cannot hold a list of width 0).
+    let features = vec![
         Feature {
             key: "observation.state",
             columns: state,
@@ -138,7 +144,11 @@ fn features(columns: &[String]) -> Vec<Feature> {
             key: "observation.device.force",
             columns: device("f"),
         },
-    ]
+    ];
+    features
+        .into_iter()
+        .filter(|f| !f.columns.is_empty())
+        .collect()
 }
 
 /// The rows of `recording` at `fps`: frame k holds the last row at or before t0 + k / fps.

@@ -347,8 +347,7 @@ pub fn read_rows(path: &Path) -> Result<Rows, ReadError> {
 /// `t` and the channels' `columns`, in the order of the recorder's CSV when they are its
 /// (`crate::recording::columns`), else in the channels' order.
 fn in_csv_order(columns: Vec<String>) -> Vec<String> {
-    let (joints, devices) = shape(&columns);
-    let csv = recorder_columns(joints, devices);
+    let csv = recorder_columns(shape(&columns));
     let mut sorted = columns.clone();
     sorted.push("t".into());
     sorted.sort();

@@ -115,7 +115,8 @@ impl Channel {
 /// The channels of a recording with these `columns` (the recorder's): the table in the
 /// module doc, for the devices, legs and joints the columns have; `t` is in none of them.
 pub fn channels(columns: &[String]) -> Vec<Channel> {
-    let (joints, devices) = shape(columns);
+    let shape = shape(columns);
+    let (joints, devices) = (shape.joints, shape.devices);
     let numbered =
         |prefix: &str| -> Vec<String> { (1..=joints).map(|j| format!("{prefix}{j}")).collect() };
     let each = |d: usize, names: &[&str]| -> Vec<String> {
@@ -217,13 +218,25 @@ pub fn channels(columns: &[String]) -> Vec<Channel> {
             .map(|(name, c)| field(name, Kind::F32, vec![c.to_string()]))
             .collect(),
     });
-    for d in 0..devices {
-        let foot = ["contact", "fx", "fz", "x", "z", "wx", "wz", "clearance"];
+    if shape.spatial {
+        out.push(Channel {
+            topic: "/base3d".into(),
+            schema: "telerun_msgs/msg/Base3d",
+            header: None,
+            fields: crate::recording::SPATIAL
+                .iter()
+                .chain(&crate::recording::ATTITUDE)
+                .map(|c| field(c, Kind::F32, vec![c.to_string()]))
+                .collect(),
+        });
+    }
+    for d in 0..shape.feet {
         out.push(Channel {
             topic: format!("/foot/{d}"),
             schema: "telerun_msgs/msg/Foot",
             header: None,
-            fields: foot
+            fields: shape
+                .foot_columns()
                 .iter()
                 .map(|s| field(s, Kind::F32, vec![format!("foot{d}_{s}")]))
                 .collect(),

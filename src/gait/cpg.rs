@@ -156,6 +156,62 @@ const TABLE_2_4: Gains = Gains {
     ..TABLE_2_2
 };
 
+impl Gait {
+    /// The names of the parameters an optimisation searches (Θ of a CPG gait): the
+    /// oscillators' frequencies and coupling, the feet's path.
+    pub const THETA: [&'static str; 7] = [
+        "omega_stance",
+        "omega_swing",
+        "coupling",
+        "d_step",
+        "g_c",
+        "g_p",
+        "h",
+    ];
+
+    /// Parameter `name` of [`Gait::THETA`], or `None` if there is none of that name.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        Some(match name {
+            "omega_stance" => self.hopf.omega_stance,
+            "omega_swing" => self.hopf.omega_swing,
+            "coupling" => self.hopf.coupling,
+            "d_step" => self.path.d_step,
+            "g_c" => self.path.g_c,
+            "g_p" => self.path.g_p,
+            "h" => self.path.h,
+            _ => return None,
+        })
+    }
+
+    /// Sets parameter `name` of [`Gait::THETA`]; `None` if there is none of that name.
+    pub fn set(&mut self, name: &str, value: f64) -> Option<()> {
+        let slot = match name {
+            "omega_stance" => &mut self.hopf.omega_stance,
+            "omega_swing" => &mut self.hopf.omega_swing,
+            "coupling" => &mut self.hopf.coupling,
+            "d_step" => &mut self.path.d_step,
+            "g_c" => &mut self.path.g_c,
+            "g_p" => &mut self.path.g_p,
+            "h" => &mut self.path.h,
+            _ => return None,
+        };
+        *slot = value;
+        Some(())
+    }
+
+    /// The stride period, s: a cycle of θ, π at ω_swing and π at ω_stance (eq. 2.2 with the
+    /// network locked, each oscillator at its own rate).
+    pub fn stride_s(&self) -> f64 {
+        PI / self.hopf.omega_swing + PI / self.hopf.omega_stance
+    }
+
+    /// The share of a stride in stance, π/ω_stance over the stride: the duty factor the
+    /// pattern commands.
+    pub fn duty_factor(&self) -> f64 {
+        PI / self.hopf.omega_stance / self.stride_s()
+    }
+}
+
 /// The presets of §2.3, by name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Preset {

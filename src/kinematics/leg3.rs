@@ -67,11 +67,20 @@ impl Leg3 {
         self.links.foot(Vec2::new(q[1], q[1] + q[2]))
     }
 
+    /// A point (x', z') of the leg's plane turned by the abduction `q0` into H.
+    fn abducted(&self, p: Vec2, q0: f64) -> Vec3 {
+        let (s, c) = q0.sin_cos();
+        Vec3::new(p[0], self.offset * c - p[1] * s, self.offset * s + p[1] * c)
+    }
+
     /// Forward kinematics: the foot in H for joint angles `q`.
     pub fn foot(&self, q: Vec3) -> Vec3 {
-        let p = self.sagittal(q);
-        let (s, c) = q[0].sin_cos();
-        Vec3::new(p[0], self.offset * c - p[1] * s, self.offset * s + p[1] * c)
+        self.abducted(self.sagittal(q), q[0])
+    }
+
+    /// The knee in H for joint angles `q`.
+    pub fn knee(&self, q: Vec3) -> Vec3 {
+        self.abducted(self.links.knee(Vec2::new(q[1], q[1] + q[2])), q[0])
     }
 
     /// Inverse kinematics: the joint angles that put the foot at `p` (in H), the foot below

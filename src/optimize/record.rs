@@ -325,6 +325,7 @@ pub fn read_trials(dir: &Path, channels: usize, v0: f64) -> Result<Vec<Trial>, S
                     slip_m: number("slip_m")?,
                     v0_m_s: v0,
                     ledger: None,
+                    footfalls: None,
                 }),
                 error: None,
             },

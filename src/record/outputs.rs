@@ -12,7 +12,7 @@ use super::rerun_stream::RerunStream;
 use super::rerun_stream::{RerunError, RerunTarget};
 use crate::config::RobotDescription;
 use crate::formats::mcap::{McapError, McapRecorder, Writing};
-use crate::recording::{shape, unix_ns, Metadata};
+use crate::recording::{shape, unix_ns, Metadata, Shape};
 #[cfg(feature = "rerun")]
 use crate::robot::figure::Figure;
 use crate::teleop::sample::Sample;
@@ -43,8 +43,7 @@ pub struct Outputs {
 struct LiveMcap {
     recorder: McapRecorder,
     row: Vec<f64>,
-    joints: usize,
-    devices: usize,
+    shape: Shape,
 }
 
 /// What a finished recording wrote.
@@ -89,8 +88,7 @@ impl Outputs {
                 live,
                 force,
                 Figure::new(robot),
-                robot.joints(),
-                robot.legs(),
+                robot.shape(),
             )?,
         })
     }
@@ -103,13 +101,12 @@ impl Outputs {
         metadata: &Metadata,
         force: bool,
     ) -> Result<Self, OutputError> {
-        let (joints, devices) = shape(&metadata.columns);
+        let shape = shape(&metadata.columns);
         let start_ns = unix_ns(&metadata.start_utc).unwrap_or(0);
         self.mcap = Some(LiveMcap {
             recorder: McapRecorder::create(path, metadata, start_ns, Writing::Live, force)?,
             row: Vec::with_capacity(metadata.columns.len()),
-            joints,
-            devices,
+            shape,
         });
         Ok(self)
     }
@@ -121,7 +118,7 @@ impl Outputs {
         }
         if let Some(m) = self.mcap.as_mut() {
             m.row.clear();
-            for_each_value(sample, m.joints, m.devices, |v| m.row.push(v));
+            for_each_value(sample, m.shape, |v| m.row.push(v));
             m.recorder.write(&m.row)?;
         }
         #[cfg(feature = "rerun")]

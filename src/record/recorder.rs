@@ -16,7 +16,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use crate::recording::{shape, Metadata};
+use crate::recording::{shape, Metadata, Shape};
 use crate::teleop::sample::Sample;
 
 /// The longest time a written row may wait in the buffer.
@@ -42,8 +42,7 @@ pub enum RecordError {
 pub struct Recorder {
     path: PathBuf,
     out: BufWriter<File>,
-    joints: usize,
-    devices: usize,
+    shape: Shape,
     line: String,
     last_flush: Instant,
     /// Rows written.
@@ -51,7 +50,13 @@ pub struct Recorder {
 }
 
 /// Calls `put` with each value of a sample in [`columns`](crate::recording::columns) order.
-pub fn for_each_value(s: &Sample, joints: usize, devices: usize, mut put: impl FnMut(f64)) {
+pub fn for_each_value(s: &Sample, shape: Shape, mut put: impl FnMut(f64)) {
+    let Shape {
+        joints,
+        devices,
+        feet,
+        spatial,
+    } = shape;
     put(s.t);
     for d in &s.device[..devices] {
         d.position
@@ -84,8 +89,13 @@ pub fn for_each_value(s: &Sample, joints: usize, devices: usize, mut put: impl F
     r.base.to_array().iter().for_each(|v| put(*v));
     put(r.com[0]);
     put(r.com[1]);
-    for f in &r.foot[..devices] {
-        f.to_array().iter().for_each(|v| put(*v));
+    if spatial {
+        r.spatial.to_array().iter().for_each(|v| put(*v));
+        r.spatial.roll_pitch_yaw().iter().for_each(|v| put(*v));
+    }
+    let per_foot = shape.foot_columns().len();
+    for f in &r.foot[..feet] {
+        f.to_array()[..per_foot].iter().for_each(|v| put(*v));
     }
 }
 
@@ -117,12 +127,10 @@ impl Recorder {
             .map_err(io(path))?;
         let mut out = BufWriter::new(file);
         writeln!(out, "{}", metadata.columns.join(",")).map_err(io(path))?;
-        let (joints, devices) = shape(&metadata.columns);
         Ok(Self {
             path: path.to_path_buf(),
             out,
-            joints,
-            devices,
+            shape: shape(&metadata.columns),
             line: String::with_capacity(4096),
             last_flush: Instant::now(),
             rows: 0,
@@ -138,7 +146,7 @@ impl Recorder {
     pub fn write(&mut self, s: &Sample) -> Result<(), RecordError> {
         let line = &mut self.line;
         line.clear();
-        for_each_value(s, self.joints, self.devices, |v| {
+        for_each_value(s, self.shape, |v| {
             let _ = write!(line, "{v},");
         });
         line.pop();

@@ -139,7 +139,7 @@ mod stream {
 
     use super::*;
     use crate::record::recorder::for_each_value;
-    use crate::recording::columns;
+    use crate::recording::{columns, Shape};
     use crate::robot::figure::Figure;
     use crate::teleop::sample::Sample;
 
@@ -150,8 +150,7 @@ mod stream {
         /// The live viewer, if any.
         live: Option<RecordingStream>,
         figure: Figure,
-        joints: usize,
-        devices: usize,
+        shape: Shape,
         /// `signals/<column>` for every column but `t`.
         entities: Vec<String>,
         times: Vec<f64>,
@@ -169,8 +168,7 @@ mod stream {
             target: &RerunTarget,
             force: bool,
             figure: Figure,
-            joints: usize,
-            devices: usize,
+            shape: Shape,
         ) -> Result<Option<Self>, RerunError> {
             let mut files: Vec<Box<dyn LogSink>> = Vec::new();
             let saved = match target {
@@ -216,7 +214,7 @@ mod stream {
             if files.is_none() && live.is_none() {
                 return Ok(None);
             }
-            let entities: Vec<String> = columns(joints, devices)
+            let entities: Vec<String> = columns(shape)
                 .into_iter()
                 .skip(1)
                 .map(|c| format!("signals/{c}"))
@@ -225,8 +223,7 @@ mod stream {
                 files,
                 live,
                 figure,
-                joints,
-                devices,
+                shape,
                 values: vec![Vec::with_capacity(BATCH); entities.len()],
                 entities,
                 times: Vec::with_capacity(BATCH),
@@ -251,7 +248,7 @@ mod stream {
             self.last_slot = slot;
             let mut column = 0;
             let values = &mut self.values;
-            for_each_value(s, self.joints, self.devices, |v| {
+            for_each_value(s, self.shape, |v| {
                 // The first value is t, kept as the time column.
                 if column > 0 {
                     values[column - 1].push(v);
@@ -279,7 +276,7 @@ mod stream {
                     .map(|p| [p[0] as f32, p[1] as f32])
                     .collect::<Vec<_>>()
             }));
-            let arrows: Vec<_> = s.device[..self.devices]
+            let arrows: Vec<_> = s.device[..self.shape.devices]
                 .iter()
                 .map(|d| {
                     let handle = [d.position[0] as f32, d.position[2] as f32];

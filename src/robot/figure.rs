@@ -5,9 +5,13 @@
 //! Strips: the base first (the hopper's base as a 10 cm bar through the hip, the biped's torso
 //! from the hip up to twice its CoM height), then one strip per leg: hip → knee → foot (the
 //! hopper), or hip → knee → ankle → heel → toe → ankle (the biped, the sole as the simulated
-//! foot's box: 30 % of its length behind the ankle, `ankle_height` below it).
+//! foot's box: 30 % of its length behind the ankle, `ankle_height` below it), or for the
+//! quadruped the side view of its 3-D pose (the x–z projection): the trunk from the rear hips
+//! to the front ones, and hip → knee → foot of FR, FL, RR, RL.
 
+use crate::config::quadruped::LEGS;
 use crate::config::RobotDescription;
+use crate::kinematics::leg3::{Leg3, Vec3};
 use crate::kinematics::{serial_to_coupled, TwoLink, Vec2};
 use crate::robot::sim::rotate;
 use crate::robot::RobotState;
@@ -42,7 +46,7 @@ impl Strip {
 /// The drawing of one state: the base and each leg (fixed size, no allocation).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Drawing {
-    strips: [Strip; 3],
+    strips: [Strip; 1 + LEGS],
     len: usize,
 }
 
@@ -72,6 +76,14 @@ pub enum Figure {
         /// Torso CoM height above the hip, m.
         torso_height: f64,
     },
+    /// The quadruped: serial link angles per leg (abduction, hip, knee), its pose in
+    /// [`RobotState::spatial`].
+    Quadruped {
+        /// Each leg's kinematics in its hip frame.
+        legs: [Leg3; LEGS],
+        /// Each hip in the trunk frame, m.
+        hips: [Vec3; LEGS],
+    },
 }
 
 impl Figure {
@@ -86,6 +98,10 @@ impl Figure {
                 foot_length: d.body.foot_length_m,
                 ankle_height: d.body.ankle_height_m,
                 torso_height: d.body.torso_com_height_m,
+            },
+            RobotDescription::Quadruped(d) => Self::Quadruped {
+                legs: std::array::from_fn(|leg| d.leg(leg)),
+                hips: std::array::from_fn(|leg| d.hip(leg)),
             },
         }
     }
@@ -130,6 +146,31 @@ impl Figure {
                     ]);
                 }
                 drawing.len = 3;
+            }
+            Self::Quadruped { legs, hips } => {
+                let [w, x, y, z] = state.spatial.orientation;
+                let rotation = nalgebra::UnitQuaternion::from_quaternion(
+                    nalgebra::Quaternion::new(w, x, y, z),
+                );
+                let origin = Vec3::new(hip[0], state.spatial.y[0], hip[1]);
+                let side = |p: Vec3| {
+                    let p = origin + rotation * p;
+                    Vec2::new(p[0], p[2])
+                };
+                // Front and rear hips' midpoints: the trunk's line.
+                let front = (hips[0] + hips[1]) / 2.0;
+                let rear = (hips[2] + hips[3]) / 2.0;
+                drawing.strips[0] = Strip::from_points(&[side(rear), side(front)]);
+                for (leg, (k, at)) in legs.iter().zip(hips).enumerate() {
+                    let q = Vec3::new(
+                        state.q_u[3 * leg],
+                        state.q_u[3 * leg + 1],
+                        state.q_u[3 * leg + 2],
+                    );
+                    drawing.strips[1 + leg] =
+                        Strip::from_points(&[side(at), side(at + k.knee(q)), side(at + k.foot(q))]);
+                }
+                drawing.len = 1 + LEGS;
             }
         }
         drawing

@@ -1,8 +1,16 @@
 //! Robots: what the control loop drives, behind one interface ([`Robot`]).
 //!
 //! A robot takes a [`RobotCommand`] (motor-position targets q_da for the hopper, link-side
-//! targets for the biped), advances one control period per [`Robot::step`] and reports a
-//! [`RobotState`]: every signal the mapping and feedback code and the recorder read. The
+//! targets for the biped and the quadruped), advances one control period per [`Robot::step`]
+//! and reports a [`RobotState`]: every signal the mapping and feedback code and the recorder
+//! read.
+//!
+//! The state is sagittal first: the planar robots' x–z plane is every robot's, so the hopper's
+//! and the biped's signals, feedback laws and recording columns are what they were before the
+//! quadruped came. What a base moving in 3-D adds (the lateral axis, its full attitude, the
+//! feet's lateral forces and positions, the ZMP and its stability margin) is in
+//! [`RobotState::spatial`] and [`FootState::lateral`]: zero for the planar robots, never read
+//! by their code. The
 //! simulated robots live in [`sim`]; an external robot over shared memory (`crate::shm::robot`)
 //! implements the same trait. Commands and states are fixed-size and `Copy`, so handing them
 //! over allocates nothing (rapier2d does allocate a few small blocks inside the simulated
@@ -16,12 +24,16 @@ use serde::Serialize;
 use crate::feedback::{BipedSignals, HopperSignals};
 use crate::kinematics::Vec2;
 
-/// The most joints any robot has (the biped's six).
-pub const MAX_JOINTS: usize = 6;
+/// The most joints any robot has (the quadruped's twelve).
+pub const MAX_JOINTS: usize = 12;
+
+/// The most feet any robot has (the quadruped's four).
+pub const MAX_FEET: usize = 4;
 
 /// Targets for the robot's joints, in its joint coordinates (rad): the hopper's two coupled
-/// motor positions q_da, or the biped's six serial link-side positions q_d,u (hip, knee, ankle
-/// left, then right). Entries past the robot's joint count are ignored.
+/// motor positions q_da, the biped's six serial link-side positions q_d,u (hip, knee, ankle
+/// left, then right), or the quadruped's twelve link-side positions (abduction, hip, knee of
+/// FR, FL, RR, RL). Entries past the robot's joint count are ignored.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotCommand {
     /// The targets, rad.
@@ -49,7 +61,8 @@ pub struct BaseState {
     /// ẍ_b, m/s²: the mean over the last control period (what an IMU on the base measures,
     /// with gravity added; thesis 3.2, figures 3.13, 3.16, 3.17).
     pub acceleration: Vec2,
-    /// γ: the base's pitch, rad, positive from −z towards +x (like the joint angles).
+    /// γ: the base's pitch, rad, positive from −z towards +x (like the joint angles): a
+    /// rotation about −y, so a 3-D base's pitch about y with the sign changed.
     pub gamma: f64,
     /// γ̇, rad/s.
     pub gamma_rate: f64,
@@ -68,6 +81,100 @@ pub struct FootState {
     pub in_world: Vec2,
     /// Height of the foot's lowest point above the ground, m (0 in contact).
     pub clearance: f64,
+    /// The lateral (y) components of a foot in 3-D: force, in B, in W (zero on the planar
+    /// robots).
+    pub lateral: FootLateral,
+}
+
+/// A foot's y components, for a robot moving in 3-D.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FootLateral {
+    /// The ground's force on the foot along y_W, N.
+    pub force: f64,
+    /// The foot point's y in B, m.
+    pub in_base: f64,
+    /// Its y in W, m.
+    pub in_world: f64,
+}
+
+/// What a base moving in 3-D adds to the sagittal [`BaseState`], and its balance (the
+/// quadruped's; all zero on the planar robots, whose attitude is γ alone and who carry no
+/// support polygon).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Spatial {
+    /// y_b, ẏ_b, ÿ_b: the base's lateral position, velocity and mean acceleration over the
+    /// last control period, m, m/s, m/s².
+    pub y: [f64; 3],
+    /// The base's orientation, W from B, as a unit quaternion (w, x, y, z).
+    pub orientation: [f64; 4],
+    /// Its angular velocity in W, rad/s.
+    pub angular_velocity: [f64; 3],
+    /// The centre of mass's y, in W and in B, m.
+    pub com_y: [f64; 2],
+    /// The zero moment point on the ground (x, y in W, m), NaN while the feet carry no load.
+    pub zmp: [f64; 2],
+    /// The centre of pressure of the feet's contact forces (x, y in W, m), NaN likewise.
+    pub cop: [f64; 2],
+    /// The ZMP's stability margin: its signed distance to the nearest edge of the support
+    /// polygon (the convex hull of the feet in contact; with two, their line), m, positive
+    /// inside; NaN with fewer than two feet down.
+    pub margin: f64,
+}
+
+impl Spatial {
+    /// The wire format's and the recordings' column names of [`Spatial::to_array`]'s values.
+    pub const COLUMNS: [&'static str; 17] = crate::recording::SPATIAL;
+
+    /// y, ẏ, ÿ, q_w, q_x, q_y, q_z, ω_x, ω_y, ω_z, com y (W, B), ZMP x, y, CoP x, y, margin:
+    /// the order the wire format and the recordings use.
+    pub fn to_array(&self) -> [f64; 17] {
+        let [w, x, y, z] = self.orientation;
+        let [wx, wy, wz] = self.angular_velocity;
+        [
+            self.y[0],
+            self.y[1],
+            self.y[2],
+            w,
+            x,
+            y,
+            z,
+            wx,
+            wy,
+            wz,
+            self.com_y[0],
+            self.com_y[1],
+            self.zmp[0],
+            self.zmp[1],
+            self.cop[0],
+            self.cop[1],
+            self.margin,
+        ]
+    }
+
+    /// The inverse of [`Spatial::to_array`].
+    pub fn from_array(a: [f64; 17]) -> Self {
+        Self {
+            y: [a[0], a[1], a[2]],
+            orientation: [a[3], a[4], a[5], a[6]],
+            angular_velocity: [a[7], a[8], a[9]],
+            com_y: [a[10], a[11]],
+            zmp: [a[12], a[13]],
+            cop: [a[14], a[15]],
+            margin: a[16],
+        }
+    }
+
+    /// Roll, pitch and yaw of the orientation (Z-Y-X Euler angles, rad); zero for a planar
+    /// robot's all-zero quaternion.
+    pub fn roll_pitch_yaw(&self) -> [f64; 3] {
+        let [w, x, y, z] = self.orientation;
+        if self.orientation == [0.0; 4] {
+            return [0.0; 3];
+        }
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+        let (roll, pitch, yaw) = q.euler_angles();
+        [roll, pitch, yaw]
+    }
 }
 
 impl BaseState {
@@ -101,9 +208,10 @@ impl BaseState {
 }
 
 impl FootState {
-    /// contact (0/1), f_x, f_z, x_B, z_B, x_W, z_W, clearance: the order the wire format and
-    /// the recordings use.
-    pub fn to_array(&self) -> [f64; 8] {
+    /// contact (0/1), f_x, f_z, x_B, z_B, x_W, z_W, clearance, then the lateral f_y, y_B,
+    /// y_W: the order the wire format and the recordings use (a planar robot's recording
+    /// keeps the first eight).
+    pub fn to_array(&self) -> [f64; 11] {
         [
             f64::from(u8::from(self.contact)),
             self.force[0],
@@ -113,17 +221,25 @@ impl FootState {
             self.in_world[0],
             self.in_world[1],
             self.clearance,
+            self.lateral.force,
+            self.lateral.in_base,
+            self.lateral.in_world,
         ]
     }
 
     /// The inverse of [`FootState::to_array`].
-    pub fn from_array(f: [f64; 8]) -> Self {
+    pub fn from_array(f: [f64; 11]) -> Self {
         Self {
             contact: f[0] != 0.0,
             force: Vec2::new(f[1], f[2]),
             in_base: Vec2::new(f[3], f[4]),
             in_world: Vec2::new(f[5], f[6]),
             clearance: f[7],
+            lateral: FootLateral {
+                force: f[8],
+                in_base: f[9],
+                in_world: f[10],
+            },
         }
     }
 }
@@ -133,7 +249,7 @@ impl FootState {
 pub struct RobotState {
     /// Time since the robot started, s.
     pub t: f64,
-    /// Number of valid joint entries (2 or 6).
+    /// Number of valid joint entries (2, 6 or 12).
     pub joints: usize,
     /// q_a, motor positions, rad.
     pub q_a: [f64; MAX_JOINTS],
@@ -152,14 +268,17 @@ pub struct RobotState {
     pub energy: f64,
     /// The base.
     pub base: BaseState,
-    /// Number of valid feet (1 or 2).
+    /// Number of valid feet (1, 2 or 4).
     pub feet: usize,
-    /// Per foot, indexed like [`crate::kinematics::Side`] (the hopper's one foot is index 0).
-    pub foot: [FootState; 2],
-    /// The robot's centre of mass in W, m.
+    /// Per foot, indexed like [`crate::kinematics::Side`] (the hopper's one foot is index 0;
+    /// the quadruped's FR, FL, RR, RL).
+    pub foot: [FootState; MAX_FEET],
+    /// The robot's centre of mass in W, m (x, z).
     pub com: Vec2,
-    /// The centre of mass in B, m.
+    /// The centre of mass in B, m (x, z).
     pub com_in_base: Vec2,
+    /// What a 3-D base adds (zero on the planar robots).
+    pub spatial: Spatial,
 }
 
 impl RobotState {
@@ -209,7 +328,7 @@ pub enum RobotError {
 
 /// A robot the control loop can drive: simulated or external, the loop cannot tell.
 pub trait Robot {
-    /// Number of joints (2 for the hopper, 6 for the biped).
+    /// Number of joints (2 for the hopper, 6 for the biped, 12 for the quadruped).
     fn joints(&self) -> usize;
     /// The control period, s: one [`Robot::step`] advances this much.
     fn period(&self) -> f64;

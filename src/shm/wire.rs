@@ -1,7 +1,10 @@
 //! The shared-memory protocol (iceoryx2 publish-subscribe and events) between telerun and the
-//! processes beside it: device bridges and external robots. Version 2 (version 1's
-//! `RobotState` had no base acceleration and no energy; its size differs, so a version-1 peer
-//! is refused when it connects).
+//! processes beside it: device bridges and external robots. Version 3: the robot messages
+//! carry twelve joints and four feet, each foot its lateral force and position, and a 3-D
+//! base (the quadruped's). Version 2's robot messages had six joints, two feet and no 3-D
+//! part, version 1's `RobotState` no base acceleration and no energy; their sizes differ, so
+//! an older peer is refused when it connects. The device messages are unchanged since
+//! version 1.
 //!
 //! Every payload is `#[repr(C)]`, native endianness, no padding holes, with an iceoryx2 type
 //! name so that a C or Python peer can match it (`devices/README.md` has the C header and a
@@ -32,13 +35,24 @@
 //! | `telerun/robot/NAME/state`    | publish-subscribe + event | [`RobotStateMsg`]   | robot → telerun |
 //!
 //! ```text
-//! RobotCommandMsg (64 bytes)  u64 seq | f64 q_d[6] | u32 enabled | u32 joints
-//! RobotStateMsg  (504 bytes)  u64 seq (the command it answers) | f64 t | u32 joints | u32 feet |
-//!                             f64 q_a[6] | qd_a[6] | q_u[6] | qd_u[6] | tau_j[6] | f64 energy |
-//!                             f64 base[8] (x, z, vx, vz, ax, az, gamma, gamma_rate) |
-//!                             f64 foot[2][8] (contact, fx, fz, x_B, z_B, x_W, z_W, clearance) |
-//!                             f64 com[4] (x_W, z_W, x_B, z_B) | u64 status (0 ok, 1 diverged)
+//! RobotCommandMsg (112 bytes)  u64 seq | f64 q_d[12] | u32 enabled | u32 joints
+//! RobotStateMsg  (1104 bytes)  u64 seq (the command it answers) | f64 t | u32 joints | u32 feet |
+//!                              f64 q_a[12] | qd_a[12] | q_u[12] | qd_u[12] | tau_j[12] |
+//!                              f64 energy |
+//!                              f64 base[8] (x, z, vx, vz, ax, az, gamma, gamma_rate) |
+//!                              f64 foot[4][11] (contact, fx, fz, x_B, z_B, x_W, z_W,
+//!                                clearance, fy, y_B, y_W) |
+//!                              f64 com[4] (x_W, z_W, x_B, z_B) |
+//!                              f64 spatial[17] (y, vy, ay, qw, qx, qy, qz, wx, wy, wz,
+//!                                com_y_W, com_y_B, zmp_x, zmp_y, cop_x, cop_y, margin) |
+//!                              u64 status (0 ok, 1 diverged)
 //! ```
+//!
+//! Joints are the robot's own order (the hopper's 2, the biped's 6, the quadruped's 12:
+//! abduction, hip, knee of FR, FL, RR, RL); entries past `joints` and feet past `feet` are
+//! zero. A planar robot's `spatial` and its feet's lateral values are zero (its orientation
+//! quaternion too: γ alone is its attitude); a 3-D robot's `base` is its sagittal projection
+//! (x, z and γ = −pitch about y).
 //!
 //! The robot steps once per command and answers with the state after the step. `energy` is
 //! eq. 3.11's integral since the robot started (see `RobotState::energy`): a bridge integrates
@@ -66,7 +80,7 @@ use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::kinematics::Vec2;
-use crate::robot::{BaseState, FootState, RobotCommand, RobotState, MAX_JOINTS};
+use crate::robot::{BaseState, FootState, RobotCommand, RobotState, Spatial, MAX_FEET, MAX_JOINTS};
 
 /// A device pose, bridge → telerun.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Pod, Zeroable)]
@@ -148,10 +162,13 @@ pub struct RobotStateMsg {
     pub energy: f64,
     /// x, z, vx, vz, ax, az, γ, γ̇ of the base in W.
     pub base: [f64; 8],
-    /// Per foot: contact (0/1), f_x, f_z, x and z in B, x and z in W, clearance.
-    pub foot: [[f64; 8]; 2],
+    /// Per foot: contact (0/1), f_x, f_z, x and z in B, x and z in W, clearance, f_y, y in
+    /// B, y in W.
+    pub foot: [[f64; 11]; MAX_FEET],
     /// CoM x, z in W, then in B.
     pub com: [f64; 4],
+    /// A 3-D base's part (`robot::Spatial::to_array`).
+    pub spatial: [f64; 17],
     /// 0: ok; 1: the robot diverged or faulted.
     pub status: u64,
 }
@@ -193,6 +210,7 @@ impl RobotStateMsg {
             base: s.base.to_array(),
             foot: s.foot.map(|f| f.to_array()),
             com: [s.com[0], s.com[1], s.com_in_base[0], s.com_in_base[1]],
+            spatial: s.spatial.to_array(),
             status,
         }
     }
@@ -209,10 +227,11 @@ impl RobotStateMsg {
             tau_j: self.tau_j,
             energy: self.energy,
             base: BaseState::from_array(self.base),
-            feet: (self.feet as usize).min(2),
+            feet: (self.feet as usize).min(MAX_FEET),
             foot: self.foot.map(FootState::from_array),
             com: Vec2::new(self.com[0], self.com[1]),
             com_in_base: Vec2::new(self.com[2], self.com[3]),
+            spatial: Spatial::from_array(self.spatial),
         }
     }
 }

@@ -10,7 +10,7 @@
 
 use nalgebra::Vector3;
 
-use crate::config::{DeviceDescription, RobotDescription};
+use crate::config::{DeviceDescription, NotTeleoperated, RobotDescription};
 use crate::device::{Device, ForceCommand, Guard, Guarded};
 use crate::feedback::{BipedFeedback, DeviceMotion, Force, ForceLimit, HopperFeedback};
 use crate::kinematics::Side;
@@ -52,6 +52,9 @@ pub enum SetupError {
         /// Devices given.
         given: usize,
     },
+    /// The robot is not one a device drives.
+    #[error(transparent)]
+    NotTeleoperated(#[from] NotTeleoperated),
 }
 
 impl Teleop {
@@ -62,9 +65,16 @@ impl Teleop {
         devices: &[DeviceDescription],
         start: RobotCommand,
     ) -> Result<Self, SetupError> {
+        let mapping = robot.leg_mapping()?;
         let (law, legs) = match robot {
             RobotDescription::Hopper(d) => (Law::Hopper(d.feedback(), d.leg.two_link()), 1),
             RobotDescription::Biped(d) => (Law::Biped(d.feedback()), 2),
+            RobotDescription::Quadruped(d) => {
+                return Err(NotTeleoperated {
+                    robot: d.name.clone(),
+                }
+                .into())
+            }
         };
         if devices.len() != legs {
             return Err(SetupError::DeviceCount {
@@ -75,7 +85,7 @@ impl Teleop {
         }
         let pick = |i: usize| &devices[i.min(devices.len() - 1)];
         Ok(Self {
-            mapping: robot.leg_mapping(),
+            mapping,
             law,
             legs,
             guards: [Guard::new(pick(0)), Guard::new(pick(1))],

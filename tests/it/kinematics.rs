@@ -37,7 +37,7 @@ fn knee_side(leg: &TwoLink, q: Vec2) -> f64 {
 #[test]
 fn fk_of_ik_returns_the_target_within_1e_9_over_the_workspace() {
     for robot in robots() {
-        let m = robot.leg_mapping();
+        let m = robot.leg_mapping().unwrap();
         for knee in [Knee::Front, Knee::Back] {
             let mut worst: f64 = 0.0;
             for x in workspace_grid(m.workspace.r_min, m.workspace.r_max) {

@@ -36,6 +36,7 @@ mod quadruped;
 mod record;
 mod replay;
 mod rerun;
+mod robot_contract;
 mod server;
 mod shm_processes;
 mod sim_physics;

@@ -10,11 +10,17 @@ use telerun::kinematics::{serial_to_coupled, Knee, Vec2};
 use telerun::mapping::{half_knee, Joints, LegMapping, MapError, Overdrive, Workspace};
 
 fn hopper() -> LegMapping {
-    RobotDescription::load("hopper").unwrap().leg_mapping()
+    RobotDescription::load("hopper")
+        .unwrap()
+        .leg_mapping()
+        .unwrap()
 }
 
 fn biped() -> LegMapping {
-    RobotDescription::load("biped").unwrap().leg_mapping()
+    RobotDescription::load("biped")
+        .unwrap()
+        .leg_mapping()
+        .unwrap()
 }
 
 /// Points on a grid around the hip reaching well past the workspace: 121 × 121 over ±0.4 m.

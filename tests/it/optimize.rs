@@ -34,6 +34,7 @@ fn metrics(cot: f64, v: f64, v0: f64) -> Metrics {
         double_support: 0.0,
         slip_m: 0.0,
         ledger: None,
+        footfalls: None,
     }
 }
 
@@ -188,9 +189,9 @@ fn hopper_episode(name: &str) -> (Trajectory, impl Fn(&Theta) -> Outcome + Sync)
     let description = RobotDescription::Hopper(hopper.clone());
     let play = move |theta: &Theta| -> Outcome {
         let mut robot = HopperSim::new(&hopper);
-        let targets = Targets::new(&traj, theta, &description).map_err(|e| e.to_string())?;
+        let mut targets = Targets::new(&traj, theta, &description).map_err(|e| e.to_string())?;
         episode
-            .run(&mut robot, &targets, |_, _, _| {})
+            .run(&mut robot, &mut targets, |_, _, _| {})
             .map_err(|e| e.to_string())
     };
     (trajectory, play)

@@ -13,13 +13,20 @@ use telerun::robot::sim::quadruped::{CpgWalker, PdController, QuadrupedSim};
 const G: f64 = 9.81;
 
 /// The file as the Go1 model gives it: 5.204 kg of trunk and four legs of 0.68 + 1.009 +
-/// 0.195862 kg, 12.743 kg in all; the loop's loader says the quadruped is not its yet.
+/// 0.195862 kg, 12.743 kg in all; every robot's loader takes it (twelve joints, four feet),
+/// and says that no device drives it yet.
 #[test]
 fn the_quadruped_file_is_the_go1() {
     let d = QuadrupedDescription::load("quadruped").unwrap();
     assert!((d.mass_kg() - 12.743448).abs() < 1e-6, "{}", d.mass_kg());
-    let refused = RobotDescription::load("quadruped").unwrap_err().to_string();
-    assert!(refused.contains("own simulation"), "{refused}");
+    let loaded = RobotDescription::load("quadruped").unwrap();
+    assert_eq!(
+        (loaded.joints(), loaded.feet(), loaded.devices()),
+        (12, 4, 0)
+    );
+    assert_eq!(loaded.mass_kg(), d.mass_kg());
+    let refused = loaded.leg_mapping().unwrap_err().to_string();
+    assert!(refused.contains("not teleoperated"), "{refused}");
 }
 
 /// The quadruped with every joint rigid (the CPG report's setting).
@@ -282,4 +289,110 @@ fn the_creep_gait_needs_its_body_shift() {
     assert!(shifted.least >= 0.01, "{}", shifted.least);
     assert!(shifted.v >= 0.03, "{}", shifted.v);
     assert!(shifted.gap.1 < 0.003, "ZMP–CoP {:?} m", shifted.gap);
+}
+
+/// `telerun replay cpg:trot-slow` on the (elastic) quadruped: the footfalls the slow trot's
+/// pattern commands, measured from the feet's contacts. Its stride is π/ω_swing + π/ω_stance =
+/// 1/12 + 1/3 s = 0.4167 s and its stance share (1/3)/(5/12) = 0.8; FR and RL touch down
+/// together, FL and RR half a stride later. The recording carries the twelve joints, the
+/// feet's lateral columns and the balance, and the MCAP and LeRobot exports take them.
+#[test]
+fn a_replayed_cpg_trot_shows_its_pattern_and_records_in_3d() {
+    let dir = std::env::temp_dir().join(format!("telerun-cpg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("trot.csv");
+    let out = crate::common::telerun_ok(&[
+        "replay",
+        "cpg:trot-slow",
+        "--record",
+        csv.to_str().unwrap(),
+        "--force",
+    ]);
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let stride = 1.0 / 12.0 + 1.0 / 3.0;
+    assert!((r["commanded_duty_factor"].as_f64().unwrap() - 0.8).abs() < 1e-12);
+    let f = &r["footfalls"];
+    let measured = f["stride_s"].as_f64().unwrap();
+    assert!(
+        (measured - stride).abs() < 0.03 * stride,
+        "stride {measured} s"
+    );
+    for (leg, duty) in f["duty_factor"].as_array().unwrap().iter().enumerate() {
+        let duty = duty.as_f64().unwrap();
+        assert!((duty - 0.8).abs() < 0.06, "leg {leg}'s duty factor {duty}");
+    }
+    let phases: Vec<f64> = f["phase"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p.as_f64().unwrap())
+        .collect();
+    // FR, FL, RR, RL against FR, on the circle.
+    for (leg, want) in [0.0, 0.5, 0.5, 0.0].iter().enumerate() {
+        let off = (phases[leg] - want).rem_euclid(1.0);
+        assert!(
+            off.min(1.0 - off) < 0.05,
+            "leg {leg}'s phase {}",
+            phases[leg]
+        );
+    }
+    assert!(r["v_m_s"].as_f64().unwrap() > 0.05, "{r}");
+    assert!(f["margin_mean_m"].as_f64().unwrap() > 0.0, "{f}");
+    assert!(f["pitch_amplitude_rad"].as_f64().unwrap() < 0.1, "{f}");
+    let recorded = telerun::formats::open(&csv, None).unwrap();
+    let columns = recorded.columns();
+    for c in [
+        "q_u_12", "tau_j_12", "foot3_fy", "foot3_wy", "base_qw", "zmp_x", "margin", "roll",
+    ] {
+        assert!(columns.iter().any(|k| k == c), "no column {c}");
+    }
+    assert!(
+        !columns.iter().any(|k| k.starts_with("dev")),
+        "no device drives it"
+    );
+    let mcap = dir.join("trot.mcap");
+    crate::common::telerun_ok(&[
+        "export",
+        csv.to_str().unwrap(),
+        "--to",
+        "mcap",
+        "--out",
+        mcap.to_str().unwrap(),
+    ]);
+    let from_mcap = telerun::formats::open(&mcap, None).unwrap();
+    assert_eq!(
+        from_mcap.columns(),
+        columns,
+        "the MCAP file holds every column"
+    );
+    let a = &recorded.select(&["q_u_12"]).unwrap().columns[0];
+    let b = &from_mcap.select(&["q_u_12"]).unwrap().columns[0];
+    assert_eq!(a.len(), b.len(), "every row");
+    let worst = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-6,
+        "the twelfth joint within f32 precision: {worst}"
+    );
+    let dataset = dir.join("dataset");
+    crate::common::telerun_ok(&[
+        "export",
+        csv.to_str().unwrap(),
+        "--to",
+        "lerobot",
+        "--out",
+        dataset.to_str().unwrap(),
+    ]);
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dataset.join("meta/info.json")).unwrap())
+            .unwrap();
+    // Four joint signals of twelve joints, the base's eight, a 3-D base's seventeen.
+    assert_eq!(
+        info["features"]["observation.state"]["shape"],
+        serde_json::json!([4 * 12 + 8 + 17])
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -5,7 +5,7 @@ use crate::common::{telerun, telerun_ok, telerun_running};
 use std::time::{Duration, Instant};
 
 use telerun::record::recorder::Recorder;
-use telerun::recording::{columns, Metadata};
+use telerun::recording::{columns, Metadata, Shape};
 use telerun::table::Columns;
 use telerun::teleop::sample::Sample;
 
@@ -23,7 +23,7 @@ fn metadata(joints: usize, devices: usize) -> Metadata {
         start_utc: "2026-12-14T00:00:00Z".into(),
         telerun_version: "test".into(),
         git_revision: None,
-        columns: columns(joints, devices),
+        columns: columns(Shape::planar(joints, devices)),
     }
 }
 

@@ -439,13 +439,13 @@ fn the_gait_metrics_match_a_scripted_walk() {
     right[1].joint = 5;
     trajectory.channels.extend(right);
     let theta = telerun::fit::trajectory::Theta::nominal(2.0 * std::f64::consts::PI, vec![0.0; 4]);
-    let targets = Targets::new(&trajectory, &theta, &biped).unwrap();
+    let mut targets = Targets::new(&trajectory, &theta, &biped).unwrap();
     let episode = Episode {
         hold_s: 0.0,
         ..Episode::thesis(69.0, 0.5)
     };
     let m = episode
-        .run(&mut Scripted::new(), &targets, |_, _, _| {})
+        .run(&mut Scripted::new(), &mut targets, |_, _, _| {})
         .unwrap();
     let close =
         |a: f64, b: f64, tol: f64, what: &str| assert!((a - b).abs() <= tol, "{what}: {a} vs {b}");

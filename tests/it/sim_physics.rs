@@ -18,14 +18,14 @@ use telerun::robot::{Robot, RobotCommand, RobotError, RobotState};
 fn hopper() -> HopperDescription {
     match RobotDescription::load("hopper").unwrap() {
         RobotDescription::Hopper(d) => d,
-        RobotDescription::Biped(_) => unreachable!("hopper.toml is a hopper"),
+        _ => unreachable!("hopper.toml is a hopper"),
     }
 }
 
 fn biped() -> BipedDescription {
     match RobotDescription::load("biped").unwrap() {
         RobotDescription::Biped(d) => d,
-        RobotDescription::Hopper(_) => unreachable!("biped.toml is a biped"),
+        _ => unreachable!("biped.toml is a biped"),
     }
 }
 
@@ -169,7 +169,7 @@ fn dropped_hopper_never_gains_energy() {
     };
     let mut sim = HopperSim::with_start(&d, start).unwrap();
     sim.command(&RobotCommand {
-        q_d: [0.0; 6],
+        q_d: [0.0; telerun::robot::MAX_JOINTS],
         enabled: false,
     });
     let e0 = stored(&sim);

@@ -27,7 +27,7 @@ int main(void) {
     F(telerun_RobotState, feet) F(telerun_RobotState, q_a) F(telerun_RobotState, qd_a)
     F(telerun_RobotState, q_u) F(telerun_RobotState, qd_u) F(telerun_RobotState, tau_j)
     F(telerun_RobotState, energy) F(telerun_RobotState, base) F(telerun_RobotState, foot) F(telerun_RobotState, com)
-    F(telerun_RobotState, status)
+    F(telerun_RobotState, spatial) F(telerun_RobotState, status)
     return 0;
 }
 "#;
@@ -147,12 +147,17 @@ fn the_c_header_matches_the_rust_payloads() {
         ),
         format!("telerun_RobotState.com {}", offset_of!(RobotStateMsg, com)),
         format!(
+            "telerun_RobotState.spatial {}",
+            offset_of!(RobotStateMsg, spatial)
+        ),
+        format!(
             "telerun_RobotState.status {}",
             offset_of!(RobotStateMsg, status)
         ),
     ];
     assert_eq!(c.lines().collect::<Vec<_>>(), rust);
-    // The sizes the protocol documents.
+    // The sizes the protocol documents, summed by hand: a command 8 + 12·8 + 4 + 4; a state
+    // 8 + 8 + 4 + 4 + 5·12·8 + 8 + 8·8 + 4·11·8 + 4·8 + 17·8 + 8.
     assert_eq!(
         [
             size_of::<DevicePose>(),
@@ -160,7 +165,7 @@ fn the_c_header_matches_the_rust_payloads() {
             size_of::<RobotCommandMsg>(),
             size_of::<RobotStateMsg>()
         ],
-        [72, 56, 64, 504]
+        [72, 56, 112, 1104]
     );
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -365,6 +365,7 @@ pub fn sim_figures(seconds: f64, repeats: usize) -> Result<Vec<SimFigure>, Bench
         let mut wall = Vec::new();
         for _ in 0..repeats {
             wall.push(match &robot {
+                RobotDescription::Quadruped(_) => unreachable!("the quadruped walks below"),
                 RobotDescription::Hopper(d) => {
                     let mut r = HopperSim::new(d);
                     let q = r.state().q_a;
@@ -394,6 +395,7 @@ pub fn sim_figures(seconds: f64, repeats: usize) -> Result<Vec<SimFigure>, Bench
                 None,
                 "standing, hips swaying 0.1 rad at 1 Hz",
             ),
+            RobotDescription::Quadruped(_) => unreachable!("the quadruped walks below"),
         };
         sim.push(SimFigure {
             robot: name.to_string(),

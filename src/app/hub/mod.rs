@@ -41,9 +41,10 @@ use super::replay::{replay, ReplayRequest};
 use super::study::{run_study, NewStudy, StudyPlan, JOBS, TRIALS};
 use super::teleop::{LoopSpec, Running, StartError, Started, QUEUE};
 use super::{describe, ClockKind, DeviceSpec, OperatorSpec};
-use crate::config::{DeviceDescription, LoadError, RobotDescription};
+use crate::config::{DeviceDescription, LoadError, NotTeleoperated, RobotDescription};
 use crate::device::operator::WebTarget;
 use crate::kinematics::Vec2;
+use crate::mapping::LegMapping;
 use crate::record::outputs::{OutputError, Outputs};
 use crate::record::rerun_stream::RerunTarget;
 use crate::robot::figure::Figure;
@@ -118,6 +119,9 @@ pub enum HubError {
     /// The loop could not start.
     #[error(transparent)]
     Start(#[from] StartError),
+    /// The robot is not one the page's devices drive.
+    #[error(transparent)]
+    NotTeleoperated(#[from] NotTeleoperated),
     /// The rerun stream or a recording could not be opened or finished.
     #[error("the recording or the rerun stream")]
     Output(#[from] OutputError),
@@ -190,6 +194,8 @@ pub struct Hub {
     runner: Box<dyn JobRunner>,
     store: Store,
     description: RobotDescription,
+    /// Its legs' mapping (the page's drags and views undo it).
+    mapping: LegMapping,
     model: DeviceDescription,
     figure: Figure,
     live_loop: Option<LiveLoop>,
@@ -218,7 +224,7 @@ impl Hub {
         clock: HubClock,
         runner: Box<dyn JobRunner>,
     ) -> Result<Self, HubError> {
-        let (description, model) = load(&config, &config.robot)?;
+        let (description, mapping, model) = load(&config, &config.robot)?;
         let live_out = Outputs::open(&description, None, &config.rerun, false)?;
         let mut hub = Self {
             clock,
@@ -226,6 +232,7 @@ impl Hub {
             store: Store::new(config.dir.clone()),
             figure: Figure::new(&description),
             description,
+            mapping,
             model,
             config,
             live_loop: None,
@@ -368,11 +375,11 @@ impl Hub {
     }
 
     fn start_loop(&mut self) -> Result<(), HubError> {
-        let targets: Vec<Arc<WebTarget>> = (0..self.description.legs())
+        let targets: Vec<Arc<WebTarget>> = (0..self.description.devices())
             .map(|_| WebTarget::new())
             .collect();
         let devices = if self.config.devices.is_empty() {
-            vec![DeviceSpec::Virtual; self.description.legs()]
+            vec![DeviceSpec::Virtual; self.description.devices()]
         } else {
             self.config.devices.clone()
         };
@@ -480,7 +487,7 @@ impl Hub {
     }
 
     fn hello(&self, client: u64) -> ServerMessage {
-        let mapping = self.description.leg_mapping();
+        let mapping = &self.mapping;
         ServerMessage::Hello(Box::new(Hello {
             protocol: PROTOCOL,
             client,
@@ -488,9 +495,10 @@ impl Hub {
             kind: match self.figure {
                 Figure::Hopper { .. } => "hopper",
                 Figure::Biped { .. } => "biped",
+                Figure::Quadruped { .. } => "quadruped",
             },
             rate_hz: self.rate(),
-            legs: self.description.legs(),
+            legs: self.description.devices(),
             mapping: MappingInfo {
                 k_s: [mapping.k_s[0], mapping.k_s[1]],
                 x0: [mapping.x0[0], mapping.x0[1]],
@@ -542,10 +550,10 @@ impl Hub {
             busy: self.busy.map(JobKind::as_str),
             study: self.study.clone(),
         };
-        let mapping = self.description.leg_mapping();
+        let mapping = &self.mapping;
         Some(ServerMessage::State(Box::new(project(
             &self.figure,
-            &mapping,
+            mapping,
             &s,
             status,
         ))))
@@ -602,10 +610,7 @@ impl Hub {
                 let target = self.target(client, device)?;
                 // The view shows Ω through the base's pitch (`handle_w`): undo it, then K_S.
                 let gamma = self.latest.map_or(0.0, |s| s.robot.base.gamma);
-                let step = self
-                    .description
-                    .leg_mapping()
-                    .unscale_step(rotate(Vec2::from(delta), -gamma));
+                let step = self.mapping.unscale_step(rotate(Vec2::from(delta), -gamma));
                 let moved = target.get() + Vector3::new(step[0], 0.0, step[1]);
                 target.set(self.model.clamp(moved));
             }
@@ -763,18 +768,19 @@ impl Hub {
     }
 
     fn switch_robot(&mut self, robot: &str, out: &mut Vec<Outgoing>) -> Result<(), HubError> {
-        let (description, model) = load(&self.config, robot)?;
+        let (description, mapping, model) = load(&self.config, robot)?;
         self.finish_recording(out);
         self.stop_loop(out);
         let previous = std::mem::replace(&mut self.config.robot, robot.to_string());
         let old = (
             std::mem::replace(&mut self.description, description),
+            std::mem::replace(&mut self.mapping, mapping),
             std::mem::replace(&mut self.model, model),
         );
         self.figure = Figure::new(&self.description);
         if let Err(e) = self.start_loop() {
             self.config.robot = previous;
-            (self.description, self.model) = old;
+            (self.description, self.mapping, self.model) = old;
             self.figure = Figure::new(&self.description);
             self.start_loop()?;
             return Err(e);
@@ -964,19 +970,20 @@ fn everyone(message: ServerMessage) -> Outgoing {
     }
 }
 
-/// The robot `robot` and the device model `config` names for it.
+/// The robot `robot`, its legs' mapping and the device model `config` names for it.
 fn load(
     config: &HubConfig,
     robot: &str,
-) -> Result<(RobotDescription, DeviceDescription), HubError> {
+) -> Result<(RobotDescription, LegMapping, DeviceDescription), HubError> {
     let description = RobotDescription::load(robot)?;
+    let mapping = description.leg_mapping()?;
     let model = DeviceDescription::load(
         config
             .device_model
             .as_deref()
             .unwrap_or(description.default_device()),
     )?;
-    Ok((description, model))
+    Ok((description, mapping, model))
 }
 
 /// How often the page's ghost shows the replayed robot, s of the episode (25 frames a second).

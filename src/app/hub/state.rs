@@ -184,7 +184,12 @@ mod tests {
         s.device[0].position = Vector3::new(0.02, 0.0, 0.01);
         s.device[0].force = Vector3::new(3.0, 0.0, 4.0);
         s.leg[0].x_sat = Vec2::new(0.1, -0.2);
-        let state = project(&Figure::new(&robot), &robot.leg_mapping(), &s, status());
+        let state = project(
+            &Figure::new(&robot),
+            &robot.leg_mapping().unwrap(),
+            &s,
+            status(),
+        );
         let d = &state.devices[0];
         let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) < 1e-12;
         // Handle: x_in = (0.02, 0.01 − 0.22) in B.

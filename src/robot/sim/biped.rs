@@ -35,7 +35,10 @@ use crate::config::robot::BipedDescription;
 use crate::kinematics::Side;
 use crate::kinematics::{coupled_to_serial, Vec2};
 use crate::mapping::ankle_parallel;
-use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState, MAX_JOINTS};
+use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState};
+
+/// The biped's joints: hip, knee, ankle, left then right.
+pub const JOINTS: usize = 6;
 
 /// Corner frequency of the filter that differentiates u_u, Hz.
 const DIFFERENTIATOR_HZ: f64 = 20.0;
@@ -74,12 +77,12 @@ impl Leg {
 /// The ESπ controller's gains and its differentiator state, per joint.
 #[derive(Debug, Clone, Copy)]
 struct Esp {
-    k_pu: [f64; MAX_JOINTS],
-    k_du: [f64; MAX_JOINTS],
-    k_da: [f64; MAX_JOINTS],
+    k_pu: [f64; JOINTS],
+    k_du: [f64; JOINTS],
+    k_da: [f64; JOINTS],
     /// x_f and ẋ_f of the state-variable filter on u_u.
-    filtered: [f64; MAX_JOINTS],
-    filtered_rate: [f64; MAX_JOINTS],
+    filtered: [f64; JOINTS],
+    filtered_rate: [f64; JOINTS],
     omega: f64,
 }
 
@@ -90,16 +93,16 @@ pub struct BipedSim {
     legs: [Leg; 2],
     /// Torso, then per leg thigh, shank, foot.
     inertia: [Inertia; 4],
-    motors: [Motor; MAX_JOINTS],
-    params: [MotorParams; MAX_JOINTS],
+    motors: [Motor; JOINTS],
+    params: [MotorParams; JOINTS],
     esp: Esp,
     /// Every body's contact points with the ground.
     pads: [Pad; PADS],
     compliance: Compliance,
     /// Motor torques u for the current tick.
-    u: [f64; MAX_JOINTS],
+    u: [f64; JOINTS],
     /// The serial link angles q_u, continuous ([`BipedSim::track_links`]).
-    q_u: [f64; MAX_JOINTS],
+    q_u: [f64; JOINTS],
     command: RobotCommand,
     physics_steps: usize,
     period: f64,
@@ -225,11 +228,11 @@ impl BipedSim {
                 e.motor_damping_factor
                     * (a.motor_inertia_kg_m2[j] * a.spring_stiffness_nm_per_rad[j]).sqrt()
             }),
-            filtered: [0.0; MAX_JOINTS],
-            filtered_rate: [0.0; MAX_JOINTS],
+            filtered: [0.0; JOINTS],
+            filtered_rate: [0.0; JOINTS],
             omega: 2.0 * PI * DIFFERENTIATOR_HZ,
         };
-        let start: [f64; MAX_JOINTS] = std::array::from_fn(|j| q_leg[j % 3]);
+        let start: [f64; JOINTS] = std::array::from_fn(|j| q_leg[j % 3]);
         let mut sim = Self {
             world,
             torso,
@@ -240,7 +243,7 @@ impl BipedSim {
             esp,
             pads,
             compliance: Compliance::from(&d.contact),
-            u: [0.0; MAX_JOINTS],
+            u: [0.0; JOINTS],
             q_u: start,
             command: RobotCommand::targets(&start),
             physics_steps: (d.simulation.physics_rate_hz / d.control_rate_hz).round() as usize,
@@ -255,8 +258,8 @@ impl BipedSim {
 
     /// Serial link angles (as last tracked, [`BipedSim::track_links`]) and rates, hip, knee,
     /// ankle left then right.
-    fn links(&self) -> ([f64; MAX_JOINTS], [f64; MAX_JOINTS]) {
-        let mut qd = [0.0; MAX_JOINTS];
+    fn links(&self) -> ([f64; JOINTS], [f64; JOINTS]) {
+        let mut qd = [0.0; JOINTS];
         for (side, leg) in self.legs.iter().enumerate() {
             let chain = leg.chain(self.torso);
             for i in 0..3 {
@@ -280,10 +283,10 @@ impl BipedSim {
     }
 
     /// Eq. 4.3–4.6: the motor torques for this tick from the link state and the targets.
-    fn esp_torques(&mut self, q_u: &[f64; MAX_JOINTS], qd_u: &[f64; MAX_JOINTS]) {
+    fn esp_torques(&mut self, q_u: &[f64; JOINTS], qd_u: &[f64; JOINTS]) {
         let dt = self.period;
         let e = &mut self.esp;
-        for j in 0..MAX_JOINTS {
+        for j in 0..JOINTS {
             let u_u = -e.k_pu[j] * (q_u[j] - self.command.q_d[j]) - e.k_du[j] * qd_u[j];
             let u_u_ddot =
                 e.omega * e.omega * (u_u - e.filtered[j]) - 2.0 * e.omega * e.filtered_rate[j];
@@ -325,10 +328,10 @@ impl BipedSim {
         let bodies = self.bodies();
         let inertia = |k: usize| self.inertia_of(k);
         Ledger {
-            motor_kinetic: (0..MAX_JOINTS)
+            motor_kinetic: (0..JOINTS)
                 .map(|j| self.params[j].kinetic_energy(&self.motors[j]))
                 .sum(),
-            spring: (0..MAX_JOINTS)
+            spring: (0..JOINTS)
                 .map(|j| self.params[j].elastic_energy(&self.motors[j], q_u[j]))
                 .sum(),
             kinetic: (0..bodies.len())
@@ -351,7 +354,7 @@ impl BipedSim {
         let (hip, gamma) = self.world.pose(self.torso);
         let mut state = RobotState {
             t: self.tick as f64 * self.period,
-            joints: MAX_JOINTS,
+            joints: JOINTS,
             feet: 2,
             ..RobotState::default()
         };
@@ -393,7 +396,7 @@ impl BipedSim {
 
 impl Robot for BipedSim {
     fn joints(&self) -> usize {
-        MAX_JOINTS
+        JOINTS
     }
 
     fn period(&self) -> f64 {
@@ -414,8 +417,8 @@ impl Robot for BipedSim {
         let velocity = self.world.velocity(self.torso).0;
         for _ in 0..self.physics_steps {
             let (q_u, qd_u) = self.links();
-            let mut tau = [0.0; MAX_JOINTS];
-            for j in 0..MAX_JOINTS {
+            let mut tau = [0.0; JOINTS];
+            for j in 0..JOINTS {
                 let step =
                     self.params[j].advance(&mut self.motors[j], self.u[j], q_u[j], qd_u[j], h);
                 tau[j] = step.tau_j;

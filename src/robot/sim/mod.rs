@@ -1,5 +1,5 @@
-//! Simulated robots on rapier2d: the elastic hopper ([`HopperSim`]) and the biped C-Runner
-//! ([`BipedSim`]). rapier2d integrates the rigid links and the ground contact; the motor side
+//! Simulated robots: the elastic hopper ([`HopperSim`]) and the biped C-Runner ([`BipedSim`])
+//! on rapier2d, the quadruped ([`quadruped::QuadrupedRobot`]) on rapier3d. rapier2d integrates the rigid links and the ground contact; the motor side
 //! and the springs of the series elastic actuators are telerun's own code ([`actuator`]).
 //!
 //! Both are deterministic: the same description and commands give bit-identical states
@@ -18,13 +18,14 @@ pub use hopper::{HopperSim, HopperStart};
 
 use crate::config::RobotDescription;
 use crate::kinematics::{wrap_angle, Vec2};
-use crate::robot::{Robot, RobotError, RobotState};
+use crate::robot::{Robot, RobotError, RobotState, MAX_JOINTS};
 
 /// The simulated robot a description stands for.
 pub fn simulate(description: &RobotDescription) -> Box<dyn Robot + Send> {
     match description {
         RobotDescription::Hopper(d) => Box::new(HopperSim::new(d)),
         RobotDescription::Biped(d) => Box::new(BipedSim::new(d)),
+        RobotDescription::Quadruped(d) => Box::new(quadruped::QuadrupedRobot::new(d)),
     }
 }
 
@@ -74,13 +75,26 @@ impl Diverge {
 
     /// The first quantity of `state` that is non-finite or out of range, as an error.
     pub(crate) fn check(state: &RobotState, tick: u64) -> Result<(), RobotError> {
-        const NAMES: [[&str; 6]; 5] = [
-            ["q_a_1", "q_a_2", "q_a_3", "q_a_4", "q_a_5", "q_a_6"],
-            ["qd_a_1", "qd_a_2", "qd_a_3", "qd_a_4", "qd_a_5", "qd_a_6"],
-            ["q_u_1", "q_u_2", "q_u_3", "q_u_4", "q_u_5", "q_u_6"],
-            ["qd_u_1", "qd_u_2", "qd_u_3", "qd_u_4", "qd_u_5", "qd_u_6"],
+        const NAMES: [[&str; MAX_JOINTS]; 5] = [
             [
-                "tau_j_1", "tau_j_2", "tau_j_3", "tau_j_4", "tau_j_5", "tau_j_6",
+                "q_a_1", "q_a_2", "q_a_3", "q_a_4", "q_a_5", "q_a_6", "q_a_7", "q_a_8", "q_a_9",
+                "q_a_10", "q_a_11", "q_a_12",
+            ],
+            [
+                "qd_a_1", "qd_a_2", "qd_a_3", "qd_a_4", "qd_a_5", "qd_a_6", "qd_a_7", "qd_a_8",
+                "qd_a_9", "qd_a_10", "qd_a_11", "qd_a_12",
+            ],
+            [
+                "q_u_1", "q_u_2", "q_u_3", "q_u_4", "q_u_5", "q_u_6", "q_u_7", "q_u_8", "q_u_9",
+                "q_u_10", "q_u_11", "q_u_12",
+            ],
+            [
+                "qd_u_1", "qd_u_2", "qd_u_3", "qd_u_4", "qd_u_5", "qd_u_6", "qd_u_7", "qd_u_8",
+                "qd_u_9", "qd_u_10", "qd_u_11", "qd_u_12",
+            ],
+            [
+                "tau_j_1", "tau_j_2", "tau_j_3", "tau_j_4", "tau_j_5", "tau_j_6", "tau_j_7",
+                "tau_j_8", "tau_j_9", "tau_j_10", "tau_j_11", "tau_j_12",
             ],
         ];
         let n = state.joints;

@@ -21,8 +21,9 @@
 //! angular velocity), and what rapier's joints take, the change of the bodies' kinetic energy
 //! that gravity and the applied forces do not explain.
 //!
-//! Not yet here: the robot state that the loop and the recordings carry, and the `Robot`
-//! trait (this simulation runs on its own until the quadruped enters the loop).
+//! [`QuadrupedRobot`] is the quadruped behind the `Robot` trait, as every robot the loop,
+//! `replay` and `robot-sim` drive: twelve link-side joint targets tracked by the file's
+//! `[servo]`, and the `RobotState` every robot reports, its 3-D part filled in.
 
 use nalgebra::UnitQuaternion;
 use rapier3d_f64::prelude::{
@@ -36,7 +37,11 @@ use super::world::GRAVITY;
 use crate::config::quadruped::{QuadrupedDescription, LEGS};
 use crate::gait::cpg::{Gains, Network, Preset};
 use crate::kinematics::leg3::{Leg3, Mat3, Vec3};
-use crate::robot::Ledger;
+use crate::kinematics::Vec2;
+use crate::robot::{
+    BaseState, FootLateral, FootState, Ledger, Robot, RobotCommand, RobotError, RobotState,
+    Spatial, MAX_JOINTS,
+};
 use crate::stability::{centre_of_pressure, zmp, BodyMotion, Point, Support};
 
 /// Joints per leg: abduction, hip, knee.
@@ -196,6 +201,8 @@ pub struct QuadrupedSim {
     /// period (the same interval the accelerations of [`QuadrupedSim::stability`] span).
     last_foot_forces: [Vec3; LEGS],
     last_other: Vec3,
+    /// The joint torques on the links (a spring's or a rigid servo's), the same mean.
+    last_torques: PerJoint,
     /// Each body's centre-of-mass velocity and angular momentum about it (W) at the end of
     /// the previous control period, and their rates over the last one.
     momenta: [(Vec3, Vec3); 1 + JOINTS * LEGS],
@@ -400,6 +407,7 @@ impl QuadrupedSim {
             tick: 0,
             last_foot_forces: [Vec3::zeros(); LEGS],
             last_other: Vec3::zeros(),
+            last_torques: [[0.0; JOINTS]; LEGS],
             momenta: [(Vec3::zeros(), Vec3::zeros()); 1 + JOINTS * LEGS],
             rates: [(Vec3::zeros(), Vec3::zeros()); 1 + JOINTS * LEGS],
         }
@@ -515,6 +523,7 @@ impl QuadrupedSim {
         let share = 1.0 / self.substeps as f64;
         self.last_foot_forces = [Vec3::zeros(); LEGS];
         self.last_other = Vec3::zeros();
+        self.last_torques = [[0.0; JOINTS]; LEGS];
         for _ in 0..self.substeps {
             for b in self.bodies {
                 let body = &mut self.physics.bodies[b];
@@ -547,6 +556,7 @@ impl QuadrupedSim {
                         step.tau_j
                     };
                     torques[leg][j] = (tau, self.joint(leg, j).2);
+                    self.last_torques[leg][j] += tau * share;
                     self.apply_joint_torque(leg, j, tau);
                 }
             }
@@ -659,8 +669,7 @@ impl QuadrupedSim {
         }
         let support = Support::of(&touching[..n]);
         let zmp = zmp(&bodies, GRAVITY);
-        let mass: f64 = bodies.iter().map(|b| b.mass).sum();
-        let com = bodies.iter().map(|b| b.position * b.mass).sum::<Vec3>() / mass;
+        let com = self.centre_of_mass();
         Stability {
             support,
             zmp,
@@ -668,6 +677,27 @@ impl QuadrupedSim {
             com: Point::new(com[0], com[1]),
             margin: zmp.and_then(|z| support.margin(z)),
         }
+    }
+
+    /// The whole robot's centre of mass, W, m.
+    pub fn centre_of_mass(&self) -> Vec3 {
+        let (mut weighted, mut mass) = (Vec3::zeros(), 0.0);
+        for (i, inertia) in self.inertias.iter().enumerate() {
+            weighted += self.motion(i).com * inertia.mass;
+            mass += inertia.mass;
+        }
+        weighted / mass
+    }
+
+    /// Eq. 3.11's E since the start, J: ∫ Σ τ_j q̇_a dt at the physics rate (a rigid joint's
+    /// motor is its link).
+    pub fn energy(&self) -> f64 {
+        self.flows.spring_input
+    }
+
+    /// The joint torques on the links over the last control period (its mean), N m.
+    pub fn torques(&self) -> &PerJoint {
+        &self.last_torques
     }
 
     /// The energy ledger since the start: the flows so far and what is stored now.
@@ -790,13 +820,41 @@ impl PdController {
         state: &QuadrupedState,
         targets: &[Vec3; LEGS],
     ) -> PerJoint {
+        // A target out of the leg's reach leaves the joint PD where the leg is; the
+        // Cartesian term still pulls the foot towards it.
+        let q_d: PerJoint = std::array::from_fn(|leg| {
+            let q = Vec3::from(state.q[leg]);
+            sim.leg(leg).solve(targets[leg]).unwrap_or(q).into()
+        });
+        self.law(sim, state, &q_d, targets)
+    }
+
+    /// The torques that pull each joint to `q_d` (rad), the Cartesian term towards the feet
+    /// those angles put in place: the same law as [`PdController::torques`] where the leg
+    /// reaches its foot target.
+    pub fn joint_torques(
+        &self,
+        sim: &QuadrupedSim,
+        state: &QuadrupedState,
+        q_d: &PerJoint,
+    ) -> PerJoint {
+        let feet: [Vec3; LEGS] = std::array::from_fn(|leg| sim.leg(leg).foot(Vec3::from(q_d[leg])));
+        self.law(sim, state, q_d, &feet)
+    }
+
+    /// Eqs. 1.3–1.5 for joint targets `q_d` and foot targets `p_d`.
+    fn law(
+        &self,
+        sim: &QuadrupedSim,
+        state: &QuadrupedState,
+        q_d: &PerJoint,
+        targets: &[Vec3; LEGS],
+    ) -> PerJoint {
         std::array::from_fn(|leg| {
             let k = sim.leg(leg);
             let q = Vec3::from(state.q[leg]);
             let qd = Vec3::from(state.qd[leg]);
-            // A target out of the leg's reach leaves the joint PD where the leg is; the
-            // Cartesian term still pulls the foot towards it.
-            let q_d = k.solve(targets[leg]).unwrap_or(q);
+            let q_d = Vec3::from(q_d[leg]);
             let j: Mat3 = k.jacobian(q);
             let p = k.foot(q);
             let v = j * qd;
@@ -880,3 +938,171 @@ impl CpgWalker {
         &self.sim
     }
 }
+
+/// The quadruped behind [`Robot`]: twelve link-side joint targets (abduction, hip, knee of FR,
+/// FL, RR, RL; [`RobotCommand::q_d`]) tracked by [`PdController`] with the file's `[servo]`
+/// gains (or a gait's own, [`QuadrupedRobot::with_gains`]), one control period per step; the
+/// [`RobotState`] with its 3-D part ([`Spatial`]: lateral motion, orientation, ZMP, CoP and
+/// the stability margin, every tick).
+///
+/// The sagittal fields are the 3-D motion projected on x–z: the base is the trunk frame's
+/// origin, γ = −pitch (a rotation about −y, the planar robots' sign), each foot its sphere's
+/// centre (its clearance the lowest point's height), the CoM the whole robot's.
+pub struct QuadrupedRobot {
+    sim: QuadrupedSim,
+    pd: PdController,
+    command: RobotCommand,
+    state: RobotState,
+    /// The trunk's velocity at the previous step, for the base's mean acceleration.
+    velocity: Vec3,
+}
+
+/// The quadruped's joints: three per leg.
+pub const ROBOT_JOINTS: usize = JOINTS * LEGS;
+
+impl QuadrupedRobot {
+    /// The robot of `d` standing, servoed with the file's gains, commanded to hold its pose.
+    pub fn new(d: &QuadrupedDescription) -> Self {
+        Self::with_gains(d, Gains::from(d.servo).into())
+    }
+
+    /// The same with the servo's gains `pd` (a CPG preset's, tables 2.2–2.4).
+    pub fn with_gains(d: &QuadrupedDescription, pd: PdController) -> Self {
+        let sim = QuadrupedSim::standing(d);
+        let now = sim.state();
+        let mut robot = Self {
+            velocity: now.velocity,
+            sim,
+            pd,
+            command: RobotCommand::targets(&[]),
+            state: RobotState::default(),
+        };
+        robot.state = robot.project(&now, Vec3::zeros());
+        robot.command = RobotCommand::targets(&robot.state.q_u[..ROBOT_JOINTS]);
+        robot
+    }
+
+    /// The simulation.
+    pub fn sim(&self) -> &QuadrupedSim {
+        &self.sim
+    }
+
+    /// The robot state of `s`, the trunk's mean acceleration over the last period `a`.
+    fn project(&self, s: &QuadrupedState, a: Vec3) -> RobotState {
+        let rotation = s.orientation;
+        let (_, pitch, _) = rotation.euler_angles();
+        let in_base = |p: Vec3| rotation.inverse() * (p - s.position);
+        let stability = self.sim.stability();
+        let mut state = RobotState {
+            t: s.t,
+            joints: ROBOT_JOINTS,
+            energy: self.sim.energy(),
+            base: BaseState {
+                position: Vec2::new(s.position[0], s.position[2]),
+                velocity: Vec2::new(s.velocity[0], s.velocity[2]),
+                acceleration: Vec2::new(a[0], a[2]),
+                gamma: -pitch,
+                gamma_rate: -s.angular_velocity[1],
+            },
+            feet: LEGS,
+            ..RobotState::default()
+        };
+        for (leg, torques) in self.sim.torques().iter().enumerate() {
+            for (j, &tau) in torques.iter().enumerate() {
+                let i = JOINTS * leg + j;
+                state.q_a[i] = s.q_a[leg][j];
+                state.qd_a[i] = self.sim.motors[leg][j].qd;
+                state.q_u[i] = s.q[leg][j];
+                state.qd_u[i] = s.qd[leg][j];
+                state.tau_j[i] = tau;
+            }
+            let (foot, force) = (s.feet[leg], s.foot_forces[leg]);
+            let b = in_base(foot);
+            state.foot[leg] = FootState {
+                contact: force[2] > 0.0,
+                force: Vec2::new(force[0], force[2]),
+                in_base: Vec2::new(b[0], b[2]),
+                in_world: Vec2::new(foot[0], foot[2]),
+                clearance: (foot[2] - self.sim.foot_radius).max(0.0),
+                lateral: FootLateral {
+                    force: force[1],
+                    in_base: b[1],
+                    in_world: foot[1],
+                },
+            };
+        }
+        let com = self.sim.centre_of_mass();
+        let com_b = in_base(com);
+        state.com = Vec2::new(com[0], com[2]);
+        state.com_in_base = Vec2::new(com_b[0], com_b[2]);
+        let q = rotation.quaternion();
+        let point = |p: Option<Point>| p.map_or([f64::NAN; 2], |p| [p[0], p[1]]);
+        state.spatial = Spatial {
+            y: [s.position[1], s.velocity[1], a[1]],
+            orientation: [q.w, q.i, q.j, q.k],
+            angular_velocity: s.angular_velocity.into(),
+            com_y: [com[1], com_b[1]],
+            zmp: point(stability.zmp),
+            cop: point(stability.cop),
+            margin: stability.margin.unwrap_or(f64::NAN),
+        };
+        state
+    }
+}
+
+impl Robot for QuadrupedRobot {
+    fn joints(&self) -> usize {
+        ROBOT_JOINTS
+    }
+
+    fn period(&self) -> f64 {
+        self.sim.period()
+    }
+
+    fn command(&mut self, command: &RobotCommand) {
+        self.command = *command;
+    }
+
+    fn step(&mut self) -> Result<&RobotState, RobotError> {
+        let now = self.sim.state();
+        let u = if self.command.enabled {
+            let q = &self.command.q_d;
+            let q_d: PerJoint =
+                std::array::from_fn(|leg| std::array::from_fn(|j| q[JOINTS * leg + j]));
+            self.pd.joint_torques(&self.sim, &now, &q_d)
+        } else {
+            [[0.0; JOINTS]; LEGS]
+        };
+        self.sim.step(&u).map_err(|e| match e {
+            QuadrupedSimError::Diverged {
+                tick,
+                quantity,
+                value,
+            } => RobotError::Diverged {
+                tick,
+                t: self.state.t,
+                quantity,
+                value,
+            },
+        })?;
+        let after = self.sim.state();
+        let a = (after.velocity - self.velocity) / self.sim.period();
+        let state = self.project(&after, a);
+        // The trunk's check inside the simulation misses a joint gone wrong that has not yet
+        // thrown it (a NaN target reaches the motors first): every robot's check on the state.
+        super::Diverge::check(&state, self.sim.tick)?;
+        self.velocity = after.velocity;
+        self.state = state;
+        Ok(&self.state)
+    }
+
+    fn state(&self) -> &RobotState {
+        &self.state
+    }
+
+    fn ledger(&self) -> Option<Ledger> {
+        Some(self.sim.ledger())
+    }
+}
+
+const _: () = assert!(ROBOT_JOINTS <= MAX_JOINTS);
