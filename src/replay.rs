@@ -34,13 +34,11 @@
 
 use serde::Serialize;
 
-use crate::config::quadruped::{QuadrupedDescription, LEGS};
 use crate::config::RobotDescription;
 use crate::fit::trajectory::{Theta, Trajectory};
-use crate::gait::cpg::{self, Network};
-use crate::kinematics::leg3::{Leg3, Vec3};
 use crate::kinematics::Vec2;
 use crate::mapping::ankle_parallel;
+use crate::robot::sim::quadruped::CpgSource;
 use crate::robot::sim::world::GRAVITY;
 use crate::robot::{Ledger, Robot, RobotCommand, RobotError, RobotState, MAX_FEET, MAX_JOINTS};
 
@@ -154,71 +152,13 @@ impl GaitSource for Targets<'_> {
     }
 }
 
-/// A CPG gait (the CPG report's §2) on the quadruped: its network (eqs. 2.1–2.2, forward
-/// Euler at the robot's control period, Listing 2.1's 0.001 s at 1 kHz) from its pattern's
-/// phases at r = √μ, each foot's target eqs. 2.3–2.4 under its hip at the thigh's offset, and
-/// each leg's inverse kinematics to the twelve joint targets (abduction, hip, knee of FR, FL,
-/// RR, RL). A target out of the leg's reach keeps that leg's last.
-#[derive(Debug, Clone)]
-pub struct CpgSource {
-    gait: cpg::Gait,
-    network: Network,
-    legs: [Leg3; LEGS],
-    dt: f64,
-    /// The network's time, s.
-    t: f64,
-    q: [f64; MAX_JOINTS],
-}
-
-impl CpgSource {
-    /// `gait` on the quadruped of `d`, from its pattern's phases.
-    pub fn new(gait: cpg::Gait, d: &QuadrupedDescription) -> Self {
-        let network = Network::new(
-            &gait,
-            [gait.hopf.mu.sqrt(); LEGS],
-            gait.pattern.phase_offsets()[0],
-        );
-        let mut source = Self {
-            gait,
-            network,
-            legs: std::array::from_fn(|leg| d.leg(leg)),
-            dt: 1.0 / d.control_rate_hz,
-            t: 0.0,
-            q: [0.0; MAX_JOINTS],
-        };
-        source.solve();
-        source
-    }
-
-    /// The gait played.
-    pub fn gait(&self) -> &cpg::Gait {
-        &self.gait
-    }
-
-    fn solve(&mut self) {
-        let feet = self.network.foot_targets();
-        for (leg, k) in self.legs.iter().enumerate() {
-            let target = Vec3::new(feet[leg][0], k.offset, feet[leg][1]);
-            if let Ok(q) = k.solve(target) {
-                self.q[3 * leg..3 * leg + 3].copy_from_slice(q.as_slice());
-            }
-        }
-    }
-}
-
 impl GaitSource for CpgSource {
     fn period(&self) -> f64 {
-        self.gait.stride_s()
+        self.gait().stride_s()
     }
 
     fn targets(&mut self, t: f64, _state: &RobotState) -> [f64; MAX_JOINTS] {
-        // Half a step's slack: loop times are sums of periods.
-        while self.t + 0.5 * self.dt <= t {
-            self.network.step(self.dt);
-            self.t += self.dt;
-        }
-        self.solve();
-        self.q
+        self.at(t)
     }
 }
 

@@ -71,7 +71,7 @@ pub fn gait_figures(seconds: f64, seeds: usize) -> Result<Vec<GaitFigure>, Bench
                     let start = walker.sim().ledger();
                     let mut fell_at_s = None;
                     for _ in 0..ticks {
-                        walker.step().map_err(BenchError::Quadruped)?;
+                        walker.step().map_err(BenchError::Robot)?;
                         let s = walker.sim().state();
                         if s.fallen() {
                             fell_at_s = Some(s.t);

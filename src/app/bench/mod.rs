@@ -41,11 +41,10 @@ use super::record::{record, RecordRequest, RecordingError};
 use super::spec::{ClockKind, DeviceSpec};
 use super::study::{run_study, NewStudy, StudyError, StudyPlan, JOBS, TRIALS};
 use super::teleop::{DrainError, LoopSpec, StartError};
-use crate::config::quadruped::QuadrupedDescription;
 use crate::config::{LoadError, RobotDescription};
 use crate::gait::cpg::Preset;
 use crate::optimize::sampler::Kind;
-use crate::robot::sim::quadruped::{CpgWalker, QuadrupedSimError};
+use crate::robot::sim::quadruped::{CpgSource, QuadrupedRobot, ROBOT_JOINTS};
 use crate::robot::sim::{exercise, BipedSim, HopperSim};
 use crate::robot::{Robot, RobotCommand, RobotError};
 use crate::teleop::stats::LoopReport;
@@ -66,9 +65,6 @@ pub enum BenchError {
     /// The robot failed during a run.
     #[error("the robot failed during the benchmark")]
     Robot(#[source] RobotError),
-    /// The quadruped's simulation failed during its run.
-    #[error("the quadruped failed during the benchmark")]
-    Quadruped(#[source] QuadrupedSimError),
     /// The study's demonstration could not be recorded.
     #[error(transparent)]
     Record(#[from] RecordingError),
@@ -360,12 +356,11 @@ fn time_run(
 /// the quadruped trots (the slow trot's CPG, elastic), so contacts open and close as in use.
 pub fn sim_figures(seconds: f64, repeats: usize) -> Result<Vec<SimFigure>, BenchError> {
     let mut sim = Vec::new();
-    for name in ["hopper", "biped"] {
+    for name in ["hopper", "biped", "quadruped"] {
         let robot = RobotDescription::load(name)?;
         let mut wall = Vec::new();
         for _ in 0..repeats {
             wall.push(match &robot {
-                RobotDescription::Quadruped(_) => unreachable!("the quadruped walks below"),
                 RobotDescription::Hopper(d) => {
                     let mut r = HopperSim::new(d);
                     let q = r.state().q_a;
@@ -379,6 +374,14 @@ pub fn sim_figures(seconds: f64, repeats: usize) -> Result<Vec<SimFigure>, Bench
                     let mut r = BipedSim::new(d);
                     let q0 = r.state().q_u;
                     time_run(&mut r, seconds, exercise::sway(q0, 0.1))?
+                }
+                RobotDescription::Quadruped(d) => {
+                    let gait = Preset::TrotSlow.gait();
+                    let mut r = QuadrupedRobot::with_gains(d, gait.gains.into());
+                    let mut cpg = CpgSource::new(gait, d);
+                    time_run(&mut r, seconds, |t| {
+                        RobotCommand::targets(&cpg.at(t)[..ROBOT_JOINTS])
+                    })?
                 }
             });
         }
@@ -395,7 +398,12 @@ pub fn sim_figures(seconds: f64, repeats: usize) -> Result<Vec<SimFigure>, Bench
                 None,
                 "standing, hips swaying 0.1 rad at 1 Hz",
             ),
-            RobotDescription::Quadruped(_) => unreachable!("the quadruped walks below"),
+            RobotDescription::Quadruped(d) => (
+                d.control_rate_hz,
+                d.simulation.physics_rate_hz,
+                None,
+                "the slow trot (its CPG preset), every joint elastic",
+            ),
         };
         sim.push(SimFigure {
             robot: name.to_string(),
@@ -408,27 +416,6 @@ pub fn sim_figures(seconds: f64, repeats: usize) -> Result<Vec<SimFigure>, Bench
             wall_seconds: wall,
         });
     }
-    let d = QuadrupedDescription::load("quadruped")?;
-    let mut wall = Vec::new();
-    for _ in 0..repeats {
-        let mut walker = CpgWalker::new(&d, Preset::TrotSlow);
-        let ticks = (seconds * d.control_rate_hz).round() as u64;
-        let start = Instant::now();
-        for _ in 0..ticks {
-            walker.step().map_err(BenchError::Quadruped)?;
-        }
-        wall.push(start.elapsed().as_secs_f64());
-    }
-    sim.push(SimFigure {
-        robot: d.name.clone(),
-        workload: "the slow trot (its CPG preset), every joint elastic",
-        control_rate_hz: d.control_rate_hz,
-        physics_rate_hz: d.simulation.physics_rate_hz,
-        motor_rate_hz: None,
-        sim_seconds: seconds,
-        real_time_factor_median: seconds / median(&wall),
-        wall_seconds: wall,
-    });
     Ok(sim)
 }
 

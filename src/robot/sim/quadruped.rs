@@ -35,7 +35,7 @@ use super::actuator::{Motor, MotorParams};
 use super::contact::{Compliance, Point3};
 use super::world::GRAVITY;
 use crate::config::quadruped::{QuadrupedDescription, LEGS};
-use crate::gait::cpg::{Gains, Network, Preset};
+use crate::gait::cpg::{Gains, Gait, Network, Preset};
 use crate::kinematics::leg3::{Leg3, Mat3, Vec3};
 use crate::kinematics::Vec2;
 use crate::robot::{
@@ -885,25 +885,92 @@ impl From<Gains> for PdController {
     }
 }
 
-/// The quadruped walking a CPG preset: the preset's network (r = √μ, the phases its pattern
-/// sets, θ_j = φ_0j), each foot's target eqs. 2.3–2.4 under its hip (at the thigh's offset),
-/// and the preset's gains in [`PdController`]; one control period per [`CpgWalker::step`].
+/// A CPG gait (the CPG report's §2) as joint targets for the quadruped: its network (eqs.
+/// 2.1–2.2, forward Euler at the robot's control period, Listing 2.1's 0.001 s at 1 kHz), each
+/// foot's target eqs. 2.3–2.4 under its hip at the thigh's offset, and each leg's inverse
+/// kinematics to the twelve joint targets (abduction, hip, knee of FR, FL, RR, RL) that
+/// [`QuadrupedRobot`] tracks. A target out of the leg's reach keeps that leg's last.
+#[derive(Debug, Clone)]
+pub struct CpgSource {
+    gait: Gait,
+    network: Network,
+    legs: [Leg3; LEGS],
+    dt: f64,
+    /// The network's time, s.
+    t: f64,
+    q: [f64; MAX_JOINTS],
+}
+
+impl CpgSource {
+    /// `gait` on the quadruped of `d`, from its pattern's phases at r = √μ.
+    pub fn new(gait: Gait, d: &QuadrupedDescription) -> Self {
+        let r = [gait.hopf.mu.sqrt(); LEGS];
+        let theta = gait.pattern.phase_offsets()[0];
+        Self::starting(gait, d, r, theta)
+    }
+
+    /// The same, its network started at amplitudes `r` and phases `theta`.
+    pub fn starting(
+        gait: Gait,
+        d: &QuadrupedDescription,
+        r: [f64; LEGS],
+        theta: [f64; LEGS],
+    ) -> Self {
+        let mut source = Self {
+            network: Network::new(&gait, r, theta),
+            gait,
+            legs: std::array::from_fn(|leg| d.leg(leg)),
+            dt: 1.0 / d.control_rate_hz,
+            t: 0.0,
+            q: [0.0; MAX_JOINTS],
+        };
+        source.solve();
+        source
+    }
+
+    /// The gait played.
+    pub fn gait(&self) -> &Gait {
+        &self.gait
+    }
+
+    /// The joint targets at time `t` (s, never decreasing): the network stepped to `t`.
+    pub fn at(&mut self, t: f64) -> [f64; MAX_JOINTS] {
+        // Half a step's slack: loop times are sums of periods.
+        while self.t + 0.5 * self.dt <= t {
+            self.network.step(self.dt);
+            self.t += self.dt;
+        }
+        self.solve();
+        self.q
+    }
+
+    fn solve(&mut self) {
+        let feet = self.network.foot_targets();
+        for (leg, k) in self.legs.iter().enumerate() {
+            let target = Vec3::new(feet[leg][0], k.offset, feet[leg][1]);
+            if let Ok(q) = k.solve(target) {
+                self.q[JOINTS * leg..JOINTS * (leg + 1)].copy_from_slice(q.as_slice());
+            }
+        }
+    }
+}
+
+/// The quadruped walking a CPG preset on its own, as the bench and the tests drive it: the
+/// preset's [`CpgSource`] commanding a [`QuadrupedRobot`] servoed with the preset's gains
+/// (tables 2.2–2.4), one control period per [`CpgWalker::step`].
 pub struct CpgWalker {
-    sim: QuadrupedSim,
-    cpg: Network,
-    pd: PdController,
+    robot: QuadrupedRobot,
+    cpg: CpgSource,
 }
 
 impl CpgWalker {
     /// The robot of `d` standing, about to walk `preset` from its pattern's phases.
     pub fn new(d: &QuadrupedDescription, preset: Preset) -> Self {
         let gait = preset.gait();
-        Self::starting(
-            d,
-            preset,
-            [gait.hopf.mu.sqrt(); LEGS],
-            gait.pattern.phase_offsets()[0],
-        )
+        Self {
+            robot: QuadrupedRobot::with_gains(d, gait.gains.into()),
+            cpg: CpgSource::new(gait, d),
+        }
     }
 
     /// The robot of `d` standing, its network started at amplitudes `r` and phases `theta`.
@@ -915,27 +982,22 @@ impl CpgWalker {
     ) -> Self {
         let gait = preset.gait();
         Self {
-            sim: QuadrupedSim::standing(d),
-            cpg: Network::new(&gait, r, theta),
-            pd: gait.gains.into(),
+            robot: QuadrupedRobot::with_gains(d, gait.gains.into()),
+            cpg: CpgSource::starting(gait, d, r, theta),
         }
     }
 
-    /// One control period: the network steps, then the robot under the controller.
-    pub fn step(&mut self) -> Result<(), QuadrupedSimError> {
-        let state = self.sim.state();
-        self.cpg.step(self.sim.period());
-        let feet = self.cpg.foot_targets();
-        let targets: [Vec3; LEGS] = std::array::from_fn(|leg| {
-            Vec3::new(feet[leg][0], self.sim.leg(leg).offset, feet[leg][1])
-        });
-        let u = self.pd.torques(&self.sim, &state, &targets);
-        self.sim.step(&u)
+    /// One control period: the network to the robot's time, then the robot.
+    pub fn step(&mut self) -> Result<(), RobotError> {
+        let q = self.cpg.at(self.robot.state().t);
+        self.robot
+            .command(&RobotCommand::targets(&q[..ROBOT_JOINTS]));
+        self.robot.step().map(|_| ())
     }
 
     /// The simulation.
     pub fn sim(&self) -> &QuadrupedSim {
-        &self.sim
+        self.robot.sim()
     }
 }
 
