@@ -4,6 +4,7 @@
 
 pub mod balance;
 pub mod bench;
+pub mod cpg_study;
 pub mod demo;
 pub mod export;
 pub mod fit;

@@ -1,13 +1,19 @@
 //! `telerun optimize`: a study over Θ for the lowest CoT or CoT_v0 (`telerun::app::study`: the
 //! baseline, the rounds, SIGINT and `--resume`, the files in `--out`), with a progress bar and
 //! one JSON report on stdout.
+//!
+//! `telerun optimize cpg:PRESET` searches a CPG gait's Θ on the simulated quadruped instead
+//! (`telerun::app::cpg_study`): the same samplers and objectives, the trials one after the
+//! other, the report on stdout (no study folder, no `--resume`).
 
 use std::io::IsTerminal as _;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-use anyhow::Context;
+use anyhow::{bail, Context};
+use telerun::app::cpg_study::{cpg_study, CpgStudyRequest};
+use telerun::app::replay::{CPG_PREFIX, CPG_V0_M_S};
 use telerun::app::study::{run_study, NewStudy, StudyError, StudyPlan, StudyReport, JOBS, TRIALS};
 use telerun::app::RobotBackend;
 use telerun::config::Setting;
@@ -18,7 +24,7 @@ use telerun::optimize::{Objective, Trial};
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The trajectory to optimise (telerun.trajectory/2 or /1, or `thesis`); its bounds bound the
-    /// search. Not needed with --resume.
+    /// search. Or `cpg:PRESET`, a CPG gait on the quadruped. Not needed with --resume.
     trajectory: Option<PathBuf>,
     /// What to minimise.
     #[arg(long, value_enum, default_value = "cot-v0")]
@@ -60,9 +66,10 @@ pub struct Args {
     /// Start over in a folder that holds a study.
     #[arg(long)]
     force: bool,
-    /// The robot: `hopper`, `biped` or a robot file.
-    #[arg(long, default_value = "hopper")]
-    robot: String,
+    /// The robot: `hopper`, `biped`, `quadruped` or a robot file (default: the hopper, or
+    /// the quadruped for a CPG gait).
+    #[arg(long)]
+    robot: Option<String>,
     /// Change a key of the robot file for the study, KEY=VALUE (repeatable), e.g.
     /// `--set contact.stiffness_n_per_m=5000` (recorded in study.json).
     #[arg(long = "set")]
@@ -93,7 +100,7 @@ impl Args {
             periods: self.periods,
             v0: self.v0,
             force: self.force,
-            robot: self.robot.clone(),
+            robot: self.robot.clone().unwrap_or_else(|| "hopper".into()),
             set: self.set.clone(),
             ..NewStudy::new(trajectory, self.out.clone())
         }))
@@ -103,6 +110,31 @@ impl Args {
 /// Runs `telerun optimize`: the study with a progress bar (plain lines when not on a
 /// terminal), stopped cleanly by SIGINT or SIGTERM; prints the report.
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    let cpg = args
+        .trajectory
+        .as_deref()
+        .and_then(|t| t.to_str())
+        .and_then(|t| t.strip_prefix(CPG_PREFIX));
+    if let Some(preset) = cpg {
+        if args.out.is_some() || args.robot_backend != RobotBackend::Sim {
+            bail!("a CPG study runs on the simulated quadruped and writes no folder: drop --out and --robot-backend");
+        }
+        let report = cpg_study(&CpgStudyRequest {
+            preset: preset.to_string(),
+            trials: args.trials.unwrap_or(TRIALS),
+            startup: args.startup,
+            sampler: args.sampler,
+            seed: args.seed,
+            objective: args.objective,
+            v0: args.v0.unwrap_or(CPG_V0_M_S),
+            transient: args.transient,
+            periods: args.periods,
+            robot: args.robot.clone().unwrap_or_else(|| "quadruped".into()),
+            set: args.set.clone(),
+        })?;
+        println!("{}", serde_json::to_value(&report)?);
+        return Ok(());
+    }
     let stop = Arc::new(AtomicBool::new(false));
     super::run::stop_on_signals(&stop)?;
     let mut progress: Option<Progress> = None;

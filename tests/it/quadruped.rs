@@ -396,3 +396,59 @@ fn a_replayed_cpg_trot_shows_its_pattern_and_records_in_3d() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A study over the slow trot's Θ (TPE, from the preset's own Θ as the baseline) finds a gait
+/// nearer v0 = 0.3 m/s: a lower CoT_v0 than the preset's. The study follows from its seed.
+#[test]
+fn a_cpg_study_lowers_the_trots_cot_v0() {
+    use telerun::app::cpg_study::{cpg_study, CpgStudyRequest, SEARCHED};
+    use telerun::optimize::sampler::Kind;
+    use telerun::optimize::Objective;
+    let request = CpgStudyRequest {
+        preset: "trot-slow".into(),
+        trials: 8,
+        startup: 4,
+        sampler: Kind::Tpe,
+        seed: 3,
+        objective: Objective::CotV0,
+        v0: 0.3,
+        transient: 2,
+        periods: 6,
+        robot: "quadruped".into(),
+        set: Vec::new(),
+    };
+    let report = cpg_study(&request).unwrap();
+    let preset = Preset::TrotSlow.gait();
+    assert_eq!(
+        report.baseline.theta["omega_swing"],
+        preset.hopf.omega_swing
+    );
+    let baseline = report.baseline.cost.expect("the preset walks");
+    let best = report.best.as_ref().expect("a trial completed");
+    let cost = best.cost.unwrap();
+    eprintln!(
+        "baseline CoT_v0 {baseline:.3} (v {:.3} m/s) → best {cost:.3} (v {:.3} m/s) at {:?}",
+        report.baseline.v_m_s.unwrap(),
+        best.v_m_s.unwrap(),
+        best.theta
+    );
+    assert!(cost < baseline, "{cost} ≥ {baseline}");
+    for name in SEARCHED {
+        let [lo, hi] = report.bounds[name];
+        let v = best.theta[name];
+        assert!((lo..=hi).contains(&v), "{name} = {v} outside [{lo}, {hi}]");
+    }
+    let again = cpg_study(&CpgStudyRequest {
+        trials: 2,
+        ..request
+    })
+    .unwrap();
+    let costs = |r: &telerun::app::cpg_study::CpgStudyReport| -> Vec<Option<f64>> {
+        r.trials.iter().map(|t| t.cost).collect()
+    };
+    assert_eq!(
+        costs(&again)[..],
+        costs(&report)[..2],
+        "the same seed, the same trials"
+    );
+}
