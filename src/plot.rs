@@ -2,7 +2,7 @@
 //! (PSD), 3.9 (mean period with its spread), 3.10 (series against the mean), 3.11 (series
 //! against the recording) and 3.12 (foot path in the base frame), the optimiser's history, the
 //! press and the biped's walk; bar charts ([`bars`]) for the optimiser's parameter change and
-//! importance.
+//! importance; timelines ([`timeline`]) for a gait diagram's stance phases.
 //!
 //! Drawn by hand rather than with `plotters`: plotters lays out every label with a font
 //! backend (FreeType and fontconfig, system libraries, or a font file shipped for
@@ -262,6 +262,69 @@ pub fn bars(title: &str, y_label: &str, values: &[(&str, f64)]) -> String {
         LEFT + pw,
         TOP + ph / 2.0
     );
+    s
+}
+
+/// A timeline: one row per label, a bar over each of its intervals (start, end) on a common
+/// x axis, the rows top to bottom in order (a gait diagram's stance bars per leg).
+pub fn timeline(title: &str, x_label: &str, rows: &[(&str, &[(f64, f64)])]) -> String {
+    let (title, x_label) = (escape(title), escape(x_label));
+    let (pw, ph) = (W - LEFT - RIGHT, H - TOP - BOTTOM);
+    let ends = rows
+        .iter()
+        .flat_map(|(_, bars)| bars.iter().flat_map(|&(a, b)| [a, b]));
+    let (mut x0, mut x1) = ends
+        .filter(|x| x.is_finite())
+        .fold((f64::MAX, f64::MIN), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    if x0 >= x1 {
+        (x0, x1) = (0.0, 1.0);
+    }
+    let sx = |x: f64| LEFT + (x - x0) / (x1 - x0) * pw;
+    let row_h = ph / rows.len().max(1) as f64;
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12"><rect width="{W}" height="{H}" fill="white"/><text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
+        W / 2.0
+    );
+    for k in 0..=5 {
+        let xv = x0 + (x1 - x0) * k as f64 / 5.0;
+        let _ = write!(
+            s,
+            r##"<line x1="{0:.1}" y1="{TOP}" x2="{0:.1}" y2="{1}" stroke="#ddd"/><text x="{0:.1}" y="{2}" text-anchor="middle">{3:.3}</text>"##,
+            sx(xv),
+            TOP + ph,
+            TOP + ph + 16.0,
+            xv
+        );
+    }
+    for (i, (label, bars)) in rows.iter().enumerate() {
+        let y = TOP + row_h * i as f64;
+        let _ = write!(
+            s,
+            r#"<text x="{}" y="{:.1}" text-anchor="end">{}</text>"#,
+            LEFT - 6.0,
+            y + row_h / 2.0 + 4.0,
+            escape(label)
+        );
+        for &(a, b) in bars.iter().filter(|(a, b)| a.is_finite() && b.is_finite()) {
+            let _ = write!(
+                s,
+                r##"<rect x="{:.2}" y="{:.1}" width="{:.2}" height="{:.1}" fill="#333"/>"##,
+                sx(a),
+                y + 0.2 * row_h,
+                (sx(b) - sx(a)).max(0.5),
+                0.6 * row_h
+            );
+        }
+    }
+    let _ = write!(
+        s,
+        r#"<rect x="{LEFT}" y="{TOP}" width="{pw}" height="{ph}" fill="none" stroke="black"/><text x="{}" y="{}" text-anchor="middle">{x_label}</text></svg>"#,
+        LEFT + pw / 2.0,
+        H - 10.0
+    );
+    s.push('\n');
     s
 }
 

@@ -362,6 +362,122 @@ pub struct CpgReport {
     /// The recording written, if asked.
     #[serde(skip)]
     pub recorded: Option<PathBuf>,
+    /// The states kept ([`ReplayRequest::keep_every_s`]): episode time, state.
+    #[serde(skip)]
+    pub states: Vec<(f64, RobotState)>,
+}
+
+/// How often [`gait_plots`] wants a state, s: a swing lasts 20 ms at least
+/// (`replay::MIN_FLIGHT_S`).
+pub const PLOT_EVERY_S: f64 = 0.005;
+
+/// A gait's figures from its states (kept every [`PLOT_EVERY_S`]), as SVG: the gait diagram
+/// (each foot's stance phases over time, as the CPG report's figures 2.4–2.16; feet named
+/// `feet`), and for a 3-D base the top view (the feet's paths, the centre of mass's and the
+/// ZMP's, and the support polygon every half second).
+pub fn gait_plots(states: &[(f64, RobotState)], feet: &[&str]) -> Vec<(&'static str, String)> {
+    use crate::plot::{chart, timeline, Line};
+    use crate::stability::{Point, Support};
+    let mut stances: Vec<Vec<(f64, f64)>> = vec![Vec::new(); feet.len()];
+    for (k, bars) in stances.iter_mut().enumerate() {
+        let mut since = None;
+        for (t, s) in states {
+            match (s.foot[k].contact, since) {
+                (true, None) => since = Some(*t),
+                (false, Some(t0)) => {
+                    bars.push((t0, *t));
+                    since = None;
+                }
+                _ => {}
+            }
+        }
+        if let (Some(t0), Some((t, _))) = (since, states.last()) {
+            bars.push((t0, *t));
+        }
+    }
+    let rows: Vec<(&str, &[(f64, f64)])> = feet
+        .iter()
+        .zip(&stances)
+        .map(|(name, bars)| (*name, bars.as_slice()))
+        .collect();
+    let mut figures = vec![(
+        "gait-diagram.svg",
+        timeline("Gait diagram: stance phases", "t, s", &rows),
+    )];
+    if states
+        .iter()
+        .any(|(_, s)| s.spatial.orientation != [0.0; 4])
+    {
+        let path = |f: &dyn Fn(&RobotState) -> (f64, f64)| -> Vec<(f64, f64)> {
+            states.iter().map(|(_, s)| f(s)).collect()
+        };
+        let mut paths: Vec<Vec<(f64, f64)>> = (0..feet.len())
+            .map(|k| path(&|s| (s.foot[k].in_world[0], s.foot[k].lateral.in_world)))
+            .collect();
+        paths.push(path(&|s| (s.com[0], s.spatial.com_y[0])));
+        paths.push(path(&|s| (s.spatial.zmp[0], s.spatial.zmp[1])));
+        let mut polygons = Vec::new();
+        let mut next = 0.0;
+        for (t, s) in states {
+            if *t < next {
+                continue;
+            }
+            next = t + 0.5;
+            let down: Vec<Point> = s.foot[..feet.len()]
+                .iter()
+                .filter(|f| f.contact)
+                .map(|f| Point::new(f.in_world[0], f.lateral.in_world))
+                .collect();
+            let corners = Support::of(&down).corners().to_vec();
+            if let Some(first) = corners.first() {
+                let mut ring: Vec<(f64, f64)> = corners.iter().map(|p| (p[0], p[1])).collect();
+                ring.push((first[0], first[1]));
+                polygons.push(ring);
+            }
+        }
+        const COLOURS: [&str; 4] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"];
+        let mut lines: Vec<Line> = feet
+            .iter()
+            .zip(&paths)
+            .enumerate()
+            .map(|(k, (name, points))| Line {
+                name,
+                points,
+                colour: COLOURS[k % COLOURS.len()],
+                dashed: false,
+            })
+            .collect();
+        lines.push(Line {
+            name: "centre of mass",
+            points: &paths[feet.len()],
+            colour: "#000",
+            dashed: false,
+        });
+        lines.push(Line {
+            name: "ZMP",
+            points: &paths[feet.len() + 1],
+            colour: "#ff7f0e",
+            dashed: true,
+        });
+        lines.extend(polygons.iter().map(|ring| Line {
+            name: "",
+            points: ring,
+            colour: "#999",
+            dashed: false,
+        }));
+        figures.push((
+            "top-view.svg",
+            chart(
+                "Top view: feet, centre of mass, ZMP, support polygons (every 0.5 s)",
+                "x, m",
+                "y, m",
+                &lines,
+                None,
+                true,
+            ),
+        ));
+    }
+    figures
 }
 
 /// Plays CPG preset `preset` (with `request.theta`'s changes to its Θ) on the quadruped
@@ -416,7 +532,7 @@ pub fn replay_cpg(request: &ReplayRequest, preset: &str) -> Result<CpgReport, Re
         ..Episode::thesis(description.mass_kg(), v0)
     };
     let mut cpg = CpgSource::new(gait, quadruped);
-    let (metrics, recorded, _) = play(
+    let (metrics, recorded, states) = play(
         request,
         &description,
         &source,
@@ -433,6 +549,7 @@ pub fn replay_cpg(request: &ReplayRequest, preset: &str) -> Result<CpgReport, Re
             .collect(),
         commanded_duty_factor: gait.duty_factor(),
         recorded,
+        states,
     })
 }
 

@@ -21,14 +21,16 @@
 
 use std::path::PathBuf;
 
-use anyhow::bail;
+use anyhow::{bail, Context as _};
 use telerun::app::balance::{play_policy, ActionMode, PolicyRequest, TaskSpec};
 use telerun::app::replay::{
-    replay, replay_cpg, ReplayError, ReplayReport, ReplayRequest, CPG_PREFIX,
+    gait_plots, replay, replay_cpg, ReplayError, ReplayReport, ReplayRequest, CPG_PREFIX,
+    PLOT_EVERY_S,
 };
 use telerun::app::RobotBackend;
 use telerun::config::Setting;
 use telerun::record::rerun_stream::RerunTarget;
+use telerun::robot::RobotState;
 
 /// Arguments of `telerun replay`.
 #[derive(Debug, clap::Args)]
@@ -70,9 +72,13 @@ pub struct Args {
     /// Record the replay to this CSV (with its .json sidecar), as `telerun record` does.
     #[arg(long)]
     record: Option<PathBuf>,
-    /// Overwrite an existing recording.
+    /// Overwrite an existing recording (and figures).
     #[arg(long)]
     force: bool,
+    /// Draw the gait diagram (each foot's stance phases) and, for the quadruped, the top view
+    /// (feet, centre of mass, ZMP, support polygons) as SVG files into this folder.
+    #[arg(long)]
+    plots: Option<PathBuf>,
     /// Live rerun stream: `spawn`, `connect[=HOST:PORT]`, `save=PATH` or `off`.
     #[arg(long, default_value = "off")]
     rerun: RerunTarget,
@@ -143,6 +149,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         record: args.record.clone(),
         force: args.force,
         rerun: args.rerun.clone(),
+        keep_every_s: args.plots.as_ref().map(|_| PLOT_EVERY_S),
         ..ReplayRequest::new(args.trajectory.clone())
     };
     if let Some(preset) = cpg {
@@ -153,6 +160,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         if let Some(csv) = &report.recorded {
             eprintln!("recorded {}", csv.display());
         }
+        write_plots(args, &report.states, &["FR", "FL", "RR", "RL"])?;
         println!("{}", serde_json::to_string(&report)?);
         return Ok(());
     }
@@ -160,7 +168,28 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if let Some(csv) = &report.recorded {
         eprintln!("recorded {}", csv.display());
     }
+    let feet: &[&str] = match report.states.first().map_or(1, |(_, s)| s.feet) {
+        1 => &["foot"],
+        2 => &["left", "right"],
+        _ => &["FR", "FL", "RR", "RL"],
+    };
+    write_plots(args, &report.states, feet)?;
     println!("{}", serde_json::to_string(&report)?);
+    Ok(())
+}
+
+/// The gait's figures into `--plots`, if asked.
+fn write_plots(args: &Args, states: &[(f64, RobotState)], feet: &[&str]) -> anyhow::Result<()> {
+    let Some(dir) = &args.plots else {
+        return Ok(());
+    };
+    std::fs::create_dir_all(dir).with_context(|| format!("--plots {}", dir.display()))?;
+    for (name, svg) in gait_plots(states, feet) {
+        let path = dir.join(name);
+        telerun::overwrite::refuse(&path, args.force)?;
+        std::fs::write(&path, svg).with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
     Ok(())
 }
 

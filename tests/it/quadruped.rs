@@ -104,7 +104,13 @@ fn trot(d: &QuadrupedDescription, preset: Preset) -> Trot {
     let wall = std::time::Instant::now();
     for tick in 0..20_000 {
         let s = walker.sim().state();
-        assert!(!s.fallen(), "{preset}: fell at t = {} ({tick})", s.t);
+        assert!(
+            !s.fallen(),
+            "{preset}: fell at t = {} ({tick}): trunk at {:.3} m, {:?} N on the knees and trunk",
+            s.t,
+            s.position[2],
+            s.other_contact
+        );
         walker.step().unwrap();
     }
     let sim = walker.sim();
@@ -148,6 +154,28 @@ fn the_quadruped_trots_and_walks_rigid_and_elastic() {
             if preset != Preset::WalkSlow {
                 assert!(t.v > 0.05, "{preset}, {setting}: v = {} m/s", t.v);
             }
+        }
+    }
+}
+
+/// The CPG report never got its pace and bound to run on the ground (its §2.3.2, §2.3.4).
+/// Here both keep the quadruped up for 20 s and carry it forwards, rigid and elastic, with
+/// the presets' own parameters: the joint-target servo holds the trunk through the lateral
+/// (pace) and the fore-aft (bound) rocking. Printed: speed, CoT, drift.
+#[test]
+fn pace_and_bound_run_rigid_and_elastic() {
+    for (setting, d) in [
+        ("rigid", rigid()),
+        ("elastic", QuadrupedDescription::load("quadruped").unwrap()),
+    ] {
+        for preset in [Preset::Pace, Preset::Bound] {
+            let t = trot(&d, preset);
+            println!(
+                "{preset}, {setting}: v = {:.3} m/s, CoT {:.2}, {:.3} m to the side and {:.3} \
+                 rad of yaw after 20 s",
+                t.v, t.cot, t.drift, t.yaw
+            );
+            assert!(t.v > 0.05, "{preset}, {setting}: v = {} m/s", t.v);
         }
     }
 }
@@ -295,19 +323,31 @@ fn the_creep_gait_needs_its_body_shift() {
 /// pattern commands, measured from the feet's contacts. Its stride is π/ω_swing + π/ω_stance =
 /// 1/12 + 1/3 s = 0.4167 s and its stance share (1/3)/(5/12) = 0.8; FR and RL touch down
 /// together, FL and RR half a stride later. The recording carries the twelve joints, the
-/// feet's lateral columns and the balance, and the MCAP and LeRobot exports take them.
+/// feet's lateral columns and the balance, and the MCAP and LeRobot exports take them; the
+/// figures are the gait diagram and the top view.
 #[test]
 fn a_replayed_cpg_trot_shows_its_pattern_and_records_in_3d() {
     let dir = std::env::temp_dir().join(format!("telerun-cpg-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("trot.csv");
+    let plots = dir.join("plots");
     let out = crate::common::telerun_ok(&[
         "replay",
         "cpg:trot-slow",
         "--record",
         csv.to_str().unwrap(),
+        "--plots",
+        plots.to_str().unwrap(),
         "--force",
     ]);
+    // 5 + 20 strides after the hold: a stance bar per leg and stride in the gait diagram (one
+    // more where a stance is cut at the start, a touchdown's chatter splitting one now and
+    // then: the diagram draws the raw contacts), and a top view.
+    let diagram = std::fs::read_to_string(plots.join("gait-diagram.svg")).unwrap();
+    let bars = diagram.matches(r##"fill="#333""##).count();
+    assert!((4 * 25..=4 * 28).contains(&bars), "{bars} stance bars");
+    let top = std::fs::read_to_string(plots.join("top-view.svg")).unwrap();
+    assert!(top.contains("ZMP") && top.contains("RL"), "the top view's legend");
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let stride = 1.0 / 12.0 + 1.0 / 3.0;
     assert!((r["commanded_duty_factor"].as_f64().unwrap() - 0.8).abs() < 1e-12);

@@ -1,5 +1,5 @@
-//! The quadruped's CPG gaits from seeded starts: each of trot slow, trot fast, walk fast and
-//! walk slow, rigid and elastic, from `seeds` random starts (the network's phases uniform
+//! The quadruped's CPG gaits from seeded starts: each preset (trot slow and fast, pace, walk
+//! fast and slow, bound), rigid and elastic, from `seeds` random starts (the network's phases uniform
 //! in [0, 2π), its amplitudes 0.1: the robot standing while the pattern forms), walked for
 //! `seconds` of sim time on flat ground ([`CpgWalker`]); a run ends when the robot falls
 //! (`QuadrupedState::fallen`).
@@ -14,13 +14,9 @@ use crate::gait::cpg::Preset;
 use crate::replay::cost_of_transport;
 use crate::robot::sim::quadruped::CpgWalker;
 
-/// The gaits the CPG report made walk on the ground (table 2.5).
-const GAITS: [Preset; 4] = [
-    Preset::TrotSlow,
-    Preset::TrotFast,
-    Preset::WalkFast,
-    Preset::WalkSlow,
-];
+/// Every preset: the four the CPG report made walk on the ground (table 2.5), and the pace
+/// and the bound it did not.
+const GAITS: [Preset; 6] = Preset::ALL;
 
 /// One seeded run.
 #[derive(Debug, Serialize)]
