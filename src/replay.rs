@@ -157,8 +157,8 @@ impl GaitSource for CpgSource {
         self.gait().stride_s()
     }
 
-    fn targets(&mut self, t: f64, _state: &RobotState) -> [f64; MAX_JOINTS] {
-        self.at(t)
+    fn targets(&mut self, t: f64, state: &RobotState) -> [f64; MAX_JOINTS] {
+        self.at(t, state)
     }
 }
 

@@ -133,6 +133,23 @@ pub struct Gait {
     pub path: FootPath,
     /// The rigid setting's controller.
     pub gains: Gains,
+    /// The trunk's attitude fed back into the feet (telerun's, not the report's).
+    pub attitude: Attitude,
+}
+
+/// A trunk-attitude term on a gait's feet, which the CPG report does not have: each foot's
+/// target height moves by `roll_m_per_rad` · roll on the left legs (minus on the right) and by
+/// −`pitch_m_per_rad` · pitch on the front legs (plus at the rear), so that the low side's legs
+/// push and the high side's give, levelling the trunk. Only the pace has one
+/// ([`Preset::gait`]): on the elastic robot it rolls over sideways within 2 s without it
+/// (roll 1.14 rad at the fall), and runs with 0.2 m/rad (0.1 is too little, 0.5 stops it
+/// walking).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Attitude {
+    /// m of foot height per rad of roll.
+    pub roll_m_per_rad: f64,
+    /// m of foot height per rad of pitch.
+    pub pitch_m_per_rad: f64,
 }
 
 /// Table 2.2.
@@ -219,7 +236,8 @@ pub enum Preset {
     TrotSlow,
     /// §2.3.1, the faster trot: 5π/15π, g_c 0.05, d_step 0.03, g_p 0.01, table 2.3.
     TrotFast,
-    /// §2.3.2: 4π/12π, g_c 0.05, d_step 0.04, g_p 0.01, table 2.2.
+    /// §2.3.2: 4π/12π, g_c 0.05, d_step 0.04, g_p 0.01, table 2.2; with telerun's roll term
+    /// ([`Attitude`]).
     Pace,
     /// §2.3.3, the faster (diagonal-sequence) walk: 3π/12π, 0.03, 0.03, 0.01, table 2.4.
     WalkFast,
@@ -288,6 +306,10 @@ impl Preset {
                 h: 0.25,
             },
             gains,
+            attitude: Attitude {
+                roll_m_per_rad: if self == Self::Pace { 0.2 } else { 0.0 },
+                pitch_m_per_rad: 0.0,
+            },
         }
     }
 }

@@ -160,8 +160,9 @@ fn the_quadruped_trots_and_walks_rigid_and_elastic() {
 
 /// The CPG report never got its pace and bound to run on the ground (its §2.3.2, §2.3.4).
 /// Here both keep the quadruped up for 20 s and carry it forwards, rigid and elastic, with
-/// the presets' own parameters: the joint-target servo holds the trunk through the lateral
-/// (pace) and the fore-aft (bound) rocking. Printed: speed, CoT, drift.
+/// the presets' own parameters; the elastic pace, which rolls over sideways within 2 s on them
+/// alone, with the pace's attitude term (`cpg::Attitude`: 0.2 m of foot height per rad of
+/// roll). Printed: speed, CoT, drift.
 #[test]
 fn pace_and_bound_run_rigid_and_elastic() {
     for (setting, d) in [
@@ -347,7 +348,10 @@ fn a_replayed_cpg_trot_shows_its_pattern_and_records_in_3d() {
     let bars = diagram.matches(r##"fill="#333""##).count();
     assert!((4 * 25..=4 * 28).contains(&bars), "{bars} stance bars");
     let top = std::fs::read_to_string(plots.join("top-view.svg")).unwrap();
-    assert!(top.contains("ZMP") && top.contains("RL"), "the top view's legend");
+    assert!(
+        top.contains("ZMP") && top.contains("RL"),
+        "the top view's legend"
+    );
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let stride = 1.0 / 12.0 + 1.0 / 3.0;
     assert!((r["commanded_duty_factor"].as_f64().unwrap() - 0.8).abs() < 1e-12);

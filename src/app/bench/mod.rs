@@ -46,7 +46,7 @@ use crate::gait::cpg::Preset;
 use crate::optimize::sampler::Kind;
 use crate::robot::sim::quadruped::{CpgSource, QuadrupedRobot, ROBOT_JOINTS};
 use crate::robot::sim::{exercise, BipedSim, HopperSim};
-use crate::robot::{Robot, RobotCommand, RobotError};
+use crate::robot::{Robot, RobotCommand, RobotError, RobotState};
 use crate::teleop::stats::LoopReport;
 use crate::time::Quantiles;
 
@@ -340,12 +340,13 @@ pub fn loop_figures(seconds: f64) -> Result<Vec<LoopFigure>, BenchError> {
 fn time_run(
     robot: &mut dyn Robot,
     seconds: f64,
-    mut command: impl FnMut(f64) -> RobotCommand,
+    mut command: impl FnMut(f64, &RobotState) -> RobotCommand,
 ) -> Result<f64, BenchError> {
     let ticks = (seconds / robot.period()).round() as u64;
     let start = Instant::now();
     for _ in 0..ticks {
-        robot.command(&command(robot.state().t));
+        let state = robot.state();
+        robot.command(&command(state.t, state));
         robot.step().map_err(BenchError::Robot)?;
     }
     Ok(start.elapsed().as_secs_f64())
@@ -364,23 +365,20 @@ pub fn sim_figures(seconds: f64, repeats: usize) -> Result<Vec<SimFigure>, Bench
                 RobotDescription::Hopper(d) => {
                     let mut r = HopperSim::new(d);
                     let q = r.state().q_a;
-                    time_run(
-                        &mut r,
-                        seconds,
-                        exercise::hop([q[0], q[1]], d.leg.knee, 0.1),
-                    )?
+                    let mut hop = exercise::hop([q[0], q[1]], d.leg.knee, 0.1);
+                    time_run(&mut r, seconds, |t, _| hop(t))?
                 }
                 RobotDescription::Biped(d) => {
                     let mut r = BipedSim::new(d);
-                    let q0 = r.state().q_u;
-                    time_run(&mut r, seconds, exercise::sway(q0, 0.1))?
+                    let mut sway = exercise::sway(r.state().q_u, 0.1);
+                    time_run(&mut r, seconds, |t, _| sway(t))?
                 }
                 RobotDescription::Quadruped(d) => {
                     let gait = Preset::TrotSlow.gait();
                     let mut r = QuadrupedRobot::with_gains(d, gait.gains.into());
                     let mut cpg = CpgSource::new(gait, d);
-                    time_run(&mut r, seconds, |t| {
-                        RobotCommand::targets(&cpg.at(t)[..ROBOT_JOINTS])
+                    time_run(&mut r, seconds, |t, s| {
+                        RobotCommand::targets(&cpg.at(t, s)[..ROBOT_JOINTS])
                     })?
                 }
             });

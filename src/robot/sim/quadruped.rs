@@ -889,12 +889,16 @@ impl From<Gains> for PdController {
 /// 2.1–2.2, forward Euler at the robot's control period, Listing 2.1's 0.001 s at 1 kHz), each
 /// foot's target eqs. 2.3–2.4 under its hip at the thigh's offset, and each leg's inverse
 /// kinematics to the twelve joint targets (abduction, hip, knee of FR, FL, RR, RL) that
-/// [`QuadrupedRobot`] tracks. A target out of the leg's reach keeps that leg's last.
+/// [`QuadrupedRobot`] tracks, the feet's heights moved by the gait's attitude term
+/// (`cpg::Attitude`, from the robot's roll and pitch). A target out of the leg's reach keeps
+/// that leg's last.
 #[derive(Debug, Clone)]
 pub struct CpgSource {
     gait: Gait,
     network: Network,
     legs: [Leg3; LEGS],
+    /// The hips in the trunk frame: which side and end each leg is on.
+    hips: [Vec3; LEGS],
     dt: f64,
     /// The network's time, s.
     t: f64,
@@ -920,11 +924,12 @@ impl CpgSource {
             network: Network::new(&gait, r, theta),
             gait,
             legs: std::array::from_fn(|leg| d.leg(leg)),
+            hips: std::array::from_fn(|leg| d.hip(leg)),
             dt: 1.0 / d.control_rate_hz,
             t: 0.0,
             q: [0.0; MAX_JOINTS],
         };
-        source.solve();
+        source.solve(0.0, 0.0);
         source
     }
 
@@ -933,21 +938,29 @@ impl CpgSource {
         &self.gait
     }
 
-    /// The joint targets at time `t` (s, never decreasing): the network stepped to `t`.
-    pub fn at(&mut self, t: f64) -> [f64; MAX_JOINTS] {
+    /// The joint targets at time `t` (s, never decreasing) for the robot in `state`: the
+    /// network stepped to `t`.
+    pub fn at(&mut self, t: f64, state: &RobotState) -> [f64; MAX_JOINTS] {
         // Half a step's slack: loop times are sums of periods.
         while self.t + 0.5 * self.dt <= t {
             self.network.step(self.dt);
             self.t += self.dt;
         }
-        self.solve();
+        let [roll, pitch, _] = state.spatial.roll_pitch_yaw();
+        self.solve(roll, pitch);
         self.q
     }
 
-    fn solve(&mut self) {
+    fn solve(&mut self, roll: f64, pitch: f64) {
         let feet = self.network.foot_targets();
         for (leg, k) in self.legs.iter().enumerate() {
-            let target = Vec3::new(feet[leg][0], k.offset, feet[leg][1]);
+            // The gait's attitude term (`cpg::Attitude`): a leg on the low side reaches further
+            // down, one on the high side less far; a roll lifts the +y side, a pitch lowers
+            // the +x end.
+            let (hip, a) = (self.hips[leg], self.gait.attitude);
+            let level = a.roll_m_per_rad * roll * hip[1].signum()
+                - a.pitch_m_per_rad * pitch * hip[0].signum();
+            let target = Vec3::new(feet[leg][0], k.offset, feet[leg][1] + level);
             if let Ok(q) = k.solve(target) {
                 self.q[JOINTS * leg..JOINTS * (leg + 1)].copy_from_slice(q.as_slice());
             }
@@ -989,7 +1002,8 @@ impl CpgWalker {
 
     /// One control period: the network to the robot's time, then the robot.
     pub fn step(&mut self) -> Result<(), RobotError> {
-        let q = self.cpg.at(self.robot.state().t);
+        let state = self.robot.state();
+        let q = self.cpg.at(state.t, state);
         self.robot
             .command(&RobotCommand::targets(&q[..ROBOT_JOINTS]));
         self.robot.step().map(|_| ())
