@@ -10,6 +10,11 @@
 //!   [`Figure`](crate::robot::figure::Figure), and `world/ground` (static) the line z = 0; at
 //!   [`DRAW_HZ`] (a viewer shows no more, and 1 kHz drawings would make the file ten times
 //!   larger).
+//! - for a robot in 3-D (the quadruped), `world3d/…` ([`Scene`](crate::robot::figure::Scene)):
+//!   `robot` (`LineStrips3D`: the trunk's ring of hips, each leg hip → knee → foot), `feet`
+//!   (`Points3D`, green while standing), `support` (the support polygon on the ground), `com`
+//!   and `com_ground` (the centre of mass and a line down to the ground), `zmp`; at
+//!   [`DRAW_HZ`]. `world/robot` is then its side view.
 //! - `device/<i>/position` and `device/<i>/force`: `Arrows2D` in the device's x–z plane: from
 //!   the device origin to the handle (m), and the force sent, from the handle, at
 //!   [`FORCE_SCALE_M_PER_N`]; also at [`DRAW_HZ`].
@@ -134,13 +139,15 @@ mod stream {
     use rerun::external::re_uri;
     use rerun::sink::{FileSink, GrpcSink, LogSink};
     use rerun::{
-        Arrows2D, LineStrips2D, RecordingStream, RecordingStreamBuilder, Scalars, TimeColumn,
+        Arrows2D, Color, LineStrips2D, LineStrips3D, Points3D, RecordingStream,
+        RecordingStreamBuilder, Scalars, TimeColumn,
     };
 
     use super::*;
+    use crate::kinematics::leg3::Vec3;
     use crate::record::recorder::for_each_value;
     use crate::recording::{columns, Shape};
-    use crate::robot::figure::Figure;
+    use crate::robot::figure::{Figure, Scene};
     use crate::teleop::sample::Sample;
 
     /// A rerun recording fed with samples, to files and/or a live viewer.
@@ -158,6 +165,47 @@ mod stream {
         values: Vec<Vec<f64>>,
         next_drawing: f64,
         last_slot: f64,
+    }
+
+    /// A 3-D robot's scene under `world3d/`: the links, the feet (green standing, grey in the
+    /// air), the support polygon, the centre of mass (with a line down to the ground) and the
+    /// ZMP.
+    fn log_scene(rec: &RecordingStream, scene: &Scene) -> Result<(), rerun::RecordingStreamError> {
+        let f = |p: &Vec3| [p[0] as f32, p[1] as f32, p[2] as f32];
+        let strips = scene
+            .strips
+            .iter()
+            .map(|s| s.iter().map(f).collect::<Vec<_>>());
+        rec.log("world3d/robot", &LineStrips3D::new(strips))?;
+        let feet = Points3D::new(scene.feet.iter().map(|(p, _)| f(p)))
+            .with_colors(scene.feet.iter().map(|(_, down)| {
+                if *down {
+                    Color::from_rgb(40, 160, 60)
+                } else {
+                    Color::from_rgb(150, 150, 150)
+                }
+            }))
+            .with_radii([0.02_f32]);
+        rec.log("world3d/feet", &feet)?;
+        rec.log(
+            "world3d/support",
+            &LineStrips3D::new([scene.support.iter().map(f).collect::<Vec<_>>()]),
+        )?;
+        let ground = Vec3::new(scene.com[0], scene.com[1], 0.0);
+        rec.log(
+            "world3d/com",
+            &Points3D::new([f(&scene.com)]).with_radii([0.015_f32]),
+        )?;
+        rec.log(
+            "world3d/com_ground",
+            &LineStrips3D::new([[f(&scene.com), f(&ground)]]),
+        )?;
+        rec.log(
+            "world3d/zmp",
+            &Points3D::new(scene.zmp.iter().map(f))
+                .with_colors([Color::from_rgb(255, 127, 14)])
+                .with_radii([0.012_f32]),
+        )
     }
 
     impl RerunStream {
@@ -290,9 +338,13 @@ mod stream {
                     )
                 })
                 .collect();
+            let scene = self.figure.scene(&s.robot);
             for rec in self.streams() {
                 rec.set_duration_secs("time", s.t);
                 rec.log("world/robot", &robot).map_err(failed)?;
+                if let Some(scene) = &scene {
+                    log_scene(rec, scene).map_err(failed)?;
+                }
                 for (i, (position, force)) in arrows.iter().enumerate() {
                     rec.log(format!("device/{i}/position"), position)
                         .map_err(failed)?;

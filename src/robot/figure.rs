@@ -8,6 +8,10 @@
 //! foot's box: 30 % of its length behind the ankle, `ankle_height` below it), or for the
 //! quadruped the side view of its 3-D pose (the x–z projection): the trunk from the rear hips
 //! to the front ones, and hip → knee → foot of FR, FL, RR, RL.
+//!
+//! A robot in 3-D is drawn in 3-D too ([`Figure::scene`], rerun's 3-D view): its trunk as the
+//! ring of its hips, each leg hip → knee → foot, the feet (and which stand), the support
+//! polygon on the ground, the centre of mass and its ground projection, and the ZMP.
 
 use crate::config::quadruped::LEGS;
 use crate::config::RobotDescription;
@@ -15,6 +19,7 @@ use crate::kinematics::leg3::{Leg3, Vec3};
 use crate::kinematics::{serial_to_coupled, TwoLink, Vec2};
 use crate::robot::sim::rotate;
 use crate::robot::RobotState;
+use crate::stability::{Point, Support};
 
 /// Most points in one strip.
 pub const MAX_POINTS: usize = 6;
@@ -86,6 +91,21 @@ pub enum Figure {
     },
 }
 
+/// A 3-D robot's drawing in W (m): what rerun's 3-D view shows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// The trunk's ring of hips (FR, FL, RL, RR, FR), then each leg hip → knee → foot.
+    pub strips: Vec<Vec<Vec3>>,
+    /// Each foot, and whether it stands.
+    pub feet: Vec<(Vec3, bool)>,
+    /// The support polygon's corners on the ground, closed (empty with no foot down).
+    pub support: Vec<Vec3>,
+    /// The centre of mass.
+    pub com: Vec3,
+    /// The ZMP on the ground, when the feet carry load.
+    pub zmp: Option<Vec3>,
+}
+
 impl Figure {
     /// The figure of a robot description.
     pub fn new(description: &RobotDescription) -> Self {
@@ -104,6 +124,61 @@ impl Figure {
                 hips: std::array::from_fn(|leg| d.hip(leg)),
             },
         }
+    }
+
+    /// The 3-D drawing of `state`, for a robot that moves in 3-D (`None` for the planar ones).
+    pub fn scene(&self, state: &RobotState) -> Option<Scene> {
+        let Self::Quadruped { legs, hips } = self else {
+            return None;
+        };
+        let [w, x, y, z] = state.spatial.orientation;
+        let rotation =
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+        let b = &state.base;
+        let origin = Vec3::new(b.position[0], state.spatial.y[0], b.position[1]);
+        let world = |p: Vec3| origin + rotation * p;
+        let mut strips = vec![[0, 1, 3, 2, 0].iter().map(|&i| world(hips[i])).collect()];
+        for (leg, (k, at)) in legs.iter().zip(hips).enumerate() {
+            let q = Vec3::new(
+                state.q_u[3 * leg],
+                state.q_u[3 * leg + 1],
+                state.q_u[3 * leg + 2],
+            );
+            strips.push(vec![
+                world(*at),
+                world(at + k.knee(q)),
+                world(at + k.foot(q)),
+            ]);
+        }
+        let feet: Vec<(Vec3, bool)> = state.foot[..state.feet]
+            .iter()
+            .map(|f| {
+                let p = Vec3::new(f.in_world[0], f.lateral.in_world, f.in_world[1]);
+                (p, f.contact)
+            })
+            .collect();
+        let down: Vec<Point> = feet
+            .iter()
+            .filter(|(_, contact)| *contact)
+            .map(|(p, _)| Point::new(p[0], p[1]))
+            .collect();
+        let corners = Support::of(&down);
+        let mut support: Vec<Vec3> = corners
+            .corners()
+            .iter()
+            .map(|c| Vec3::new(c[0], c[1], 0.0))
+            .collect();
+        if let Some(&first) = support.first() {
+            support.push(first);
+        }
+        let [zx, zy] = state.spatial.zmp;
+        Some(Scene {
+            strips,
+            feet,
+            support,
+            com: Vec3::new(state.com[0], state.spatial.com_y[0], state.com[1]),
+            zmp: (zx.is_finite() && zy.is_finite()).then(|| Vec3::new(zx, zy, 0.0)),
+        })
     }
 
     /// The drawing of `state` in W.

@@ -53,3 +53,63 @@ fn the_hopper_drawing_puts_the_foot_where_the_simulation_has_it() {
 fn the_biped_drawing_puts_the_ankles_where_the_simulation_has_them() {
     check("biped", |s| exercise::sway(s.q_u, 0.2));
 }
+
+/// The quadruped's drawings follow its simulation while it trots: each leg's drawn foot (the
+/// forward kinematics of its link angles from its hip, through the trunk's pose) sits where
+/// the simulated foot is, in the side view and in the 3-D scene, and the scene's support
+/// polygon closes on the feet that stand.
+#[test]
+fn the_quadruped_drawings_put_the_feet_where_the_simulation_has_them() {
+    use telerun::gait::cpg::Preset;
+    use telerun::robot::sim::quadruped::{CpgSource, QuadrupedRobot, ROBOT_JOINTS};
+    use telerun::robot::Robot;
+    let description = RobotDescription::load("quadruped").unwrap();
+    let RobotDescription::Quadruped(d) = &description else {
+        unreachable!("quadruped.toml is a quadruped")
+    };
+    let figure = Figure::new(&description);
+    let gait = Preset::TrotSlow.gait();
+    let mut robot = QuadrupedRobot::with_gains(d, gait.gains.into());
+    let mut cpg = CpgSource::new(gait, d);
+    let (mut side, mut spatial) = (0.0_f64, 0.0_f64);
+    for _ in 0..2000 {
+        let s = *robot.state();
+        robot.command(&RobotCommand::targets(&cpg.at(s.t, &s)[..ROBOT_JOINTS]));
+        let state = *robot.step().unwrap();
+        let drawing = figure.draw(&state);
+        assert_eq!(drawing.strips().len(), 1 + 4);
+        let scene = figure.scene(&state).expect("a 3-D robot has a scene");
+        for leg in 0..4 {
+            let foot = &state.foot[leg];
+            let drawn: Vec2 = drawing.strips()[1 + leg].points()[2];
+            side = side.max((drawn - foot.in_world).norm());
+            let p = scene.strips[1 + leg][2];
+            let sim = [foot.in_world[0], foot.lateral.in_world, foot.in_world[1]];
+            let d3 = (0..3).map(|i| (p[i] - sim[i]).powi(2)).sum::<f64>().sqrt();
+            spatial = spatial.max(d3);
+        }
+        let standing = state.foot[..4].iter().filter(|f| f.contact).count();
+        if standing >= 3 {
+            assert_eq!(
+                scene.support.first(),
+                scene.support.last(),
+                "a closed polygon"
+            );
+        }
+    }
+    // As for the planar robots: rapier's joints open by a fraction of a millimetre.
+    assert!(
+        side < 1e-3,
+        "side view: drawn and simulated feet differ by {side} m"
+    );
+    assert!(
+        spatial < 1e-3,
+        "3-D: drawn and simulated feet differ by {spatial} m"
+    );
+    assert!(figure.scene(&RobotState::default()).is_some());
+    let hopper = Figure::new(&RobotDescription::load("hopper").unwrap());
+    assert!(
+        hopper.scene(&RobotState::default()).is_none(),
+        "the hopper is planar"
+    );
+}

@@ -102,6 +102,41 @@ fn a_recording_has_an_rrd_that_the_rerun_tools_verify() {
     assert!(!csv.exists(), "refused, yet the CSV was written");
 }
 
+/// A replayed quadruped's stream holds its 3-D scene beside its side view, and the rerun
+/// tools verify the file.
+#[test]
+fn a_quadrupeds_replay_streams_its_3d_scene() {
+    let dir = temp("quadruped");
+    let rrd = dir.join("trot.rrd");
+    let target = format!("save={}", rrd.display());
+    assert_ok(&telerun(&[
+        "replay",
+        "cpg:trot-slow",
+        "--periods",
+        "3",
+        "--transient",
+        "1",
+        "--rerun",
+        &target,
+    ]));
+    assert_ok(&rerun(&["rrd", "verify"], &rrd));
+    let printed = rerun(&["rrd", "print", "--verbose"], &rrd);
+    assert_ok(&printed);
+    let text = String::from_utf8_lossy(&printed.stdout);
+    for entity in [
+        "/world/robot",
+        "/world3d/robot",
+        "/world3d/feet",
+        "/world3d/support",
+        "/world3d/com",
+        "/world3d/zmp",
+        "/signals/margin",
+        "/signals/q_u_12",
+    ] {
+        assert!(text.contains(entity), "no {entity} in the .rrd");
+    }
+}
+
 /// `--rerun save=PATH` on `telerun run` writes a file the rerun tools verify.
 #[test]
 fn run_saves_a_live_stream_to_a_file() {
