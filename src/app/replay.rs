@@ -19,7 +19,9 @@ use crate::kinematics::{SolveError, Vec2};
 use crate::record::outputs::{OutputError, Outputs};
 use crate::record::rerun_stream::RerunTarget;
 use crate::recording::Metadata;
-use crate::replay::{Episode, GaitSource, Metrics, Spread, Targets, TargetsError};
+use crate::replay::{
+    cost_of_transport, Episode, GaitSource, Metrics, Spread, Targets, TargetsError,
+};
 use crate::robot::sim::quadruped::CpgSource;
 use crate::robot::sim::quadruped::QuadrupedRobot;
 use crate::robot::sim::{HopperSim, HopperStart};
@@ -359,6 +361,11 @@ pub struct CpgReport {
     pub theta: std::collections::BTreeMap<String, f64>,
     /// The duty factor its pattern commands (π/ω_stance over the stride).
     pub commanded_duty_factor: f64,
+    /// The CPG report's eq. 3.3 with E read as what the motors consume, E⁺ = ∫ Σ max(0, τ_j
+    /// q̇_a) dt over the measured strides (nothing credited for what the springs or links give
+    /// back), beside `cot`, eq. 3.11's signed E; from the simulator's ledger (none for an
+    /// external robot).
+    pub cot_consumed: Option<f64>,
     /// The recording written, if asked.
     #[serde(skip)]
     pub recorded: Option<PathBuf>,
@@ -540,6 +547,13 @@ pub fn replay_cpg(request: &ReplayRequest, preset: &str) -> Result<CpgReport, Re
         &episode,
         &mut cpg,
     )?;
+    let cot_consumed = metrics.ledger.map(|b| {
+        cost_of_transport(
+            b.ledger.spring_input_positive,
+            description.mass_kg(),
+            metrics.distance_m,
+        )
+    });
     Ok(CpgReport {
         metrics,
         preset: preset.name().to_string(),
@@ -548,6 +562,7 @@ pub fn replay_cpg(request: &ReplayRequest, preset: &str) -> Result<CpgReport, Re
             .filter_map(|n| gait.get(n).map(|v| (n.to_string(), v)))
             .collect(),
         commanded_duty_factor: gait.duty_factor(),
+        cot_consumed,
         recorded,
         states,
     })
