@@ -20,7 +20,7 @@ use telerun::app::balance::{
 };
 use telerun::app::describe;
 use telerun::app::fit::{fit_recording, FitRequest};
-use telerun::app::replay::{replay as play, theta_with, ReplayRequest};
+use telerun::app::replay::{replay as play, replay_cpg, theta_with, ReplayRequest, CPG_PREFIX};
 use telerun::config::{RobotDescription, Setting};
 use telerun::fit::trajectory::{Theta, Trajectory as Traj};
 use telerun::policy::Policy as Mlp;
@@ -299,15 +299,16 @@ fn fit(
     })
 }
 
-/// `telerun replay`'s report as JSON text (`telerun.replay` parses it).
+/// `telerun replay`'s report as JSON text (`telerun.replay` parses it); a trajectory
+/// `cpg:PRESET` plays a CPG gait on the quadruped (`robot` then defaults to it).
 #[pyfunction]
-#[pyo3(signature = (trajectory, theta = None, robot = "hopper", set = None, transient = 5, periods = 20, v0 = None, episodes = 1, seed = 0, record = None, force = false))]
+#[pyo3(signature = (trajectory, theta = None, robot = None, set = None, transient = 5, periods = 20, v0 = None, episodes = 1, seed = 0, record = None, force = false))]
 #[allow(clippy::too_many_arguments)]
 fn replay_json(
     py: Python<'_>,
     trajectory: PathBuf,
     theta: Option<HashMap<String, f64>>,
-    robot: &str,
+    robot: Option<&str>,
     set: Option<Vec<String>>,
     transient: u32,
     periods: u32,
@@ -317,6 +318,11 @@ fn replay_json(
     record: Option<PathBuf>,
     force: bool,
 ) -> PyResult<String> {
+    let cpg = trajectory
+        .to_str()
+        .and_then(|t| t.strip_prefix(CPG_PREFIX))
+        .map(str::to_string);
+    let robot = robot.unwrap_or(if cpg.is_some() { "quadruped" } else { "hopper" });
     let request = ReplayRequest {
         theta: changes(theta),
         transient,
@@ -330,6 +336,10 @@ fn replay_json(
         force,
         ..ReplayRequest::new(trajectory)
     };
+    if let Some(preset) = cpg {
+        let report = py.detach(|| replay_cpg(&request, &preset)).map_err(error)?;
+        return serde_json::to_string(&report).map_err(error);
+    }
     let report = py.detach(|| play(&request)).map_err(error)?;
     serde_json::to_string(&report).map_err(error)
 }

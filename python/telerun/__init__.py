@@ -64,7 +64,7 @@ def replay(
     trajectory: str | os.PathLike[str] = "thesis",
     theta: Mapping[str, float] | None = None,
     *,
-    robot: str = "hopper",
+    robot: str | None = None,
     set: list[str] | None = None,
     transient: int = 5,
     periods: int = 20,
@@ -75,8 +75,11 @@ def replay(
     force: bool = False,
 ) -> dict[str, Any]:
     """Plays ``trajectory`` (a file, or ``"thesis"``) at Θ (the file's with ``theta`` changed)
-    on the simulated robot and measures it: the same report, key for key, as
-    ``telerun replay`` prints (v_m_s, cot, cot_v0, clearance_m, hops, ...)."""
+    on the simulated robot (the hopper unless ``robot`` names another) and measures it: the
+    same report, key for key, as ``telerun replay`` prints (v_m_s, cot, cot_v0, clearance_m,
+    hops, footfalls, ...). ``"cpg:PRESET"`` (``"cpg:trot-slow"``, ...) plays a CPG gait on the
+    quadruped instead, ``theta`` then its parameters (omega_stance, omega_swing, coupling,
+    d_step, g_c, g_p, h)."""
     text = replay_json(
         os.fspath(trajectory),
         dict(theta) if theta else None,

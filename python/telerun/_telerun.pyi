@@ -127,7 +127,7 @@ def fit(
 def replay_json(
     trajectory: str,
     theta: dict[str, float] | None = None,
-    robot: str = "hopper",
+    robot: str | None = None,
     set: list[str] | None = None,
     transient: int = 5,
     periods: int = 20,

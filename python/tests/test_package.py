@@ -46,6 +46,21 @@ def test_the_quadruped_stands_on_four_feet_in_3d():
     assert np.allclose(s["zmp"], s["cop"], atol=0.005)
 
 
+def test_a_cpg_gait_replays_on_the_quadruped_with_its_theta():
+    # The slow trot with a longer step: Θ changed as for a fitted trajectory.
+    r = telerun.replay("cpg:trot-slow", {"d_step": 0.04}, periods=6, transient=2)
+    assert r["preset"] == "trot-slow"
+    assert r["theta"]["d_step"] == 0.04
+    # Its stance share: (pi / 3 pi) / (pi / 12 pi + pi / 3 pi) = 0.8.
+    assert r["commanded_duty_factor"] == pytest.approx(0.8)
+    assert len(r["footfalls"]["duty_factor"]) == 4
+    assert r["v_m_s"] > 0.05
+    with pytest.raises(telerun.TelerunError, match="unknown parameter `A1` of a CPG gait"):
+        telerun.replay("cpg:trot-slow", {"A1": 1.0})
+    with pytest.raises(telerun.TelerunError, match="no such CPG gait"):
+        telerun.replay("cpg:gallop")
+
+
 def test_errors_name_the_bad_value():
     hopper = telerun.Robot("hopper")
     with pytest.raises(telerun.TelerunError, match="3 targets for a robot of 2 joints"):

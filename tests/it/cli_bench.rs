@@ -143,8 +143,16 @@ fn bench_walks_the_quadruped_from_seeded_starts() {
         .iter()
         .map(|g| (g["gait"].as_str().unwrap(), g["setting"].as_str().unwrap()))
         .collect();
-    assert_eq!(names.len(), 8, "{names:?}");
-    assert!(names.contains(&("walk-slow", "elastic")) && names.contains(&("trot-slow", "rigid")));
+    // Six presets, rigid and elastic.
+    assert_eq!(names.len(), 12, "{names:?}");
+    for named in [
+        ("walk-slow", "elastic"),
+        ("trot-slow", "rigid"),
+        ("pace", "elastic"),
+        ("bound", "rigid"),
+    ] {
+        assert!(names.contains(&named), "{named:?} in {names:?}");
+    }
     for g in gaits {
         let runs = g["runs"].as_array().unwrap();
         let seeds: Vec<u64> = runs.iter().map(|r| r["seed"].as_u64().unwrap()).collect();

@@ -382,7 +382,10 @@ fn a_replayed_cpg_trot_shows_its_pattern_and_records_in_3d() {
     }
     assert!(r["v_m_s"].as_f64().unwrap() > 0.05, "{r}");
     // What the motors consume is at least their net work: E⁺ ≥ E.
-    assert!(r["cot_consumed"].as_f64().unwrap() >= r["cot"].as_f64().unwrap(), "{r}");
+    assert!(
+        r["cot_consumed"].as_f64().unwrap() >= r["cot"].as_f64().unwrap(),
+        "{r}"
+    );
     assert!(f["margin_mean_m"].as_f64().unwrap() > 0.0, "{f}");
     assert!(f["pitch_amplitude_rad"].as_f64().unwrap() < 0.1, "{f}");
     let recorded = telerun::formats::open(&csv, None).unwrap();
