@@ -64,6 +64,16 @@ pub struct ReplayRequest {
 }
 
 impl ReplayRequest {
+    /// The episode it asks for: its transient and measured periods, the thesis's hold, of a
+    /// robot of `mass_kg` scored against `v0`.
+    pub fn episode(&self, mass_kg: f64, v0: f64) -> Episode {
+        Episode {
+            transient: self.transient,
+            periods: self.periods,
+            ..Episode::thesis(mass_kg, v0)
+        }
+    }
+
     /// The thesis's episode of `trajectory` on the simulated hopper, Θ from the file, no
     /// recording.
     pub fn new(trajectory: PathBuf) -> Self {
@@ -262,11 +272,7 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
         1.0 / description.control_rate_hz(),
         Duration::from_secs(1),
     )?;
-    let episode = Episode {
-        transient: request.transient,
-        periods: request.periods,
-        ..Episode::thesis(description.mass_kg(), v0)
-    };
+    let episode = request.episode(description.mass_kg(), v0);
     let (metrics, recorded, states) = play(
         request,
         &description,
@@ -533,11 +539,7 @@ pub fn replay_cpg(request: &ReplayRequest, preset: &str) -> Result<CpgReport, Re
             Duration::from_secs(1),
         )?,
     };
-    let episode = Episode {
-        transient: request.transient,
-        periods: request.periods,
-        ..Episode::thesis(description.mass_kg(), v0)
-    };
+    let episode = request.episode(description.mass_kg(), v0);
     let mut cpg = CpgSource::new(gait, quadruped);
     let (metrics, recorded, states) = play(
         request,
