@@ -444,7 +444,7 @@ impl Gait {
         if feet == 2 && s.foot[0].contact && s.foot[1].contact {
             self.double += dt;
         }
-        if s.spatial.orientation != [0.0; 4] {
+        if s.spatial.is_filled() {
             let [roll, pitch, _] = s.spatial.roll_pitch_yaw();
             let widen = |range: Option<(f64, f64)>, v: f64| {
                 Some(range.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))))

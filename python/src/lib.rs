@@ -98,7 +98,7 @@ fn state_dict<'py>(py: Python<'py>, s: &RobotState) -> PyResult<Bound<'py, PyDic
     d.set_item("foot_in_world", rows(|f| [f.in_world[0], f.in_world[1]])?)?;
     d.set_item("com", vec(s.com.as_slice()))?;
     // A 3-D base (the quadruped): its lateral axis, attitude and balance.
-    if s.spatial.orientation != [0.0; 4] {
+    if s.spatial.is_filled() {
         let p = &s.spatial;
         d.set_item("base_y", vec(&p.y))?;
         d.set_item("orientation", vec(&p.orientation))?;

@@ -417,10 +417,7 @@ pub fn gait_plots(states: &[(f64, RobotState)], feet: &[&str]) -> Vec<(&'static 
         "gait-diagram.svg",
         timeline("Gait diagram: stance phases", "t, s", &rows),
     )];
-    if states
-        .iter()
-        .any(|(_, s)| s.spatial.orientation != [0.0; 4])
-    {
+    if states.iter().any(|(_, s)| s.spatial.is_filled()) {
         let path = |f: &dyn Fn(&RobotState) -> (f64, f64)| -> Vec<(f64, f64)> {
             states.iter().map(|(_, s)| f(s)).collect()
         };

@@ -56,7 +56,8 @@ pub struct Drawing {
 }
 
 impl Drawing {
-    /// The strips: the base, then the legs in [`crate::kinematics::Side`] order.
+    /// The strips: the base, then the legs in [`crate::kinematics::Side`] order (the
+    /// quadruped's FR, FL, RR, RL).
     pub fn strips(&self) -> &[Strip] {
         &self.strips[..self.len]
     }

@@ -122,11 +122,9 @@ pub struct Spatial {
 }
 
 impl Spatial {
-    /// The wire format's and the recordings' column names of [`Spatial::to_array`]'s values.
-    pub const COLUMNS: [&'static str; 17] = crate::recording::SPATIAL;
-
     /// y, ẏ, ÿ, q_w, q_x, q_y, q_z, ω_x, ω_y, ω_z, com y (W, B), ZMP x, y, CoP x, y, margin:
-    /// the order the wire format and the recordings use.
+    /// the order the wire format and the recordings use (`crate::recording::SPATIAL` names
+    /// them).
     pub fn to_array(&self) -> [f64; 17] {
         let [w, x, y, z] = self.orientation;
         let [wx, wy, wz] = self.angular_velocity;
@@ -164,11 +162,17 @@ impl Spatial {
         }
     }
 
+    /// Whether a robot moving in 3-D filled it in: a planar robot leaves the orientation an
+    /// all-zero quaternion, which no attitude is.
+    pub fn is_filled(&self) -> bool {
+        self.orientation != [0.0; 4]
+    }
+
     /// Roll, pitch and yaw of the orientation (Z-Y-X Euler angles, rad); zero for a planar
-    /// robot's all-zero quaternion.
+    /// robot's.
     pub fn roll_pitch_yaw(&self) -> [f64; 3] {
         let [w, x, y, z] = self.orientation;
-        if self.orientation == [0.0; 4] {
+        if !self.is_filled() {
             return [0.0; 3];
         }
         let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
