@@ -426,8 +426,8 @@ impl telerun::robot::Robot for Scripted {
 /// The gait metrics against the script's own numbers: 2 steps a second (120 per minute),
 /// 0.25 m each (0.5 m/s over 2 steps/s), both feet standing 0.2 of the time (two overlaps of
 /// 0.1 s in each second: stances of 0.6 s half a period apart), 2 cm of clearance and 1 cm of
-/// slip per stance; 20 periods of 1 s measured after 5 (the biped trajectory's period is set
-/// to 1 s).
+/// slip per stance, each foot's duty factor 0.6 and the right's phase 0.5 of the 1 s stride;
+/// 20 periods of 1 s measured after 5 (the biped trajectory's period is set to 1 s).
 #[test]
 fn the_gait_metrics_match_a_scripted_walk() {
     use telerun::replay::{Episode, Targets};
@@ -456,4 +456,19 @@ fn the_gait_metrics_match_a_scripted_walk() {
     close(m.double_support, 0.2, 0.002, "double support");
     close(m.clearance_m, 0.02, 1e-4, "clearance");
     close(m.slip_m, 0.01, 1e-4, "slip");
+    // Each foot stands 0.6 s of every 1 s stride, the right one half a stride after the left;
+    // a planar base has no attitude or margin figures.
+    let f = m.footfalls.expect("an episode measures its footfalls");
+    for duty in &f.duty_factor {
+        close(*duty, 0.6, 2e-3, "duty factor");
+    }
+    close(f.stride_s, 1.0, 1e-3, "stride");
+    close(
+        f.phase[0].unwrap(),
+        0.0,
+        1e-9,
+        "the left foot against itself",
+    );
+    close(f.phase[1].unwrap(), 0.5, 2e-3, "the right foot's phase");
+    assert_eq!((f.roll_amplitude_rad, f.margin_min_m), (None, None));
 }
