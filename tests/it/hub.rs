@@ -546,3 +546,39 @@ fn drags_and_studies_out_of_range_are_refused_at_parse() {
         })
     );
 }
+
+/// The page cannot switch to the quadruped yet (no device drives it): the hub refuses with the
+/// reason and what to run instead, and the hopper's loop goes on (a recording still fills).
+#[test]
+fn switching_to_the_quadruped_is_refused_and_the_loop_goes_on() {
+    let dir = dir("quadruped");
+    let (mut hub, time) = hub(&dir);
+    hub.handle(Event::Connect(1));
+    let out = say(
+        &mut hub,
+        1,
+        ClientMessage::SwitchRobot {
+            robot: "quadruped".into(),
+        },
+    );
+    let (_, message) = error_to(&out, 1).expect("refused");
+    assert!(
+        message.contains("not teleoperated") && message.contains("replay cpg:"),
+        "{message}"
+    );
+    let out = say(&mut hub, 1, ClientMessage::Record {});
+    recording_file(&out);
+    run_for(
+        &mut hub,
+        &time,
+        Duration::from_millis(100),
+        Duration::from_millis(5),
+    );
+    let out = say(&mut hub, 1, ClientMessage::Stop {});
+    let rows = out.iter().find_map(|o| match &o.message {
+        ServerMessage::Recording(r) if !r.active => Some(r.rows),
+        _ => None,
+    });
+    assert_eq!(rows, Some(100), "the hopper's loop still runs at 1 kHz");
+    hub.shutdown().unwrap();
+}

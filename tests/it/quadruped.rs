@@ -501,3 +501,31 @@ fn a_cpg_study_lowers_the_trots_cot_v0() {
         "the same seed, the same trials"
     );
 }
+
+/// The commands refuse what the quadruped cannot do yet, in one line naming what to run
+/// instead, and a CPG gait on a planar robot names the flag.
+#[test]
+fn the_commands_refuse_the_quadruped_by_name() {
+    let run = crate::common::telerun(&[
+        "run",
+        "--robot",
+        "quadruped",
+        "--clock",
+        "sim",
+        "--seconds",
+        "1",
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    assert!(
+        stderr.contains("not teleoperated") && stderr.contains("replay cpg:"),
+        "{stderr}"
+    );
+    let replay = crate::common::telerun(&["replay", "cpg:trot-slow", "--robot", "hopper"]);
+    let stderr = String::from_utf8_lossy(&replay.stderr);
+    assert!(!replay.status.success());
+    assert!(
+        stderr.contains("--robot") && stderr.contains("a CPG gait walks a quadruped"),
+        "{stderr}"
+    );
+}
