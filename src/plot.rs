@@ -60,6 +60,17 @@ const RIGHT: f64 = 20.0;
 const TOP: f64 = 40.0;
 const BOTTOM: f64 = 50.0;
 
+/// A figure's SVG up to its title (already escaped): the canvas, white, the title centred.
+fn open(title: &str) -> String {
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12"><rect width="{W}" height="{H}" fill="white"/><text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
+        W / 2.0
+    );
+    s
+}
+
 fn bounds(lines: &[Line], band: Option<&Band>) -> (f64, f64, f64, f64) {
     let mut b = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     let mut take = |x: f64, y: f64| {
@@ -107,12 +118,7 @@ pub fn chart(
     }
     let sx = |x: f64| LEFT + (x - x0) / (x1 - x0) * pw;
     let sy = |y: f64| TOP + (1.0 - (y - y0) / (y1 - y0)) * ph;
-    let mut s = String::new();
-    let _ = write!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12"><rect width="{W}" height="{H}" fill="white"/><text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
-        W / 2.0
-    );
+    let mut s = open(&title);
     if let Some(band) = band {
         let mut d = String::new();
         for (i, &(x, _, hi)) in band.points.iter().enumerate() {
@@ -221,12 +227,7 @@ pub fn bars(title: &str, y_label: &str, values: &[(&str, f64)]) -> String {
     let pad = 0.05 * (y1 - y0);
     (y0, y1) = (y0 - if y0 < 0.0 { pad } else { 0.0 }, y1 + pad);
     let sy = |y: f64| TOP + (1.0 - (y - y0) / (y1 - y0)) * ph;
-    let mut s = String::new();
-    let _ = write!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12"><rect width="{W}" height="{H}" fill="white"/><text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
-        W / 2.0
-    );
+    let mut s = open(&title);
     for k in 0..=5 {
         let yv = y0 + (y1 - y0) * k as f64 / 5.0;
         let _ = write!(
@@ -281,12 +282,7 @@ pub fn timeline(title: &str, x_label: &str, rows: &[(&str, &[(f64, f64)])]) -> S
     }
     let sx = |x: f64| LEFT + (x - x0) / (x1 - x0) * pw;
     let row_h = ph / rows.len().max(1) as f64;
-    let mut s = String::new();
-    let _ = write!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12"><rect width="{W}" height="{H}" fill="white"/><text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
-        W / 2.0
-    );
+    let mut s = open(&title);
     for k in 0..=5 {
         let xv = x0 + (x1 - x0) * k as f64 / 5.0;
         let _ = write!(
