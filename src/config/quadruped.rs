@@ -8,7 +8,7 @@
 
 use serde::Deserialize;
 
-use super::robot::{ContactSection, SimulationSection, BUILTIN, FORMAT};
+use super::robot::{ContactSection, BUILTIN, FORMAT};
 use super::{locate, parse, Checker, LoadError, Source};
 use crate::gait::cpg::Gains;
 use crate::kinematics::leg3::{Leg3, Vec3};
@@ -101,6 +101,16 @@ pub struct Actuators {
     pub rigid: [bool; 3],
 }
 
+/// `[simulation]`: how the quadruped is integrated (not a property of the robot).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Simulation {
+    /// rapier3d's step rate, Hz: a whole multiple of the control rate.
+    pub physics_rate_hz: f64,
+    /// rapier's solver iterations per step: the joints' accuracy against speed.
+    pub solver_iterations: usize,
+}
+
 /// `[servo]`: the controller that tracks joint targets (the CPG report's eqs. 1.3–1.5).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -155,7 +165,7 @@ pub struct QuadrupedDescription {
     /// The ground's pads.
     pub contact: ContactSection,
     /// Integration in simulation.
-    pub simulation: SimulationSection,
+    pub simulation: Simulation,
 }
 
 impl QuadrupedDescription {
@@ -253,6 +263,11 @@ impl QuadrupedDescription {
         check.non_negative("contact.friction", self.contact.friction)?;
         check.positive("contact.stiffness_n_per_m", self.contact.stiffness_n_per_m)?;
         check.non_negative("contact.damping_n_s_per_m", self.contact.damping_n_s_per_m)?;
+        check.require(
+            (1..=64).contains(&self.simulation.solver_iterations),
+            "simulation.solver_iterations",
+            || format!("{}: must be 1 to 64", self.simulation.solver_iterations),
+        )?;
         let ratio = self.simulation.physics_rate_hz / self.control_rate_hz;
         check.require(
             ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-9,

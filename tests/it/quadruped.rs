@@ -529,3 +529,49 @@ fn the_commands_refuse_the_quadruped_by_name() {
         "{stderr}"
     );
 }
+
+/// The solver's iterations (`simulation.solver_iterations`) bound the rigid robot's accuracy:
+/// at the file's four rapier's joints take a share of the rigid fast trot's motor work that
+/// its stiff servo must replace (their residual error), at sixteen almost none; the gait
+/// itself is the same. (Measured: 23 J of 78 J at four, 0.1 J of 50 J at sixteen over 20
+/// strides.)
+#[test]
+fn more_solver_iterations_close_the_rigid_joints_loss() {
+    let run = |iterations: &str| -> serde_json::Value {
+        let set = format!("simulation.solver_iterations={iterations}");
+        let out = crate::common::telerun_ok(&[
+            "replay",
+            "cpg:trot-fast",
+            "--set",
+            "actuators.rigid=[true,true,true]",
+            "--set",
+            &set,
+            "--transient",
+            "2",
+            "--periods",
+            "8",
+        ]);
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let share = |r: &serde_json::Value| {
+        r["ledger"]["joints"].as_f64().unwrap() / r["ledger"]["motor_work"].as_f64().unwrap()
+    };
+    let (four, sixteen) = (run("4"), run("16"));
+    eprintln!(
+        "joints' share of the motor work: {:.3} at 4, {:.4} at 16; CoT {:.2} and {:.2}",
+        share(&four),
+        share(&sixteen),
+        four["cot"],
+        sixteen["cot"]
+    );
+    assert!(share(&four) > 0.1, "{four}");
+    assert!(share(&sixteen) < 0.01, "{sixteen}");
+    assert!(sixteen["cot"].as_f64().unwrap() < four["cot"].as_f64().unwrap());
+    let v = |r: &serde_json::Value| r["v_m_s"].as_f64().unwrap();
+    assert!(
+        (v(&four) - v(&sixteen)).abs() < 0.05,
+        "{} vs {}",
+        v(&four),
+        v(&sixteen)
+    );
+}

@@ -251,16 +251,9 @@ impl QuadrupedSim {
             ..PhysicsWorld::default()
         };
         physics.integration_parameters.dt = h;
-        // Four solver iterations, not the planar robots' one: with one, the sequential
-        // solver's order biased the standing robot sideways (every abduction at +0.05 rad,
-        // the trunk 9 mm to the right and rolled by 0.012 rad); with four it stands level
-        // and symmetric (abductions ±0.006 rad, roll 0.0002 rad). Four are not converged for
-        // the rigid setting: its stiff servo works against the joints' residual error, which
-        // the ledger books as rapier's joints' loss. The rigid fast trot's CoT is 0.96, 0.43,
-        // 0.26 and 0.27 at 2, 4, 8 and 16 iterations (its joints' loss 23 J at 4, 0.1 J at
-        // 16); the elastic slow trot's is 0.96, 0.95, 0.95. Four are a compromise with speed
-        // (8x real time; 4.6x at 8).
-        physics.integration_parameters.num_solver_iterations = 4;
+        // The file's solver iterations (why four, and what they cost the rigid setting: its
+        // comment in robots/quadruped.toml).
+        physics.integration_parameters.num_solver_iterations = d.simulation.solver_iterations;
         let body = |mass: f64, com: [f64; 3], inertia: [f64; 3], pose: Pose| {
             RigidBodyBuilder::dynamic()
                 .pose(pose)
