@@ -20,7 +20,9 @@ use telerun::app::balance::{
 };
 use telerun::app::describe;
 use telerun::app::fit::{fit_recording, FitRequest};
-use telerun::app::replay::{replay as play, replay_cpg, theta_with, ReplayRequest, CPG_PREFIX};
+use telerun::app::replay::{
+    cpg_preset, default_robot, replay as play, replay_cpg, theta_with, ReplayRequest,
+};
 use telerun::config::{RobotDescription, Setting};
 use telerun::fit::trajectory::{Theta, Trajectory as Traj};
 use telerun::policy::Policy as Mlp;
@@ -318,11 +320,8 @@ fn replay_json(
     record: Option<PathBuf>,
     force: bool,
 ) -> PyResult<String> {
-    let cpg = trajectory
-        .to_str()
-        .and_then(|t| t.strip_prefix(CPG_PREFIX))
-        .map(str::to_string);
-    let robot = robot.unwrap_or(if cpg.is_some() { "quadruped" } else { "hopper" });
+    let cpg = cpg_preset(&trajectory).map(str::to_string);
+    let robot = robot.unwrap_or(default_robot(&trajectory));
     let request = ReplayRequest {
         theta: changes(theta),
         transient,

@@ -3,7 +3,7 @@
 //! varied starts (the simulated hopper) and, for the thesis's own gait, table 3.5's row beside
 //! it. `telerun replay`, `demo` and `serve` do it this way.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use rand::rngs::StdRng;
@@ -61,6 +61,9 @@ pub struct ReplayRequest {
     pub rerun: RerunTarget,
     /// Keep the nominal episode's state every this many seconds in the report (figures).
     pub keep_every_s: Option<f64>,
+    /// Draw the gait's figures ([`gait_plots`]) into this folder (overwriting them only with
+    /// `force`).
+    pub plots: Option<PathBuf>,
 }
 
 impl ReplayRequest {
@@ -92,6 +95,7 @@ impl ReplayRequest {
             force: false,
             rerun: RerunTarget::Off,
             keep_every_s: None,
+            plots: None,
         }
     }
 }
@@ -116,6 +120,9 @@ pub struct ReplayReport {
     /// The states kept ([`ReplayRequest::keep_every_s`]): episode time, state.
     #[serde(skip)]
     pub states: Vec<(f64, RobotState)>,
+    /// The figures written ([`ReplayRequest::plots`]).
+    #[serde(skip)]
+    pub plots: Vec<PathBuf>,
 }
 
 /// The spread of v, CoT and clearance over varied episodes.
@@ -169,6 +176,20 @@ pub enum ReplayError {
     /// A CPG gait walks the quadruped only.
     #[error("robot `{0}`: a CPG gait walks a quadruped")]
     NotQuadruped(String),
+    /// A CPG gait is played once.
+    #[error("a CPG gait plays one episode")]
+    CpgEpisodes,
+    /// A figure exists and overwriting was not asked for.
+    #[error("the gait's figures")]
+    Exists(#[from] crate::overwrite::Exists),
+    /// A figure could not be written.
+    #[error("{}: {error}", path.display())]
+    Plots {
+        /// The file or folder.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
     /// No CPG preset of that name.
     #[error(transparent)]
     Preset(#[from] UnknownPreset),
@@ -273,7 +294,7 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
         Duration::from_secs(1),
     )?;
     let episode = request.episode(description.mass_kg(), v0);
-    let (metrics, recorded, states) = play(
+    let played = play(
         request,
         &description,
         &source,
@@ -287,20 +308,31 @@ pub fn replay(request: &ReplayRequest) -> Result<ReplayReport, ReplayError> {
         .transpose()?;
     let thesis = (trajectory == Trajectory::thesis()).then_some(TABLE_3_5_THETA0);
     Ok(ReplayReport {
-        metrics,
+        metrics: played.metrics,
         theta,
         spread,
         thesis,
-        recorded,
-        states,
+        recorded: played.recorded,
+        states: played.states,
+        plots: played.plots,
     })
 }
 
-/// What [`play`] gives: the measured episode, the recording written, the states kept.
-type Played = (Metrics, Option<PathBuf>, Vec<(f64, RobotState)>);
+/// What [`play`] gives.
+struct Played {
+    /// The measured episode.
+    metrics: Metrics,
+    /// The recording written.
+    recorded: Option<PathBuf>,
+    /// The states kept.
+    states: Vec<(f64, RobotState)>,
+    /// The figures written.
+    plots: Vec<PathBuf>,
+}
 
-/// Plays `gait` on `robot` as `episode` says, recording it and keeping states as `request`
-/// asks.
+/// Plays `gait` on `robot` as `episode` says, recording it, keeping states and drawing the
+/// gait's figures as `request` asks (the states every [`PLOT_EVERY_S`] at least, for the
+/// figures).
 fn play(
     request: &ReplayRequest,
     description: &RobotDescription,
@@ -323,8 +355,13 @@ fn play(
     let mut write_error = None;
     let mut states = Vec::new();
     let mut next_kept = 0.0;
+    let keep_every_s = match (request.keep_every_s, &request.plots) {
+        (Some(every), Some(_)) => Some(every.min(PLOT_EVERY_S)),
+        (None, Some(_)) => Some(PLOT_EVERY_S),
+        (every, None) => every,
+    };
     let metrics = episode.run(robot, gait, |t, q, state| {
-        if let Some(every) = request.keep_every_s {
+        if let Some(every) = keep_every_s {
             if t >= next_kept {
                 states.push((t, *state));
                 next_kept += every;
@@ -345,7 +382,63 @@ fn play(
         return Err(e.into());
     }
     let recorded = outputs.finish()?.map(|written| written.csv);
-    Ok((metrics, recorded, states))
+    let plots = match &request.plots {
+        Some(dir) => write_gait_plots(dir, &states, request.force)?,
+        None => Vec::new(),
+    };
+    Ok(Played {
+        metrics,
+        recorded,
+        states,
+        plots,
+    })
+}
+
+/// Writes [`gait_plots`] of `states` into `dir` (made if missing), refusing to overwrite a
+/// figure unless `force`; the files written.
+pub fn write_gait_plots(
+    dir: &Path,
+    states: &[(f64, RobotState)],
+    force: bool,
+) -> Result<Vec<PathBuf>, ReplayError> {
+    let failed = |path: &Path| {
+        let path = path.to_path_buf();
+        move |error| ReplayError::Plots { path, error }
+    };
+    std::fs::create_dir_all(dir).map_err(failed(dir))?;
+    let mut written = Vec::new();
+    for (name, svg) in gait_plots(states) {
+        let path = dir.join(name);
+        crate::overwrite::refuse(&path, force)?;
+        std::fs::write(&path, svg).map_err(failed(&path))?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// The CPG preset a trajectory argument names (`cpg:trot-slow` names `trot-slow`), if any.
+pub fn cpg_preset(trajectory: &Path) -> Option<&str> {
+    trajectory.to_str()?.strip_prefix(CPG_PREFIX)
+}
+
+/// The robot a trajectory argument plays on when none is named: the quadruped for a CPG
+/// gait, else the hopper.
+pub fn default_robot(trajectory: &Path) -> &'static str {
+    if cpg_preset(trajectory).is_some() {
+        "quadruped"
+    } else {
+        "hopper"
+    }
+}
+
+/// The feet's names in a robot's order, for `feet` feet: the hopper's one, the biped's left
+/// and right, the quadruped's FR, FL, RR, RL.
+fn foot_names(feet: usize) -> &'static [&'static str] {
+    match feet {
+        0 | 1 => &["foot"],
+        2 => &["left", "right"],
+        _ => &["FR", "FL", "RR", "RL"],
+    }
 }
 
 /// The prefix that names a CPG preset where a trajectory goes: `cpg:trot-slow`.
@@ -378,6 +471,9 @@ pub struct CpgReport {
     /// The states kept ([`ReplayRequest::keep_every_s`]): episode time, state.
     #[serde(skip)]
     pub states: Vec<(f64, RobotState)>,
+    /// The figures written ([`ReplayRequest::plots`]).
+    #[serde(skip)]
+    pub plots: Vec<PathBuf>,
 }
 
 /// How often [`gait_plots`] wants a state, s: a swing lasts 20 ms at least
@@ -388,9 +484,10 @@ pub const PLOT_EVERY_S: f64 = 0.005;
 /// (each foot's stance phases over time, as the CPG report's figures 2.4–2.16; feet named
 /// `feet`), and for a 3-D base the top view (the feet's paths, the centre of mass's and the
 /// ZMP's, and the support polygon every half second).
-pub fn gait_plots(states: &[(f64, RobotState)], feet: &[&str]) -> Vec<(&'static str, String)> {
+pub fn gait_plots(states: &[(f64, RobotState)]) -> Vec<(&'static str, String)> {
     use crate::plot::{chart, timeline, Line};
     use crate::stability::{Point, Support};
+    let feet = foot_names(states.first().map_or(1, |(_, s)| s.feet));
     let mut stances: Vec<Vec<(f64, f64)>> = vec![Vec::new(); feet.len()];
     for (k, bars) in stances.iter_mut().enumerate() {
         let mut since = None;
@@ -527,6 +624,9 @@ pub fn replay_cpg(request: &ReplayRequest, preset: &str) -> Result<CpgReport, Re
     if request.periods == 0 {
         return Err(ReplayError::Zero("periods"));
     }
+    if request.episodes > 1 {
+        return Err(ReplayError::CpgEpisodes);
+    }
     let mut robot: Box<dyn Robot> = match request.backend {
         RobotBackend::Sim => Box::new(QuadrupedRobot::with_gains(quadruped, gait.gains.into())),
         _ => open_robot(
@@ -538,7 +638,12 @@ pub fn replay_cpg(request: &ReplayRequest, preset: &str) -> Result<CpgReport, Re
     };
     let episode = request.episode(description.mass_kg(), v0);
     let mut cpg = CpgSource::new(gait, quadruped);
-    let (metrics, recorded, states) = play(
+    let Played {
+        metrics,
+        recorded,
+        states,
+        plots,
+    } = play(
         request,
         &description,
         &source,
@@ -564,6 +669,7 @@ pub fn replay_cpg(request: &ReplayRequest, preset: &str) -> Result<CpgReport, Re
         cot_consumed,
         recorded,
         states,
+        plots,
     })
 }
 

@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use anyhow::{bail, Context};
 use telerun::app::cpg_study::{cpg_study, CpgStudyRequest};
-use telerun::app::replay::{CPG_PREFIX, CPG_V0_M_S};
+use telerun::app::replay::{cpg_preset, default_robot, CPG_V0_M_S};
 use telerun::app::study::{run_study, NewStudy, StudyError, StudyPlan, StudyReport, JOBS, TRIALS};
 use telerun::app::RobotBackend;
 use telerun::config::Setting;
@@ -110,12 +110,8 @@ impl Args {
 /// Runs `telerun optimize`: the study with a progress bar (plain lines when not on a
 /// terminal), stopped cleanly by SIGINT or SIGTERM; prints the report.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let cpg = args
-        .trajectory
-        .as_deref()
-        .and_then(|t| t.to_str())
-        .and_then(|t| t.strip_prefix(CPG_PREFIX));
-    if let Some(preset) = cpg {
+    let trajectory = args.trajectory.as_deref();
+    if let Some((trajectory, preset)) = trajectory.and_then(|t| Some((t, cpg_preset(t)?))) {
         if args.out.is_some() || args.robot_backend != RobotBackend::Sim {
             bail!("a CPG study runs on the simulated quadruped and writes no folder: drop --out and --robot-backend");
         }
@@ -129,7 +125,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             v0: args.v0.unwrap_or(CPG_V0_M_S),
             transient: args.transient,
             periods: args.periods,
-            robot: args.robot.clone().unwrap_or_else(|| "quadruped".into()),
+            robot: args
+                .robot
+                .clone()
+                .unwrap_or_else(|| default_robot(trajectory).into()),
             set: args.set.clone(),
         })?;
         println!("{}", serde_json::to_value(&report)?);

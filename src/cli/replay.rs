@@ -21,16 +21,14 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context as _};
+use anyhow::bail;
 use telerun::app::balance::{play_policy, ActionMode, PolicyRequest, TaskSpec};
 use telerun::app::replay::{
-    gait_plots, replay, replay_cpg, ReplayError, ReplayReport, ReplayRequest, CPG_PREFIX,
-    PLOT_EVERY_S,
+    cpg_preset, default_robot, replay, replay_cpg, ReplayError, ReplayReport, ReplayRequest,
 };
 use telerun::app::RobotBackend;
 use telerun::config::Setting;
 use telerun::record::rerun_stream::RerunTarget;
-use telerun::robot::RobotState;
 
 /// Arguments of `telerun replay`.
 #[derive(Debug, clap::Args)]
@@ -128,19 +126,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&report)?);
         return Ok(());
     }
-    let cpg = args
-        .trajectory
-        .to_str()
-        .and_then(|t| t.strip_prefix(CPG_PREFIX));
-    let robot = args
-        .robot
-        .clone()
-        .unwrap_or_else(|| if cpg.is_some() { "quadruped" } else { "hopper" }.to_string());
+    let cpg = cpg_preset(&args.trajectory);
     let request = ReplayRequest {
         theta: args.theta.clone(),
         transient: args.transient,
         periods: args.periods,
-        robot,
+        robot: args
+            .robot
+            .clone()
+            .unwrap_or_else(|| default_robot(&args.trajectory).into()),
         set: args.set.clone(),
         backend: args.robot_backend.clone(),
         v0: args.v0,
@@ -149,47 +143,34 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         record: args.record.clone(),
         force: args.force,
         rerun: args.rerun.clone(),
-        keep_every_s: args.plots.as_ref().map(|_| PLOT_EVERY_S),
+        plots: args.plots.clone(),
         ..ReplayRequest::new(args.trajectory.clone())
     };
-    if let Some(preset) = cpg {
-        if args.episodes > 1 {
-            bail!("--episodes: a CPG gait plays one episode");
+    let (json, recorded, plots) = match cpg {
+        Some(preset) => {
+            let report = replay_cpg(&request, preset).map_err(refusal)?;
+            (
+                serde_json::to_string(&report)?,
+                report.recorded,
+                report.plots,
+            )
         }
-        let report = replay_cpg(&request, preset).map_err(refusal)?;
-        if let Some(csv) = &report.recorded {
-            eprintln!("recorded {}", csv.display());
+        None => {
+            let report = execute(&request)?;
+            (
+                serde_json::to_string(&report)?,
+                report.recorded,
+                report.plots,
+            )
         }
-        write_plots(args, &report.states, &["FR", "FL", "RR", "RL"])?;
-        println!("{}", serde_json::to_string(&report)?);
-        return Ok(());
-    }
-    let report = execute(&request)?;
-    if let Some(csv) = &report.recorded {
+    };
+    if let Some(csv) = &recorded {
         eprintln!("recorded {}", csv.display());
     }
-    let feet: &[&str] = match report.states.first().map_or(1, |(_, s)| s.feet) {
-        1 => &["foot"],
-        2 => &["left", "right"],
-        _ => &["FR", "FL", "RR", "RL"],
-    };
-    write_plots(args, &report.states, feet)?;
-    println!("{}", serde_json::to_string(&report)?);
-    Ok(())
-}
-
-/// The gait's figures into `--plots`, if asked.
-fn write_plots(args: &Args, states: &[(f64, RobotState)], feet: &[&str]) -> anyhow::Result<()> {
-    let Some(dir) = &args.plots else {
-        return Ok(());
-    };
-    std::fs::create_dir_all(dir).with_context(|| format!("--plots {}", dir.display()))?;
-    for (name, svg) in gait_plots(states, feet) {
-        let path = dir.join(name);
-        telerun::overwrite::refuse(&path, args.force)?;
-        std::fs::write(&path, svg).with_context(|| format!("writing {}", path.display()))?;
+    for path in &plots {
         eprintln!("wrote {}", path.display());
     }
+    println!("{json}");
     Ok(())
 }
 
@@ -204,7 +185,9 @@ fn refusal(e: ReplayError) -> anyhow::Error {
         ReplayError::Theta(message) => anyhow::anyhow!("--theta: {message}"),
         ReplayError::NoV0 => anyhow::anyhow!("{e}; give --v0"),
         ReplayError::Zero(what) => anyhow::anyhow!("--{what} must be at least 1"),
-        ReplayError::VariedExternal => anyhow::anyhow!("--episodes: {e}"),
+        ReplayError::VariedExternal | ReplayError::CpgEpisodes => {
+            anyhow::anyhow!("--episodes: {e}")
+        }
         ReplayError::NotQuadruped(_) => anyhow::anyhow!("--robot: {e}"),
         other => other.into(),
     }
