@@ -277,3 +277,111 @@ impl BipedFeedback {
         }))
     }
 }
+
+/// The quadruped's feedback law: eq. 4.7–4.9 for four legs driven in pairs (one device per
+/// pair). Along x the CoM's lead over the support polygon's front edge, s (eq. 4.7's, shared by
+/// both devices); along y the CoM's lateral offset from the middle of the support polygon,
+/// s_y (how much of the lateral margin it uses; zero standing square); along z the vertical
+/// ground force on the device's pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QuadrupedFeedback {
+    /// K_F: the gains on s (N/m), s_y (N/m) and the pair's vertical ground force (N/N).
+    pub k_f: Vector3<f64>,
+    /// K_D, the damper on the device's velocity (x, y, z), N s/m.
+    pub k_d: Vector3<f64>,
+}
+
+/// The robot signals the quadruped's law reads, in the trunk frame's ground plane.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct QuadrupedSignals {
+    /// s = C_x − x_front, m: the CoM's lead over the front edge of the support polygon at the
+    /// CoM's y (negative while the CoM is behind it).
+    pub s: f64,
+    /// s_y = C_y − y_mid, m: the CoM's offset from the middle of the support polygon's chord
+    /// along y through it (for a support line, the line's y there).
+    pub s_y: f64,
+    /// The vertical ground force on each device's pair, N.
+    pub f_z: [f64; 2],
+}
+
+impl QuadrupedFeedback {
+    /// Eq. 4.8/4.9 for pair `pair`: f_Ω = K_F (s, s_y, f_z,pair) − K_D ẋ_do, clamped to
+    /// `limit`.
+    pub fn force(
+        &self,
+        pair: usize,
+        robot: &QuadrupedSignals,
+        device: &DeviceMotion,
+        limit: ForceLimit,
+    ) -> Result<Force, FeedbackError> {
+        require_finite("s", &[robot.s])?;
+        require_finite("s_y", &[robot.s_y])?;
+        require_finite("f_z", &robot.f_z)?;
+        require_finite("xd_do", device.velocity.as_slice())?;
+        let v = device.velocity;
+        let f_z = robot.f_z[pair.min(1)];
+        let signals = [robot.s, robot.s_y, f_z, v[0], v[1], v[2]];
+        Ok(clamped_homogeneous(signals, limit, |u| {
+            Force::new(u[0], u[1], u[2]).component_mul(&self.k_f)
+                - Force::new(u[3], u[4], u[5]).component_mul(&self.k_d)
+        }))
+    }
+}
+
+/// The one-device drive's law (`crate::mapping::steer`): the handle pushed along the stability
+/// margin's gradient as the margin falls below a reference (the robot leaning towards an edge
+/// of its support pushes the handle the way that moves it back), a centring spring and a
+/// damper. Zero with the robot standing square (its margin above the reference) and the
+/// handle at rest at its zero.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarginFeedback {
+    /// The margin below which the handle is pushed, m.
+    pub margin_ref_m: f64,
+    /// K_m, N per metre of margin lost below the reference.
+    pub k_m: f64,
+    /// K_P, the centring spring (x, y, z), N/m.
+    pub k_p: Vector3<f64>,
+    /// K_D, the damper (x, y, z), N s/m.
+    pub k_d: Vector3<f64>,
+}
+
+/// What the margin law reads.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MarginSignals {
+    /// The ZMP's stability margin, m (NaN without support: no push).
+    pub margin: f64,
+    /// The margin's gradient, a unit vector in the trunk's heading frame (x forward, y left);
+    /// zero where no direction gains.
+    pub gradient: [f64; 2],
+}
+
+impl MarginFeedback {
+    /// The margin's push alone, N (x, y in Ω): K_m (m_ref − m)⁺ along the gradient, at most
+    /// `limit`'s rated force.
+    pub fn push(&self, robot: &MarginSignals, limit: ForceLimit) -> [f64; 2] {
+        if !robot.margin.is_finite() {
+            return [0.0; 2];
+        }
+        let magnitude = (self.k_m * (self.margin_ref_m - robot.margin).max(0.0)).min(limit.rated);
+        robot.gradient.map(|g| magnitude * g)
+    }
+
+    /// f_Ω = push − K_P x_do − K_D ẋ_do, clamped to `limit`.
+    pub fn force(
+        &self,
+        robot: &MarginSignals,
+        device: &DeviceMotion,
+        limit: ForceLimit,
+    ) -> Result<Force, FeedbackError> {
+        require_finite("gradient", &robot.gradient)?;
+        require_finite("x_do", device.position.as_slice())?;
+        require_finite("xd_do", device.velocity.as_slice())?;
+        let (p, v) = (device.position, device.velocity);
+        let spring = clamped_homogeneous([p[0], p[1], p[2], v[0], v[1], v[2]], limit, |u| {
+            -Force::new(u[0], u[1], u[2]).component_mul(&self.k_p)
+                - Force::new(u[3], u[4], u[5]).component_mul(&self.k_d)
+        });
+        let [x, y] = self.push(robot, limit);
+        Ok(limit.clamp(spring + Force::new(x, y, 0.0)))
+    }
+}

@@ -5,7 +5,11 @@
 //! ```
 //!
 //! Everything here is a plain function of its inputs: no allocation, no I/O, so the control
-//! tick can call it directly.
+//! tick can call it directly. [`pairs`] grows the chain to the quadruped's three-joint legs,
+//! two devices driving a pair of legs each; [`steer`] lets one device steer its CPG gait.
+
+pub mod pairs;
+pub mod steer;
 
 use nalgebra::Vector3;
 

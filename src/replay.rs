@@ -55,7 +55,8 @@ pub const MIN_CLEARANCE_M: f64 = 0.005;
 /// What an episode measured.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Metrics {
-    /// Distance travelled in the measured periods, m.
+    /// Distance travelled forwards in the measured periods, m
+    /// (`robot::GroundPose::forward_to`: Δx for a planar robot).
     pub distance_m: f64,
     /// Their duration, s.
     pub time_s: f64,
@@ -338,7 +339,7 @@ impl Episode {
         // The robot's clock: the episode's time is its time since the episode began.
         let t0 = robot.state().t;
         let mut first: Option<(RobotState, Option<Ledger>)> = None;
-        let mut gait = Gait::default();
+        let mut gait = GaitMeter::default();
         let mut last = *robot.state();
         for _ in 0..ticks {
             let t = last.t - t0;
@@ -355,7 +356,7 @@ impl Episode {
             last = s;
         }
         let (from, ledger_from) = first.unwrap_or((last, robot.ledger()));
-        let distance = last.base.position[0] - from.base.position[0];
+        let distance = from.ground_pose().forward_to(&last.ground_pose());
         let time = last.t - from.t;
         let energy = last.energy - from.energy;
         let v = if time > 0.0 { distance / time } else { 0.0 };
@@ -415,9 +416,10 @@ enum Phase {
     },
 }
 
-/// Every foot's swings and stances over the measured periods.
+/// Every foot's swings and stances over the measured periods: what an episode's footfall
+/// figures are measured with, tick by tick (and a demonstration's, from its recorded states).
 #[derive(Debug, Default)]
-struct Gait {
+pub struct GaitMeter {
     phases: [Option<Phase>; MAX_FEET],
     /// Per foot, the time it stood.
     standing: [f64; MAX_FEET],
@@ -437,8 +439,9 @@ struct Gait {
     double: f64,
 }
 
-impl Gait {
-    fn add(&mut self, s: &RobotState, dt: f64) {
+impl GaitMeter {
+    /// Adds the state `s` of a tick lasting `dt`, s.
+    pub fn add(&mut self, s: &RobotState, dt: f64) {
         let feet = s.feet.min(MAX_FEET);
         self.time += dt;
         if feet == 2 && s.foot[0].contact && s.foot[1].contact {
@@ -524,7 +527,7 @@ impl Gait {
     }
 
     /// The footfall figures of the first `feet` feet.
-    fn footfalls(&self, feet: usize) -> Footfalls {
+    pub fn footfalls(&self, feet: usize) -> Footfalls {
         let feet = feet.min(MAX_FEET);
         let reference = &self.touchdowns[0];
         let stride_s = match (reference.first(), reference.last()) {

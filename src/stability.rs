@@ -109,6 +109,75 @@ impl Support {
     }
 }
 
+impl Support {
+    /// The chord of the support through `p` along the ground axis `axis` (0: x, 1: y): the
+    /// least and the greatest coordinate along that axis of the support's points on the line
+    /// through `p` parallel to it. `None` when the line misses the support (or there is none).
+    /// A support line crossed by it gives one point (least = greatest).
+    pub fn chord(&self, p: Point, axis: usize) -> Option<(f64, f64)> {
+        let c = self.corners();
+        let (along, across) = (axis.min(1), 1 - axis.min(1));
+        let level = p[across];
+        let mut range: Option<(f64, f64)> = None;
+        let mut take = |v: f64| {
+            range = Some(range.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
+        };
+        // A polygon's edges close the loop; a support line is one edge, a foot a point.
+        let edges = if c.len() <= 2 {
+            c.len().min(1)
+        } else {
+            c.len()
+        };
+        for i in 0..edges {
+            let (a, b) = (c[i], c[(i + 1) % c.len()]);
+            let (da, db) = (a[across] - level, b[across] - level);
+            if da == 0.0 && db == 0.0 {
+                // The edge lies on the line (or a single foot does).
+                take(a[along]);
+                take(b[along]);
+            } else if (da <= 0.0 && db >= 0.0) || (da >= 0.0 && db <= 0.0) {
+                let s = da / (da - db);
+                take(a[along] + s * (b[along] - a[along]));
+            }
+        }
+        range
+    }
+}
+
+impl Support {
+    /// The margin's gradient at `p`: the unit direction in which `p` gains margin fastest
+    /// (inside, away from the nearest edge; outside, on a support line or beside a single
+    /// foot, towards the nearest point of the support). `None` without a foot in contact, or
+    /// exactly on the boundary of a support line or point (no direction gains there).
+    pub fn gradient(&self, p: Point) -> Option<Point> {
+        let c = self.corners();
+        let nearest = |a: Point, b: Point| {
+            let ab = b - a;
+            let along = if ab.norm_squared() > 0.0 {
+                ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            a + ab * along
+        };
+        let (q, inside) = match c.len() {
+            0 => return None,
+            1 => (c[0], false),
+            2 => (nearest(c[0], c[1]), false),
+            n => {
+                let q = (0..n)
+                    .map(|i| nearest(c[i], c[(i + 1) % n]))
+                    .min_by(|a, b| (p - a).norm().total_cmp(&(p - b).norm()))?;
+                let inside = (0..n).all(|i| cross(c[i], c[(i + 1) % n], p) >= 0.0);
+                (q, inside)
+            }
+        };
+        let away = if inside { p - q } else { q - p };
+        let norm = away.norm();
+        (norm > 0.0).then(|| away / norm)
+    }
+}
+
 /// (b − a) × (p − a): positive when p is left of the line from a to b.
 fn cross(a: Point, b: Point, p: Point) -> f64 {
     let (ab, ap) = (b - a, p - a);
@@ -215,6 +284,50 @@ mod tests {
         let one = Support::of(&[p(0.1, 0.2)]);
         assert!((one.margin(p(0.1, 0.0)).unwrap() + 0.2).abs() < 1e-12);
         assert_eq!(Support::of(&[]).margin(p(0.0, 0.0)), None);
+    }
+
+    /// Chords worked by hand: the 0.4 × 0.2 rectangle through its centre spans x ∈ [−0.2, 0.2]
+    /// and y ∈ [−0.1, 0.1]; the triangle FR, FL, RR through (0, 0.05) along x runs from the
+    /// hypotenuse FL–RR (x = 2y: 0.1) to the front edge x = 0.2; the diagonal support line
+    /// from (0.2, −0.1) to (−0.2, 0.1) (y = −x/2) is crossed by y = 0.05 at x = −0.1 and by
+    /// x = 0 at y = 0, single points; a line beside the support misses it.
+    #[test]
+    fn a_chord_is_the_support_cut_by_a_line() {
+        let rect = Support::of(&[p(0.2, -0.1), p(-0.2, 0.1), p(0.2, 0.1), p(-0.2, -0.1)]);
+        let near = |a: Option<(f64, f64)>, b: (f64, f64)| {
+            let a = a.unwrap();
+            (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12
+        };
+        assert!(near(rect.chord(p(0.0, 0.0), 0), (-0.2, 0.2)));
+        assert!(near(rect.chord(p(0.0, 0.0), 1), (-0.1, 0.1)));
+        // Along an edge: the edge itself.
+        assert!(near(rect.chord(p(0.0, 0.1), 0), (-0.2, 0.2)));
+        let triangle = Support::of(&[p(0.2, -0.1), p(0.2, 0.1), p(-0.2, -0.1)]);
+        assert!(near(triangle.chord(p(0.0, 0.05), 0), (0.1, 0.2)));
+        let line = Support::of(&[p(0.2, -0.1), p(-0.2, 0.1)]);
+        assert!(near(line.chord(p(0.3, 0.05), 0), (-0.1, -0.1)));
+        assert!(near(line.chord(p(0.0, 0.3), 1), (0.0, 0.0)));
+        assert_eq!(rect.chord(p(0.0, 0.3), 0), None);
+        assert_eq!(Support::of(&[]).chord(p(0.0, 0.0), 0), None);
+        let one = Support::of(&[p(0.1, 0.2)]);
+        assert!(near(one.chord(p(0.0, 0.2), 0), (0.1, 0.1)));
+    }
+
+    /// The gradient points inwards from the nearest edge inside the rectangle (from (0.15, 0)
+    /// the front edge is nearest: −x), towards the support outside it and towards a support
+    /// line from beside it (the line y = −x/2 from (0.1, 0.1): along (−1, −2)/√5).
+    #[test]
+    fn the_gradient_points_where_the_margin_grows() {
+        let rect = Support::of(&[p(0.2, -0.1), p(-0.2, 0.1), p(0.2, 0.1), p(-0.2, -0.1)]);
+        let near = |a: Option<Point>, b: Point| (a.unwrap() - b).norm() < 1e-12;
+        assert!(near(rect.gradient(p(0.15, 0.0)), p(-1.0, 0.0)));
+        assert!(near(rect.gradient(p(0.0, 0.08)), p(0.0, -1.0)));
+        assert!(near(rect.gradient(p(0.3, 0.0)), p(-1.0, 0.0)));
+        let line = Support::of(&[p(0.2, -0.1), p(-0.2, 0.1)]);
+        let g = line.gradient(p(0.1, 0.1)).unwrap();
+        assert!((g - p(-1.0, -2.0) / 5.0_f64.sqrt()).norm() < 1e-12, "{g}");
+        assert_eq!(line.gradient(p(0.0, 0.0)), None);
+        assert_eq!(Support::of(&[]).gradient(p(0.0, 0.0)), None);
     }
 
     /// A body at rest is its own ZMP; accelerating forwards at a moves the ZMP back by

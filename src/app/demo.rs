@@ -2,18 +2,24 @@
 //! simulated robot (sim clock) → recording → fit → replay of the fitted gait, and the
 //! demonstration's own speed and cost of transport (over the fitted window, from the robot's
 //! eq. 3.11 energy counter) beside the replay's; for the biped, the replay drawn beside the
-//! thesis's figures 4.8 and 4.9 ([`super::walk`]).
+//! thesis's figures 4.8 and 4.9 ([`super::walk`]); for the quadruped (two scripted devices
+//! trotting its leg pairs), the demonstration's footfalls (duty factors, phases, margin)
+//! beside the replay's and both gait diagrams and top views
+//! ([`super::replay::write_gait_plots`]) in `<recording>-figures/{demonstration,replay}/`.
 
 use std::path::PathBuf;
 
 use super::fit::{fit_recording, FitRecordingError, FitRequest, Fitted};
-use super::record::{record, RecordRequest, Recorded, RecordingError};
-use super::replay::{replay, ReplayError, ReplayReport, ReplayRequest};
+use super::record::{
+    demonstration_plots, record_observed, RecordRequest, Recorded, RecordingError,
+};
+use super::replay::{replay, ReplayError, ReplayReport, ReplayRequest, PLOT_EVERY_S};
 use super::teleop::Started;
 use super::walk::{self, WalkError};
 use crate::config::{LoadError, RobotDescription};
 use crate::record::rerun_stream::RerunTarget;
-use crate::replay::cost_of_transport;
+use crate::replay::{cost_of_transport, Footfalls, GaitMeter};
+use crate::robot::RobotState;
 
 /// What a demo made and measured.
 #[derive(Debug)]
@@ -28,7 +34,11 @@ pub struct Demo {
     pub v_demo: f64,
     /// Its cost of transport over that window.
     pub cot_demo: f64,
-    /// The biped's walk figures written (none for the hopper).
+    /// Its footfall figures over that window (the quadruped's; none for the planar robots,
+    /// whose replay reports its steps).
+    pub footfalls_demo: Option<Footfalls>,
+    /// The biped's walk figures, the quadruped's gait diagrams and top views (none for the
+    /// hopper).
     pub figures: Vec<PathBuf>,
 }
 
@@ -65,7 +75,14 @@ pub fn demo(
     announce: impl FnOnce(Started) + Send + 'static,
 ) -> Result<Demo, DemoError> {
     let description = RobotDescription::load(&request.robot)?;
-    let recorded = record(request, announce)?;
+    let quadruped = matches!(description, RobotDescription::Quadruped(_));
+    // The quadruped's footfalls are measured from the demonstration's states.
+    let mut states: Vec<(f64, RobotState)> = Vec::new();
+    let recorded = record_observed(request, announce, |sample| {
+        if quadruped {
+            states.push((sample.t, sample.robot));
+        }
+    })?;
     let fitted = fit_recording(&FitRequest {
         force: request.force,
         ..FitRequest::new(recorded.path.clone())
@@ -76,22 +93,57 @@ pub fn demo(
         live => live.clone(),
     };
     let biped = matches!(description, RobotDescription::Biped(_));
+    let figures_dir = {
+        let stem = recorded
+            .path
+            .file_stem()
+            .unwrap_or_default()
+            .to_string_lossy();
+        recorded.path.with_file_name(format!("{stem}-figures"))
+    };
     let replayed = replay(&ReplayRequest {
         rerun,
         robot: request.robot.clone(),
         keep_every_s: biped.then_some(walk::EVERY_S),
+        plots: quadruped.then(|| figures_dir.join("replay")),
+        force: request.force,
         ..ReplayRequest::new(fitted.out.clone())
     })?;
     let demonstration = fitted.demonstration.as_ref().ok_or(DemoError::NoBase)?;
     let energy = demonstration.energy_j.ok_or(DemoError::NoEnergy)?;
-    let figures = if biped {
-        walk::write(&description, &fitted.out, &replayed.states, request.force)?
+    let (figures, footfalls_demo) = if biped {
+        let figures = walk::write(&description, &fitted.out, &replayed.states, request.force)?;
+        (figures, None)
+    } else if quadruped {
+        let (from, to) = fitted.fit.window;
+        let window: Vec<(f64, RobotState)> = states
+            .into_iter()
+            .filter(|(t, _)| (from..=to).contains(t))
+            .collect();
+        let mut meter = GaitMeter::default();
+        for (_, s) in &window {
+            meter.add(s, 1.0 / description.control_rate_hz());
+        }
+        // The figures want a state every PLOT_EVERY_S, as the replay keeps them.
+        let every = (PLOT_EVERY_S * description.control_rate_hz())
+            .round()
+            .max(1.0) as usize;
+        let plotted: Vec<(f64, RobotState)> = window.iter().step_by(every).copied().collect();
+        let mut figures = replayed.plots.clone();
+        figures.extend(demonstration_plots(
+            &description,
+            &plotted,
+            &figures_dir.join("demonstration"),
+            request.force,
+        )?);
+        (figures, Some(meter.footfalls(description.feet())))
     } else {
-        Vec::new()
+        (Vec::new(), None)
     };
     Ok(Demo {
         v_demo: demonstration.v_m_s(),
         cot_demo: cost_of_transport(energy, description.mass_kg(), demonstration.distance_m),
+        footfalls_demo,
         recorded,
         fitted,
         replayed,

@@ -9,6 +9,7 @@ use crate::fit::{fit, Fit, FitError};
 use crate::formats::Opened;
 use crate::kinematics::{TwoLink, Vec2};
 use crate::plot::{chart, Band, Line};
+use crate::robot::GroundPose;
 use crate::table::ReadError;
 
 /// What to fit and where to write it.
@@ -112,7 +113,7 @@ pub struct Fitted {
 /// window to its last.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Demonstration {
-    /// The base's travel, m.
+    /// The base's travel forwards, m (`robot::GroundPose::forward_to`).
     pub distance_m: f64,
     /// The time it took, s.
     pub seconds: f64,
@@ -136,12 +137,19 @@ impl Demonstration {
         if to <= from {
             return None;
         }
+        // A base in 3-D also has y and a heading (`robot::GroundPose`); a planar one neither.
+        let lateral = recording.select(&["base_y", "yaw"]).ok();
+        let pose = |row: usize| GroundPose {
+            x: x[row],
+            y: lateral.as_ref().map_or(0.0, |c| c.columns[0][row]),
+            yaw: lateral.as_ref().map_or(0.0, |c| c.columns[1][row]),
+        };
         let energy = recording
             .select(&["energy"])
             .ok()
             .and_then(|e| Some(e.columns[0].get(to)? - e.columns[0].get(from)?));
         Some(Self {
-            distance_m: x[to] - x[from],
+            distance_m: pose(from).forward_to(&pose(to)),
             seconds: t[to] - t[from],
             energy_j: energy,
         })

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::config::{DeviceDescription, NotTeleoperated, RobotDescription};
+use crate::config::{DeviceDescription, NoPlanarLeg, RobotDescription};
 use crate::kinematics::Side;
 use crate::mapping::{LegMapping, MapError};
 
@@ -14,9 +14,9 @@ pub enum MapperError {
     /// A leg was named for a robot with one.
     #[error("the robot `{0}` has one leg")]
     OneLeg(String),
-    /// The robot is not one a device drives.
+    /// The robot has no planar leg to map.
     #[error(transparent)]
-    NotTeleoperated(#[from] NotTeleoperated),
+    NoPlanarLeg(#[from] NoPlanarLeg),
 }
 
 /// Every stage of one mapping (SI units, pairs [x, z] in the base frame B).

@@ -18,7 +18,7 @@ use crate::gait::cpg::{self, Preset, UnknownPreset};
 use crate::kinematics::{SolveError, Vec2};
 use crate::record::outputs::{OutputError, Outputs};
 use crate::record::rerun_stream::RerunTarget;
-use crate::recording::Metadata;
+use crate::recording::{Metadata, Shape};
 use crate::replay::{
     cost_of_transport, Episode, GaitSource, Metrics, Spread, Targets, TargetsError,
 };
@@ -341,13 +341,18 @@ fn play(
     episode: &Episode,
     gait: &mut dyn GaitSource,
 ) -> Result<Played, ReplayError> {
+    // A replay has no devices, and its recording no device columns.
+    let shape = Shape {
+        devices: 0,
+        ..description.shape()
+    };
     let metadata = request.record.as_ref().map(|_| {
         Metadata::new(
             description.name(),
             source.clone().into(),
             Vec::new(),
             description.control_rate_hz(),
-            description.shape(),
+            shape,
         )
     });
     let recording = request.record.as_deref().zip(metadata.as_ref());
@@ -370,7 +375,7 @@ fn play(
         if write_error.is_none() {
             let sample = Sample {
                 t,
-                devices: description.devices(),
+                devices: 0,
                 robot: *state,
                 q_da: *q,
                 ..Sample::default()

@@ -12,11 +12,13 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use iceoryx2::prelude::{ipc, Node};
+use nalgebra::Vector3;
 
 use super::open_robot;
 use super::spec::{ClockKind, DeviceSpec, OperatorSpec, RobotBackend};
+use crate::config::quadruped::DriveMode;
 use crate::config::robot::RobotKind;
-use crate::config::{DeviceDescription, LoadError, NotTeleoperated, RobotDescription};
+use crate::config::{DeviceDescription, LoadError, RobotDescription, Setting};
 use crate::device::delayed::Delayed;
 use crate::device::operator::{Operator, Replay, Script, WebTarget};
 use crate::device::virtual_device::{Drive, Hand, VirtualDevice};
@@ -24,7 +26,7 @@ use crate::device::Device;
 use crate::kinematics::Side;
 use crate::record::outputs::{OutputError, Outputs};
 use crate::record::rerun_stream::RerunTarget;
-use crate::robot::{Robot, RobotCommand};
+use crate::robot::{GroundPose, Robot, RobotCommand};
 use crate::shm::{self, PoseEvent, ShmDevice, ShmError};
 use crate::table::ReadError;
 use crate::teleop::clock::{
@@ -231,10 +233,15 @@ impl LoopSpec {
         }
     }
 
-    /// [`LoopSpec::simulated`] for the robot and device model given by name or path (the
-    /// robot's default device when `model` is `None`).
-    pub fn load(robot: &str, model: Option<&str>, clock: ClockKind) -> Result<Self, LoadError> {
-        let robot = RobotDescription::load(robot)?;
+    /// [`LoopSpec::simulated`] for the robot (its file changed by `settings`) and device
+    /// model given by name or path (the robot's default device when `model` is `None`).
+    pub fn load(
+        robot: &str,
+        settings: &[Setting],
+        model: Option<&str>,
+        clock: ClockKind,
+    ) -> Result<Self, LoadError> {
+        let robot = RobotDescription::from_source(&RobotDescription::source(robot, settings)?)?;
         let model = DeviceDescription::load(model.unwrap_or(robot.default_device()))?;
         Ok(Self::simulated(robot, model, clock))
     }
@@ -445,21 +452,18 @@ impl LoopSpec {
         track: Option<&crate::formats::Opened>,
     ) -> Result<(Box<dyn Operator>, Drive), StartError> {
         let side = if index == 0 { Side::Left } else { Side::Right };
-        let kind = match &self.robot {
-            RobotDescription::Hopper(_) => RobotKind::Hopper,
-            RobotDescription::Biped(_) => RobotKind::Biped,
-            RobotDescription::Quadruped(d) => {
-                return Err(SetupError::from(NotTeleoperated {
-                    robot: d.name.clone(),
-                })
-                .into())
-            }
+        let script = || match &self.robot {
+            RobotDescription::Hopper(_) => Script::preset(RobotKind::Hopper, side),
+            RobotDescription::Biped(_) => Script::preset(RobotKind::Biped, side),
+            RobotDescription::Quadruped(d) => match d.mapping.drive {
+                DriveMode::Pairs => Script::trot(index),
+                DriveMode::Cpg => {
+                    Script::steady(Vector3::new(0.75 * d.cpg_drive.speed_full_m, 0.0, 0.0))
+                }
+            },
         };
         Ok(match &self.operator {
-            OperatorSpec::Script => (
-                Box::new(Script::preset(kind, side)),
-                Drive::Hand(Hand::default()),
-            ),
+            OperatorSpec::Script => (Box::new(script()), Drive::Hand(Hand::default())),
             OperatorSpec::Web => {
                 let target = self.web.get(index).ok_or(StartError::WebTargets {
                     given: self.web.len(),
@@ -486,22 +490,23 @@ impl LoopSpec {
     }
 }
 
-/// The base's travel over a run, sample by sample: what `run` reports as distance and speed.
+/// The base's travel over a run, sample by sample: what `run` reports as distance and speed
+/// (forwards: `robot::GroundPose::forward_to`).
 #[derive(Debug, Clone, Default)]
 pub struct Track {
-    points: Vec<(f64, f64)>,
+    points: Vec<(f64, GroundPose)>,
 }
 
 impl Track {
-    /// Adds a sample's loop time and base x.
+    /// Adds a sample's loop time and ground pose.
     pub fn push(&mut self, sample: &Sample) {
-        self.points.push((sample.t, sample.robot.base.position[0]));
+        self.points.push((sample.t, sample.robot.ground_pose()));
     }
 
-    /// The base's x at the last sample minus at the first, m (0 without samples).
+    /// The distance forwards from the first sample to the last, m (0 without samples).
     pub fn distance(&self) -> f64 {
         match (self.points.first(), self.points.last()) {
-            (Some(a), Some(b)) => b.1 - a.1,
+            (Some(a), Some(b)) => a.1.forward_to(&b.1),
             _ => 0.0,
         }
     }
@@ -509,14 +514,14 @@ impl Track {
     /// The mean velocity from the first sample at or after half the last sample's time to the
     /// last, m/s (0 when that span is empty).
     pub fn mean_velocity_last_half(&self) -> f64 {
-        let Some(&(t_end, x_end)) = self.points.last() else {
+        let Some(&(t_end, end)) = self.points.last() else {
             return 0.0;
         };
         self.points
             .iter()
             .find(|(t, _)| *t >= t_end / 2.0)
             .filter(|(t, _)| t_end > *t)
-            .map_or(0.0, |(t, x)| (x_end - x) / (t_end - t))
+            .map_or(0.0, |(t, p)| p.forward_to(&end) / (t_end - t))
     }
 }
 

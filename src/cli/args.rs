@@ -3,6 +3,8 @@
 use std::path::PathBuf;
 
 use telerun::app::record::RecordRequest;
+use telerun::config::Setting;
+use telerun::mapping::pairs::Pairs;
 use telerun::record::rerun_stream::RerunTarget;
 
 /// The robot and the model of its devices (`run`, `serve`, `record`, `demo`).
@@ -15,6 +17,38 @@ pub struct RobotArgs {
     /// the robot's default device when not given.
     #[arg(long)]
     pub device_model: Option<String>,
+    /// Change a value of the robot's file, `KEY=VALUE` in TOML (e.g.
+    /// `mapping.pairs=pace`); repeatable. The recording's sidecar keeps the changed file.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<Setting>,
+    /// The quadruped's leg pairs, one device each: `trot` (FR+RL, FL+RR), `pace` (FR+RR,
+    /// FL+RL) or `bound` (FR+FL, RR+RL); short for `--set mapping.pairs=NAME`.
+    #[arg(long)]
+    pub pairs: Option<Pairs>,
+    /// How devices drive the quadruped: `pairs` (two devices) or `cpg` (one device steering
+    /// its CPG gait); short for `--set mapping.drive=NAME`.
+    #[arg(long)]
+    pub drive: Option<String>,
+}
+
+impl RobotArgs {
+    /// Every change to the robot's file: `--set`, then `--pairs` and `--drive`.
+    pub fn settings(&self) -> Vec<Setting> {
+        let mut settings = self.set.clone();
+        let named = [
+            ("mapping.pairs", self.pairs.map(|p| p.name().to_string())),
+            ("mapping.drive", self.drive.clone()),
+        ];
+        for (key, value) in named {
+            if let Some(value) = value {
+                settings.push(Setting {
+                    key: key.into(),
+                    value: toml::Value::String(value),
+                });
+            }
+        }
+        settings
+    }
 }
 
 /// Where a recording's samples go besides its CSV, sidecar and `.rrd` (`serve`, `record`,
@@ -55,6 +89,7 @@ pub fn record_request(
         force: out.force,
         rerun: stream.rerun.clone(),
         mcap: stream.mcap,
+        settings: robot.settings(),
         ..RecordRequest::scripted(&robot.robot, seconds)
     }
 }

@@ -1,12 +1,13 @@
 //! `telerun demo`: the whole pipeline without a browser — the scripted operator drives the
 //! simulated robot (sim clock) → recording → fit → replay of the fitted gait → a short report
 //! (the hopper's beside the thesis's table 3.5 row for Θ0; the biped's with its gait figures
-//! and the thesis's figures 4.8/4.9 drawn again from the replay, `telerun::app::walk`), and
-//! the files written (`telerun::app::demo`).
+//! and the thesis's figures 4.8/4.9 drawn again from the replay, `telerun::app::walk`; the
+//! quadruped's footfalls beside the demonstration's, with both gait diagrams and top views),
+//! and the files written (`telerun::app::demo`).
 
 use telerun::app::demo::{demo, Demo};
 use telerun::app::replay::TABLE_3_5_THETA0;
-use telerun::replay::Metrics;
+use telerun::replay::{Footfalls, Metrics};
 
 use super::args::{record_request, OutArgs, RobotArgs, StreamArgs};
 use super::run::{announce, stop_on_signals};
@@ -36,6 +37,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         replayed,
         v_demo,
         cot_demo,
+        footfalls_demo,
         figures,
     } = &demo(&request, announce)?;
     if args.stream.mcap {
@@ -58,7 +60,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         rmse.join(", ")
     );
     if !figures.is_empty() {
-        report(*v_demo, *cot_demo, m);
+        match (footfalls_demo, &m.footfalls) {
+            (Some(demo), Some(replay)) => footfalls(*v_demo, *cot_demo, demo, m, replay),
+            _ => report(*v_demo, *cot_demo, m),
+        }
         println!(
             "files: {}, {}, {}, {}, {}",
             recorded.path.display(),
@@ -102,6 +107,72 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         fitted.out.display()
     );
     Ok(())
+}
+
+/// Prints the quadruped's demonstration against its replay: speed, CoT, and the footfalls
+/// (feet FR, FL, RR, RL).
+fn footfalls(v_demo: f64, cot_demo: f64, demo: &Footfalls, m: &Metrics, replay: &Footfalls) {
+    let feet = |values: &[f64]| {
+        values
+            .iter()
+            .map(|v| format!("{v:.2}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let phases = |f: &Footfalls| {
+        f.phase
+            .iter()
+            .map(|p| p.map_or("–".to_string(), |p| format!("{p:.2}")))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let mm = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{:.0}", 1000.0 * v));
+    let rad = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{v:.3}"));
+    let rows = [
+        ("v [m/s]", format!("{v_demo:.3}"), format!("{:.3}", m.v_m_s)),
+        ("CoT", format!("{cot_demo:.3}"), format!("{:.3}", m.cot)),
+        (
+            "duty FR FL RR RL",
+            feet(&demo.duty_factor),
+            feet(&replay.duty_factor),
+        ),
+        ("phase vs FR", phases(demo), phases(replay)),
+        (
+            "stride [s]",
+            format!("{:.3}", demo.stride_s),
+            format!("{:.3}", replay.stride_s),
+        ),
+        (
+            "roll amplitude [rad]",
+            rad(demo.roll_amplitude_rad),
+            rad(replay.roll_amplitude_rad),
+        ),
+        (
+            "pitch amplitude [rad]",
+            rad(demo.pitch_amplitude_rad),
+            rad(replay.pitch_amplitude_rad),
+        ),
+        (
+            "margin min [mm]",
+            mm(demo.margin_min_m),
+            mm(replay.margin_min_m),
+        ),
+        (
+            "margin mean [mm]",
+            mm(demo.margin_mean_m),
+            mm(replay.margin_mean_m),
+        ),
+    ];
+    println!("{:<22}{:>22}{:>22}", "", "demonstration", "replay (Θ0)");
+    for (name, d, r) in rows {
+        println!("{name:<22}{d:>22}{r:>22}");
+    }
+    println!(
+        "{:<22}{:>22}{:>21.1}%",
+        "replay v vs demo",
+        "",
+        100.0 * (m.v_m_s / v_demo - 1.0)
+    );
 }
 
 /// Prints the demonstration against the replay.

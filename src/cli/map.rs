@@ -15,7 +15,7 @@ use std::io::{BufRead, Write};
 
 use anyhow::Context;
 use serde::Deserialize;
-use telerun::app::map::Mapper;
+use telerun::app::map::{Mapper, MapperError};
 use telerun::config::{DeviceDescription, RobotDescription};
 use telerun::kinematics::Side;
 
@@ -65,8 +65,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let robot = RobotDescription::load(&args.robot)?;
     let device_name = args.device.as_deref().unwrap_or(robot.default_device());
     let device = DeviceDescription::load(device_name)?;
-    let mapper = Mapper::new(&robot, device, args.leg)
-        .map_err(|e| anyhow::anyhow!("--leg: {e}; --leg is for the biped"))?;
+    let mapper = Mapper::new(&robot, device, args.leg).map_err(|e| match e {
+        MapperError::OneLeg(_) => anyhow::anyhow!("--leg: {e}; --leg is for the biped"),
+        MapperError::NoPlanarLeg(_) => e.into(),
+    })?;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     if let Some(pos) = args.pos {

@@ -26,6 +26,10 @@ pub struct Args {
     out: OutArgs,
     #[command(flatten)]
     stream: StreamArgs,
+    /// Draw the quadruped's demonstration into this folder: its gait diagram and top view,
+    /// and with `--drive cpg` its stability margin beside the handle's push.
+    #[arg(long)]
+    plots: Option<std::path::PathBuf>,
 }
 
 /// Runs `telerun record`.
@@ -33,6 +37,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let request = RecordRequest {
         operator: args.operator.clone(),
         clock: args.clock,
+        plots: args.plots.clone(),
         ..record_request(&args.robot, &args.out, &args.stream, args.seconds)
     };
     stop_on_signals(&request.stop)?;
@@ -53,5 +58,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         r.path.with_extension("json").display(),
         r.path.with_extension("rrd").display()
     );
+    for figure in &r.plots {
+        println!("{}", figure.display());
+    }
     Ok(())
 }

@@ -65,7 +65,12 @@ impl Args {
     /// The loop these arguments describe.
     fn spec(&self) -> anyhow::Result<LoopSpec> {
         let r = &self.robot;
-        let mut spec = LoopSpec::load(&r.robot, r.device_model.as_deref(), self.clock)?;
+        let mut spec = LoopSpec::load(
+            &r.robot,
+            &r.settings(),
+            r.device_model.as_deref(),
+            self.clock,
+        )?;
         if !self.devices.is_empty() {
             spec.devices = self.devices.clone();
         }

@@ -16,7 +16,7 @@ pub mod robot;
 use std::path::{Path, PathBuf};
 
 pub use device::DeviceDescription;
-pub use robot::{NotTeleoperated, RobotDescription};
+pub use robot::{NoPlanarLeg, RobotDescription};
 
 /// Why a description file could not be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -252,6 +252,31 @@ impl<'a> Checker<'a> {
         self.require(value.is_finite() && value >= 0.0, key, || {
             format!("{value} must be a finite number >= 0")
         })
+    }
+
+    /// `workspace.r_min_m` and `workspace.r_max_m` of a two-link leg of links `l1` and `l2`:
+    /// above the folded leg's |l1 − l2| and strictly below the stretched leg's l1 + l2 (its
+    /// singularity), r_min below r_max.
+    pub(crate) fn leg_radii(
+        &self,
+        (r_min, r_max): (f64, f64),
+        (l1, l2): (f64, f64),
+    ) -> Result<(), LoadError> {
+        let (reach, fold) = (l1 + l2, (l1 - l2).abs());
+        self.require(
+            r_min.is_finite() && r_min > fold,
+            "workspace.r_min_m",
+            || format!("{r_min} must be above |l1 - l2| = {fold} m (the folded leg)"),
+        )?;
+        self.require(
+            r_max.is_finite() && r_max > r_min && r_max < reach,
+            "workspace.r_max_m",
+            || {
+                format!(
+                    "{r_max} must lie above r_min = {r_min} m and strictly below l1 + l2 = {reach} m (the stretched-leg singularity)"
+                )
+            },
+        )
     }
 
     /// `value` must be finite.

@@ -3,19 +3,22 @@
 //! joint makes rigid, and the ground's pads.
 //!
 //! [`super::RobotDescription::Quadruped`] carries it where every robot goes (replay,
-//! `robot-sim`, the recordings); no device drives it yet, so the loop and the page refuse it
-//! ([`super::robot::NotTeleoperated`]).
+//! `robot-sim`, the recordings, the loop): two devices drive it through virtual leg pairs
+//! (`[mapping]`, `[workspace]`, `[feedback]`; `crate::mapping::pairs`).
 
 use serde::Deserialize;
 
 use super::robot::{ContactSection, BUILTIN, FORMAT};
 use super::{locate, parse, Checker, LoadError, Source};
-use crate::gait::cpg::Gains;
+use crate::feedback::{MarginFeedback, QuadrupedFeedback};
+use crate::gait::cpg::{Gains, Preset};
 use crate::kinematics::leg3::{Leg3, Vec3};
 use crate::kinematics::{Knee, TwoLink};
+use crate::mapping::pairs::{PairMapping, Pairs, Workspace3};
+use crate::mapping::steer::SteerMapping;
+use crate::mapping::Workspace;
 
-/// Legs, in the CPG report's order FR, FL, RR, RL.
-pub const LEGS: usize = 4;
+pub use crate::mapping::pairs::{is_left, LEGS};
 
 /// The `kind` of a quadruped's file.
 pub const KIND: &str = "quadruped";
@@ -136,6 +139,83 @@ impl From<Servo> for Gains {
     }
 }
 
+/// How devices drive the quadruped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DriveMode {
+    /// Two devices, a virtual leg pair each (`crate::mapping::pairs`).
+    Pairs,
+    /// One device steering a CPG gait (`crate::mapping::steer`, `[cpg_drive]`).
+    Cpg,
+}
+
+/// `[mapping]`: how the devices drive the legs, which legs each device drives and eq. 3.2's
+/// gain and offset in three dimensions.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MappingSection {
+    /// `pairs` (two devices) or `cpg` (one).
+    pub drive: DriveMode,
+    /// The leg pairs: `trot`, `pace` or `bound`.
+    pub pairs: Pairs,
+    /// K_S (x, y, z).
+    pub k_s: [f64; 3],
+    /// x_0 in the mirrored hip frame (y outwards), m.
+    pub x0_m: [f64; 3],
+}
+
+/// `[workspace]`: SAT₃'s limits.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorkspaceSection {
+    /// r_min in the leg's plane, m.
+    pub r_min_m: f64,
+    /// r_max in the leg's plane, m.
+    pub r_max_m: f64,
+    /// The leg angle's range in its plane (from −z towards +x), rad.
+    pub angle_rad: [f64; 2],
+    /// The abduction's range, positive outwards, rad.
+    pub abduction_rad: [f64; 2],
+}
+
+/// `[feedback]`: eq. 4.7–4.9 for the leg pairs.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeedbackSection {
+    /// K_F on s, N/m.
+    pub k_f_s_n_per_m: f64,
+    /// K_F on s_y, N/m.
+    pub k_f_y_n_per_m: f64,
+    /// K_F on the pair's vertical ground force, N/N.
+    pub k_f_z: f64,
+    /// K_D (x, y, z), N s/m.
+    pub k_d_n_s_per_m: [f64; 3],
+}
+
+/// `[cpg_drive]`: one device steering a CPG gait.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CpgDriveSection {
+    /// The gait steered.
+    pub preset: Preset,
+    /// The handle's x for full speed, m.
+    pub speed_full_m: f64,
+    /// Its y for a full turn, m.
+    pub turn_full_m: f64,
+    /// Body height per handle z, m/m.
+    pub height_gain: f64,
+    /// The body height's range, m.
+    pub height_range_m: [f64; 2],
+    /// The margin below which the handle is pushed, m.
+    pub margin_ref_m: f64,
+    /// K_m, N/m.
+    pub k_m_n_per_m: f64,
+    /// K_P, the centring spring (x, y, z), N/m.
+    pub k_p_n_per_m: [f64; 3],
+    /// K_D (x, y, z), N s/m.
+    pub k_d_n_s_per_m: [f64; 3],
+}
+
 /// `robots/quadruped.toml`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -166,6 +246,14 @@ pub struct QuadrupedDescription {
     pub contact: ContactSection,
     /// Integration in simulation.
     pub simulation: Simulation,
+    /// The two devices' leg pairs and scaling.
+    pub mapping: MappingSection,
+    /// Where the devices may put a foot.
+    pub workspace: WorkspaceSection,
+    /// The devices' forces.
+    pub feedback: FeedbackSection,
+    /// One device steering a CPG gait.
+    pub cpg_drive: CpgDriveSection,
 }
 
 impl QuadrupedDescription {
@@ -273,7 +361,131 @@ impl QuadrupedDescription {
             ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-9,
             "simulation.physics_rate_hz",
             || format!("{ratio} steps per tick: must be a whole number >= 1"),
-        )
+        )?;
+        self.validate_teleop(check)
+    }
+
+    /// `[mapping]`, `[workspace]`, `[feedback]`: a workspace the leg reaches without
+    /// stretching its knee, below its hip, within the abduction's range, and x_0 inside it.
+    fn validate_teleop(&self, check: &Checker<'_>) -> Result<(), LoadError> {
+        let (l, ws) = (&self.legs, &self.workspace);
+        check.leg_radii(
+            (ws.r_min_m, ws.r_max_m),
+            (l.thigh_length_m, l.calf_length_m),
+        )?;
+        let [lo, hi] = ws.angle_rad;
+        let half = std::f64::consts::FRAC_PI_2;
+        check.require(
+            lo.is_finite() && hi.is_finite() && -half < lo && lo < hi && hi < half,
+            "workspace.angle_rad",
+            || format!("[{lo}, {hi}] must increase within (-pi/2, pi/2): the foot below the hip"),
+        )?;
+        let [a_lo, a_hi] = ws.abduction_rad;
+        let [j_lo, j_hi] = l.abduction_range_rad;
+        check.require(
+            a_lo.is_finite() && a_hi.is_finite() && a_lo < a_hi && a_lo >= j_lo && a_hi <= j_hi,
+            "workspace.abduction_rad",
+            || format!("[{a_lo}, {a_hi}] must increase within legs.abduction_range_rad [{j_lo}, {j_hi}]"),
+        )?;
+        check.all_positive("mapping.k_s", &self.mapping.k_s)?;
+        let x0 = Vec3::from(self.mapping.x0_m);
+        check.require(
+            x0.iter().all(|v| v.is_finite())
+                && !self
+                    .pair_mapping()
+                    .workspace
+                    .saturate(l.thigh_offset_m, x0)
+                    .saturated,
+            "mapping.x0_m",
+            || format!("{x0:?} must lie inside the workspace, so that the devices' zero maps to a reachable pose"),
+        )?;
+        let f = &self.feedback;
+        check.non_negative("feedback.k_f_s_n_per_m", f.k_f_s_n_per_m)?;
+        check.non_negative("feedback.k_f_y_n_per_m", f.k_f_y_n_per_m)?;
+        check.non_negative("feedback.k_f_z", f.k_f_z)?;
+        check.all_non_negative("feedback.k_d_n_s_per_m", &f.k_d_n_s_per_m)?;
+        let c = &self.cpg_drive;
+        check.positive("cpg_drive.speed_full_m", c.speed_full_m)?;
+        check.positive("cpg_drive.turn_full_m", c.turn_full_m)?;
+        check.finite("cpg_drive.height_gain", c.height_gain)?;
+        let [lo, hi] = c.height_range_m;
+        // The body raised at most so far that the feet still reach down (r_max) and lowered
+        // at most so far that they still fold up (r_min).
+        check.require(
+            lo <= 0.0
+                && hi >= 0.0
+                && l.height_m + hi < ws.r_max_m
+                && l.height_m + lo > ws.r_min_m,
+            "cpg_drive.height_range_m",
+            || {
+                format!(
+                    "[{lo}, {hi}] must hold 0 and keep h = {} m within the workspace's r [{}, {}] m",
+                    l.height_m, ws.r_min_m, ws.r_max_m
+                )
+            },
+        )?;
+        check.non_negative("cpg_drive.margin_ref_m", c.margin_ref_m)?;
+        check.non_negative("cpg_drive.k_m_n_per_m", c.k_m_n_per_m)?;
+        check.all_non_negative("cpg_drive.k_p_n_per_m", &c.k_p_n_per_m)?;
+        check.all_non_negative("cpg_drive.k_d_n_s_per_m", &c.k_d_n_s_per_m)
+    }
+
+    /// How many devices drive it: two for the leg pairs, one for the CPG drive.
+    pub fn devices(&self) -> usize {
+        match self.mapping.drive {
+            DriveMode::Pairs => 2,
+            DriveMode::Cpg => 1,
+        }
+    }
+
+    /// The one-device drive's handle mapping.
+    pub fn steer_mapping(&self) -> SteerMapping {
+        let c = &self.cpg_drive;
+        SteerMapping {
+            speed_full_m: c.speed_full_m,
+            turn_full_m: c.turn_full_m,
+            height_gain: c.height_gain,
+            height_range_m: (c.height_range_m[0], c.height_range_m[1]),
+        }
+    }
+
+    /// The one-device drive's feedback law.
+    pub fn margin_feedback(&self) -> MarginFeedback {
+        let c = &self.cpg_drive;
+        MarginFeedback {
+            margin_ref_m: c.margin_ref_m,
+            k_m: c.k_m_n_per_m,
+            k_p: Vec3::from(c.k_p_n_per_m),
+            k_d: Vec3::from(c.k_d_n_s_per_m),
+        }
+    }
+
+    /// The two devices' mapping onto the leg pairs.
+    pub fn pair_mapping(&self) -> PairMapping {
+        let ws = &self.workspace;
+        PairMapping {
+            legs: [0, 1, 2, 3].map(|leg| self.leg(leg)),
+            pairs: self.mapping.pairs,
+            k_s: Vec3::from(self.mapping.k_s),
+            x0: Vec3::from(self.mapping.x0_m),
+            workspace: Workspace3 {
+                sagittal: Workspace {
+                    r_min: ws.r_min_m,
+                    r_max: ws.r_max_m,
+                    angle: Some((ws.angle_rad[0], ws.angle_rad[1])),
+                },
+                abduction: (ws.abduction_rad[0], ws.abduction_rad[1]),
+            },
+        }
+    }
+
+    /// The leg pairs' feedback law with this file's gains.
+    pub fn feedback(&self) -> QuadrupedFeedback {
+        let f = &self.feedback;
+        QuadrupedFeedback {
+            k_f: Vec3::new(f.k_f_s_n_per_m, f.k_f_y_n_per_m, f.k_f_z),
+            k_d: Vec3::from(f.k_d_n_s_per_m),
+        }
     }
 
     /// The robot's mass, kg.
@@ -282,14 +494,9 @@ impl QuadrupedDescription {
         self.trunk.mass_kg + LEGS as f64 * (k.hip_mass_kg + k.thigh_mass_kg + k.calf_mass_kg)
     }
 
-    /// Whether leg `leg` (FR, FL, RR, RL) is on the left.
-    pub fn is_left(leg: usize) -> bool {
-        leg % 2 == 1
-    }
-
     /// Leg `leg`'s kinematics in its hip frame.
     pub fn leg(&self, leg: usize) -> Leg3 {
-        let side = if Self::is_left(leg) { 1.0 } else { -1.0 };
+        let side = if is_left(leg) { 1.0 } else { -1.0 };
         Leg3 {
             offset: side * self.legs.thigh_offset_m,
             links: TwoLink {

@@ -36,16 +36,18 @@ pub enum RobotDescription {
     /// The biped C-Runner (thesis chapter 4).
     Biped(BipedDescription),
     /// The quadruped of the CPG report, in 3-D.
-    Quadruped(QuadrupedDescription),
+    Quadruped(Box<QuadrupedDescription>),
 }
 
-/// A robot that no haptic device drives yet: the quadruped walks generated gaits.
+/// A robot whose legs are not the planar two-link leg that one device drives: the quadruped's
+/// three-joint legs go in pairs (`crate::mapping::pairs`), through the loop only.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error(
-    "the {robot} is not teleoperated: it walks generated gaits \
-     (e.g. `telerun replay cpg:trot-slow --robot {robot}`)"
+    "the {robot} has no planar leg: two devices drive its legs in pairs \
+     (`telerun run --robot {robot}`), and it walks generated gaits \
+     (`telerun replay cpg:trot-slow --robot {robot}`)"
 )]
-pub struct NotTeleoperated {
+pub struct NoPlanarLeg {
     /// The robot's name.
     pub robot: String,
 }
@@ -401,9 +403,9 @@ impl RobotDescription {
                 check.assumed_keys_exist(&d.assumed)?;
                 Ok(Self::Biped(d))
             }
-            super::quadruped::KIND => {
-                Ok(Self::Quadruped(QuadrupedDescription::from_source(source)?))
-            }
+            super::quadruped::KIND => Ok(Self::Quadruped(Box::new(
+                QuadrupedDescription::from_source(source)?,
+            ))),
             kind => Err(LoadError::Invalid {
                 source_name: source.name.clone(),
                 key: "kind".into(),
@@ -430,13 +432,13 @@ impl RobotDescription {
         }
     }
 
-    /// Number of legs a haptic device drives, one device each (hopper 1, biped 2; the
-    /// quadruped none yet).
+    /// Number of haptic devices that drive the robot: one per leg (hopper 1, biped 2), one
+    /// per virtual leg pair (quadruped 2) or one steering its CPG gait.
     pub fn devices(&self) -> usize {
         match self {
             Self::Hopper(_) => 1,
             Self::Biped(_) => 2,
-            Self::Quadruped(_) => 0,
+            Self::Quadruped(d) => d.devices(),
         }
     }
 
@@ -486,13 +488,13 @@ impl RobotDescription {
         }
     }
 
-    /// The mapping of one leg (every leg of a robot maps alike); a robot no device drives
-    /// has none.
-    pub fn leg_mapping(&self) -> Result<LegMapping, NotTeleoperated> {
+    /// The mapping of one planar leg (every leg of a robot maps alike); the quadruped's
+    /// three-joint legs have none (they map in pairs: `QuadrupedDescription::pair_mapping`).
+    pub fn leg_mapping(&self) -> Result<LegMapping, NoPlanarLeg> {
         match self {
             Self::Hopper(d) => Ok(d.leg_mapping()),
             Self::Biped(d) => Ok(d.leg_mapping()),
-            Self::Quadruped(d) => Err(NotTeleoperated {
+            Self::Quadruped(d) => Err(NoPlanarLeg {
                 robot: d.name.clone(),
             }),
         }
@@ -762,28 +764,10 @@ impl Common<'_> {
         )?;
         c.positive("leg.thigh_length_m", leg.thigh_length_m)?;
         c.positive("leg.shank_length_m", leg.shank_length_m)?;
-        let reach = leg.thigh_length_m + leg.shank_length_m;
-        let fold = (leg.thigh_length_m - leg.shank_length_m).abs();
-        c.require(
-            ws.r_min_m.is_finite() && ws.r_min_m > fold,
-            "workspace.r_min_m",
-            || {
-                format!(
-                    "{} must be above |l1 - l2| = {fold} m (the folded leg)",
-                    ws.r_min_m
-                )
-            },
+        c.leg_radii(
+            (ws.r_min_m, ws.r_max_m),
+            (leg.thigh_length_m, leg.shank_length_m),
         )?;
-        c.require(
-        ws.r_max_m.is_finite() && ws.r_max_m > ws.r_min_m && ws.r_max_m < reach,
-        "workspace.r_max_m",
-        || {
-            format!(
-                "{} must lie above r_min = {} m and strictly below l1 + l2 = {reach} m (the stretched-leg singularity)",
-                ws.r_max_m, ws.r_min_m
-            )
-        },
-    )?;
         match (ws.angle_min_rad, ws.angle_max_rad) {
             (None, None) => {}
             (Some(lo), Some(hi)) => {

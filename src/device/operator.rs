@@ -1,7 +1,7 @@
 //! Operators: where a virtual device's hand wants to be, over time.
 //!
 //! - [`Script`]: a periodic path in Ω (frequency, amplitude, phase, centre per axis), with
-//!   presets that make the hopper hop forwards and the biped step.
+//!   presets that make the hopper hop forwards, the biped step and the quadruped trot.
 //! - [`Replay`]: the device track of a recording (`dev{i}_x`, `dev{i}_y`, `dev{i}_z` against
 //!   `t`), linearly interpolated, held at its last value.
 //! - [`WebTarget`]: a target set from another thread (the browser); lock-free.
@@ -63,6 +63,32 @@ impl Script {
                     phase: Vector3::new(shift, 0.0, shift + PI / 2.0),
                 }
             }
+        }
+    }
+
+    /// The quadruped's two devices trotting, one per virtual leg pair
+    /// (`crate::mapping::pairs`; `pair` 0 or 1): the biped's step at 2 Hz, the pairs in
+    /// antiphase, ±2 cm fore-aft (±4 cm at the feet) with the lift (±1.5 cm, ±3 cm at the
+    /// feet) a quarter period ahead, so a pair's feet rise as they swing forwards and sweep
+    /// backwards while down.
+    pub fn trot(pair: usize) -> Self {
+        let shift = if pair == 0 { 0.0 } else { PI };
+        Self {
+            frequency_hz: 2.0,
+            centre: Vector3::zeros(),
+            amplitude: Vector3::new(0.02, 0.0, 0.015),
+            phase: Vector3::new(shift, 0.0, shift + PI / 2.0),
+        }
+    }
+
+    /// The hand held at `at`, m: a rate command held (the quadruped's one-device drive
+    /// walking forwards).
+    pub fn steady(at: Vector3<f64>) -> Self {
+        Self {
+            frequency_hz: 0.0,
+            centre: at,
+            amplitude: Vector3::zeros(),
+            phase: Vector3::zeros(),
         }
     }
 }

@@ -230,7 +230,8 @@ impl Gait {
 }
 
 /// The presets of §2.3, by name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Preset {
     /// §2.3.1, the slower trot: 3π/12π, g_c 0.03, d_step 0.03, g_p 0.01, table 2.2.
     TrotSlow,
@@ -333,6 +334,45 @@ impl FromStr for Preset {
 impl fmt::Display for Preset {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+/// How a handle steers a CPG gait while it runs (telerun's one-device drive of the quadruped,
+/// not the report's): each leg's step scaled (signed: backwards below zero; the two sides
+/// apart to turn), the feet's lift scaled (zero: they stay down), the body raised, and the
+/// network's time run faster or slower (its ω and its coupling's pull together).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Steer {
+    /// Per leg, the factor on eq. 2.3's d_step.
+    pub step: [f64; LEGS],
+    /// The factor on eq. 2.4's g_c and g_p.
+    pub lift: f64,
+    /// Added to h, m.
+    pub height_m: f64,
+    /// The network's time per second, 1 as the gait is.
+    pub rate: f64,
+}
+
+impl Steer {
+    /// The gait as it is.
+    pub const AS_IS: Self = Self {
+        step: [1.0; LEGS],
+        lift: 1.0,
+        height_m: 0.0,
+        rate: 1.0,
+    };
+
+    /// Eq. 2.3–2.4 steered: leg `leg`'s foot target (x, z) from the network's `target` for a
+    /// gait of robot height `h`: x scaled by its step, the lift above (or press below) −h
+    /// scaled, the whole moved down by the height.
+    pub fn foot(&self, leg: usize, target: [f64; 2], h: f64) -> [f64; 2] {
+        if *self == Self::AS_IS {
+            return target;
+        }
+        [
+            target[0] * self.step[leg],
+            -(h + self.height_m) + (target[1] + h) * self.lift,
+        ]
     }
 }
 

@@ -21,8 +21,9 @@ pub mod sim;
 
 use serde::Serialize;
 
-use crate::feedback::{BipedSignals, HopperSignals};
+use crate::feedback::{BipedSignals, HopperSignals, MarginSignals, QuadrupedSignals};
 use crate::kinematics::Vec2;
+use crate::stability::{Point, Support};
 
 /// The most joints any robot has (the quadruped's twelve).
 pub const MAX_JOINTS: usize = 12;
@@ -181,6 +182,29 @@ impl Spatial {
     }
 }
 
+/// Where a base stands on the ground, for measuring its travel: x and y in W, m, and its
+/// heading (yaw), rad; a planar robot's y and yaw are zero.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GroundPose {
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// Yaw, rad.
+    pub yaw: f64,
+}
+
+impl GroundPose {
+    /// The distance travelled forwards from `self` to `to`, m: the horizontal displacement
+    /// along the mean of the two headings. For a planar robot that is Δx; for a quadruped
+    /// that turns (its open-loop gaits do, by up to 1.5 rad in 30 s) it is its way along the
+    /// chord of its path, which Δx alone would shrink by the cosine of its heading.
+    pub fn forward_to(&self, to: &GroundPose) -> f64 {
+        let heading = (self.yaw.sin() + to.yaw.sin()).atan2(self.yaw.cos() + to.yaw.cos());
+        (to.x - self.x) * heading.cos() + (to.y - self.y) * heading.sin()
+    }
+}
+
 impl BaseState {
     /// The recordings' column names of [`BaseState::to_array`]'s values.
     pub const COLUMNS: [&'static str; 8] = crate::recording::BASE;
@@ -294,12 +318,84 @@ impl RobotState {
         }
     }
 
+    /// The base's [`GroundPose`].
+    pub fn ground_pose(&self) -> GroundPose {
+        GroundPose {
+            x: self.base.position[0],
+            y: self.spatial.y[0],
+            yaw: self.spatial.roll_pitch_yaw()[2],
+        }
+    }
+
     /// What the biped's feedback law (eq. 4.7–4.9) reads.
     pub fn biped_signals(&self) -> BipedSignals {
         BipedSignals {
             com_x: self.com_in_base[0],
             foot_x: [self.foot[0].in_base[0], self.foot[1].in_base[0]],
             f_z: [self.foot[0].force[1], self.foot[1].force[1]],
+        }
+    }
+
+    /// What the one-device drive's margin law reads: the ZMP's margin in the support of the
+    /// feet in contact (W) and its gradient turned into the trunk's heading frame.
+    pub fn margin_signals(&self) -> MarginSignals {
+        let mut points = [Point::zeros(); MAX_FEET];
+        let mut n = 0;
+        for f in self.foot.iter().filter(|f| f.contact) {
+            points[n] = Point::new(f.in_world[0], f.lateral.in_world);
+            n += 1;
+        }
+        let support = Support::of(&points[..n]);
+        let zmp = Point::from(self.spatial.zmp);
+        let yaw = self.spatial.roll_pitch_yaw()[2];
+        let (s, c) = yaw.sin_cos();
+        let gradient = zmp
+            .iter()
+            .all(|v| v.is_finite())
+            .then(|| support.gradient(zmp))
+            .flatten()
+            .map_or([0.0; 2], |g| [c * g[0] + s * g[1], -s * g[0] + c * g[1]]);
+        MarginSignals {
+            margin: self.spatial.margin,
+            gradient,
+        }
+    }
+
+    /// What the quadruped's feedback law reads, its legs driven in the pairs `pairs` (leg
+    /// indices per device): the support polygon of the feet in contact (of every foot while
+    /// none is: in a flight phase the operator still feels where the feet are, as the biped's
+    /// eq. 4.7 takes both feet) and the CoM, in the trunk frame's x–y plane. Where the line
+    /// through the CoM misses the polygon, s measures from the foremost foot and s_y from the
+    /// feet's mean y.
+    pub fn quadruped_signals(&self, pairs: [[usize; 2]; 2]) -> QuadrupedSignals {
+        let mut points = [Point::zeros(); MAX_FEET];
+        let feet = &self.foot;
+        let down = feet.iter().filter(|f| f.contact).count();
+        let mut n = 0;
+        for f in feet.iter().filter(|f| f.contact || down == 0) {
+            points[n] = Point::new(f.in_base[0], f.lateral.in_base);
+            n += 1;
+        }
+        let points = &points[..n];
+        let support = Support::of(points);
+        let com = Point::new(self.com_in_base[0], self.spatial.com_y[1]);
+        let front = support.chord(com, 0).map_or_else(
+            || {
+                points
+                    .iter()
+                    .map(|p| p[0])
+                    .fold(f64::NEG_INFINITY, f64::max)
+            },
+            |(_, hi)| hi,
+        );
+        let middle = support.chord(com, 1).map_or_else(
+            || points.iter().map(|p| p[1]).sum::<f64>() / n as f64,
+            |(lo, hi)| (lo + hi) / 2.0,
+        );
+        QuadrupedSignals {
+            s: com[0] - front,
+            s_y: com[1] - middle,
+            f_z: pairs.map(|[a, b]| self.foot[a].force[1] + self.foot[b].force[1]),
         }
     }
 }

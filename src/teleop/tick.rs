@@ -10,12 +10,19 @@
 
 use nalgebra::Vector3;
 
-use crate::config::{DeviceDescription, NotTeleoperated, RobotDescription};
+use crate::config::quadruped::DriveMode;
+use crate::config::{DeviceDescription, RobotDescription};
 use crate::device::{Device, ForceCommand, Guard, Guarded};
-use crate::feedback::{BipedFeedback, DeviceMotion, Force, ForceLimit, HopperFeedback};
+use crate::feedback::{
+    BipedFeedback, DeviceMotion, Force, ForceLimit, HopperFeedback, MarginFeedback,
+    QuadrupedFeedback,
+};
 use crate::kinematics::Side;
 use crate::kinematics::{TwoLink, Vec2};
+use crate::mapping::pairs::PairMapping;
+use crate::mapping::steer::SteerMapping;
 use crate::mapping::LegMapping;
+use crate::robot::sim::quadruped::CpgSource;
 use crate::robot::{Robot, RobotCommand, RobotError, RobotState};
 use crate::teleop::sample::Sample;
 
@@ -24,12 +31,35 @@ use crate::teleop::sample::Sample;
 enum Law {
     Hopper(HopperFeedback, TwoLink),
     Biped(BipedFeedback),
+    /// The law and the legs each device drives.
+    Quadruped(QuadrupedFeedback, [[usize; 2]; 2]),
+    /// One device steering the quadruped's CPG gait.
+    Margin(MarginFeedback),
+}
+
+/// How a device's pose becomes joint targets: one leg per device (hopper, biped), a pair of
+/// legs per device (the quadruped), or one device steering the quadruped's CPG gait.
+#[derive(Debug, Clone)]
+enum Mapping {
+    Leg(LegMapping),
+    Pairs(PairMapping),
+    /// Boxed: the network and its legs are most of the loop state.
+    Cpg(Box<CpgDrive>),
+}
+
+/// The one-device drive's state: the handle's mapping, the gait it steers, the body height
+/// it last asked for (kept while the handle is silent, the robot then standing).
+#[derive(Debug, Clone)]
+struct CpgDrive {
+    mapping: SteerMapping,
+    cpg: CpgSource,
+    height_m: f64,
 }
 
 /// The loop's state between ticks: mapping, feedback, guards and the held command.
 #[derive(Debug, Clone)]
 pub struct Teleop {
-    mapping: LegMapping,
+    mapping: Mapping,
     law: Law,
     legs: usize,
     guards: [Guard; 2],
@@ -47,34 +77,52 @@ pub enum SetupError {
     DeviceCount {
         /// The robot's name.
         robot: String,
-        /// Devices it needs (1 for the hopper, 2 for the biped).
+        /// Devices it needs (1 for the hopper, 2 for the biped and the quadruped).
         needed: usize,
         /// Devices given.
         given: usize,
     },
-    /// The robot is not one a device drives.
-    #[error(transparent)]
-    NotTeleoperated(#[from] NotTeleoperated),
 }
 
 impl Teleop {
     /// The loop state for `robot` driven by devices of `devices`' descriptions (one for the
-    /// hopper; left then right for the biped), starting from the robot's current command.
+    /// hopper; left then right for the biped; the first pair's then the second's for the
+    /// quadruped), starting from the robot's current command.
     pub fn new(
         robot: &RobotDescription,
         devices: &[DeviceDescription],
         start: RobotCommand,
     ) -> Result<Self, SetupError> {
-        let mapping = robot.leg_mapping()?;
-        let (law, legs) = match robot {
-            RobotDescription::Hopper(d) => (Law::Hopper(d.feedback(), d.leg.two_link()), 1),
-            RobotDescription::Biped(d) => (Law::Biped(d.feedback()), 2),
-            RobotDescription::Quadruped(d) => {
-                return Err(NotTeleoperated {
-                    robot: d.name.clone(),
-                }
-                .into())
+        let (mapping, law, legs) = match robot {
+            RobotDescription::Hopper(d) => (
+                Mapping::Leg(d.leg_mapping()),
+                Law::Hopper(d.feedback(), d.leg.two_link()),
+                1,
+            ),
+            RobotDescription::Biped(d) => {
+                (Mapping::Leg(d.leg_mapping()), Law::Biped(d.feedback()), 2)
             }
+            RobotDescription::Quadruped(d) => match d.mapping.drive {
+                DriveMode::Pairs => {
+                    let m = d.pair_mapping();
+                    let law = Law::Quadruped(d.feedback(), m.pairs.legs());
+                    (Mapping::Pairs(m), law, 2)
+                }
+                DriveMode::Cpg => {
+                    let mut cpg = CpgSource::new(d.cpg_drive.preset.gait(), d);
+                    cpg.steer(SteerMapping::stand(0.0));
+                    let drive = CpgDrive {
+                        mapping: d.steer_mapping(),
+                        cpg,
+                        height_m: 0.0,
+                    };
+                    (
+                        Mapping::Cpg(Box::new(drive)),
+                        Law::Margin(d.margin_feedback()),
+                        1,
+                    )
+                }
+            },
         };
         if devices.len() != legs {
             return Err(SetupError::DeviceCount {
@@ -133,25 +181,57 @@ impl Teleop {
             {
                 trace.position = measured;
                 trace.velocity = velocity;
-                match self.mapping.map(position, gamma) {
-                    Ok(targets) => {
-                        trace.live = true;
+                let leg = &mut self.sample.leg[i];
+                let q_d = &mut self.command.q_d;
+                let mapped = match &mut self.mapping {
+                    Mapping::Leg(m) => m.map(position, gamma).ok().map(|targets| {
                         let j = 3 * i;
-                        self.command.q_d[j] = targets.q_da[0];
-                        self.command.q_d[j + 1] = targets.q_da[1];
+                        q_d[j] = targets.q_da[0];
+                        q_d[j + 1] = targets.q_da[1];
                         if let Some(ankle) = targets.ankle {
-                            self.command.q_d[j + 2] = ankle;
+                            q_d[j + 2] = ankle;
                         }
-                        let leg = &mut self.sample.leg[i];
                         leg.x_in = targets.x_in;
                         leg.x_sat = targets.x_sat;
                         leg.q_sat = targets.q_sat;
                         leg.delta = targets.delta;
+                    }),
+                    // A pair's trace is its first leg's, in the sagittal plane (its twelve
+                    // joint targets are in q_da).
+                    Mapping::Pairs(m) => m.map(i, position).ok().map(|targets| {
+                        for t in targets.legs {
+                            q_d[3 * t.leg..3 * t.leg + 3].copy_from_slice(t.q.as_slice());
+                        }
+                        let sagittal = |x: Vector3<f64>| Vec2::new(x[0], x[2]);
+                        leg.x_in = sagittal(targets.x_in);
+                        leg.x_sat = sagittal(targets.x_sat);
+                        let q = targets.legs[0].q;
+                        leg.q_sat = Vec2::new(q[1], q[2]);
+                        leg.delta = 0.0;
+                    }),
+                    // The handle's pose steers; the gait's targets follow below.
+                    Mapping::Cpg(drive) => drive.mapping.steer(position).ok().map(|steer| {
+                        drive.height_m = steer.height_m;
+                        drive.cpg.steer(steer);
+                        leg.x_in = Vec2::new(position[0], position[2]);
+                    }),
+                };
+                match mapped {
+                    Some(()) => {
+                        trace.live = true;
                         live[i] = Some((pose_seq, velocity));
                     }
-                    Err(_) => self.map_rejected += 1,
+                    None => self.map_rejected += 1,
                 }
             }
+        }
+        if let Mapping::Cpg(drive) = &mut self.mapping {
+            if live[0].is_none() {
+                drive.cpg.steer(SteerMapping::stand(drive.height_m));
+            }
+            let q = drive.cpg.at(t, robot.state());
+            let n = self.command.q_d.len().min(q.len());
+            self.command.q_d[..n].copy_from_slice(&q[..n]);
         }
         robot.command(&self.command);
         let state = match robot.step() {
@@ -203,6 +283,15 @@ impl Teleop {
                 law.force(side, &state.biped_signals(), motion, limit)
                     .map(|f| (f, foot))
             }
+            Law::Quadruped(law, pairs) => {
+                let [a, b] = pairs[i];
+                let pair_force = state.foot[a].force + state.foot[b].force;
+                law.force(i, &state.quadruped_signals(pairs), motion, limit)
+                    .map(|f| (f, pair_force))
+            }
+            Law::Margin(law) => law
+                .force(&state.margin_signals(), motion, limit)
+                .map(|f| (f, Vec2::zeros())),
         };
         result.unwrap_or_else(|_| {
             self.map_rejected += 1;

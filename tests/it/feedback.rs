@@ -6,10 +6,11 @@ use proptest::prelude::*;
 use telerun::config::{DeviceDescription, RobotDescription};
 use telerun::feedback::{
     support_distance, BipedFeedback, BipedSignals, DeviceMotion, FeedbackError, Force, ForceLimit,
-    HopperFeedback, HopperSignals, JacobianDamping,
+    HopperFeedback, HopperSignals, JacobianDamping, QuadrupedFeedback, QuadrupedSignals,
 };
 use telerun::kinematics::Side;
 use telerun::kinematics::{Mat2, TwoLink, Vec2};
+use telerun::robot::RobotState;
 
 const G: f64 = 9.81;
 
@@ -23,6 +24,13 @@ fn hopper() -> (TwoLink, HopperFeedback) {
 fn biped() -> BipedFeedback {
     let RobotDescription::Biped(d) = RobotDescription::load("biped").unwrap() else {
         unreachable!("biped.toml is a biped")
+    };
+    d.feedback()
+}
+
+fn quadruped() -> QuadrupedFeedback {
+    let RobotDescription::Quadruped(d) = RobotDescription::load("quadruped").unwrap() else {
+        unreachable!("quadruped.toml is a quadruped")
     };
     d.feedback()
 }
@@ -281,6 +289,25 @@ proptest! {
     }
 
     #[test]
+    fn quadruped_force_is_finite_and_within_the_rated_force(
+        s in proptest::collection::vec(any_f64(), 7), rated in 0.1..50.0f64, pair in 0..2usize
+    ) {
+        let robot = QuadrupedSignals { s: s[0], s_y: s[1], f_z: [s[2], s[3]] };
+        let device = DeviceMotion {
+            position: Vector3::zeros(),
+            velocity: Vector3::new(s[4], s[5], s[6]),
+        };
+        match quadruped().force(pair, &robot, &device, ForceLimit { rated }) {
+            Ok(f) => {
+                prop_assert!(all_finite(&s));
+                prop_assert!(all_finite(f.as_slice()), "{f:?}");
+                prop_assert!(f.norm() <= rated * (1.0 + 1e-12));
+            }
+            Err(FeedbackError::NonFinite { .. }) => prop_assert!(!all_finite(&s)),
+        }
+    }
+
+    #[test]
     fn clamp_of_any_vector_is_finite_and_within_the_rated_force(
         x in any_f64(), y in any_f64(), z in any_f64(), rated in 0.1..50.0f64
     ) {
@@ -308,4 +335,73 @@ fn tiny_scaled_forces_are_still_clamped() {
         .force(Side::Left, &robot, &device, ForceLimit { rated: 0.1 })
         .unwrap();
     assert!(f.norm() <= 0.1 * (1.0 + 1e-12), "|f| = {}", f.norm());
+}
+
+/// A quadruped's state by hand: feet at the corners of a 0.38 × 0.26 m rectangle (FR, FL, RR,
+/// RL at (±0.19, ∓0.13) in B), the CoM at (0.02, 0.01), each foot pressing `f_z`.
+fn quadruped_state(contact: [bool; 4], f_z: [f64; 4]) -> RobotState {
+    let mut state = RobotState::default();
+    for (i, foot) in state.foot.iter_mut().enumerate() {
+        let (x, y) = ([0.19, 0.19, -0.19, -0.19][i], [-0.13, 0.13, -0.13, 0.13][i]);
+        foot.contact = contact[i];
+        foot.in_base = Vec2::new(x, -0.25);
+        foot.lateral.in_base = y;
+        foot.force = Vec2::new(0.0, f_z[i]);
+    }
+    state.com_in_base = Vec2::new(0.02, 0.0);
+    state.spatial.com_y = [0.01, 0.01];
+    state
+}
+
+/// The signals of eq. 4.7–4.9 for four legs, worked by hand. On four feet: s = 0.02 − 0.19 =
+/// −0.17 m, s_y = 0.01 − 0 (the rectangle's middle); each trot pair (FR+RL, FL+RR) carries its
+/// feet's 30 + 32 and 31 + 33 N. On the diagonal FR–RL alone (the line y = −(0.13/0.19) x):
+/// the line through the CoM along x meets it at x = −0.01 · 0.19/0.13, so s = 0.02 + 0.0146 m;
+/// along y at y = −0.02 · 0.13/0.19, so s_y = 0.01 + 0.0137 m. In flight every foot counts.
+#[test]
+fn quadruped_signals_by_hand() {
+    let trot = [[0, 3], [1, 2]];
+    let f_z = [30.0, 31.0, 33.0, 32.0];
+    let four = quadruped_state([true; 4], f_z).quadruped_signals(trot);
+    assert!((four.s + 0.17).abs() < 1e-12, "{four:?}");
+    assert!((four.s_y - 0.01).abs() < 1e-12, "{four:?}");
+    assert_eq!(four.f_z, [62.0, 64.0]);
+    let diagonal = quadruped_state([true, false, false, true], f_z).quadruped_signals(trot);
+    assert!(
+        (diagonal.s - (0.02 + 0.01 * 0.19 / 0.13)).abs() < 1e-12,
+        "{diagonal:?}"
+    );
+    assert!(
+        (diagonal.s_y - (0.01 + 0.02 * 0.13 / 0.19)).abs() < 1e-12,
+        "{diagonal:?}"
+    );
+    let flight = quadruped_state([false; 4], [0.0; 4]).quadruped_signals(trot);
+    assert_eq!((flight.s, flight.s_y), (four.s, four.s_y));
+    // Bound pairs (FR+FL, RR+RL): the front pair's and the rear pair's loads.
+    let bound = quadruped_state([true; 4], f_z).quadruped_signals([[0, 1], [2, 3]]);
+    assert_eq!(bound.f_z, [61.0, 65.0]);
+}
+
+/// The quadruped's law with its file's gains (K_F 10 N/m, 50 N/m, 0.05; K_D 2 N s/m) on the
+/// four-feet signals above: f = (10 · −0.17, 50 · 0.01, 0.05 · 62) = (−1.7, 0.5, 3.1) N for the
+/// first pair at rest, the damper's −2 v added when the handle moves.
+#[test]
+fn quadruped_force_by_hand() {
+    let signals = QuadrupedSignals {
+        s: -0.17,
+        s_y: 0.01,
+        f_z: [62.0, 64.0],
+    };
+    let still = DeviceMotion {
+        position: Vector3::zeros(),
+        velocity: Vector3::zeros(),
+    };
+    let f = quadruped().force(0, &signals, &still, omega3()).unwrap();
+    assert!((f - Force::new(-1.7, 0.5, 3.1)).norm() < 1e-12, "{f}");
+    let moving = DeviceMotion {
+        velocity: Vector3::new(0.1, -0.2, 0.3),
+        ..still
+    };
+    let f = quadruped().force(1, &signals, &moving, omega3()).unwrap();
+    assert!((f - Force::new(-1.9, 0.9, 3.2 - 0.6)).norm() < 1e-12, "{f}");
 }

@@ -547,8 +547,9 @@ fn drags_and_studies_out_of_range_are_refused_at_parse() {
     );
 }
 
-/// The page cannot switch to the quadruped yet (no device drives it): the hub refuses with the
-/// reason and what to run instead, and the hopper's loop goes on (a recording still fills).
+/// The page cannot switch to the quadruped yet (its pointers drive planar legs): the hub
+/// refuses with the reason and what to run instead, and the hopper's loop goes on (a
+/// recording still fills).
 #[test]
 fn switching_to_the_quadruped_is_refused_and_the_loop_goes_on() {
     let dir = dir("quadruped");
@@ -563,7 +564,9 @@ fn switching_to_the_quadruped_is_refused_and_the_loop_goes_on() {
     );
     let (_, message) = error_to(&out, 1).expect("refused");
     assert!(
-        message.contains("not teleoperated") && message.contains("replay cpg:"),
+        message.contains("no planar leg")
+            && message.contains("run --robot quadruped")
+            && message.contains("replay cpg:"),
         "{message}"
     );
     let out = say(&mut hub, 1, ClientMessage::Record {});

@@ -96,6 +96,19 @@ impl<R: Robot> Robot for Uncounted<R> {
     }
 }
 
+/// Runs 500 ticks of warm-up, then counts the allocations of 2000 more; every tick must find
+/// device 0 live.
+fn count_ticks(tick: &mut dyn FnMut(u64) -> Result<bool, RobotError>) -> u64 {
+    for i in 0..500 {
+        assert_eq!(tick(i), Ok(true));
+    }
+    allocations_in(|| {
+        for i in 500..2500 {
+            assert_eq!(tick(i), Ok(true));
+        }
+    })
+}
+
 #[test]
 fn the_tick_allocates_nothing_with_a_virtual_device() {
     let robot = RobotDescription::load("hopper").unwrap();
@@ -113,20 +126,47 @@ fn the_tick_allocates_nothing_with_a_virtual_device() {
         Drive::Hand(Hand::default()),
         0.001,
     ))];
-    let mut tick = |i: u64| {
+    let counted = count_ticks(&mut |i| {
         teleop
             .tick(i as f64 * 0.001, 0.001, &mut devices, &mut sim)
             .map(|s| s.device[0].live)
-    };
-    for i in 0..500 {
-        assert_eq!(tick(i), Ok(true));
-    }
-    let counted = allocations_in(|| {
-        for i in 500..2500 {
-            assert_eq!(tick(i), Ok(true));
-        }
     });
     assert_eq!(counted, 0, "{counted} allocations in 2000 ticks");
+}
+
+/// The quadruped's two drives, each on virtual devices and the in-process simulation (its
+/// rapier3d step uncounted): the leg pairs (mapping, IK, the support polygon's signals) and
+/// the one device steering the CPG network (its Euler steps, IK, the margin's gradient).
+#[test]
+fn the_quadrupeds_ticks_allocate_nothing() {
+    use telerun::config::quadruped::{DriveMode, QuadrupedDescription};
+    use telerun::robot::sim::quadruped::QuadrupedRobot;
+    for drive in [DriveMode::Pairs, DriveMode::Cpg] {
+        let mut d = QuadrupedDescription::load("quadruped").unwrap();
+        d.mapping.drive = drive;
+        let model = DeviceDescription::load("omega3").unwrap();
+        let mut sim = Uncounted(QuadrupedRobot::new(&d));
+        let robot = RobotDescription::Quadruped(Box::new(d));
+        let start = RobotCommand::targets(&sim.state().q_u);
+        let models = vec![model.clone(); robot.devices()];
+        let mut teleop = Teleop::new(&robot, &models, start).unwrap();
+        let mut devices: Vec<Box<dyn Device>> = (0..robot.devices())
+            .map(|pair| -> Box<dyn Device> {
+                Box::new(VirtualDevice::new(
+                    &model,
+                    Box::new(Script::trot(pair)),
+                    Drive::Hand(Hand::default()),
+                    0.001,
+                ))
+            })
+            .collect();
+        let counted = count_ticks(&mut |i| {
+            teleop
+                .tick(i as f64 * 0.001, 0.001, &mut devices, &mut sim)
+                .map(|s| s.device[0].live)
+        });
+        assert_eq!(counted, 0, "{drive:?}: {counted} allocations in 2000 ticks");
+    }
 }
 
 #[test]

@@ -33,6 +33,7 @@ mod optimize;
 mod passivity;
 mod python_bridge;
 mod quadruped;
+mod quadruped_teleop;
 mod record;
 mod replay;
 mod rerun;

@@ -22,11 +22,11 @@ fn the_quadruped_file_is_the_go1() {
     let loaded = RobotDescription::load("quadruped").unwrap();
     assert_eq!(
         (loaded.joints(), loaded.feet(), loaded.devices()),
-        (12, 4, 0)
+        (12, 4, 2)
     );
     assert_eq!(loaded.mass_kg(), d.mass_kg());
     let refused = loaded.leg_mapping().unwrap_err().to_string();
-    assert!(refused.contains("not teleoperated"), "{refused}");
+    assert!(refused.contains("no planar leg"), "{refused}");
 }
 
 /// The quadruped with every joint rigid (the CPG report's setting).
@@ -502,30 +502,22 @@ fn a_cpg_study_lowers_the_trots_cot_v0() {
     );
 }
 
-/// The commands refuse what the quadruped cannot do yet, in one line naming what to run
-/// instead, and a CPG gait on a planar robot names the flag.
+/// A CPG gait on a planar robot names the flag; `map`, which draws a planar leg, refuses the
+/// quadruped in one line naming what to run instead.
 #[test]
-fn the_commands_refuse_the_quadruped_by_name() {
-    let run = crate::common::telerun(&[
-        "run",
-        "--robot",
-        "quadruped",
-        "--clock",
-        "sim",
-        "--seconds",
-        "1",
-    ]);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(!run.status.success());
-    assert!(
-        stderr.contains("not teleoperated") && stderr.contains("replay cpg:"),
-        "{stderr}"
-    );
+fn the_commands_refuse_what_the_robot_cannot_do() {
     let replay = crate::common::telerun(&["replay", "cpg:trot-slow", "--robot", "hopper"]);
     let stderr = String::from_utf8_lossy(&replay.stderr);
     assert!(!replay.status.success());
     assert!(
         stderr.contains("--robot") && stderr.contains("a CPG gait walks a quadruped"),
+        "{stderr}"
+    );
+    let map = crate::common::telerun(&["map", "--robot", "quadruped", "--pos", "0,0,0"]);
+    let stderr = String::from_utf8_lossy(&map.stderr);
+    assert!(!map.status.success());
+    assert!(
+        stderr.contains("no planar leg") && stderr.contains("replay cpg:"),
         "{stderr}"
     );
 }

@@ -296,7 +296,7 @@ pub fn hopper_loop(
     seconds: f64,
     device: Option<DeviceSpec>,
 ) -> Result<LoopSpec, LoadError> {
-    let mut spec = LoopSpec::load("hopper", None, clock)?;
+    let mut spec = LoopSpec::load("hopper", &[], None, clock)?;
     if let Some(device) = device {
         spec.devices = vec![device];
     }

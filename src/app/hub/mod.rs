@@ -41,7 +41,7 @@ use super::replay::{replay, ReplayRequest};
 use super::study::{run_study, NewStudy, StudyPlan, JOBS, TRIALS};
 use super::teleop::{LoopSpec, Running, StartError, Started, QUEUE};
 use super::{describe, ClockKind, DeviceSpec, OperatorSpec};
-use crate::config::{DeviceDescription, LoadError, NotTeleoperated, RobotDescription};
+use crate::config::{DeviceDescription, LoadError, NoPlanarLeg, RobotDescription};
 use crate::device::operator::WebTarget;
 use crate::kinematics::Vec2;
 use crate::mapping::LegMapping;
@@ -119,9 +119,9 @@ pub enum HubError {
     /// The loop could not start.
     #[error(transparent)]
     Start(#[from] StartError),
-    /// The robot is not one the page's devices drive.
+    /// The robot is not one the page's pointers drive (the quadruped's pairs: not yet).
     #[error(transparent)]
-    NotTeleoperated(#[from] NotTeleoperated),
+    NoPlanarLeg(#[from] NoPlanarLeg),
     /// The rerun stream or a recording could not be opened or finished.
     #[error("the recording or the rerun stream")]
     Output(#[from] OutputError),
@@ -660,6 +660,7 @@ impl Hub {
                 let path = new_recording_path(&self.store.path("recordings"), &self.description);
                 let meta = metadata(
                     &self.config.robot,
+                    &[],
                     &self.description,
                     self.config.device_model.as_deref(),
                     self.rate(),

@@ -34,8 +34,8 @@ use rapier3d_f64::prelude::{
 use super::actuator::{Motor, MotorParams};
 use super::contact::{Compliance, Point3};
 use super::world::GRAVITY;
-use crate::config::quadruped::{QuadrupedDescription, LEGS};
-use crate::gait::cpg::{Gains, Gait, Network, Preset};
+use crate::config::quadruped::{is_left, QuadrupedDescription, LEGS};
+use crate::gait::cpg::{Gains, Gait, Network, Preset, Steer};
 use crate::kinematics::leg3::{Leg3, Mat3, Vec3};
 use crate::kinematics::Vec2;
 use crate::robot::{
@@ -274,7 +274,7 @@ impl QuadrupedSim {
         let minus_y = -Vec3::y_axis();
         let links = &d.links;
         let legs: [LegBodies; LEGS] = std::array::from_fn(|leg| {
-            let left = QuadrupedDescription::is_left(leg);
+            let left = is_left(leg);
             let mirror = |v: [f64; 3]| if left { [v[0], -v[1], v[2]] } else { v };
             let [abduction, hip, knee] = q[leg];
             let r_hip = UnitQuaternion::from_axis_angle(&Vec3::x_axis(), abduction);
@@ -352,7 +352,7 @@ impl QuadrupedSim {
             }
         });
         let inertias = std::array::from_fn(|i| {
-            let left = i > 0 && QuadrupedDescription::is_left((i - 1) / JOINTS);
+            let left = i > 0 && is_left((i - 1) / JOINTS);
             let (mass, com, principal) = match i {
                 0 => (d.trunk.mass_kg, d.trunk.com_m, d.trunk.inertia_kg_m2),
                 i => match (i - 1) % JOINTS {
@@ -898,8 +898,10 @@ pub struct CpgSource {
     /// The hips in the trunk frame: which side and end each leg is on.
     hips: [Vec3; LEGS],
     dt: f64,
-    /// The network's time, s.
+    /// The loop's time the network has been stepped to, s.
     t: f64,
+    /// How a handle steers it (`cpg::Steer::AS_IS` unless told).
+    steer: Steer,
     q: [f64; MAX_JOINTS],
 }
 
@@ -925,6 +927,7 @@ impl CpgSource {
             hips: std::array::from_fn(|leg| d.hip(leg)),
             dt: 1.0 / d.control_rate_hz,
             t: 0.0,
+            steer: Steer::AS_IS,
             q: [0.0; MAX_JOINTS],
         };
         source.solve(0.0, 0.0);
@@ -936,12 +939,17 @@ impl CpgSource {
         &self.gait
     }
 
+    /// Steers the gait from now on.
+    pub fn steer(&mut self, steer: Steer) {
+        self.steer = steer;
+    }
+
     /// The joint targets at time `t` (s, never decreasing) for the robot in `state`: the
     /// network stepped to `t`.
     pub fn at(&mut self, t: f64, state: &RobotState) -> [f64; MAX_JOINTS] {
         // Half a step's slack: loop times are sums of periods.
         while self.t + 0.5 * self.dt <= t {
-            self.network.step(self.dt);
+            self.network.step(self.dt * self.steer.rate);
             self.t += self.dt;
         }
         let [roll, pitch, _] = state.spatial.roll_pitch_yaw();
@@ -951,14 +959,16 @@ impl CpgSource {
 
     fn solve(&mut self, roll: f64, pitch: f64) {
         let feet = self.network.foot_targets();
+        let h = self.gait.path.h;
         for (leg, k) in self.legs.iter().enumerate() {
+            let foot = self.steer.foot(leg, feet[leg], h);
             // The gait's attitude term (`cpg::Attitude`): a leg on the low side reaches further
             // down, one on the high side less far; a roll lifts the +y side, a pitch lowers
             // the +x end.
             let (hip, a) = (self.hips[leg], self.gait.attitude);
             let level = a.roll_m_per_rad * roll * hip[1].signum()
                 - a.pitch_m_per_rad * pitch * hip[0].signum();
-            let target = Vec3::new(feet[leg][0], k.offset, feet[leg][1] + level);
+            let target = Vec3::new(foot[0], k.offset, foot[1] + level);
             if let Ok(q) = k.solve(target) {
                 self.q[JOINTS * leg..JOINTS * (leg + 1)].copy_from_slice(q.as_slice());
             }
