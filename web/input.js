@@ -61,6 +61,7 @@ export function mount(document, protocol, view) {
     fit: () => telerun.send({ type: "fit", recording: telerun.selected.recordings ?? undefined }),
     replay: () => telerun.send({ type: "replay", trajectory: telerun.selected.trajectories ?? undefined, theta: theta() }),
     optimize: () => telerun.send({ type: "optimize", trajectory: telerun.selected.trajectories ?? undefined }),
+    "play-cpg": () => telerun.send({ type: "replay", trajectory: `cpg:${document.getElementById("cpg-preset").value}` }),
   };
 
   for (const button of document.querySelectorAll("button[data-action]")) {

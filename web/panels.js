@@ -73,6 +73,8 @@ export function mount(document, protocol) {
 
   on("hello", (m) => {
     $("robot").value = m.kind;
+    // The quadruped's own controls: its top view and its CPG presets.
+    for (const id of ["top-figure", "cpg"]) $(id).hidden = m.kind !== "quadruped";
     showControl();
     log(`connected as client ${m.client}: ${m.robot}, ${m.rate_hz} Hz, device ${m.device.name}`);
   });

@@ -26,6 +26,7 @@ export function mount(window) {
     study: null,      // the newest study progress or result
     frames: 0,        // frames drawn
     ghostFrames: 0,   // frames drawn with the replayed robot's ghost
+    topFrames: 0,     // frames drawn with the quadruped's top view
     socket: null,
     send(message) {
       if (telerun.socket && telerun.socket.readyState === window.WebSocket.OPEN) {

@@ -7,6 +7,9 @@
 // GHOST_BESIDE leg reaches (r_max) ahead of the live hip (the ghost walks on the spot; its legs
 // show the gait).
 //
+// The quadruped also comes seen from above (`state.top`, W's x–y plane): its feet, the support
+// polygon of those down, the CoM and the ZMP, drawn on #top around the CoM.
+//
 // Importing this does nothing: `mount` finds the canvases and registers the handlers, and the
 // handle's `start` begins drawing.
 
@@ -14,6 +17,7 @@ const HISTORY_S = 5;
 const FORCE_M_PER_N = 0.01;
 const COLORS = ["#2a62c9", "#c9632a", "#2e9d4f", "#8a2ac9", "#c92a7a", "#2ac9c0"];
 const GHOST_BESIDE = 2.2;
+const TOP_PX_PER_M = 500;
 
 // The view on `document`'s canvases (#view, #plot-…), drawn from `protocol`'s messages.
 export function mount(document, protocol) {
@@ -179,12 +183,51 @@ export function mount(document, protocol) {
     }
   }
 
+  // The quadruped from above, TOP_PX_PER_M, the CoM at the canvas's centre, x to the right
+  // and y up.
+  function drawTop(top) {
+    const c = document.getElementById("top");
+    const g = c.getContext("2d");
+    g.fillStyle = "#ffffff";
+    g.fillRect(0, 0, c.width, c.height);
+    const at = (p) => [c.width / 2 + (p[0] - top.com[0]) * TOP_PX_PER_M, c.height / 2 - (p[1] - top.com[1]) * TOP_PX_PER_M];
+    if (top.support.length > 1) {
+      g.fillStyle = "rgba(46, 157, 79, 0.18)";
+      g.strokeStyle = "#2e9d4f";
+      g.lineWidth = 2;
+      g.beginPath();
+      top.support.forEach((p, i) => { const [x, y] = at(p); if (i === 0) g.moveTo(x, y); else g.lineTo(x, y); });
+      g.closePath();
+      g.fill();
+      g.stroke();
+    }
+    top.feet.forEach((f, i) => {
+      const [x, y] = at(f);
+      g.fillStyle = telerun.state.contacts[i] ? "#2e9d4f" : "#9aa1ad";
+      g.beginPath(); g.arc(x, y, 6, 0, 2 * Math.PI); g.fill();
+    });
+    const [cx, cy] = at(top.com);
+    g.strokeStyle = "#1d2330";
+    g.lineWidth = 2;
+    g.beginPath(); g.moveTo(cx - 8, cy); g.lineTo(cx + 8, cy); g.moveTo(cx, cy - 8); g.lineTo(cx, cy + 8); g.stroke();
+    if (top.zmp) {
+      const [zx, zy] = at(top.zmp);
+      g.fillStyle = "#b3261e";
+      g.beginPath(); g.arc(zx, zy, 4, 0, 2 * Math.PI); g.fill();
+    }
+    g.fillStyle = "#5a6270";
+    g.font = "11px system-ui";
+    g.fillText(top.margin === null ? "margin –" : `margin ${(1000 * top.margin).toFixed(0)} mm`, 6, 14);
+    telerun.topFrames += 1;
+  }
+
   function draw() {
     telerun.frames += 1;
     ctx.fillStyle = "#ffffff";
     ctx.fillRect(0, 0, view.width, view.height);
     if (telerun.state && telerun.hello) {
       drawRobot(telerun.state);
+      if (telerun.state.top) drawTop(telerun.state.top);
     } else {
       ctx.fillStyle = "#5a6270";
       ctx.font = "16px system-ui";

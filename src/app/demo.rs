@@ -74,7 +74,10 @@ pub fn demo(
     request: &RecordRequest,
     announce: impl FnOnce(Started) + Send + 'static,
 ) -> Result<Demo, DemoError> {
-    let description = RobotDescription::load(&request.robot)?;
+    let description = RobotDescription::from_source(&RobotDescription::source(
+        &request.robot,
+        &request.settings,
+    )?)?;
     let quadruped = matches!(description, RobotDescription::Quadruped(_));
     // The quadruped's footfalls are measured from the demonstration's states.
     let mut states: Vec<(f64, RobotState)> = Vec::new();
@@ -104,6 +107,7 @@ pub fn demo(
     let replayed = replay(&ReplayRequest {
         rerun,
         robot: request.robot.clone(),
+        set: request.settings.clone(),
         keep_every_s: biped.then_some(walk::EVERY_S),
         plots: quadruped.then(|| figures_dir.join("replay")),
         force: request.force,

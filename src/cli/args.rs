@@ -17,6 +17,12 @@ pub struct RobotArgs {
     /// the robot's default device when not given.
     #[arg(long)]
     pub device_model: Option<String>,
+}
+
+/// Changes to the robot's file for one command (`run`, `record`, `demo`; `serve`'s page drives
+/// the robot as its file says, the quadruped with its one-device drive).
+#[derive(Debug, Clone, clap::Args)]
+pub struct SettingArgs {
     /// Change a value of the robot's file, `KEY=VALUE` in TOML (e.g.
     /// `mapping.pairs=pace`); repeatable. The recording's sidecar keeps the changed file.
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -31,7 +37,7 @@ pub struct RobotArgs {
     pub drive: Option<String>,
 }
 
-impl RobotArgs {
+impl SettingArgs {
     /// Every change to the robot's file: `--set`, then `--pairs` and `--drive`.
     pub fn settings(&self) -> Vec<Setting> {
         let mut settings = self.set.clone();
@@ -79,6 +85,7 @@ pub struct OutArgs {
 /// The scripted recording of `seconds` these groups describe (`record` and `demo`).
 pub fn record_request(
     robot: &RobotArgs,
+    settings: &SettingArgs,
     out: &OutArgs,
     stream: &StreamArgs,
     seconds: f64,
@@ -89,7 +96,7 @@ pub fn record_request(
         force: out.force,
         rerun: stream.rerun.clone(),
         mcap: stream.mcap,
-        settings: robot.settings(),
+        settings: settings.settings(),
         ..RecordRequest::scripted(&robot.robot, seconds)
     }
 }

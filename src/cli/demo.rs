@@ -9,7 +9,7 @@ use telerun::app::demo::{demo, Demo};
 use telerun::app::replay::TABLE_3_5_THETA0;
 use telerun::replay::{Footfalls, Metrics};
 
-use super::args::{record_request, OutArgs, RobotArgs, StreamArgs};
+use super::args::{record_request, OutArgs, RobotArgs, SettingArgs, StreamArgs};
 use super::run::{announce, stop_on_signals};
 
 /// Arguments of `telerun demo`.
@@ -18,6 +18,8 @@ pub struct Args {
     // The robot: `hopper` or `biped`.
     #[command(flatten)]
     robot: RobotArgs,
+    #[command(flatten)]
+    settings: SettingArgs,
     /// Length of the demonstration, s.
     #[arg(long, default_value_t = 30.0)]
     seconds: f64,
@@ -29,7 +31,13 @@ pub struct Args {
 
 /// Runs `telerun demo`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let request = record_request(&args.robot, &args.out, &args.stream, args.seconds);
+    let request = record_request(
+        &args.robot,
+        &args.settings,
+        &args.out,
+        &args.stream,
+        args.seconds,
+    );
     stop_on_signals(&request.stop)?;
     let Demo {
         recorded,

@@ -5,7 +5,7 @@
 use telerun::app::record::{record, RecordRequest, RecordingError};
 use telerun::app::{ClockKind, OperatorSpec};
 
-use super::args::{record_request, OutArgs, RobotArgs, StreamArgs};
+use super::args::{record_request, OutArgs, RobotArgs, SettingArgs, StreamArgs};
 use super::run::{announce, start_error, stop_on_signals};
 
 /// Arguments of `telerun record`.
@@ -13,6 +13,8 @@ use super::run::{announce, start_error, stop_on_signals};
 pub struct Args {
     #[command(flatten)]
     robot: RobotArgs,
+    #[command(flatten)]
+    settings: SettingArgs,
     /// What moves the virtual device(s): `script` or `file:PATH` (see `telerun run`).
     #[arg(long, default_value = "script")]
     operator: OperatorSpec,
@@ -38,7 +40,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         operator: args.operator.clone(),
         clock: args.clock,
         plots: args.plots.clone(),
-        ..record_request(&args.robot, &args.out, &args.stream, args.seconds)
+        ..record_request(
+            &args.robot,
+            &args.settings,
+            &args.out,
+            &args.stream,
+            args.seconds,
+        )
     };
     stop_on_signals(&request.stop)?;
     let r = record(&request, announce).map_err(|e| match e {

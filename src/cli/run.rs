@@ -13,13 +13,15 @@ use telerun::app::teleop::{LoopSpec, RunError, StartError, Started};
 use telerun::app::{ClockKind, DeviceSpec, OperatorSpec, RobotBackend};
 use telerun::record::rerun_stream::RerunTarget;
 
-use super::args::RobotArgs;
+use super::args::{RobotArgs, SettingArgs};
 
 /// Arguments of `telerun run`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct Args {
     #[command(flatten)]
     robot: RobotArgs,
+    #[command(flatten)]
+    settings: SettingArgs,
     /// A device: `virtual`, `shm:NAME` (services telerun/device/NAME/…) or `zenoh:NAME` (a
     /// `telerun relay … --as NAME` on another machine). Repeat it for the biped, left foot
     /// first; one `virtual` per leg when not given.
@@ -67,7 +69,7 @@ impl Args {
         let r = &self.robot;
         let mut spec = LoopSpec::load(
             &r.robot,
-            &r.settings(),
+            &self.settings.settings(),
             r.device_model.as_deref(),
             self.clock,
         )?;

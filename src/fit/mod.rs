@@ -17,6 +17,11 @@
 //!    signal ([`fourier`]), on the recording's own time axis, channel j in t + s_j0.
 //!
 //! The result ([`Fit`]) evaluated at ω0 and the phases reproduces the recording.
+//!
+//! A channel that holds still ([`sine::is_still`]: a quadruped's abduction when nothing moves
+//! it sideways) has no rhythm: it is left out of the search for ω0 and the window, fitted as
+//! its constant, and its phase is 0. The phases are then offsets against the first channel
+//! that moves (channel 1 unless it holds still); at least one must move.
 
 pub mod fourier;
 pub mod periods;
@@ -160,13 +165,19 @@ pub fn fit(
 ) -> Result<Fit, FitError> {
     validate(t, channels)?;
     let (start, end) = (t[0], t[t.len() - 1]);
+    let still: Vec<bool> = channels.iter().map(|(_, y)| sine::is_still(y)).collect();
+    // The phases' reference: the first channel that moves (none moving: channel 1's error).
+    let reference = still.iter().position(|s| !s).unwrap_or(0);
+    let moving: Vec<usize> = (0..channels.len()).filter(|&k| !still[k]).collect();
+    let moving = if moving.is_empty() { vec![0] } else { moving };
     // The spectra's peaks over everything give the period the window search needs, on the
     // channel that shows the rhythm best.
-    let overall = channels
+    let overall = moving
         .iter()
-        .map(|(name, y)| Ok(sine::dominant(t, y, name)?.0))
+        .map(|&k| Ok(sine::dominant(t, channels[k].1, channels[k].0)?.0))
         .collect::<Result<Vec<_>, FitError>>()?;
     let (rough, lead) = sine::fundamental(&overall);
+    let lead = moving[lead];
     let (from, to) = match window {
         // A window reaching past an end of the recording is clipped to it; one holding no
         // samples is an error.
@@ -186,27 +197,37 @@ pub fn fit(
     };
     let range = periods::index_range(t, from, to);
     let tw = &t[range.clone()];
-    let mut peaks = Vec::with_capacity(channels.len());
+    let mut peaks = vec![None; channels.len()];
     let mut psd = Vec::new();
-    for (k, (name, y)) in channels.iter().enumerate() {
+    for &k in &moving {
+        let (name, y) = channels[k];
         let (peak, spectrum) = sine::dominant(tw, &y[range.clone()], name)?;
-        if k == 0 {
+        if k == reference {
             psd = spectrum;
         }
-        peaks.push(peak);
+        peaks[k] = Some(peak);
     }
-    let (base, _) = sine::fundamental(&peaks);
-    // A channel whose own peak is not the fundamental starts from the fundamental.
+    let (base, _) = sine::fundamental(&peaks.iter().flatten().copied().collect::<Vec<_>>());
+    // A channel whose own peak is not the fundamental starts from the fundamental; a still
+    // one is its constant.
     let sines: Vec<sine::Sine> = channels
         .iter()
         .zip(&peaks)
-        .map(|((_, y), peak)| {
-            let seed = if (peak.hz / base - 1.0).abs() <= 0.05 {
-                peak.hz
-            } else {
-                base
-            };
-            sine::fit_channel(tw, &y[range.clone()], seed)
+        .map(|((_, y), peak)| match peak {
+            Some(peak) => {
+                let seed = if (peak.hz / base - 1.0).abs() <= 0.05 {
+                    peak.hz
+                } else {
+                    base
+                };
+                sine::fit_channel(tw, &y[range.clone()], seed)
+            }
+            None => sine::Sine {
+                omega: 2.0 * std::f64::consts::PI * base,
+                amplitude: 0.0,
+                phase: 0.0,
+                offset: y[range.start],
+            },
         })
         .collect();
     let omega0 = weighted_frequency(&sines);
@@ -214,10 +235,10 @@ pub fn fit(
         .iter()
         .enumerate()
         .map(|(k, s)| {
-            if k == 0 {
+            if k == reference || still[k] {
                 0.0
             } else {
-                sine::time_offset(&sines[0], s, omega0)
+                sine::time_offset(&sines[reference], s, omega0)
             }
         })
         .collect();

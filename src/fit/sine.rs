@@ -111,6 +111,14 @@ pub struct Peak {
     pub power: f64,
 }
 
+/// Whether `y` is a constant to rounding (its largest deviation from its mean within 1e-12
+/// of the mean's size): a joint that holds still, with no rhythm to find.
+pub fn is_still(y: &[f64]) -> bool {
+    let mean = y.iter().sum::<f64>() / y.len() as f64;
+    let scale = y.iter().map(|v| (v - mean).abs()).fold(0.0, f64::max);
+    scale <= 1e-12 * (1.0 + mean.abs())
+}
+
 /// The highest PSD peak of `y` in [`BAND_HZ`], and the PSD.
 pub fn dominant(t: &[f64], y: &[f64], name: &str) -> Result<(Peak, Vec<(f64, f64)>), FitError> {
     let no_peak = || FitError::NoPeak {
@@ -118,10 +126,8 @@ pub fn dominant(t: &[f64], y: &[f64], name: &str) -> Result<(Peak, Vec<(f64, f64
         low_hz: BAND_HZ.0,
         high_hz: BAND_HZ.1,
     };
-    let mean = y.iter().sum::<f64>() / y.len() as f64;
-    let scale = y.iter().map(|v| (v - mean).abs()).fold(0.0, f64::max);
     // A constant (to rounding) has no rhythm, whatever its spectrum's noise floor says.
-    if scale <= 1e-12 * (1.0 + mean.abs()) {
+    if is_still(y) {
         return Err(no_peak());
     }
     let psd = spectrum(t, y);

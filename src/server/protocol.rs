@@ -15,13 +15,17 @@
 //! - `{"type": "take_control"}`, `{"type": "release_control"}`: one client controls at a
 //!   time; the others watch. Taking control while another client holds it is refused.
 //! - `{"type": "reset"}`: restart the robot and the loop. `{"type": "switch_robot", "robot":
-//!   "hopper" | "biped" | path}`. Both need control (when nobody holds it, any client may).
+//!   "hopper" | "biped" | "quadruped" | path}`. Both need control (when nobody holds it, any
+//!   client may). The page drives the quadruped with one pointer: its one-device drive, the
+//!   handle steering its CPG gait (`mapping.drive = "cpg"` whatever its file says).
 //! - `{"type": "record"}` / `{"type": "stop"}`: start / stop recording to
 //!   `recordings/<UTC time>-<robot>.csv` (+ `.json` sidecar, + `.rrd`).
 //! - `{"type": "fit", "recording": name?}`: fit a recording (the newest when not given) into
 //!   `trajectories/<recording stem>.json`.
 //! - `{"type": "replay", "trajectory": name?, "theta": {"A1": …, …}?}`: replay a trajectory
-//!   (the newest when not given) on the simulated robot the page drives and measure it.
+//!   (the newest when not given) on the simulated robot the page drives and measure it;
+//!   `"cpg:PRESET"` (`trot-slow`, …) plays a CPG preset on the quadruped instead, `theta` then
+//!   its parameters (`omega_swing`, `d_step`, …).
 //! - `{"type": "optimize", "trajectory": name?, "trials": n?}`: a study over Θ for the lowest
 //!   CoT_v0 (`telerun optimize`, 50 trials by default, at most [`MAX_TRIALS`]) into
 //!   `studies/<stem>/`; the best
@@ -30,14 +34,16 @@
 //!
 //! Server → client:
 //! - `hello` (on connect and after a robot switch): `{"type": "hello", "protocol":
-//!   "telerun.ws/1", "client": id, "robot": name, "kind": "hopper" | "biped", "rate_hz",
+//!   "telerun.ws/1", "client": id, "robot": name, "kind": "hopper" | "biped" | "quadruped", "rate_hz",
 //!   "legs", "mapping": {"k_s": [x, z], "x0": [x, z], "r_min", "r_max"}, "device": {"name",
 //!   "workspace_min": [x, y, z], "workspace_max": [x, y, z], "rated_force_n"}, "controller":
 //!   id | null}`.
 //! - `state` at [`STATE_HZ`]: `{"type": "state", "t", "tick_ns", "base": [x, z, γ], "feet":
 //!   [[x, z], …], "contacts": [bool, …], "devices": [{"pos": [x, y, z], "force": [fx, fy, fz],
 //!   "target": [x, y, z], "live": bool, "foot_target": [x, z], "handle_w": [x, z], "target_w":
-//!   [x, z], "force_w": [fx, fz]}, …], "strips": [[[x, z], …], …], "q_da": […], "q_a":
+//!   [x, z], "force_w": [fx, fz]}, …], "strips": [[[x, z], …], …], "top": {"feet": [[x, y],
+//!   …], "support": [[x, y], …], "com": [x, y], "zmp": [x, y] | null, "margin": m | null}
+//!   (the quadruped only), "q_da": […], "q_a":
 //!   […], "tau_j": […], "v": m/s, "cot": number | null, "recording": {"active", "file",
 //!   "rows"}, "loop": {"ticks", "overruns", "stale", "rejected", "dropped", "period_us",
 //!   "compute_us", "error"}, "controller": id | null, "busy": job | null, "study": progress |
@@ -46,9 +52,12 @@
 //!   CLOCK_MONOTONIC time at which the loop tick woke (a client on the same machine measures
 //!   latency with it); `foot_target` is x_sat, the foot position the device commands, in W;
 //!   `handle_w` and `target_w` are the handle and the pointer's target mapped into W (x_in
-//!   of eq. 3.2 placed at the base), `force_w` the force on the handle in W's axes, N: what the
+//!   of eq. 3.2 placed at the base; the quadruped's handle at a standing foot under the trunk,
+//!   ×4: `app::hub::HandleView`), `force_w` the force on the handle in W's axes, N: what the
 //!   page draws, so that it repeats none of the mapping;
-//!   `strips` is the robot drawing (`telerun::robot::figure`); v and CoT
+//!   `strips` is the robot drawing (`telerun::robot::figure`; the quadruped's side view);
+//!   `top` the quadruped seen from above (its feet, the support polygon of those in contact,
+//!   CoM, ZMP, in W's x–y plane); v and CoT
 //!   are over the last [`LIVE_WINDOW_S`].
 //! - `reply`: `{"type": "reply", "re": request type, …}` to the client that asked;
 //!   `error`: `{"type": "error", "re": request type | null, "message"}` (a malformed frame
@@ -359,6 +368,9 @@ pub struct State {
     pub devices: Vec<DeviceState>,
     /// The robot drawn as line strips in W.
     pub strips: Vec<Vec<[f64; 2]>>,
+    /// A 3-D base's top view (the quadruped's; absent for the planar robots).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub top: Option<TopView>,
     /// q_da.
     pub q_da: Vec<f64>,
     /// q_a.
@@ -380,6 +392,21 @@ pub struct State {
     pub busy: Option<&'static str>,
     /// The newest study's progress or result.
     pub study: Option<serde_json::Value>,
+}
+
+/// A 3-D base seen from above, in W's ground plane (x, y), m.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TopView {
+    /// Each foot.
+    pub feet: Vec<[f64; 2]>,
+    /// The support polygon of the feet in contact, counter-clockwise.
+    pub support: Vec<[f64; 2]>,
+    /// The centre of mass.
+    pub com: [f64; 2],
+    /// The ZMP, when the feet carry load.
+    pub zmp: Option<[f64; 2]>,
+    /// The ZMP's stability margin, m, with two feet or more down.
+    pub margin: Option<f64>,
 }
 
 /// One device in `state`.

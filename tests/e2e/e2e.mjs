@@ -5,7 +5,7 @@
 // Steps: load the page; check the canvas is drawn; click record; drag the device handle back
 // and forth at 2 Hz for 8 s and watch the foot move in the state messages; stop; fit; replay; read
 // the fit summary and the replay metrics off the page.
-import { chromium } from "playwright-core";
+import { drawnPixels, fail, launch } from "./browser.mjs";
 
 const [url, screenshot] = process.argv.slice(2);
 if (!url) {
@@ -13,26 +13,7 @@ if (!url) {
   process.exit(2);
 }
 
-const browser = await chromium.launch({
-  executablePath: process.env.TELERUN_CHROMIUM || "/usr/bin/chromium",
-  headless: true,
-  // This machine's network is closed: without these Chromium keeps trying to reach Google.
-  args: [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-  ],
-});
-
-function fail(step, detail) {
-  console.error(`e2e: ${step}: ${detail}`);
-  process.exitCode = 1;
-  throw new Error(step);
-}
+const browser = await launch();
 
 const result = {};
 try {
@@ -46,13 +27,7 @@ try {
 
   // The canvas is drawn: count pixels that are not the white background.
   await page.waitForTimeout(300);
-  result.canvas_pixels = await page.evaluate(() => {
-    const c = document.getElementById("view");
-    const data = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
-    let drawn = 0;
-    for (let i = 0; i < data.length; i += 4) if (data[i] < 240 || data[i + 1] < 240 || data[i + 2] < 240) drawn++;
-    return drawn;
-  });
+  result.canvas_pixels = await drawnPixels(page, "view");
   if (result.canvas_pixels < 1000) fail("canvas", `only ${result.canvas_pixels} pixels drawn`);
   // Frames drawn per second (requestAnimationFrame: the display's rate in a real browser).
   const framesBefore = await page.evaluate(() => window.telerun.frames);

@@ -294,9 +294,11 @@ fn bad_input_is_refused_with_the_reason() {
             row: 7
         }
     );
+    // Nothing that moves (a still channel beside a moving one is its constant:
+    // `a_still_channel_is_its_constant`).
     let flat = vec![0.3; t.len()];
     assert!(matches!(
-        fit(&t, &[("flat", &flat), ("b", &wave)], None, 4),
+        fit(&t, &[("flat", &flat)], None, 4),
         Err(FitError::NoPeak { .. })
     ));
     // 1.2 s of a 2 Hz wave: two whole periods.
@@ -471,4 +473,45 @@ fn four_channels_fit_with_a_phase_each() {
     assert_eq!(trajectory.joints().collect::<Vec<_>>(), [0, 1, 3, 4]);
     assert_eq!(trajectory.theta.names().len(), 12);
     assert_eq!(trajectory.validate(), Ok(()));
+}
+
+/// A channel that holds still (a quadruped's abduction when nothing moves it sideways) is
+/// fitted as its constant with phase 0, even as channel 1: the rhythm and the phases come
+/// from the channels that move, the phases against the first of them. Two sines at 1.5 Hz,
+/// the second a quarter period (1/6 s) ahead of the first, beside a constant 0.05 rad.
+#[test]
+fn a_still_channel_is_its_constant() {
+    let (f, lead) = (1.5, 1.0 / 6.0);
+    let t: Vec<f64> = (0..12_000).map(|i| i as f64 * 0.001).collect();
+    let still = vec![0.05; t.len()];
+    let first: Vec<f64> = t.iter().map(|t| 0.2 * (2.0 * PI * f * t).sin()).collect();
+    let second: Vec<f64> = t
+        .iter()
+        .map(|t| 0.1 + 0.3 * (2.0 * PI * f * (t + lead)).sin())
+        .collect();
+    let result = fit(
+        &t,
+        &[("q_da_1", &still), ("q_da_2", &first), ("q_da_3", &second)],
+        None,
+        4,
+    )
+    .unwrap();
+    assert!(
+        (result.omega0 / (2.0 * PI) - f).abs() < 1e-3,
+        "{}",
+        result.omega0
+    );
+    let constant = &result.channels[0].series;
+    assert!((constant.a0 - 0.05).abs() < 1e-12, "{constant:?}");
+    assert!(constant.a.iter().chain(&constant.b).all(|c| c.abs() < 1e-9));
+    assert_eq!(result.phases[0], 0.0);
+    assert!(result.phases[1].abs() < 1e-9, "{:?}", result.phases);
+    assert!(
+        (result.phases[2] - lead).abs() < 1e-3,
+        "{:?}",
+        result.phases
+    );
+    // Nothing moves: no rhythm, named by channel 1.
+    let error = fit(&t, &[("q_da_1", &still)], None, 4).unwrap_err();
+    assert!(matches!(error, FitError::NoPeak { ref channel, .. } if channel == "q_da_1"));
 }

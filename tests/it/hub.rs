@@ -547,11 +547,14 @@ fn drags_and_studies_out_of_range_are_refused_at_parse() {
     );
 }
 
-/// The page cannot switch to the quadruped yet (its pointers drive planar legs): the hub
-/// refuses with the reason and what to run instead, and the hopper's loop goes on (a
-/// recording still fills).
+/// The page drives the quadruped with one pointer: its one-device drive. After the switch its
+/// hello names one device and the handle's view (K 4, drawn h = 0.25 m under the trunk);
+/// standing, the state's top view shows four feet down, their support polygon a quadrilateral
+/// around the CoM; a drag of 12 cm forwards in the view is 3 cm of handle (×4), three
+/// quarters of full speed, and the robot walks forwards; a recording's sidecar keeps the
+/// drive; a CPG preset replays as its ghost.
 #[test]
-fn switching_to_the_quadruped_is_refused_and_the_loop_goes_on() {
+fn the_page_steers_the_quadruped_with_one_pointer() {
     let dir = dir("quadruped");
     let (mut hub, time) = hub(&dir);
     hub.handle(Event::Connect(1));
@@ -562,26 +565,80 @@ fn switching_to_the_quadruped_is_refused_and_the_loop_goes_on() {
             robot: "quadruped".into(),
         },
     );
-    let (_, message) = error_to(&out, 1).expect("refused");
-    assert!(
-        message.contains("no planar leg")
-            && message.contains("run --robot quadruped")
-            && message.contains("replay cpg:"),
-        "{message}"
+    assert!(error_to(&out, 1).is_none(), "{out:?}");
+    let hello = out
+        .iter()
+        .find_map(|o| match &o.message {
+            ServerMessage::Hello(h) => Some(h.clone()),
+            _ => None,
+        })
+        .expect("a hello after the switch");
+    assert_eq!((hello.kind, hello.legs), ("quadruped", 1));
+    assert_eq!(
+        (hello.mapping.k_s, hello.mapping.x0),
+        ([4.0, 4.0], [0.0, -0.25])
     );
-    let out = say(&mut hub, 1, ClientMessage::Record {});
-    recording_file(&out);
     run_for(
         &mut hub,
         &time,
-        Duration::from_millis(100),
+        Duration::from_millis(500),
         Duration::from_millis(5),
     );
-    let out = say(&mut hub, 1, ClientMessage::Stop {});
-    let rows = out.iter().find_map(|o| match &o.message {
-        ServerMessage::Recording(r) if !r.active => Some(r.rows),
-        _ => None,
-    });
-    assert_eq!(rows, Some(100), "the hopper's loop still runs at 1 kHz");
+    let standing = next_state(&mut hub, &time);
+    let top = standing.top.expect("the quadruped's top view");
+    assert_eq!((top.feet.len(), top.support.len()), (4, 4), "{top:?}");
+    assert!(top.margin.unwrap() > 0.1, "{top:?}");
+    let x0 = standing.base[0];
+    say(&mut hub, 1, ClientMessage::TakeControl {});
+    say(
+        &mut hub,
+        1,
+        ClientMessage::Drag {
+            device: 0,
+            delta: [0.12, 0.0],
+        },
+    );
+    let out = say(&mut hub, 1, ClientMessage::Record {});
+    let file = recording_file(&out);
+    run_for(
+        &mut hub,
+        &time,
+        Duration::from_secs(4),
+        Duration::from_millis(5),
+    );
+    let walking = next_state(&mut hub, &time);
+    // The drag is turned back through the trunk's pitch, a few mrad.
+    assert!(
+        (walking.devices[0].target[0] - 0.03).abs() < 1e-4,
+        "{:?}",
+        walking.devices
+    );
+    assert!(
+        walking.base[0] - x0 > 0.1,
+        "walked {} m",
+        walking.base[0] - x0
+    );
+    say(&mut hub, 1, ClientMessage::Stop {});
+    let sidecar =
+        std::fs::read_to_string(dir.join("recordings").join(&file).with_extension("json")).unwrap();
+    assert!(sidecar.contains(r#"drive = \"cpg\""#), "{sidecar}");
+    say(
+        &mut hub,
+        1,
+        ClientMessage::Replay {
+            trajectory: Some("cpg:trot-slow".into()),
+            theta: Default::default(),
+        },
+    );
+    match polled(&mut hub, |m| matches!(m, ServerMessage::Replayed { .. })) {
+        ServerMessage::Replayed {
+            trajectory, ghost, ..
+        } => {
+            assert_eq!(trajectory, "cpg:trot-slow");
+            // 2 s held, 25 strides of 0.417 s: over 11 s at 25 frames a second.
+            assert!(ghost.frames.len() > 250, "{}", ghost.frames.len());
+        }
+        _ => unreachable!("polled matched a replay"),
+    }
     hub.shutdown().unwrap();
 }

@@ -394,24 +394,19 @@ fn paths_outside_web_get_404() {
     }
 }
 
-/// The page in headless Chromium (tests/e2e/e2e.mjs, playwright-core; `scripts/test`
-/// installs both): it loads and draws, a pointer drag moves the foot, record → stop → fit →
-/// replay from the buttons give a recording, a trajectory and replay metrics on the page, and
-/// an optimisation started from the page survives a reload. `TELERUN_SCREENSHOT=PATH` keeps a
-/// screenshot of the page at the end.
-#[test]
-fn the_page_records_fits_and_replays_in_chromium() {
+/// Runs the browser test `script` of tests/e2e against `server` and returns the JSON it
+/// prints last (node and the Chromium it starts are one group, stopped together if anything
+/// fails; its lines are read on threads, so that a chatty browser cannot fill a pipe).
+/// `TELERUN_SCREENSHOT=PATH` keeps a screenshot of the page at the end.
+fn browser_test(script: &str, server: &Server) -> Value {
     let root = env!("CARGO_MANIFEST_DIR");
-    let script = format!("{root}/tests/e2e/e2e.mjs");
+    let script = format!("{root}/tests/e2e/{script}");
     assert!(
         std::path::Path::new(&format!("{root}/tests/e2e/node_modules/playwright-core")).is_dir(),
         "playwright-core is not installed: run scripts/test (npm ci --prefix tests/e2e)"
     );
-    let server = Server::start("e2e", &[]);
     let screenshot = std::env::var("TELERUN_SCREENSHOT")
         .unwrap_or_else(|_| server.dir.0.join("page.png").display().to_string());
-    // node and the Chromium it starts are one group, stopped together if anything fails; its
-    // lines are read on threads, so that a chatty browser cannot fill a pipe and stall it.
     let node = Peer::spawn(Command::new("node").args([
         &script,
         &format!("http://{}/", server.addr),
@@ -424,10 +419,20 @@ fn the_page_records_fits_and_replays_in_chromium() {
     let stdout = done.stdout.join("\n");
     assert!(
         done.status.success(),
-        "e2e failed:\n{stdout}\n{}",
+        "{script} failed:\n{stdout}\n{}",
         done.stderr.join("\n")
     );
-    let result: Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
+/// The page in headless Chromium (tests/e2e/e2e.mjs, playwright-core; `scripts/test`
+/// installs both): it loads and draws, a pointer drag moves the foot, record → stop → fit →
+/// replay from the buttons give a recording, a trajectory and replay metrics on the page, and
+/// an optimisation started from the page survives a reload.
+#[test]
+fn the_page_records_fits_and_replays_in_chromium() {
+    let server = Server::start("e2e", &[]);
+    let result = browser_test("e2e.mjs", &server);
     assert!(result["canvas_pixels"].as_u64().unwrap() > 1000);
     assert!(result["foot_range_m"].as_f64().unwrap() > 0.02, "{result}");
     assert_eq!(result["controller_is_page"], true);
@@ -477,4 +482,42 @@ fn the_page_records_fits_and_replays_in_chromium() {
             .unwrap()
             > 0.0
     );
+}
+
+/// The page drives the quadruped in headless Chromium (tests/e2e/quadruped.mjs): its side view
+/// and top view are drawn and its CPG presets offered; one handle dragged 3 cm forwards walks
+/// it (three quarters of the slow trot's speed) while a recording runs; the recording is
+/// fitted (all twelve targets, the still abductions as constants) and replayed, and the slow
+/// trot preset played, each with its ghost beside the live robot.
+#[test]
+fn the_page_drives_the_quadruped_in_chromium() {
+    let server = Server::start("e2e-quadruped", &["--robot", "quadruped"]);
+    let result = browser_test("quadruped.mjs", &server);
+    eprintln!("{result}");
+    assert_eq!(
+        (result["kind"].as_str(), result["legs"].as_u64()),
+        (Some("quadruped"), Some(1))
+    );
+    assert!(result["view_pixels"].as_u64().unwrap() > 1000, "{result}");
+    assert!(result["top_pixels"].as_u64().unwrap() > 500, "{result}");
+    assert_eq!(result["presets_shown"], true);
+    assert!(
+        (result["handle_target_x"].as_f64().unwrap() - 0.03).abs() < 2e-3,
+        "{result}"
+    );
+    assert!(result["walked_m"].as_f64().unwrap() > 0.1, "{result}");
+    assert_eq!(result["fitted"]["channels"].as_array().unwrap().len(), 12);
+    // The steered trot's stride: 0.5 + 0.5 · 0.75 of the slow trot's 2.4 Hz.
+    let hz = result["fitted"]["omega0"].as_f64().unwrap() / (2.0 * std::f64::consts::PI);
+    assert!((hz / (2.4 * 0.875) - 1.0).abs() < 0.1, "{hz} Hz");
+    assert!(
+        result["replay"]["frames"].as_u64().unwrap() > 100,
+        "{result}"
+    );
+    assert_eq!(result["preset"]["trajectory"], "cpg:trot-slow");
+    assert!(
+        result["preset"]["v_m_s"].as_f64().unwrap() > 0.05,
+        "{result}"
+    );
+    assert!(result["page_errors"].as_array().unwrap().is_empty());
 }

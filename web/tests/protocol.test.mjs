@@ -119,6 +119,7 @@ test("mount touches nothing of the window and starts from an empty state", () =>
     study: null,
     frames: 0,
     ghostFrames: 0,
+    topFrames: 0,
   });
   assert.equal(telerun.socket, null);
   assert.equal(isMine(), false);

@@ -33,18 +33,19 @@ use nalgebra::Vector3;
 pub use self::clock::{HubClock, MockTime};
 use self::jobs::JobDone;
 pub use self::jobs::{Inline, JobKind, JobRunner, Threads};
+pub use self::state::HandleView;
 use self::state::{loop_status, project, wire_strips, LiveMetrics, Status};
 use self::store::{file_name, stem, Store};
 use super::fit::{fit_recording, FitRequest};
 use super::record::{free_path, metadata, new_recording_path};
-use super::replay::{replay, ReplayRequest};
+use super::replay::{cpg_preset, replay, replay_cpg, ReplayRequest};
 use super::study::{run_study, NewStudy, StudyPlan, JOBS, TRIALS};
 use super::teleop::{LoopSpec, Running, StartError, Started, QUEUE};
 use super::{describe, ClockKind, DeviceSpec, OperatorSpec};
-use crate::config::{DeviceDescription, LoadError, NoPlanarLeg, RobotDescription};
+use crate::config::quadruped::DriveMode;
+use crate::config::{DeviceDescription, LoadError, RobotDescription, Setting};
 use crate::device::operator::WebTarget;
 use crate::kinematics::Vec2;
-use crate::mapping::LegMapping;
 use crate::record::outputs::{OutputError, Outputs};
 use crate::record::rerun_stream::RerunTarget;
 use crate::robot::figure::Figure;
@@ -119,9 +120,6 @@ pub enum HubError {
     /// The loop could not start.
     #[error(transparent)]
     Start(#[from] StartError),
-    /// The robot is not one the page's pointers drive (the quadruped's pairs: not yet).
-    #[error(transparent)]
-    NoPlanarLeg(#[from] NoPlanarLeg),
     /// The rerun stream or a recording could not be opened or finished.
     #[error("the recording or the rerun stream")]
     Output(#[from] OutputError),
@@ -194,8 +192,11 @@ pub struct Hub {
     runner: Box<dyn JobRunner>,
     store: Store,
     description: RobotDescription,
-    /// Its legs' mapping (the page's drags and views undo it).
-    mapping: LegMapping,
+    /// The changes the page makes to the robot's file (the quadruped's one-device drive), in
+    /// the recordings' sidecars too.
+    settings: Vec<Setting>,
+    /// How the page draws its handles (its drags undo it).
+    view: HandleView,
     model: DeviceDescription,
     figure: Figure,
     live_loop: Option<LiveLoop>,
@@ -224,7 +225,7 @@ impl Hub {
         clock: HubClock,
         runner: Box<dyn JobRunner>,
     ) -> Result<Self, HubError> {
-        let (description, mapping, model) = load(&config, &config.robot)?;
+        let (description, settings, view, model) = load(&config, &config.robot)?;
         let live_out = Outputs::open(&description, None, &config.rerun, false)?;
         let mut hub = Self {
             clock,
@@ -232,7 +233,8 @@ impl Hub {
             store: Store::new(config.dir.clone()),
             figure: Figure::new(&description),
             description,
-            mapping,
+            settings,
+            view,
             model,
             config,
             live_loop: None,
@@ -487,7 +489,7 @@ impl Hub {
     }
 
     fn hello(&self, client: u64) -> ServerMessage {
-        let mapping = &self.mapping;
+        let view = &self.view;
         ServerMessage::Hello(Box::new(Hello {
             protocol: PROTOCOL,
             client,
@@ -500,10 +502,10 @@ impl Hub {
             rate_hz: self.rate(),
             legs: self.description.devices(),
             mapping: MappingInfo {
-                k_s: [mapping.k_s[0], mapping.k_s[1]],
-                x0: [mapping.x0[0], mapping.x0[1]],
-                r_min: mapping.workspace.r_min,
-                r_max: mapping.workspace.r_max,
+                k_s: [view.k_s[0], view.k_s[1]],
+                x0: [view.x0[0], view.x0[1]],
+                r_min: view.r_min,
+                r_max: view.r_max,
             },
             device: DeviceInfo {
                 name: self.model.name.clone(),
@@ -550,10 +552,9 @@ impl Hub {
             busy: self.busy.map(JobKind::as_str),
             study: self.study.clone(),
         };
-        let mapping = &self.mapping;
         Some(ServerMessage::State(Box::new(project(
             &self.figure,
-            mapping,
+            &self.view,
             &s,
             status,
         ))))
@@ -610,7 +611,7 @@ impl Hub {
                 let target = self.target(client, device)?;
                 // The view shows Ω through the base's pitch (`handle_w`): undo it, then K_S.
                 let gamma = self.latest.map_or(0.0, |s| s.robot.base.gamma);
-                let step = self.mapping.unscale_step(rotate(Vec2::from(delta), -gamma));
+                let step = self.view.unscale_step(rotate(Vec2::from(delta), -gamma));
                 let moved = target.get() + Vector3::new(step[0], 0.0, step[1]);
                 target.set(self.model.clamp(moved));
             }
@@ -660,7 +661,7 @@ impl Hub {
                 let path = new_recording_path(&self.store.path("recordings"), &self.description);
                 let meta = metadata(
                     &self.config.robot,
-                    &[],
+                    &self.settings,
                     &self.description,
                     self.config.device_model.as_deref(),
                     self.rate(),
@@ -729,26 +730,43 @@ impl Hub {
             ClientMessage::Replay { trajectory, theta } => {
                 self.may_act(client)?;
                 self.free()?;
-                let (name, path) = self.store.chosen_trajectory(trajectory)?;
+                // A CPG preset is played as it is named; a trajectory comes from the store.
+                let preset = trajectory
+                    .as_deref()
+                    .and_then(|t| cpg_preset(std::path::Path::new(t)))
+                    .map(str::to_string);
+                let (name, path) = match (&preset, trajectory) {
+                    (Some(_), Some(t)) => (t.clone(), PathBuf::from(t)),
+                    (_, trajectory) => self.store.chosen_trajectory(trajectory)?,
+                };
                 // On the robot the page drives, drawn for the page's ghost.
-                let robot = self.config.robot.clone();
+                let request = ReplayRequest {
+                    theta: theta.into_iter().collect(),
+                    robot: self.config.robot.clone(),
+                    set: self.settings.clone(),
+                    keep_every_s: Some(GHOST_DT_S),
+                    ..ReplayRequest::new(path)
+                };
                 let figure = self.figure;
                 self.spawn_job(client, JobKind::Replay, move || {
-                    let report = replay(&ReplayRequest {
-                        theta: theta.into_iter().collect(),
-                        robot,
-                        keep_every_s: Some(GHOST_DT_S),
-                        ..ReplayRequest::new(path)
-                    })
-                    .map_err(|e| describe(&e))?;
-                    let frames = report
-                        .states
+                    let (metrics, states) = match preset {
+                        Some(preset) => {
+                            let report = replay_cpg(&request, &preset).map_err(|e| describe(&e))?;
+                            let metrics = serde_json::to_value(&report);
+                            (metrics, report.states)
+                        }
+                        None => {
+                            let report = replay(&request).map_err(|e| describe(&e))?;
+                            (serde_json::to_value(&report), report.states)
+                        }
+                    };
+                    let frames = states
                         .iter()
                         .map(|(_, state)| wire_strips(&figure, state))
                         .collect();
                     Ok(ServerMessage::Replayed {
                         trajectory: name,
-                        metrics: serde_json::to_value(&report).map_err(|e| e.to_string())?,
+                        metrics: metrics.map_err(|e| e.to_string())?,
                         ghost: Ghost {
                             dt_s: GHOST_DT_S,
                             frames,
@@ -769,19 +787,20 @@ impl Hub {
     }
 
     fn switch_robot(&mut self, robot: &str, out: &mut Vec<Outgoing>) -> Result<(), HubError> {
-        let (description, mapping, model) = load(&self.config, robot)?;
+        let (description, settings, view, model) = load(&self.config, robot)?;
         self.finish_recording(out);
         self.stop_loop(out);
         let previous = std::mem::replace(&mut self.config.robot, robot.to_string());
         let old = (
             std::mem::replace(&mut self.description, description),
-            std::mem::replace(&mut self.mapping, mapping),
+            std::mem::replace(&mut self.settings, settings),
+            std::mem::replace(&mut self.view, view),
             std::mem::replace(&mut self.model, model),
         );
         self.figure = Figure::new(&self.description);
         if let Err(e) = self.start_loop() {
             self.config.robot = previous;
-            (self.description, self.mapping, self.model) = old;
+            (self.description, self.settings, self.view, self.model) = old;
             self.figure = Figure::new(&self.description);
             self.start_loop()?;
             return Err(e);
@@ -971,20 +990,42 @@ fn everyone(message: ServerMessage) -> Outgoing {
     }
 }
 
-/// The robot `robot`, its legs' mapping and the device model `config` names for it.
+/// The robot `robot` as the page drives it, the changes that takes to its file, how the page
+/// draws its handles, and the device model `config` names for it. The page has one pointer per
+/// device; the quadruped gets one: its one-device drive.
 fn load(
     config: &HubConfig,
     robot: &str,
-) -> Result<(RobotDescription, LegMapping, DeviceDescription), HubError> {
-    let description = RobotDescription::load(robot)?;
-    let mapping = description.leg_mapping()?;
+) -> Result<
+    (
+        RobotDescription,
+        Vec<Setting>,
+        HandleView,
+        DeviceDescription,
+    ),
+    HubError,
+> {
+    let mut description = RobotDescription::load(robot)?;
+    let mut settings = Vec::new();
+    let view = match &mut description {
+        RobotDescription::Hopper(d) => HandleView::leg(&d.leg_mapping()),
+        RobotDescription::Biped(d) => HandleView::leg(&d.leg_mapping()),
+        RobotDescription::Quadruped(d) => {
+            d.mapping.drive = DriveMode::Cpg;
+            settings.push(Setting {
+                key: "mapping.drive".into(),
+                value: toml::Value::String("cpg".into()),
+            });
+            HandleView::steer(d)
+        }
+    };
     let model = DeviceDescription::load(
         config
             .device_model
             .as_deref()
             .unwrap_or(description.default_device()),
     )?;
-    Ok((description, mapping, model))
+    Ok((description, settings, view, model))
 }
 
 /// How often the page's ghost shows the replayed robot, s of the episode (25 frames a second).

@@ -7,13 +7,17 @@ use std::sync::atomic::Ordering;
 
 use nalgebra::Vector3;
 
+use crate::config::quadruped::QuadrupedDescription;
 use crate::kinematics::Vec2;
 use crate::mapping::LegMapping;
 use crate::replay::cost_of_transport;
 use crate::robot::figure::Figure;
 use crate::robot::sim::rotate;
 use crate::robot::RobotState;
-use crate::server::protocol::{DeviceState, LoopStatus, RecordingStatus, State, LIVE_WINDOW_S};
+use crate::server::protocol::{
+    DeviceState, LoopStatus, RecordingStatus, State, TopView, LIVE_WINDOW_S,
+};
+use crate::stability::{Point, Support};
 use crate::teleop::sample::Sample;
 use crate::teleop::stats::LiveStats;
 
@@ -52,6 +56,59 @@ impl LiveMetrics {
     }
 }
 
+/// The quadruped's handle in the page's side view: its 4 cm of full speed drawn as 16 cm.
+pub const STEER_VIEW_GAIN: f64 = 4.0;
+
+/// How the page draws a device's handle in its side view and turns a pointer drag into a
+/// handle move: Ω's (x, z) scaled into the base frame B and placed there, and the ring of
+/// radii drawn about the hip.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandleView {
+    /// The gain (x, z): a planar leg's K_S.
+    pub k_s: Vec2,
+    /// Where the handle's zero is drawn, in B, m: a planar leg's x_0.
+    pub x0: Vec2,
+    /// The ring's inner radius, m.
+    pub r_min: f64,
+    /// Its outer radius, m.
+    pub r_max: f64,
+}
+
+impl HandleView {
+    /// A planar leg's: eq. 3.2's K_S and x_0 (the handle drawn where it commands the foot),
+    /// SAT's radii.
+    pub fn leg(m: &LegMapping) -> Self {
+        Self {
+            k_s: m.k_s,
+            x0: m.x0,
+            r_min: m.workspace.r_min,
+            r_max: m.workspace.r_max,
+        }
+    }
+
+    /// The quadruped's one-device drive (`mapping::steer`): the handle drawn at a standing
+    /// foot under the trunk, h below it, scaled by [`STEER_VIEW_GAIN`]; the legs' workspace
+    /// radii.
+    pub fn steer(d: &QuadrupedDescription) -> Self {
+        Self {
+            k_s: Vec2::new(STEER_VIEW_GAIN, STEER_VIEW_GAIN),
+            x0: Vec2::new(0.0, -d.legs.height_m),
+            r_min: d.workspace.r_min_m,
+            r_max: d.workspace.r_max_m,
+        }
+    }
+
+    /// A handle position in Ω drawn in B (x, z; y dropped).
+    pub fn scale(&self, x_do: Vector3<f64>) -> Vec2 {
+        self.k_s.component_mul(&Vec2::new(x_do[0], x_do[2])) + self.x0
+    }
+
+    /// The handle displacement (x, z in Ω) that moves its drawing by `d` in B.
+    pub fn unscale_step(&self, d: Vec2) -> Vec2 {
+        d.component_div(&self.k_s)
+    }
+}
+
 /// What `state` says beside the sample: the hub's own status when it is sent.
 #[derive(Debug, Clone)]
 pub struct Status {
@@ -71,9 +128,9 @@ pub struct Status {
     pub study: Option<serde_json::Value>,
 }
 
-/// `state` for sample `s` of a robot drawn as `figure` whose legs map by `mapping` (every leg
-/// maps alike: `Mapper`'s note).
-pub fn project(figure: &Figure, mapping: &LegMapping, s: &Sample, status: Status) -> State {
+/// `state` for sample `s` of a robot drawn as `figure` whose handles the page draws by `view`
+/// (every leg maps alike: `Mapper`'s note).
+pub fn project(figure: &Figure, view: &HandleView, s: &Sample, status: Status) -> State {
     let r = &s.robot;
     let world = |p_b: Vec2| {
         let w = r.base.position + rotate(p_b, r.base.gamma);
@@ -89,8 +146,8 @@ pub fn project(figure: &Figure, mapping: &LegMapping, s: &Sample, status: Status
                 target: target.into(),
                 live: d.live,
                 foot_target: world(s.leg[i].x_sat),
-                handle_w: world(mapping.scale(d.position)),
-                target_w: world(mapping.scale(target)),
+                handle_w: world(view.scale(d.position)),
+                target_w: world(view.scale(target)),
                 force_w: rotate(Vec2::new(d.force[0], d.force[2]), r.base.gamma).into(),
             }
         })
@@ -105,6 +162,7 @@ pub fn project(figure: &Figure, mapping: &LegMapping, s: &Sample, status: Status
         contacts: (0..r.feet).map(|i| r.foot[i].contact).collect(),
         devices,
         strips: wire_strips(figure, r),
+        top: top_view(r),
         q_da: s.q_da[..r.joints].to_vec(),
         q_a: r.q_a[..r.joints].to_vec(),
         tau_j: r.tau_j[..r.joints].to_vec(),
@@ -116,6 +174,36 @@ pub fn project(figure: &Figure, mapping: &LegMapping, s: &Sample, status: Status
         busy: status.busy,
         study: status.study,
     }
+}
+
+/// A 3-D base's top view (none for the planar robots): its feet, the support polygon of those
+/// in contact, the CoM and the ZMP on the ground, in W.
+pub fn top_view(r: &RobotState) -> Option<TopView> {
+    if !r.spatial.is_filled() {
+        return None;
+    }
+    let feet: Vec<[f64; 2]> = r.foot[..r.feet]
+        .iter()
+        .map(|f| [f.in_world[0], f.lateral.in_world])
+        .collect();
+    let down: Vec<Point> = r.foot[..r.feet]
+        .iter()
+        .zip(&feet)
+        .filter(|(f, _)| f.contact)
+        .map(|(_, p)| Point::new(p[0], p[1]))
+        .collect();
+    let [zx, zy] = r.spatial.zmp;
+    Some(TopView {
+        feet,
+        support: Support::of(&down)
+            .corners()
+            .iter()
+            .map(|p| [p[0], p[1]])
+            .collect(),
+        com: [r.com[0], r.spatial.com_y[0]],
+        zmp: (zx.is_finite() && zy.is_finite()).then_some([zx, zy]),
+        margin: r.spatial.margin.is_finite().then_some(r.spatial.margin),
+    })
 }
 
 /// The loop's counters as `state` carries them (all zero when no loop runs).
@@ -186,7 +274,7 @@ mod tests {
         s.leg[0].x_sat = Vec2::new(0.1, -0.2);
         let state = project(
             &Figure::new(&robot),
-            &robot.leg_mapping().unwrap(),
+            &HandleView::leg(&robot.leg_mapping().unwrap()),
             &s,
             status(),
         );
