@@ -233,7 +233,7 @@ impl<'a> Targets<'a> {
         }
         let joints = description.joints();
         let robot = description.name().to_string();
-        let driven: Vec<usize> = trajectory.joints().collect();
+        let driven: Vec<usize> = trajectory.driven().collect();
         if let Some(&j) = driven.iter().find(|&&j| j >= joints) {
             return Err(TargetsError::NoSuchJoint {
                 joint: j + 1,

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::fit::periods::index_range;
-use crate::fit::trajectory::{joint_of, Trajectory, MAX_CHANNELS};
+use crate::fit::trajectory::{joint_of, Mirror, Trajectory, MAX_CHANNELS};
 use crate::fit::{fit, Fit, FitError};
 use crate::formats::Opened;
 use crate::kinematics::{TwoLink, Vec2};
@@ -63,6 +63,37 @@ pub fn default_channels(columns: &[String]) -> Vec<String> {
         .into_iter()
         .filter(|c| !(biped && (c.as_str() == "q_da_3" || c.as_str() == "q_da_6")))
         .cloned()
+        .collect()
+}
+
+/// For each channel, the earlier channel it repeats exactly, or whose negative it is, and the
+/// sign (within 1e-9 rad on every sample): a quadruped's leg pair, whose two legs one device
+/// drives alike, the abductions mirrored. Only among channels named by their joint
+/// (`q_da_j`), whose joints do not depend on which others are fitted; channels that hold
+/// still are left to the fit (they repeat every other still one).
+fn repeats(channels: &[String], q: &[&[f64]]) -> Vec<Option<(usize, f64)>> {
+    let numbered = channels.iter().all(|c| {
+        c.rsplit('_')
+            .next()
+            .is_some_and(|n| n.parse::<usize>().is_ok())
+    });
+    let same = |a: &[f64], b: &[f64], sign: f64| {
+        a.iter().zip(b).all(|(x, y)| (y - sign * x).abs() <= 1e-9)
+    };
+    (0..q.len())
+        .map(|k| {
+            if !numbered || crate::fit::sine::is_still(q[k]) {
+                return None;
+            }
+            (0..k)
+                .filter(|&j| !crate::fit::sine::is_still(q[j]))
+                .find_map(|j| {
+                    [1.0, -1.0]
+                        .into_iter()
+                        .find(|&sign| same(q[j], q[k], sign))
+                        .map(|sign| (j, sign))
+                })
+        })
         .collect()
 }
 
@@ -232,11 +263,15 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
             ));
         }
     }
-    let named: Vec<(&str, &[f64])> = channels
+    // A channel that repeats an earlier one (or its negative) shares its series: a quadruped's
+    // leg pair, which one device drives alike (the abductions mirrored).
+    let repeats = repeats(&channels, &q);
+    let leaders: Vec<usize> = (0..q.len()).filter(|&k| repeats[k].is_none()).collect();
+    let named: Vec<(&str, &[f64])> = leaders
         .iter()
-        .map(String::as_str)
-        .zip(q.iter().copied())
+        .map(|&k| (channels[k].as_str(), q[k]))
         .collect();
+    let q: Vec<&[f64]> = leaders.iter().map(|&k| q[k]).collect();
     let f =
         fit(t, &named, request.window, request.order).map_err(|source| FitRecordingError::Fit {
             recording: request.recording.clone(),
@@ -253,11 +288,26 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
     });
     crate::overwrite::refuse(&out, request.force)?;
     let demonstration = Demonstration::measure(&recording, f.window);
-    let trajectory = Trajectory::from_fit(
+    let mut trajectory = Trajectory::from_fit(
         &f,
         &request.recording.display().to_string(),
         demonstration.map(|d| d.v_m_s()),
     );
+    for (k, repeat) in repeats.iter().enumerate() {
+        if let Some((leader, sign)) = *repeat {
+            let place = leaders.iter().position(|&l| l == leader).unwrap_or(0);
+            trajectory.channels[place].mirrors.push(Mirror {
+                joint: joint_of(&channels[k], k),
+                sign,
+            });
+            notes.push(format!(
+                "{} repeats {}{}: one series for both",
+                channels[k],
+                if sign < 0.0 { "−" } else { "" },
+                channels[leader]
+            ));
+        }
+    }
     let json = serde_json::to_string_pretty(&trajectory).map_err(|e| FitRecordingError::Write {
         path: out.clone(),
         error: std::io::Error::other(e),

@@ -7,7 +7,11 @@
 //! At Θ0 = {1…, 0…, ω0, φ0…} it reproduces the recording on the recording's own time axis.
 //!
 //! Each channel names the robot joint it drives (1-based, `joint`); a joint no channel drives
-//! is the replay's to fill (a biped's ankles: eq. 4.1/4.2).
+//! is the replay's to fill (a biped's ankles: eq. 4.1/4.2). A channel may also name
+//! `mirrors`, `[{"joint": 10, "sign": -1}]`: joints that play its series (with its Θ) times
+//! the sign, as a quadruped's leg pair does, one device driving both legs alike and the
+//! abductions mirrored; the field is left out when there are none, so files without it read
+//! as before.
 //!
 //! ```json
 //! {"format": "telerun.trajectory/2", "omega0": 12.8, "order": 4,
@@ -51,6 +55,21 @@ pub struct Channel {
     pub a: Vec<f64>,
     /// b_1 … b_n.
     pub b: Vec<f64>,
+    /// Other joints that play this channel's series too, each times its sign: a quadruped's
+    /// leg pair, whose two legs a device drives alike (the abductions mirrored, −1). Absent
+    /// from the file when there are none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub mirrors: Vec<Mirror>,
+}
+
+/// A joint that plays another's series, times `sign`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mirror {
+    /// The joint, from 1.
+    pub joint: usize,
+    /// +1, or −1 for a mirrored one.
+    pub sign: f64,
 }
 
 /// Θ (eq. 3.8, per channel): a common ω, and a gain, an offset and a phase per channel.
@@ -358,6 +377,7 @@ impl Trajectory {
                 a0: c.series.a0,
                 a: c.series.a.clone(),
                 b: c.series.b.clone(),
+                mirrors: Vec::new(),
             })
             .collect();
         let theta = Theta::nominal(fit.omega0, fit.phases.clone());
@@ -394,6 +414,7 @@ impl Trajectory {
             a0: -a0,
             a: a.iter().map(|v| -v).collect(),
             b: b.iter().map(|v| -v).collect(),
+            mirrors: Vec::new(),
         };
         let omega0 = 2.0 * PI * 2.038;
         let phase0 = vec![0.0, 0.195];
@@ -519,6 +540,18 @@ impl Trajectory {
                     format!("joint {} is driven by two channels", channel.joint),
                 ));
             }
+            for (k, m) in channel.mirrors.iter().enumerate() {
+                let key = format!("{key}.mirrors[{k}]");
+                if !(1..=MAX_CHANNELS).contains(&m.joint) || !(m.sign == 1.0 || m.sign == -1.0) {
+                    return Err((
+                        key,
+                        format!(
+                            "joint {} times {}: joints are numbered 1 to {MAX_CHANNELS}, signs are 1 or -1",
+                            m.joint, m.sign
+                        ),
+                    ));
+                }
+            }
             if channel.a.len() != self.order || channel.b.len() != self.order {
                 return Err((
                     key,
@@ -535,6 +568,16 @@ impl Trajectory {
             if values.clone().any(|v| !v.is_finite()) {
                 return Err((key, "a coefficient is not finite".into()));
             }
+        }
+        let driven: Vec<usize> = self.driven().collect();
+        if let Some(k) = (0..driven.len()).find(|&k| driven[..k].contains(&driven[k])) {
+            return Err((
+                "channels".into(),
+                format!(
+                    "joint {} is driven twice (by a channel and a mirror)",
+                    driven[k] + 1
+                ),
+            ));
         }
         let (t, b) = (&self.theta, &self.bounds);
         let lists = [
@@ -599,12 +642,23 @@ impl Trajectory {
         theta.gain[j] * value(c.a0, &c.a, &c.b, t, theta.omega, theta.phase[j]) + theta.offset[j]
     }
 
-    /// Eq. 3.8 for every channel at time `t`: each written into `targets` at its joint, the
-    /// other joints left as they are.
+    /// Eq. 3.8 for every channel at time `t`: each written into `targets` at its joint and
+    /// its mirrors' (times their signs), the other joints left as they are.
     pub fn targets(&self, t: f64, theta: &Theta, targets: &mut [f64]) {
-        for (j, joint) in self.joints().enumerate() {
-            targets[joint] = self.value(j, t, theta);
+        for (j, channel) in self.channels.iter().enumerate() {
+            let value = self.value(j, t, theta);
+            targets[channel.joint - 1] = value;
+            for m in &channel.mirrors {
+                targets[m.joint - 1] = m.sign * value;
+            }
         }
+    }
+
+    /// Every joint the trajectory drives, from 0: the channels' and their mirrors'.
+    pub fn driven(&self) -> impl Iterator<Item = usize> + '_ {
+        self.channels
+            .iter()
+            .flat_map(|c| std::iter::once(c.joint - 1).chain(c.mirrors.iter().map(|m| m.joint - 1)))
     }
 }
 
@@ -666,6 +720,7 @@ mod version1 {
                         a0: j.a0,
                         a: j.a,
                         b: j.b,
+                        mirrors: Vec::new(),
                     })
                     .collect(),
                 theta: Theta {

@@ -263,7 +263,8 @@ fn a_silent_device_gets_zero_force_and_its_pair_holds() {
 }
 
 /// `demo --robot quadruped` as the library runs it: 30 s of the scripted two-device trot
-/// recorded, its twelve joint targets fitted, the fit replayed through the robot's servo. The
+/// recorded, its joint targets fitted (a pair's two legs, which one device drives alike, as
+/// one series), the fit replayed through the robot's servo. The
 /// replay keeps the demonstration's speed within 25 % and each foot's phase against FR within
 /// 0.05 of a cycle (the pairs' own and their half cycle apart, as far as a foot's touchdowns
 /// are counted), and the gait diagrams and top views of both are written.
@@ -304,6 +305,37 @@ fn the_scripted_trot_is_fitted_and_replayed() {
             assert!(gap.min(1.0 - gap) <= 0.05, "foot {k}: {a} against {b}");
         }
     }
+    // One series per pair leg: FR's three joints played by RL too, FL's by RR, the
+    // abductions mirrored (the mirrored hip frame's y).
+    let mirrors: Vec<(usize, Vec<(usize, f64)>)> = d
+        .fitted
+        .trajectory
+        .channels
+        .iter()
+        .map(|c| {
+            (
+                c.joint,
+                c.mirrors.iter().map(|m| (m.joint, m.sign)).collect(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        mirrors,
+        [
+            (1, vec![(10, -1.0)]),
+            (2, vec![(11, 1.0)]),
+            (3, vec![(12, 1.0)]),
+            (4, vec![(7, -1.0)]),
+            (5, vec![(8, 1.0)]),
+            (6, vec![(9, 1.0)]),
+        ]
+    );
+    // A mirror onto a joint a channel drives is refused, naming what.
+    let mut twice = d.fitted.trajectory.clone();
+    twice.channels[0].mirrors[0].joint = 2;
+    let (key, message) = twice.validate().unwrap_err();
+    assert_eq!(key, "channels", "{message}");
+    assert!(message.contains("joint 2 is driven twice"), "{message}");
     assert_eq!(d.figures.len(), 4, "{:?}", d.figures);
     for figure in &d.figures {
         let svg = std::fs::read_to_string(figure).unwrap();

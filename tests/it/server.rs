@@ -487,7 +487,8 @@ fn the_page_records_fits_and_replays_in_chromium() {
 /// The page drives the quadruped in headless Chromium (tests/e2e/quadruped.mjs): its side view
 /// and top view are drawn and its CPG presets offered; one handle dragged 3 cm forwards walks
 /// it (three quarters of the slow trot's speed) while a recording runs; the recording is
-/// fitted (all twelve targets, the still abductions as constants) and replayed, and the slow
+/// fitted (every joint driven, the still abductions as constants, legs moving alike as one
+/// series) and replayed, and the slow
 /// trot preset played, each with its ghost beside the live robot.
 #[test]
 fn the_page_drives_the_quadruped_in_chromium() {
@@ -506,7 +507,16 @@ fn the_page_drives_the_quadruped_in_chromium() {
         "{result}"
     );
     assert!(result["walked_m"].as_f64().unwrap() > 0.1, "{result}");
-    assert_eq!(result["fitted"]["channels"].as_array().unwrap().len(), 12);
+    // Every joint driven: by a channel of its own, or as a mirror of its pair partner's.
+    let trajectory = server
+        .dir
+        .0
+        .join("trajectories")
+        .join(result["fitted"]["trajectory"].as_str().unwrap());
+    let trajectory = telerun::fit::trajectory::Trajectory::open(&trajectory).unwrap();
+    let mut driven: Vec<usize> = trajectory.driven().collect();
+    driven.sort();
+    assert_eq!(driven, (0..12).collect::<Vec<_>>());
     // The steered trot's stride: 0.5 + 0.5 · 0.75 of the slow trot's 2.4 Hz.
     let hz = result["fitted"]["omega0"].as_f64().unwrap() / (2.0 * std::f64::consts::PI);
     assert!((hz / (2.4 * 0.875) - 1.0).abs() < 0.1, "{hz} Hz");
