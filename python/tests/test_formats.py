@@ -39,10 +39,16 @@ def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
 
 @pytest.fixture(scope="module")
 def recordings(tmp_path_factory) -> dict[str, Path]:
-    """Two hopper recordings (the first also written live as MCAP) and a biped's."""
+    """Two hopper recordings (the first also written live as MCAP), a biped's and a
+    quadruped's (two devices on its leg pairs: twelve joints, four feet, its 3-D base)."""
     d = tmp_path_factory.mktemp("formats")
     out = {}
-    for name, robot, seconds, live in [("a", "hopper", "3", True), ("b", "hopper", "2", False), ("c", "biped", "2", True)]:
+    for name, robot, seconds, live in [
+        ("a", "hopper", "3", True),
+        ("b", "hopper", "2", False),
+        ("c", "biped", "2", True),
+        ("d", "quadruped", "2", True),
+    ]:
         path = d / f"{name}.csv"
         args = ["record", "--robot", robot, "--seconds", seconds, "--out", str(path)]
         telerun(*args, *(["--mcap"] if live else []))
@@ -65,7 +71,7 @@ def flat(message) -> list[float]:
     return out
 
 
-@pytest.mark.parametrize("name", ["a", "c"])
+@pytest.mark.parametrize("name", ["a", "c", "d"])
 @pytest.mark.parametrize("made", ["live", "export"])
 def test_mcap_decodes_with_the_official_reader(recordings, tmp_path, name, made):
     path = recordings[name]
@@ -100,8 +106,12 @@ def test_mcap_decodes_with_the_official_reader(recordings, tmp_path, name, made)
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
         attachments = {a.name: a.data for a in reader.iter_attachments()}
     devices = sum(1 for c in header if c.endswith("_live"))
+    feet = sum(1 for c in header if c.startswith("foot") and c.endswith("_contact"))
     topics = {"/joint_states", "/motors", "/base"}
-    topics |= {f"/{g}/{d}" for g in ["device", "mapping", "foot"] for d in range(devices)}
+    topics |= {f"/{g}/{d}" for g in ["device", "mapping"] for d in range(devices)}
+    topics |= {f"/foot/{d}" for d in range(feet)}
+    if "base_y" in header:
+        topics.add("/base3d")
     assert set(counts) == topics
     assert all(n == rows for n in counts.values()), counts
     assert sum(summary.statistics.channel_message_counts.values()) == rows * len(topics)
@@ -132,10 +142,11 @@ def test_mcap_decodes_with_the_official_reader(recordings, tmp_path, name, made)
             want = np.stack([f32(col[f"dev{d}_{suffix}{a}"]) for a in "xyz"], axis=1)
             np.testing.assert_array_equal(got, want)
         assert [m.live for m in dev] == [bool(v) for v in col[f"dev{d}_live"]]
-        foot = values[f"/foot/{d}"]
-        np.testing.assert_array_equal([m.clearance for m in foot], f32(col[f"foot{d}_clearance"]))
         mapping = values[f"/mapping/{d}"]
         np.testing.assert_array_equal([m.delta for m in mapping], f32(col[f"delta{d}"]))
+    for d in range(feet):
+        foot = values[f"/foot/{d}"]
+        np.testing.assert_array_equal([m.clearance for m in foot], f32(col[f"foot{d}_clearance"]))
     motors = values["/motors"]
     np.testing.assert_array_equal([m.q_da[0] for m in motors], f32(col["q_da_1"]))
     np.testing.assert_array_equal([m.gamma for m in values["/base"]], f32(col["gamma"]))
@@ -251,6 +262,31 @@ def test_lerobot_loads_and_iterates_the_dataset(dataset, recordings):
     # LeRobot hands out float32 tensors.
     np.testing.assert_allclose(got["state0"], [table[0, header.index(n)] for n in names], rtol=1e-6, atol=1e-7)
     assert got["next_action"] == got["action11"]
+
+
+def test_lerobot_loads_the_teleoperated_quadruped(recordings, tmp_path):
+    """The quadruped driven by two devices on its leg pairs, exported as a LeRobot dataset:
+    its twelve joints, both devices and its 3-D base (the stability columns among them) in the
+    features, and LeRobot itself reads the first frame back as the CSV has it."""
+    python = os.environ.get("TELERUN_LEROBOT_PYTHON")
+    if not python:
+        pytest.fail("TELERUN_LEROBOT_PYTHON is not set: scripts/test installs LeRobot and names it")
+    dataset = tmp_path / "telerun-quadruped"
+    telerun("export", str(recordings["d"]), "--to", "lerobot", "--out", str(dataset),
+            "--fps", str(FPS), "--task", "trot")
+    info = json.loads((dataset / "meta/info.json").read_text())
+    features = info["features"]
+    state = features["observation.state"]["names"]
+    assert {"q_u_12", "base_y", "base_qw", "zmp_x", "margin"} <= set(state), state
+    assert features["observation.device.position"]["shape"] == [6]
+    assert features["action"]["shape"] == [12]
+    out = run([python, "-c", LEROBOT_CHECK, str(dataset)], text=True, timeout=600,
+              env={**os.environ, "HF_HUB_OFFLINE": "1"})
+    assert out.returncode == 0, out.stderr[-3000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["frames"] == info["total_frames"] and got["episodes"] == 1 and got["task"] == "trot"
+    header, table = read_csv(recordings["d"])
+    np.testing.assert_allclose(got["state0"], [table[0, header.index(n)] for n in state], rtol=1e-6, atol=1e-7)
 
 
 def test_foxglove_reads_the_mcap(recordings, tmp_path):
