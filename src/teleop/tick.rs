@@ -6,7 +6,9 @@
 //!
 //! [`Teleop::tick`] allocates nothing, takes no lock and does no I/O of its own (what a device
 //! or robot does inside `poll`, `send` and `step` is theirs: shared memory for the shm kinds,
-//! rapier2d for the simulated robots).
+//! rapier for the simulated robots). The mapping is a planar leg per device (hopper, biped),
+//! a pair of the quadruped's legs per device (`mapping::pairs`), or one device steering the
+//! quadruped's CPG network, which the tick steps (`mapping::steer`).
 
 use nalgebra::Vector3;
 
@@ -77,7 +79,8 @@ pub enum SetupError {
     DeviceCount {
         /// The robot's name.
         robot: String,
-        /// Devices it needs (1 for the hopper, 2 for the biped and the quadruped).
+        /// Devices it needs (1 for the hopper and the quadruped's one-device drive, 2 for the
+        /// biped and the quadruped's leg pairs).
         needed: usize,
         /// Devices given.
         given: usize,
@@ -87,7 +90,8 @@ pub enum SetupError {
 impl Teleop {
     /// The loop state for `robot` driven by devices of `devices`' descriptions (one for the
     /// hopper; left then right for the biped; the first pair's then the second's for the
-    /// quadruped), starting from the robot's current command.
+    /// quadruped's leg pairs, one for its one-device drive), starting from the robot's current
+    /// command.
     pub fn new(
         robot: &RobotDescription,
         devices: &[DeviceDescription],
