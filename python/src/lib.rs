@@ -277,13 +277,13 @@ fn theta_text(theta: &Theta) -> String {
 /// Fits a periodic gait to the recording `csv` (as `telerun fit`) and writes its trajectory
 /// file (`out`, default beside the recording); returns it.
 #[pyfunction]
-#[pyo3(signature = (csv, channels = None, window = None, order = 4, out = None, force = false))]
+#[pyo3(signature = (csv, channels = None, window = None, order = None, out = None, force = false))]
 fn fit(
     py: Python<'_>,
     csv: PathBuf,
     channels: Option<Vec<String>>,
     window: Option<(f64, f64)>,
-    order: usize,
+    order: Option<usize>,
     out: Option<PathBuf>,
     force: bool,
 ) -> PyResult<Trajectory> {

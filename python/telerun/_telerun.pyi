@@ -118,11 +118,12 @@ def fit(
     csv: str,
     channels: list[str] | None = None,
     window: tuple[float, float] | None = None,
-    order: int = 4,
+    order: int | None = None,
     out: str | None = None,
     force: bool = False,
 ) -> Trajectory:
-    """Fits a periodic gait to a recording (as ``telerun fit``) and writes its file."""
+    """Fits a periodic gait to a recording (as ``telerun fit``) and writes its file; the
+    order is 4 when not given (8 for a quadruped's recording)."""
 
 def replay_json(
     trajectory: str,

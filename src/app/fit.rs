@@ -23,8 +23,8 @@ pub struct FitRequest {
     pub channels: Vec<String>,
     /// The window, s (clipped to the recording); found automatically when `None`.
     pub window: Option<(f64, f64)>,
-    /// The order of the Fourier series, 1–12.
-    pub order: usize,
+    /// The order of the Fourier series, 1–12; `None`: [`default_order`].
+    pub order: Option<usize>,
     /// The trajectory file (default: `<recording stem>-traj.json` beside the recording).
     pub out: Option<PathBuf>,
     /// Overwrite existing files.
@@ -36,20 +36,33 @@ pub struct FitRequest {
 }
 
 impl FitRequest {
-    /// The defaults: the [`default_channels`], the automatic window, order 4, the file beside
-    /// the recording, no figures.
+    /// The defaults: the [`default_channels`], the automatic window, the [`default_order`],
+    /// the file beside the recording, no figures.
     pub fn new(recording: PathBuf) -> Self {
         Self {
             recording,
             episode: None,
             channels: Vec::new(),
             window: None,
-            order: 4,
+            order: None,
             out: None,
             force: false,
             plots: None,
             leg: None,
         }
+    }
+}
+
+/// The order fitted when none is named, for a recording of `joints` joint targets: the
+/// thesis's 4, and 8 for the quadruped's twelve. Its gaits stand 75–80 % of a stride and
+/// swing briefly, which four harmonics smooth into a lift too low: a one-device CPG walk at
+/// 0.047 m/s replayed at 0.019 m/s from order 4, at 0.049 m/s from order 8 (the scripted
+/// two-device trot replays at 0.210 m/s from either).
+pub fn default_order(joints: usize) -> usize {
+    if joints == crate::robot::MAX_JOINTS {
+        8
+    } else {
+        4
     }
 }
 
@@ -229,12 +242,15 @@ pub enum FitRecordingError {
 /// Fits `request.recording` and writes the trajectory (with v0, the demonstration's speed
 /// over the fitted window, when the recording has `base_x`).
 pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> {
-    if !(1..=12).contains(&request.order) {
-        return Err(FitRecordingError::Order(request.order));
+    if let Some(order) = request.order.filter(|o| !(1..=12).contains(o)) {
+        return Err(FitRecordingError::Order(order));
     }
     // Opened and decoded once: the channels, the demonstration's travel and energy all come
     // from it.
     let recording = crate::formats::open(&request.recording, request.episode)?;
+    let order = request
+        .order
+        .unwrap_or_else(|| default_order(crate::recording::shape(&recording.columns()).joints));
     let channels = if request.channels.is_empty() {
         default_channels(&recording.columns())
     } else {
@@ -272,11 +288,10 @@ pub fn fit_recording(request: &FitRequest) -> Result<Fitted, FitRecordingError> 
         .map(|&k| (channels[k].as_str(), q[k]))
         .collect();
     let q: Vec<&[f64]> = leaders.iter().map(|&k| q[k]).collect();
-    let f =
-        fit(t, &named, request.window, request.order).map_err(|source| FitRecordingError::Fit {
-            recording: request.recording.clone(),
-            source,
-        })?;
+    let f = fit(t, &named, request.window, order).map_err(|source| FitRecordingError::Fit {
+        recording: request.recording.clone(),
+        source,
+    })?;
     let out = request.out.clone().unwrap_or_else(|| {
         let stem = request
             .recording

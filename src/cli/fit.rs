@@ -25,9 +25,10 @@ pub struct Args {
     /// End of the window, s (with --from).
     #[arg(long, requires = "from")]
     to: Option<f64>,
-    /// Order of the Fourier series.
-    #[arg(long, default_value_t = 4)]
-    order: usize,
+    /// Order of the Fourier series (1–12); 4, the thesis's, when not given, and 8 for a
+    /// quadruped's recording (its gaits' short swings).
+    #[arg(long)]
+    order: Option<usize>,
     /// The trajectory file (default: RECORDING-traj.json).
     #[arg(long)]
     out: Option<PathBuf>,

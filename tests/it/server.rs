@@ -488,7 +488,7 @@ fn the_page_records_fits_and_replays_in_chromium() {
 /// and top view are drawn and its CPG presets offered; one handle dragged 3 cm forwards walks
 /// it (three quarters of the slow trot's speed) while a recording runs; the recording is
 /// fitted (every joint driven, the still abductions as constants, legs moving alike as one
-/// series) and replayed, and the slow
+/// series) and replayed at its speed, and the slow
 /// trot preset played, each with its ghost beside the live robot.
 #[test]
 fn the_page_drives_the_quadruped_in_chromium() {
@@ -517,6 +517,15 @@ fn the_page_drives_the_quadruped_in_chromium() {
     let mut driven: Vec<usize> = trajectory.driven().collect();
     driven.sort();
     assert_eq!(driven, (0..12).collect::<Vec<_>>());
+    // Fitted at the quadruped's order 8, the replay walks at the demonstration's speed.
+    let (v0, v) = (
+        trajectory.source.v0_m_s.unwrap(),
+        result["replay"]["v_m_s"].as_f64().unwrap(),
+    );
+    assert!(
+        v0 > 0.02 && (v / v0 - 1.0).abs() < 0.25,
+        "replay {v} m/s, demonstration {v0} m/s"
+    );
     // The steered trot's stride: 0.5 + 0.5 · 0.75 of the slow trot's 2.4 Hz.
     let hz = result["fitted"]["omega0"].as_f64().unwrap() / (2.0 * std::f64::consts::PI);
     assert!((hz / (2.4 * 0.875) - 1.0).abs() < 0.1, "{hz} Hz");
