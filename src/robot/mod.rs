@@ -534,3 +534,25 @@ impl Ledger {
         self.motor_work - self.stored() - self.losses()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::GroundPose;
+
+    fn pose(x: f64, y: f64, yaw: f64) -> GroundPose {
+        GroundPose { x, y, yaw }
+    }
+
+    /// By hand: a planar robot's travel is Δx, backwards negative; a base that turned a
+    /// quarter left while reaching (1, 1) went √2 along its mean heading (π/4); one that went
+    /// sideways without turning went nowhere forwards.
+    #[test]
+    fn travel_is_measured_along_the_mean_heading() {
+        let start = pose(0.0, 0.0, 0.0);
+        assert_eq!(start.forward_to(&pose(2.0, 0.0, 0.0)), 2.0);
+        assert_eq!(start.forward_to(&pose(-1.0, 0.0, 0.0)), -1.0);
+        let turned = start.forward_to(&pose(1.0, 1.0, std::f64::consts::FRAC_PI_2));
+        assert!((turned - 2.0_f64.sqrt()).abs() < 1e-12, "{turned}");
+        assert!(start.forward_to(&pose(0.0, 0.5, 0.0)).abs() < 1e-12);
+    }
+}
