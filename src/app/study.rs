@@ -250,9 +250,15 @@ pub fn run_study(
     let play = |robot: &mut dyn Robot, theta: &Theta| -> Outcome {
         let mut targets =
             Targets::new(&trajectory, theta, &description).map_err(|e| e.to_string())?;
-        episode
+        let metrics = episode
             .run(robot, &mut targets, |_, _, _| {})
-            .map_err(|e| e.to_string())
+            .map_err(|e| e.to_string())?;
+        // A trial that throws a 3-D base over is failed, as a CPG study's fall is: the sampler
+        // learns to stay away rather than from the speed of a robot on its back.
+        if robot.state().fallen() {
+            return Err("fell (the trunk tilted past 60 degrees)".into());
+        }
+        Ok(metrics)
     };
     let simulated = |theta: &Theta| -> Outcome { play(simulate(&description).as_mut(), theta) };
     let mut external_episode = |theta: &Theta| -> Outcome {

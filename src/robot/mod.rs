@@ -182,6 +182,10 @@ impl Spatial {
     }
 }
 
+/// How far a 3-D base may tilt before [`RobotState::fallen`] says it fell, rad (60°): the
+/// quadruped's gaits stay within 0.16 rad of level, and one that rolls over passes π.
+pub const FALLEN_TILT_RAD: f64 = std::f64::consts::FRAC_PI_3;
+
 /// Where a base stands on the ground, for measuring its travel: x and y in W, m, and its
 /// heading (yaw), rad; a planar robot's y and yaw are zero.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -316,6 +320,13 @@ impl RobotState {
             q_u: Vec2::new(self.q_u[0], self.q_u[1]),
             tau_j: Vec2::new(self.tau_j[0], self.tau_j[1]),
         }
+    }
+
+    /// Whether a 3-D base has fallen: tilted past [`FALLEN_TILT_RAD`] in roll or pitch, on its
+    /// side or its back. A planar robot never is (its studies score whatever it does).
+    pub fn fallen(&self) -> bool {
+        let [roll, pitch, _] = self.spatial.roll_pitch_yaw();
+        self.spatial.is_filled() && (roll.abs() > FALLEN_TILT_RAD || pitch.abs() > FALLEN_TILT_RAD)
     }
 
     /// The base's [`GroundPose`].
@@ -537,7 +548,23 @@ impl Ledger {
 
 #[cfg(test)]
 mod tests {
-    use super::GroundPose;
+    use super::{GroundPose, RobotState};
+
+    /// A 3-D base rolled by 1.2 rad (past 60°) or pitched by −1.1 rad has fallen; one rolled
+    /// by 0.5 rad has not; a planar robot's state, its orientation all zero, never has.
+    #[test]
+    fn a_base_past_sixty_degrees_has_fallen() {
+        let tilted = |roll: f64, pitch: f64| {
+            let q = nalgebra::UnitQuaternion::from_euler_angles(roll, pitch, 0.3);
+            let mut s = RobotState::default();
+            s.spatial.orientation = [q.w, q.i, q.j, q.k];
+            s
+        };
+        assert!(tilted(1.2, 0.0).fallen());
+        assert!(tilted(0.0, -1.1).fallen());
+        assert!(!tilted(0.5, 0.2).fallen());
+        assert!(!RobotState::default().fallen());
+    }
 
     fn pose(x: f64, y: f64, yaw: f64) -> GroundPose {
         GroundPose { x, y, yaw }
