@@ -441,3 +441,53 @@ fn bad_teleoperation_settings_are_refused_by_key() {
         assert!(error.contains(key), "{key}: {error}");
     }
 }
+
+/// The shipped file's pair mapping over each device file's whole workspace box (an 11³ grid,
+/// corners included), for every pairing and both devices: the feet where the joint targets put
+/// them, the knee bent at least as at r_max (cosine rule: 0.94 rad, never straight) and
+/// within go1.xml's range, the abduction inside the workspace's range, the hip inside go1's.
+#[test]
+fn the_files_pairs_never_command_a_straight_knee_over_any_device() {
+    let d = QuadrupedDescription::load("quadruped").unwrap();
+    let (l1, l2) = (d.legs.thigh_length_m, d.legs.calf_length_m);
+    let r_max = d.workspace.r_max_m;
+    let knee_at_r_max = ((l1 * l1 + l2 * l2 - r_max * r_max) / (2.0 * l1 * l2)).acos();
+    let knee_bent = std::f64::consts::PI - knee_at_r_max;
+    for device in ["omega3", "falcon", "virtual"] {
+        let model = DeviceDescription::load(device).unwrap();
+        for pairs in ["trot", "pace", "bound"] {
+            let mut d = d.clone();
+            d.mapping.pairs = pairs.parse().unwrap();
+            let m = d.pair_mapping();
+            let steps = 11;
+            for i in 0..steps * steps * steps {
+                let at = [i % steps, (i / steps) % steps, i / (steps * steps)];
+                let x = Vector3::from_fn(|axis, _| {
+                    let (lo, hi) = (model.workspace_min_m[axis], model.workspace_max_m[axis]);
+                    lo + (hi - lo) * at[axis] as f64 / (steps - 1) as f64
+                });
+                for pair in 0..2 {
+                    let t = m.map(pair, x).unwrap();
+                    for leg in t.legs {
+                        let q = leg.q;
+                        assert!((m.legs[leg.leg].foot(q) - leg.foot).norm() < 1e-9);
+                        let [k_lo, k_hi] = d.legs.knee_range_rad;
+                        assert!(
+                            q[2] >= knee_bent - 1e-9 && (k_lo..=k_hi).contains(&q[2]),
+                            "{device} {pairs} pair {pair} at {x:?}: knee {}",
+                            q[2]
+                        );
+                        let outwards = if leg.leg % 2 == 1 { q[0] } else { -q[0] };
+                        let [a_lo, a_hi] = d.workspace.abduction_rad;
+                        assert!(
+                            (a_lo - 1e-9..=a_hi + 1e-9).contains(&outwards),
+                            "{outwards}"
+                        );
+                        let [h_lo, h_hi] = d.legs.hip_range_rad;
+                        assert!((h_lo..=h_hi).contains(&q[1]), "hip {}", q[1]);
+                    }
+                }
+            }
+        }
+    }
+}
