@@ -350,49 +350,6 @@ mod tests {
         assert_eq!(ws.saturate(0.08, inside).x, inside);
     }
 
-    /// Over a grid of the omega.3's workspace box and far beyond it, for every pairing and
-    /// device: the foot targets are the forward kinematics of the joint targets, inside the
-    /// shell (the knee at least the r_max pose's 0.94 rad bent: never straight) and the
-    /// abduction within its range; the hip stays inside go1.xml's range.
-    #[test]
-    fn no_pose_commands_a_straight_knee() {
-        let (l, r_max, r_min) = (0.213, 0.38, 0.15);
-        // The knee at r: π − 2 asin… by the cosine rule, cos q_k = (r² − 2l²) / (2l²).
-        let knee_at = |r: f64| ((r * r - 2.0 * l * l) / (2.0 * l * l)).acos();
-        let (knee_lo, knee_hi) = (knee_at(r_max), knee_at(r_min));
-        let steps = 9;
-        for pairs in Pairs::ALL {
-            let m = mapping(pairs);
-            for pair in 0..2 {
-                for i in 0..steps {
-                    for j in 0..steps {
-                        for k in 0..steps {
-                            let f = |n: usize, half: f64| {
-                                half * (2.0 * n as f64 / (steps - 1) as f64 - 1.0)
-                            };
-                            for scale in [1.0, 4.0] {
-                                let x = Vector3::new(f(i, 0.055), f(j, 0.08), f(k, 0.08)) * scale;
-                                let t = m.map(pair, x).unwrap();
-                                for leg in t.legs {
-                                    let q = leg.q;
-                                    assert!((m.legs[leg.leg].foot(q) - leg.foot).norm() < 1e-9);
-                                    assert!(
-                                        q[2] >= knee_lo - 1e-9 && q[2] <= knee_hi + 1e-9,
-                                        "{pairs} pair {pair} x {x}: knee {}",
-                                        q[2]
-                                    );
-                                    let outwards = if is_left(leg.leg) { q[0] } else { -q[0] };
-                                    assert!((-0.3 - 1e-9..=0.4 + 1e-9).contains(&outwards));
-                                    assert!((-4.501..=0.686).contains(&q[1]), "hip {}", q[1]);
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
-
     /// A pose that is not finite is refused by name; a huge one saturates, it does not fail.
     #[test]
     fn broken_poses_are_refused() {

@@ -5,25 +5,12 @@
 // Steps: load the page; check the canvas is drawn; click record; drag the device handle back
 // and forth at 2 Hz for 8 s and watch the foot move in the state messages; stop; fit; replay; read
 // the fit summary and the replay metrics off the page.
-import { drawnPixels, fail, launch } from "./browser.mjs";
+import { args, drawnPixels, fail, open, run } from "./browser.mjs";
 
-const [url, screenshot] = process.argv.slice(2);
-if (!url) {
-  console.error("usage: node e2e.mjs URL [SCREENSHOT.png]");
-  process.exit(2);
-}
+const [url, screenshot] = args("e2e.mjs");
 
-const browser = await launch();
-
-const result = {};
-try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
-  const pageErrors = [];
-  page.on("pageerror", (e) => pageErrors.push(String(e)));
-  await page.goto(url);
-  await page
-    .waitForFunction(() => window.telerun.hello && window.telerun.states > 5, null, { timeout: 15000 })
-    .catch(() => fail("load", "no hello and states within 15 s"));
+await run(async (browser, result) => {
+  const { page, errors: pageErrors } = await open(browser, url, 900);
 
   // The canvas is drawn: count pixels that are not the white background.
   await page.waitForTimeout(300);
@@ -122,13 +109,4 @@ try {
   result.optimized = await page.evaluate(() => window.telerun.study);
   result.seconds = (Date.now() - t0) / 1000;
   result.page_errors = pageErrors;
-  if (pageErrors.length) fail("page", pageErrors.join("; "));
-  console.log(JSON.stringify(result));
-} catch (e) {
-  if (!process.exitCode) {
-    console.error(`e2e: ${e}`);
-    process.exitCode = 1;
-  }
-} finally {
-  await browser.close();
-}
+});

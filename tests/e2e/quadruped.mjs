@@ -6,24 +6,12 @@
 // Steps: load the page; the side view and the top view are drawn, the CPG presets offered;
 // record; drag the one handle 3 cm forwards (three quarters of full speed) and hold it while
 // the robot walks; stop; fit; replay (its ghost drawn); play the slow trot preset (its ghost).
-import { drawnPixels, fail, launch } from "./browser.mjs";
+import { args, drawnPixels, fail, open, run } from "./browser.mjs";
 
-const [url, screenshot] = process.argv.slice(2);
-if (!url) {
-  console.error("usage: node quadruped.mjs URL [SCREENSHOT.png]");
-  process.exit(2);
-}
+const [url, screenshot] = args("quadruped.mjs");
 
-const browser = await launch();
-const result = {};
-try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
-  const pageErrors = [];
-  page.on("pageerror", (e) => pageErrors.push(String(e)));
-  await page.goto(url);
-  await page
-    .waitForFunction(() => window.telerun.hello && window.telerun.states > 5, null, { timeout: 15000 })
-    .catch(() => fail("load", "no hello and states within 15 s"));
+await run(async (browser, result) => {
+  const { page, errors: pageErrors } = await open(browser, url, 1000);
   result.kind = await page.evaluate(() => window.telerun.hello.kind);
   result.legs = await page.evaluate(() => window.telerun.hello.legs);
   await page
@@ -88,13 +76,4 @@ try {
 
   if (screenshot) await page.screenshot({ path: screenshot });
   result.page_errors = pageErrors;
-  if (pageErrors.length) fail("page", pageErrors.join("; "));
-  console.log(JSON.stringify(result));
-} catch (e) {
-  if (!process.exitCode) {
-    console.error(`e2e: ${e}`);
-    process.exitCode = 1;
-  }
-} finally {
-  await browser.close();
-}
+});

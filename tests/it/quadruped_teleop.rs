@@ -443,9 +443,10 @@ fn bad_teleoperation_settings_are_refused_by_key() {
 }
 
 /// The shipped file's pair mapping over each device file's whole workspace box (an 11³ grid,
-/// corners included), for every pairing and both devices: the feet where the joint targets put
-/// them, the knee bent at least as at r_max (cosine rule: 0.94 rad, never straight) and
-/// within go1.xml's range, the abduction inside the workspace's range, the hip inside go1's.
+/// corners included) and the box four times as large, for every pairing and both devices: the
+/// feet where the joint targets put them, the knee bent at least as at r_max (cosine rule:
+/// 0.94 rad, never straight) and within go1.xml's range, the abduction inside the
+/// workspace's range, the hip inside go1's.
 #[test]
 fn the_files_pairs_never_command_a_straight_knee_over_any_device() {
     let d = QuadrupedDescription::load("quadruped").unwrap();
@@ -466,7 +467,8 @@ fn the_files_pairs_never_command_a_straight_knee_over_any_device() {
                     let (lo, hi) = (model.workspace_min_m[axis], model.workspace_max_m[axis]);
                     lo + (hi - lo) * at[axis] as f64 / (steps - 1) as f64
                 });
-                for pair in 0..2 {
+                for (pair, scale) in [(0, 1.0), (1, 1.0), (0, 4.0), (1, 4.0)] {
+                    let x = x * scale;
                     let t = m.map(pair, x).unwrap();
                     for leg in t.legs {
                         let q = leg.q;
