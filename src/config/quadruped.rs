@@ -4,7 +4,8 @@
 //!
 //! [`super::RobotDescription::Quadruped`] carries it where every robot goes (replay,
 //! `robot-sim`, the recordings, the loop): two devices drive it through virtual leg pairs
-//! (`[mapping]`, `[workspace]`, `[feedback]`; `crate::mapping::pairs`).
+//! (`[mapping]`, `[workspace]`, `[feedback]`; `crate::mapping::pairs`), or one device steers
+//! its CPG gait (`mapping.drive = "cpg"`, `[cpg_drive]`; `crate::mapping::steer`).
 
 use serde::Deserialize;
 
