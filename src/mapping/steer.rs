@@ -4,12 +4,16 @@
 //! turn (one side's steps longer than the other's), its vertical one the body's height.
 //!
 //! The handle at its zero stands the robot square: no step, no lift. Turning needs steps,
-//! so it turns only while it walks.
+//! so it turns only while it walks. A handle that falls silent leaves the gait fading to
+//! standing over [`STAND_S`] ([`SteerMapping::fade`]), so that its feet do not jump.
 
 use nalgebra::Vector3;
 
 use crate::gait::cpg::Steer;
-use crate::mapping::pairs::{is_left, LEGS};
+use crate::mapping::pairs::is_left;
+
+/// How long a silent handle's gait takes to fade to standing, s.
+pub const STAND_S: f64 = 0.5;
 
 /// The handle's ranges.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,13 +56,21 @@ impl SteerMapping {
         })
     }
 
-    /// Standing at body height `height_m`: what a silent handle leaves (no step, no lift).
+    /// Standing at body height `height_m` (no step, no lift): where a silent handle's gait
+    /// ends.
     pub fn stand(height_m: f64) -> Steer {
+        Self::fade(&Steer::AS_IS, 0.0, height_m)
+    }
+
+    /// `steer` the fraction `k` of the way from standing (at body height `height_m`) to
+    /// itself: its steps and lift times k, its rate that far from standing's 0.5.
+    pub fn fade(steer: &Steer, k: f64, height_m: f64) -> Steer {
+        let k = k.clamp(0.0, 1.0);
         Steer {
-            step: [0.0; LEGS],
-            lift: 0.0,
+            step: steer.step.map(|s| s * k),
+            lift: steer.lift * k,
             height_m,
-            rate: 0.5,
+            rate: 0.5 + (steer.rate - 0.5) * k,
         }
     }
 }
@@ -78,7 +90,8 @@ mod tests {
 
     /// By hand: at zero the robot stands; 2 cm forward is half speed (steps ×0.5, lift 0.5,
     /// rate 0.75); 1 cm left on top makes the right legs' steps 0.5 × 1.25 and the left's
-    /// 0.5 × 0.75; 20 cm up is clamped to the 3 cm the range allows.
+    /// 0.5 × 0.75; 20 cm up is clamped to the 3 cm the range allows; half speed half faded
+    /// is a quarter.
     #[test]
     fn the_handle_steers_by_hand() {
         let m = mapping();
@@ -93,6 +106,13 @@ mod tests {
         assert_eq!(
             m.steer(Vector3::new(-1.0, 0.0, 0.0)).unwrap().step,
             [-1.0; 4]
+        );
+        // Half faded: steps and lift halved, the rate half way back to standing's 0.5.
+        let faded = SteerMapping::fade(&half, 0.5, 0.01);
+        assert_eq!(faded.step, [0.25; 4]);
+        assert_eq!(
+            (faded.lift, faded.rate, faded.height_m),
+            (0.25, 0.625, 0.01)
         );
     }
 }

@@ -19,10 +19,11 @@ use crate::feedback::{
     BipedFeedback, DeviceMotion, Force, ForceLimit, HopperFeedback, MarginFeedback,
     QuadrupedFeedback,
 };
+use crate::gait::cpg::Steer;
 use crate::kinematics::Side;
 use crate::kinematics::{TwoLink, Vec2};
 use crate::mapping::pairs::PairMapping;
-use crate::mapping::steer::SteerMapping;
+use crate::mapping::steer::{SteerMapping, STAND_S};
 use crate::mapping::LegMapping;
 use crate::robot::sim::quadruped::CpgSource;
 use crate::robot::{Robot, RobotCommand, RobotError, RobotState};
@@ -49,13 +50,15 @@ enum Mapping {
     Cpg(Box<CpgDrive>),
 }
 
-/// The one-device drive's state: the handle's mapping, the gait it steers, the body height
-/// it last asked for (kept while the handle is silent, the robot then standing).
+/// The one-device drive's state: the handle's mapping, the gait it steers, the last steer a
+/// live handle asked for and how much of it is left (1 while live; a silent handle's fades
+/// to standing at its height over `mapping::steer::STAND_S`).
 #[derive(Debug, Clone)]
 struct CpgDrive {
     mapping: SteerMapping,
     cpg: CpgSource,
-    height_m: f64,
+    last: Steer,
+    left: f64,
 }
 
 /// The loop's state between ticks: mapping, feedback, guards and the held command.
@@ -114,11 +117,13 @@ impl Teleop {
                 }
                 DriveMode::Cpg => {
                     let mut cpg = CpgSource::new(d.cpg_drive.preset.gait(), d);
-                    cpg.steer(SteerMapping::stand(0.0));
+                    let last = SteerMapping::stand(0.0);
+                    cpg.steer(last);
                     let drive = CpgDrive {
                         mapping: d.steer_mapping(),
                         cpg,
-                        height_m: 0.0,
+                        last,
+                        left: 0.0,
                     };
                     (
                         Mapping::Cpg(Box::new(drive)),
@@ -215,7 +220,7 @@ impl Teleop {
                     }),
                     // The handle's pose steers; the gait's targets follow below.
                     Mapping::Cpg(drive) => drive.mapping.steer(position).ok().map(|steer| {
-                        drive.height_m = steer.height_m;
+                        (drive.last, drive.left) = (steer, 1.0);
                         drive.cpg.steer(steer);
                         leg.x_in = Vec2::new(position[0], position[2]);
                     }),
@@ -231,7 +236,10 @@ impl Teleop {
         }
         if let Mapping::Cpg(drive) = &mut self.mapping {
             if live[0].is_none() {
-                drive.cpg.steer(SteerMapping::stand(drive.height_m));
+                drive.left = (drive.left - dt / STAND_S).max(0.0);
+                let last = &drive.last;
+                let faded = SteerMapping::fade(last, drive.left, last.height_m);
+                drive.cpg.steer(faded);
             }
             let q = drive.cpg.at(t, robot.state());
             let n = self.command.q_d.len().min(q.len());

@@ -493,3 +493,46 @@ fn the_files_pairs_never_command_a_straight_knee_over_any_device() {
         }
     }
 }
+
+/// The one-device handle held 3 cm forwards for 2 s, then silent: its gait fades to standing
+/// over `mapping::steer::STAND_S` (0.5 s) instead of standing at once, so no joint target
+/// moves more in a tick than the walk itself moved it (standing at once jumped the feet by
+/// up to a step), and once faded the targets hold still (no step, no lift).
+#[test]
+fn a_silent_handle_fades_the_gait_to_standing() {
+    let mut d = QuadrupedDescription::load("quadruped").unwrap();
+    d.mapping.drive = telerun::config::quadruped::DriveMode::Cpg;
+    let model = DeviceDescription::load("omega3").unwrap();
+    let mut robot = QuadrupedRobot::new(&d);
+    let description = RobotDescription::Quadruped(Box::new(d));
+    let start = RobotCommand::targets(&robot.state().q_u);
+    let mut teleop = Teleop::new(&description, &[model], start).unwrap();
+    let mut devices: Vec<Box<dyn Device>> = vec![Box::new(Track {
+        pose: Box::new(|t| (t < 2.0).then(|| Vector3::new(0.03 * (t / 0.5).min(1.0), 0.0, 0.0))),
+        tick: 0,
+        last: ForceCommand::default(),
+    })];
+    let mut q = Vec::new();
+    for i in 0..3000 {
+        let s = teleop
+            .tick(i as f64 * 0.001, 0.001, &mut devices, &mut robot)
+            .unwrap();
+        q.push(s.q_da);
+    }
+    let step = |range: std::ops::Range<usize>| {
+        range
+            .map(|i| {
+                (0..12)
+                    .map(|j| (q[i][j] - q[i - 1][j]).abs())
+                    .fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max)
+    };
+    let (walking, fading, standing) = (step(1000..2000), step(2000..2600), step(2600..3000));
+    eprintln!("largest target step per tick: walking {walking:.5}, fading {fading:.5}, standing {standing:.2e} rad");
+    assert!(
+        fading <= walking,
+        "fading {fading} against walking {walking}"
+    );
+    assert!(standing < 1e-12, "{standing}");
+}
