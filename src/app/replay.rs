@@ -491,7 +491,6 @@ pub const PLOT_EVERY_S: f64 = 0.005;
 /// ZMP's, and the support polygon every half second).
 pub fn gait_plots(states: &[(f64, RobotState)]) -> Vec<(&'static str, String)> {
     use crate::plot::{chart, timeline, Line};
-    use crate::stability::{Point, Support};
     let feet = foot_names(states.first().map_or(1, |(_, s)| s.feet));
     let mut stances: Vec<Vec<(f64, f64)>> = vec![Vec::new(); feet.len()];
     for (k, bars) in stances.iter_mut().enumerate() {
@@ -535,12 +534,8 @@ pub fn gait_plots(states: &[(f64, RobotState)]) -> Vec<(&'static str, String)> {
                 continue;
             }
             next = t + 0.5;
-            let down: Vec<Point> = s.foot[..feet.len()]
-                .iter()
-                .filter(|f| f.contact)
-                .map(|f| Point::new(f.in_world[0], f.lateral.in_world))
-                .collect();
-            let corners = Support::of(&down).corners().to_vec();
+            let support = s.support();
+            let corners = support.corners();
             if let Some(first) = corners.first() {
                 let mut ring: Vec<(f64, f64)> = corners.iter().map(|p| (p[0], p[1])).collect();
                 ring.push((first[0], first[1]));

@@ -19,7 +19,6 @@ use crate::kinematics::leg3::{Leg3, Vec3};
 use crate::kinematics::{serial_to_coupled, TwoLink, Vec2};
 use crate::robot::sim::rotate;
 use crate::robot::RobotState;
-use crate::stability::{Point, Support};
 
 /// Most points in one strip.
 pub const MAX_POINTS: usize = 6;
@@ -158,13 +157,8 @@ impl Figure {
                 (p, f.contact)
             })
             .collect();
-        let down: Vec<Point> = feet
-            .iter()
-            .filter(|(_, contact)| *contact)
-            .map(|(p, _)| Point::new(p[0], p[1]))
-            .collect();
-        let corners = Support::of(&down);
-        let mut support: Vec<Vec3> = corners
+        let mut support: Vec<Vec3> = state
+            .support()
             .corners()
             .iter()
             .map(|c| Vec3::new(c[0], c[1], 0.0))

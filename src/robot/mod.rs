@@ -347,16 +347,25 @@ impl RobotState {
         }
     }
 
-    /// What the one-device drive's margin law reads: the ZMP's margin in the support of the
-    /// feet in contact (W) and its gradient turned into the trunk's heading frame.
-    pub fn margin_signals(&self) -> MarginSignals {
+    /// The support polygon of the feet in contact, in W's ground plane (x, y): what the
+    /// margin, the page's top view and the figures draw. Allocates nothing.
+    pub fn support(&self) -> Support {
         let mut points = [Point::zeros(); MAX_FEET];
         let mut n = 0;
-        for f in self.foot.iter().filter(|f| f.contact) {
+        for f in self.foot[..self.feet.min(MAX_FEET)]
+            .iter()
+            .filter(|f| f.contact)
+        {
             points[n] = Point::new(f.in_world[0], f.lateral.in_world);
             n += 1;
         }
-        let support = Support::of(&points[..n]);
+        Support::of(&points[..n])
+    }
+
+    /// What the one-device drive's margin law reads: the ZMP's margin in the support of the
+    /// feet in contact (W) and its gradient turned into the trunk's heading frame.
+    pub fn margin_signals(&self) -> MarginSignals {
+        let support = self.support();
         let zmp = Point::from(self.spatial.zmp);
         let yaw = self.spatial.roll_pitch_yaw()[2];
         let (s, c) = yaw.sin_cos();

@@ -17,7 +17,6 @@ use crate::robot::RobotState;
 use crate::server::protocol::{
     DeviceState, LoopStatus, RecordingStatus, State, TopView, LIVE_WINDOW_S,
 };
-use crate::stability::{Point, Support};
 use crate::teleop::sample::Sample;
 use crate::teleop::stats::LiveStats;
 
@@ -182,24 +181,13 @@ pub fn top_view(r: &RobotState) -> Option<TopView> {
     if !r.spatial.is_filled() {
         return None;
     }
-    let feet: Vec<[f64; 2]> = r.foot[..r.feet]
-        .iter()
-        .map(|f| [f.in_world[0], f.lateral.in_world])
-        .collect();
-    let down: Vec<Point> = r.foot[..r.feet]
-        .iter()
-        .zip(&feet)
-        .filter(|(f, _)| f.contact)
-        .map(|(_, p)| Point::new(p[0], p[1]))
-        .collect();
     let [zx, zy] = r.spatial.zmp;
     Some(TopView {
-        feet,
-        support: Support::of(&down)
-            .corners()
+        feet: r.foot[..r.feet]
             .iter()
-            .map(|p| [p[0], p[1]])
+            .map(|f| [f.in_world[0], f.lateral.in_world])
             .collect(),
+        support: r.support().corners().iter().map(|p| [p[0], p[1]]).collect(),
         com: [r.com[0], r.spatial.com_y[0]],
         zmp: (zx.is_finite() && zy.is_finite()).then_some([zx, zy]),
         margin: r.spatial.margin.is_finite().then_some(r.spatial.margin),
